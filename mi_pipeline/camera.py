@@ -1,0 +1,357 @@
+"""Pinhole camera model, view schedules, projection math and conversions.
+
+Conventions (DESIGN.md): world is Y up, meters. A camera's ``to_world`` is Mitsuba's
+camera-to-world matrix whose columns are (left, up, forward, origin): camera space has
++x left, +y up, +z forward. Pixels are (u, v) = (column, row) with pixel centres at
+half-integers; the image's row 0 is the top, column 0 is the left edge of the picture,
+which is camera +x (so u grows towards camera -x). Every conversion to another convention
+(OpenCV, MeshLab, glTF) lives in this module only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A pinhole camera.
+
+    Attributes:
+        to_world: (4, 4) camera-to-world matrix, columns (left, up, forward, origin).
+        fov_x_deg: full horizontal field of view in degrees.
+        width: image width in pixels.
+        height: image height in pixels.
+        name: the view's name (the folder under RUN/views/).
+    """
+
+    to_world: np.ndarray = field(repr=False)
+    fov_x_deg: float = 60.0
+    width: int = 512
+    height: int = 512
+    name: str = "00"
+
+    def __post_init__(self) -> None:
+        m = np.asarray(self.to_world, dtype=np.float64)
+        if m.shape != (4, 4) or not np.all(np.isfinite(m)):
+            raise ValueError("camera to_world must be a finite 4x4 matrix")
+        if not (0.0 < self.fov_x_deg < 180.0):
+            raise ValueError(f"camera fov_x_deg must be in (0, 180), got {self.fov_x_deg}")
+        if self.width <= 0 or self.height <= 0:
+            raise ValueError(f"camera size must be positive, got {self.width}x{self.height}")
+        object.__setattr__(self, "to_world", m)
+
+    @property
+    def origin(self) -> np.ndarray:
+        """(3,) camera centre in world space, meters."""
+        return self.to_world[:3, 3].copy()
+
+    @property
+    def left(self) -> np.ndarray:
+        """(3,) unit camera +x axis (image left) in world space."""
+        return self.to_world[:3, 0].copy()
+
+    @property
+    def up(self) -> np.ndarray:
+        """(3,) unit camera +y axis in world space."""
+        return self.to_world[:3, 1].copy()
+
+    @property
+    def forward(self) -> np.ndarray:
+        """(3,) unit viewing direction in world space."""
+        return self.to_world[:3, 2].copy()
+
+    @property
+    def focal_px(self) -> float:
+        """Focal length in pixels (square pixels)."""
+        return 0.5 * self.width / math.tan(math.radians(self.fov_x_deg) / 2.0)
+
+    @property
+    def fov_y_deg(self) -> float:
+        """Full vertical field of view in degrees."""
+        return math.degrees(2.0 * math.atan(0.5 * self.height / self.focal_px))
+
+    def with_size(self, width: int, height: int) -> "Camera":
+        """The same camera with another image size and the same horizontal field of view."""
+        return replace(self, width=int(width), height=int(height))
+
+    def world_to_camera(self) -> np.ndarray:
+        """(4, 4) inverse of ``to_world``."""
+        return np.linalg.inv(self.to_world)
+
+    def intrinsics(self) -> np.ndarray:
+        """(3, 3) OpenCV intrinsic matrix K (pixel centres at half-integers)."""
+        f = self.focal_px
+        return np.array([[f, 0.0, 0.5 * self.width], [0.0, f, 0.5 * self.height], [0.0, 0.0, 1.0]])
+
+    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Project world points to pixels.
+
+        Args:
+            points: (..., 3) world positions, meters.
+        Returns:
+            pixels (..., 2) as (u, v) continuous pixel coordinates, and z (...,) the
+            camera-space depth in meters (<= 0 behind the camera).
+        """
+        p = np.asarray(points, dtype=np.float64)
+        m = self.world_to_camera()
+        pc = p @ m[:3, :3].T + m[:3, 3]
+        z = pc[..., 2]
+        safe = np.where(np.abs(z) > 1e-12, z, 1e-12)
+        f = self.focal_px
+        u = 0.5 * self.width - f * pc[..., 0] / safe
+        v = 0.5 * self.height - f * pc[..., 1] / safe
+        return np.stack([u, v], axis=-1), z
+
+    def unproject(self, pixels: np.ndarray, depth: np.ndarray) -> np.ndarray:
+        """World points at given pixels and camera-space z depths.
+
+        Args:
+            pixels: (..., 2) (u, v) pixel coordinates.
+            depth: (...,) camera-space z in meters.
+        Returns:
+            (..., 3) world positions.
+        """
+        d = self.ray_directions_camera(pixels)
+        pc = d * np.asarray(depth, dtype=np.float64)[..., None]
+        return pc @ self.to_world[:3, :3].T + self.to_world[:3, 3]
+
+    def ray_directions_camera(self, pixels: np.ndarray) -> np.ndarray:
+        """(..., 3) camera-space directions with z = 1 through pixels (..., 2)."""
+        px = np.asarray(pixels, dtype=np.float64)
+        f = self.focal_px
+        x = (0.5 * self.width - px[..., 0]) / f
+        y = (0.5 * self.height - px[..., 1]) / f
+        return np.stack([x, y, np.ones_like(x)], axis=-1)
+
+    def pixel_centers(self) -> np.ndarray:
+        """(H, W, 2) (u, v) coordinates of every pixel centre."""
+        u, v = np.meshgrid(np.arange(self.width) + 0.5, np.arange(self.height) + 0.5)
+        return np.stack([u, v], axis=-1)
+
+
+def look_at(
+    origin: np.ndarray,
+    target: np.ndarray,
+    up: np.ndarray = (0.0, 1.0, 0.0),
+    fov_x_deg: float = 60.0,
+    width: int = 512,
+    height: int = 512,
+    name: str = "00",
+) -> Camera:
+    """A camera at ``origin`` looking at ``target``, built like Mitsuba's ``look_at``."""
+    o = np.asarray(origin, dtype=np.float64)
+    fwd = np.asarray(target, dtype=np.float64) - o
+    norm = np.linalg.norm(fwd)
+    if norm < 1e-12:
+        raise ValueError("look_at: origin and target coincide")
+    fwd /= norm
+    left = np.cross(np.asarray(up, dtype=np.float64), fwd)
+    if np.linalg.norm(left) < 1e-9:
+        raise ValueError("look_at: up is parallel to the viewing direction")
+    left /= np.linalg.norm(left)
+    new_up = np.cross(fwd, left)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = left, new_up, fwd, o
+    return Camera(m, fov_x_deg, int(width), int(height), name)
+
+
+# --- Schedules ------------------------------------------------------------------------
+
+
+def _orbit(cam: Camera, target: np.ndarray, d_lon_deg: float, d_lat_deg: float, name: str) -> Camera:
+    """Rotate ``cam`` around ``target`` by longitude (about world Y) and latitude offsets."""
+    offset = cam.origin - target
+    radius = float(np.linalg.norm(offset))
+    lon = math.atan2(offset[0], offset[2]) + math.radians(d_lon_deg)
+    lat = math.asin(np.clip(offset[1] / radius, -1.0, 1.0)) + math.radians(d_lat_deg)
+    lat = float(np.clip(lat, math.radians(-85.0), math.radians(85.0)))
+    new = target + radius * np.array(
+        [math.cos(lat) * math.sin(lon), math.sin(lat), math.cos(lat) * math.cos(lon)]
+    )
+    return look_at(new, target, (0.0, 1.0, 0.0), cam.fov_x_deg, cam.width, cam.height, name)
+
+
+def paper_schedule(
+    first: Camera,
+    target: np.ndarray,
+    d_lon_deg: float = 25.0,
+    d_lat_deg: float = 25.0,
+) -> list[Camera]:
+    """The paper's five-view schedule: ``first``, then four views orbiting ``target``.
+
+    Views 01-04 are offset from view 00 by (+lon, 0), (-lon, 0), (0, +lat), (0, -lat)
+    degrees of longitude (about world Y through ``target``) and latitude.
+    """
+    first = replace(first, name="00")
+    offsets = [(d_lon_deg, 0.0), (-d_lon_deg, 0.0), (0.0, d_lat_deg), (0.0, -d_lat_deg)]
+    cams = [first]
+    for i, (dlon, dlat) in enumerate(offsets, start=1):
+        cams.append(_orbit(first, np.asarray(target, dtype=np.float64), dlon, dlat, f"{i:02d}"))
+    return cams
+
+
+def fly_through(
+    first: Camera,
+    target: np.ndarray,
+    n_frames: int = 100,
+    sweep_lon_deg: float = 30.0,
+    sweep_lat_deg: float = 10.0,
+    dolly: float = 0.15,
+) -> list[Camera]:
+    """A smooth camera path of ``n_frames`` around ``first`` for consistency evaluation.
+
+    The camera swings in longitude by +-``sweep_lon_deg``/2 (one sine period), bobs in
+    latitude by +-``sweep_lat_deg``/2 and dollies towards the target by up to ``dolly``
+    of the distance, always looking at ``target``. Consecutive frames move by a small,
+    smoothly varying step, as a hand-held fly-through would.
+    """
+    if n_frames < 2:
+        raise ValueError("fly_through needs at least 2 frames")
+    target = np.asarray(target, dtype=np.float64)
+    cams = []
+    for i in range(n_frames):
+        s = i / (n_frames - 1)
+        lon = 0.5 * sweep_lon_deg * math.sin(2.0 * math.pi * s)
+        lat = 0.5 * sweep_lat_deg * math.sin(4.0 * math.pi * s)
+        cam = _orbit(first, target, lon, lat, f"{i:03d}")
+        k = dolly * 0.5 * (1.0 - math.cos(2.0 * math.pi * s))
+        origin = cam.origin + k * (target - cam.origin)
+        cams.append(look_at(origin, target, (0.0, 1.0, 0.0), first.fov_x_deg, first.width, first.height, f"{i:03d}"))
+    return cams
+
+
+def frame_bounds(
+    bbox_min: np.ndarray, bbox_max: np.ndarray, fov_x_deg: float = 60.0, width: int = 512, height: int = 512
+) -> tuple[Camera, np.ndarray]:
+    """A first view that frames an axis-aligned box from outside, and its target.
+
+    Looks at the box centre from the +z, +x, +y octant along (1, 0.6, 1.6) at a distance
+    where the box's bounding sphere fits the smaller field of view.
+    """
+    lo, hi = np.asarray(bbox_min, float), np.asarray(bbox_max, float)
+    centre = 0.5 * (lo + hi)
+    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-3)
+    cam = look_at(centre + (0, 0, 1), centre, fov_x_deg=fov_x_deg, width=width, height=height)
+    half_fov = math.radians(min(cam.fov_x_deg, cam.fov_y_deg)) / 2.0
+    dist = radius / math.sin(half_fov) * 1.05
+    direction = np.array([1.0, 0.6, 1.6])
+    direction /= np.linalg.norm(direction)
+    return look_at(centre + dist * direction, centre, fov_x_deg=fov_x_deg, width=width, height=height), centre
+
+
+# --- JSON (cameras.json of DESIGN.md) ---------------------------------------------------
+
+
+def cameras_to_json(cameras: list[Camera]) -> dict:
+    """The cameras.json document for ``cameras``."""
+    return {
+        "cameras": [
+            {
+                "name": c.name,
+                "to_world": [[float(x) for x in row] for row in c.to_world],
+                "fov_x_deg": float(c.fov_x_deg),
+                "width": int(c.width),
+                "height": int(c.height),
+            }
+            for c in cameras
+        ]
+    }
+
+
+def cameras_from_json(doc: object) -> list[Camera]:
+    """Parse a cameras.json document; raises ValueError naming what is malformed."""
+    if not isinstance(doc, dict) or not isinstance(doc.get("cameras"), list) or not doc["cameras"]:
+        raise ValueError("cameras.json must be an object with a non-empty 'cameras' list")
+    cams = []
+    for i, c in enumerate(doc["cameras"]):
+        if not isinstance(c, dict) or "to_world" not in c:
+            raise ValueError(f"cameras.json: camera {i} has no 'to_world'")
+        try:
+            m = np.asarray(c["to_world"], dtype=np.float64)
+            cam = Camera(
+                m,
+                float(c.get("fov_x_deg", 60.0)),
+                int(c.get("width", 512)),
+                int(c.get("height", 512)),
+                str(c.get("name", f"{i:02d}")),
+            )
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"cameras.json: camera {i}: {e}") from None
+        r = cam.to_world[:3, :3]
+        if not np.allclose(r.T @ r, np.eye(3), atol=1e-4) or not np.allclose(cam.to_world[3], [0, 0, 0, 1]):
+            raise ValueError(f"cameras.json: camera {i}: to_world is not a rigid transform")
+        cams.append(cam)
+    return cams
+
+
+# --- Conversions -------------------------------------------------------------------------
+
+# Camera-space axis flip between Mitsuba (+x left, +y up, +z fwd) and OpenCV (+x right, +y down, +z fwd).
+_MI_TO_CV = np.diag([-1.0, -1.0, 1.0])
+# ... and between Mitsuba and OpenGL/glTF (+x right, +y up, -z fwd).
+_MI_TO_GL = np.diag([-1.0, 1.0, -1.0])
+
+
+def to_opencv(cam: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """OpenCV (K (3,3), R (3,3), t (3,)) with x_cam = R @ x_world + t."""
+    r_c2w = cam.to_world[:3, :3] @ _MI_TO_CV
+    r = r_c2w.T
+    t = -r @ cam.origin
+    return cam.intrinsics(), r, t
+
+
+def from_opencv(k: np.ndarray, r: np.ndarray, t: np.ndarray, width: int, height: int, name: str = "00") -> Camera:
+    """Inverse of :func:`to_opencv` (square pixels, centred principal point assumed)."""
+    m = np.eye(4)
+    m[:3, :3] = np.asarray(r).T @ _MI_TO_CV
+    m[:3, 3] = -np.asarray(r).T @ np.asarray(t)
+    fov = math.degrees(2.0 * math.atan(0.5 * width / float(k[0][0])))
+    return Camera(m, fov, int(width), int(height), name)
+
+
+def to_gltf(cam: Camera) -> tuple[np.ndarray, dict]:
+    """glTF node matrix (4,4) and perspective camera dict (yfov radians, aspectRatio)."""
+    node = cam.to_world.copy()
+    node[:3, :3] = cam.to_world[:3, :3] @ _MI_TO_GL
+    persp = {
+        "yfov": math.radians(cam.fov_y_deg),
+        "aspectRatio": cam.width / cam.height,
+        "znear": 0.01,
+        "zfar": 1000.0,
+    }
+    return node, persp
+
+
+def from_gltf(node_matrix: np.ndarray, yfov_rad: float, width: int, height: int, name: str = "00") -> Camera:
+    """Inverse of :func:`to_gltf`."""
+    m = np.asarray(node_matrix, dtype=np.float64).copy()
+    m[:3, :3] = m[:3, :3] @ _MI_TO_GL
+    f = 0.5 * height / math.tan(yfov_rad / 2.0)
+    fov_x = math.degrees(2.0 * math.atan(0.5 * width / f))
+    return Camera(m, fov_x, int(width), int(height), name)
+
+
+def to_meshlab(cam: Camera, pixel_size_mm: float = 0.0369161) -> dict[str, str]:
+    """Attributes of a MeshLab ``<VCGCamera>`` element for ``cam`` (see NOTES.md)."""
+    r = np.stack([-cam.left, cam.up, -cam.forward])
+    rot = np.eye(4)
+    rot[:3, :3] = r
+    t = -cam.origin
+
+    def fmt(v: np.ndarray) -> str:
+        return " ".join(f"{x:.9g}" for x in np.ravel(v))
+
+    return {
+        "TranslationVector": fmt(np.append(t, 1.0)),
+        "RotationMatrix": fmt(rot),
+        "FocalMm": f"{cam.focal_px * pixel_size_mm:.9g}",
+        "PixelSizeMm": f"{pixel_size_mm:.9g} {pixel_size_mm:.9g}",
+        "CenterPx": f"{cam.width / 2:.9g} {cam.height / 2:.9g}",
+        "ViewportPx": f"{cam.width} {cam.height}",
+        "LensDistortion": "0 0",
+        "CameraType": "0",
+    }

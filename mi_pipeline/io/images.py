@@ -1,0 +1,96 @@
+"""PNG and EXR reading and writing, and the sRGB transfer function.
+
+PNG basecolor / RGB files are sRGB-encoded; EXR files hold linear values; roughness and
+metallic are linear in both (DESIGN.md). Arrays are (H, W) or (H, W, C) float32 in [0, 1]
+for PNG data, float32 of any range for EXR.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def srgb_to_linear(x: np.ndarray) -> np.ndarray:
+    """Decode sRGB-encoded values in [0, 1] to linear (IEC 61966-2-1)."""
+    x = np.clip(np.asarray(x, dtype=np.float32), 0.0, 1.0)
+    return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+def linear_to_srgb(x: np.ndarray) -> np.ndarray:
+    """Encode linear values to sRGB in [0, 1] (values are clipped to [0, 1] first)."""
+    x = np.clip(np.asarray(x, dtype=np.float32), 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055).astype(np.float32)
+
+
+def to_uint8(x: np.ndarray) -> np.ndarray:
+    """Quantize [0, 1] floats to uint8 with rounding."""
+    return np.clip(np.rint(np.asarray(x, dtype=np.float32) * 255.0), 0, 255).astype(np.uint8)
+
+
+def write_png(path: str | Path, image: np.ndarray, bits: int = 8) -> None:
+    """Write an (H, W) or (H, W, C) image with values in [0, 1] (or uint8/uint16 as is)."""
+    from PIL import Image
+
+    a = np.asarray(image)
+    if a.dtype == np.bool_:
+        a = a.astype(np.uint8) * 255
+    elif a.dtype.kind == "f":
+        a = to_uint8(a) if bits == 8 else np.clip(np.rint(a * 65535.0), 0, 65535).astype(np.uint16)
+    if a.ndim == 3 and a.shape[2] == 1:
+        a = a[..., 0]
+    if a.dtype == np.uint16:
+        if a.ndim != 2:
+            raise ValueError("16-bit PNG is written for single-channel images only")
+        Image.fromarray(a).save(str(path))
+        return
+    Image.fromarray(a.astype(np.uint8)).save(str(path))
+
+
+def read_png(path: str | Path, as_float: bool = True) -> np.ndarray:
+    """Read a PNG as (H, W) or (H, W, C); floats in [0, 1] when ``as_float`` (alpha dropped for RGBA)."""
+    from PIL import Image
+
+    with Image.open(str(path)) as im:
+        if im.mode in ("P", "LA", "RGBA", "CMYK"):
+            im = im.convert("RGB")
+        a = np.asarray(im)
+    if not as_float:
+        return a
+    scale = 65535.0 if a.dtype == np.uint16 or a.max(initial=0) > 255 else 255.0
+    return (a.astype(np.float32) / scale).astype(np.float32)
+
+
+def write_exr(path: str | Path, image: np.ndarray) -> None:
+    """Write a float32 (H, W) or (H, W, C) image to a ZIP-compressed scanline EXR.
+
+    One channel is stored as 'Y', three as 'RGB', other counts as 'C0'..'Cn'.
+    """
+    import OpenEXR
+
+    a = np.ascontiguousarray(np.asarray(image, dtype=np.float32))
+    if a.ndim == 2:
+        channels = {"Y": a}
+    elif a.shape[2] == 3:
+        channels = {"RGB": a}
+    else:
+        channels = {f"C{i}": np.ascontiguousarray(a[..., i]) for i in range(a.shape[2])}
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    OpenEXR.File(header, channels).write(str(path))
+
+
+def read_exr(path: str | Path) -> np.ndarray:
+    """Read an EXR written by :func:`write_exr` (or any RGB/Y EXR) as float32."""
+    import OpenEXR
+
+    with OpenEXR.File(str(path)) as f:
+        ch = f.channels()
+        if "RGB" in ch:
+            return np.asarray(ch["RGB"].pixels, dtype=np.float32)
+        if "RGBA" in ch:
+            return np.asarray(ch["RGBA"].pixels, dtype=np.float32)[..., :3]
+        if "Y" in ch:
+            return np.asarray(ch["Y"].pixels, dtype=np.float32)
+        names = sorted(ch, key=lambda n: (len(n), n))
+        return np.stack([np.asarray(ch[n].pixels, dtype=np.float32) for n in names], axis=-1)
