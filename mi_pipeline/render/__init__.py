@@ -1,0 +1,1 @@
+"""Mitsuba rendering: G-buffers, ground-truth material buffers, path tracing, relighting."""

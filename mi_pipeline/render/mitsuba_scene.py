@@ -1,0 +1,106 @@
+"""Build Mitsuba objects from our arrays: the scene mesh, sensors, textured BSDFs.
+
+The whole scene is one Mitsuba mesh (so ``prim_index`` indexes our faces and part ids are
+a table lookup, stable across views and runs), optionally with a principled BSDF whose
+basecolor / roughness / metallic are bitmaps over the UV atlas.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from mi_pipeline import backend
+from mi_pipeline.camera import Camera
+from mi_pipeline.io.images import linear_to_srgb, to_uint8
+from mi_pipeline.scene.mesh import Scene
+
+
+def mesh(scene: Scene, bsdf: Any | None = None) -> Any:
+    """The scene as one ``mi.Mesh`` (uv as given: v = 0 is the top row of a bitmap)."""
+    mi = backend.mitsuba()
+    props = mi.Properties()
+    if bsdf is not None:
+        props["bsdf"] = bsdf
+    has_uv = scene.uv is not None
+    m = mi.Mesh(
+        "scene",
+        len(scene.vertices),
+        len(scene.faces),
+        has_vertex_normals=scene.normals is not None,
+        has_vertex_texcoords=has_uv,
+        props=props,
+    )
+    params = mi.traverse(m)
+    params["vertex_positions"] = mi.Float(scene.vertices.ravel())
+    params["faces"] = mi.UInt32(scene.faces.astype(np.uint32).ravel())
+    if scene.normals is not None:
+        params["vertex_normals"] = mi.Float(scene.normals.ravel())
+    if has_uv:
+        params["vertex_texcoords"] = mi.Float(scene.uv.ravel())
+    params.update()
+    return m
+
+
+def sensor_dict(cam: Camera, spp: int = 1, rfilter: str = "box") -> dict:
+    """A Mitsuba perspective sensor dict for ``cam``."""
+    mi = backend.mitsuba()
+    return {
+        "type": "perspective",
+        "fov": float(cam.fov_x_deg),
+        "fov_axis": "x",
+        "near_clip": 1e-3,
+        "far_clip": 1e4,
+        "to_world": mi.ScalarTransform4f(cam.to_world.tolist()),
+        "sampler": {"type": "independent", "sample_count": int(spp)},
+        "film": {
+            "type": "hdrfilm",
+            "width": int(cam.width),
+            "height": int(cam.height),
+            "rfilter": {"type": rfilter},
+            "pixel_format": "rgb",
+        },
+    }
+
+
+def sensor(cam: Camera, spp: int = 1) -> Any:
+    """A loaded Mitsuba sensor for ``cam``."""
+    return backend.mitsuba().load_dict(sensor_dict(cam, spp))
+
+
+def bitmap_texture(data: np.ndarray, srgb: bool) -> dict:
+    """A Mitsuba bitmap texture dict over an (S, S[, C]) atlas.
+
+    Color data (``srgb``) is passed as 8-bit sRGB so that Mitsuba decodes it to linear
+    (a float bitmap would be taken as linear whatever ``raw`` says, NOTES.md).
+    """
+    mi = backend.mitsuba()
+    a = np.asarray(data, dtype=np.float32)
+    if srgb:
+        bmp = mi.Bitmap(to_uint8(linear_to_srgb(a)), mi.Bitmap.PixelFormat.RGB)
+        return {"type": "bitmap", "bitmap": bmp, "raw": False, "filter_type": "bilinear", "wrap_mode": "clamp"}
+    if a.ndim == 2:
+        a = a[..., None]
+    bmp = mi.Bitmap(np.ascontiguousarray(a), mi.Bitmap.PixelFormat.Y)
+    return {"type": "bitmap", "bitmap": bmp, "raw": True, "filter_type": "bilinear", "wrap_mode": "clamp"}
+
+
+def principled_bsdf(basecolor: np.ndarray, roughness: np.ndarray, metallic: np.ndarray) -> dict:
+    """A principled BSDF dict with atlas textures: basecolor (S,S,3) linear, roughness and metallic (S,S)."""
+    return {
+        "type": "principled",
+        "base_color": bitmap_texture(basecolor, srgb=True),
+        "roughness": bitmap_texture(roughness, srgb=False),
+        "metallic": bitmap_texture(metallic, srgb=False),
+    }
+
+
+def scene(scene: Scene, bsdf: dict | None = None, emitters: dict | None = None, integrator: dict | None = None) -> Any:
+    """A loaded Mitsuba scene holding ``scene``'s mesh, a BSDF, emitters and an integrator."""
+    mi = backend.mitsuba()
+    b = mi.load_dict(bsdf) if bsdf is not None else mi.load_dict({"type": "diffuse"})
+    d: dict[str, Any] = {"type": "scene", "mesh": mesh(scene, b), "integrator": integrator or {"type": "path", "max_depth": 6}}
+    for k, v in (emitters or {}).items():
+        d[k] = v
+    return mi.load_dict(d)

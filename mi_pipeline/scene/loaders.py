@@ -1,0 +1,135 @@
+"""Load scenes from files (OBJ, PLY, GLB/glTF, Mitsuba XML) or shipped names.
+
+Part names come from object / node / material names. Geometry stays in the file's units
+(meters are assumed, Y up, as in glTF) without rescaling. Any reader failure becomes a
+:class:`SceneError` with one line naming the file and the problem.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from mi_pipeline.scene.mesh import Scene, SceneError, category_for, merge_parts
+
+MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
+
+
+def load(spec: str, seed: int = 0) -> Scene:
+    """A shipped scene name (see ``mi-pipeline scene list``) or a scene file path."""
+    from mi_pipeline.scene.procedural import SCENES
+
+    if spec in SCENES:
+        return SCENES[spec](seed)
+    path = Path(spec)
+    if not path.exists():
+        raise SceneError(f"{spec}: no such file, and not a shipped scene ({', '.join(SCENES)})")
+    suffix = path.suffix.lower()
+    if suffix == ".xml":
+        return load_mitsuba_xml(path)
+    if suffix in MESH_SUFFIXES:
+        return load_mesh_file(path)
+    raise SceneError(f"{spec}: unknown scene format '{suffix}' (use one of {', '.join(MESH_SUFFIXES + ('.xml',))})")
+
+
+def _sanitize(name: str, taken: set[str]) -> str:
+    base = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name).strip("_") or "part"
+    out, k = base, 1
+    while out in taken:
+        k += 1
+        out = f"{base}_{k}"
+    return out
+
+
+def load_mesh_file(path: Path) -> Scene:
+    """Load an OBJ / PLY / glTF / GLB file with trimesh, one part per node or object."""
+    import trimesh
+
+    logging.getLogger("trimesh").setLevel(logging.ERROR)
+    try:
+        with np.errstate(all="ignore"):
+            loaded = trimesh.load(str(path), force="scene", process=False)
+    except Exception as e:  # trimesh raises many types on malformed files
+        raise SceneError(f"{path}: cannot read {path.suffix} file: {_reason(e)}") from None
+    pieces = []
+    taken: set[str] = set()
+    try:
+        items = []
+        for node in loaded.graph.nodes_geometry:
+            transform, geom_name = loaded.graph[node]
+            geom = loaded.geometry.get(geom_name)
+            if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
+                continue
+            items.append((node, geom_name, np.asarray(transform, float), geom))
+        for node, geom_name, transform, geom in items:
+            with np.errstate(all="ignore"):
+                    v = np.asarray(geom.vertices, np.float64) @ transform[:3, :3].T + transform[:3, 3]
+            f = np.asarray(geom.faces, np.int64)
+            mat = getattr(getattr(geom.visual, "material", None), "name", None)
+            label = str(node if node != geom_name or not mat else mat)
+            if len(items) == 1 and mat:
+                label = str(mat)
+            n = None
+            if "vertex_normals" in geom._cache or getattr(geom, "_vertex_normals", None) is not None:
+                n = np.asarray(geom.vertex_normals, np.float64) @ transform[:3, :3].T
+            name = _sanitize(label, taken)
+            taken.add(name)
+            pieces.append((name, category_for(name), v, f, n))
+    except Exception as e:
+        raise SceneError(f"{path}: malformed mesh data: {_reason(e)}") from None
+    if not pieces:
+        raise SceneError(f"{path}: the file holds no triangles")
+    if any(p[4] is None for p in pieces):
+        pieces = [(a, b, v, f, None) for a, b, v, f, _ in pieces]
+    try:
+        scene = merge_parts(pieces, name=path.stem)
+    except SceneError as e:
+        raise SceneError(f"{path}: {e}") from None
+    return _with_auto_view(scene)
+
+
+def _reason(e: Exception) -> str:
+    """One line describing a reader exception."""
+    if isinstance(e, (FileNotFoundError, KeyError)):
+        return f"missing referenced file or field {e}"
+    text = str(e).strip().splitlines()
+    return text[0] if text else f"inconsistent data ({type(e).__name__})"
+
+
+def load_mitsuba_xml(path: Path) -> Scene:
+    """Load the meshes of a Mitsuba XML scene; part names are the shapes' ids."""
+    from mi_pipeline import backend
+
+    mi = backend.mitsuba()
+    try:
+        mscene = mi.load_file(str(path))
+    except Exception as e:
+        raise SceneError(f"{path}: cannot load Mitsuba scene: {str(e).splitlines()[0]}") from None
+    pieces = []
+    taken: set[str] = set()
+    for shape in mscene.shapes():
+        if not shape.is_mesh():
+            continue
+        params = mi.traverse(shape)
+        v = np.asarray(params["vertex_positions"]).reshape(-1, 3)
+        f = np.asarray(params["faces"]).reshape(-1, 3).astype(np.int64)
+        name = _sanitize(shape.id() or "shape", taken)
+        taken.add(name)
+        pieces.append((name, category_for(name), v, f, None))
+    if not pieces:
+        raise SceneError(f"{path}: the Mitsuba scene holds no meshes")
+    try:
+        return _with_auto_view(merge_parts(pieces, name=path.stem))
+    except SceneError as e:
+        raise SceneError(f"{path}: {e}") from None
+
+
+def _with_auto_view(scene: Scene) -> Scene:
+    """Give a loaded scene an automatic first view that frames it from outside."""
+    from mi_pipeline.camera import frame_bounds
+
+    lo, hi = scene.bbox
+    scene.first_view, scene.target = frame_bounds(lo, hi)
+    return scene

@@ -1,0 +1,167 @@
+"""The scene data model: one triangle mesh with named parts and one UV atlas."""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from mi_pipeline.camera import Camera
+
+# Part categories understood by material matching and lighting.
+CATEGORIES = ("floor", "wall", "ceiling", "furniture", "soft", "metal_fixture", "object", "appliance")
+
+
+class SceneError(ValueError):
+    """A scene cannot be loaded or is malformed; the message is one line for the user."""
+
+
+@dataclass
+class Scene:
+    """A triangle mesh with parts, in world space (Y up, meters).
+
+    Attributes:
+        vertices: (V, 3) float32 positions, meters.
+        faces: (F, 3) int32 vertex indices, counter-clockwise seen from the front.
+        face_part: (F,) int32 index into ``part_names`` for each face.
+        part_names: unique part names; part id in G-buffers is index + 1 (0 = no surface).
+        part_categories: one of :data:`CATEGORIES` per part.
+        normals: (V, 3) float32 unit shading normals, or None (flat shading).
+        uv: (V, 2) float32 atlas coordinates in [0, 1] (v = 0 is the top image row), or None.
+        first_view: the scene's default first camera, or None.
+        target: (3,) point the first view looks at, or None.
+        name: the scene's name.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    face_part: np.ndarray
+    part_names: list[str]
+    part_categories: list[str]
+    normals: np.ndarray | None = None
+    uv: np.ndarray | None = None
+    first_view: Camera | None = None
+    target: np.ndarray | None = None
+    name: str = "scene"
+    lights: list[dict] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.vertices = np.ascontiguousarray(self.vertices, dtype=np.float32)
+        self.faces = np.ascontiguousarray(self.faces, dtype=np.int32)
+        self.face_part = np.ascontiguousarray(self.face_part, dtype=np.int32)
+        if self.normals is not None:
+            self.normals = np.ascontiguousarray(self.normals, dtype=np.float32)
+        if self.uv is not None:
+            self.uv = np.ascontiguousarray(self.uv, dtype=np.float32)
+        self.validate()
+
+    def validate(self) -> None:
+        """Raise SceneError when the arrays are inconsistent or not finite."""
+        v, f = self.vertices, self.faces
+        if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0:
+            raise SceneError("scene has no vertices")
+        if f.ndim != 2 or f.shape[1] != 3 or len(f) == 0:
+            raise SceneError("scene has no triangles")
+        if not np.all(np.isfinite(v)):
+            raise SceneError(f"scene has {int((~np.isfinite(v)).any(axis=1).sum())} vertices with NaN or infinite coordinates")
+        if f.min() < 0 or f.max() >= len(v):
+            raise SceneError("scene faces index vertices that do not exist")
+        if self.face_part.shape != (len(f),):
+            raise SceneError("scene face_part must have one entry per face")
+        if len(self.part_names) != len(self.part_categories) or len(set(self.part_names)) != len(self.part_names):
+            raise SceneError("scene part names must be unique, one category each")
+        if self.face_part.min() < 0 or self.face_part.max() >= len(self.part_names):
+            raise SceneError("scene face_part indexes parts that do not exist")
+        if not np.any(self.face_areas() > 0):
+            raise SceneError("all triangles of the scene are degenerate (zero area)")
+        for arr, what, k in ((self.normals, "normals", 3), (self.uv, "uv", 2)):
+            if arr is not None and (arr.shape != (len(v), k) or not np.all(np.isfinite(arr))):
+                raise SceneError(f"scene {what} must be finite and per vertex")
+
+    @property
+    def bbox(self) -> tuple[np.ndarray, np.ndarray]:
+        """(min (3,), max (3,)) of the vertices."""
+        return self.vertices.min(axis=0), self.vertices.max(axis=0)
+
+    def geometry_hash(self) -> str:
+        """Hash of positions, faces and part assignment (what the UV atlas depends on)."""
+        h = hashlib.sha256()
+        for a in (self.vertices, self.faces, self.face_part):
+            h.update(np.ascontiguousarray(a).tobytes())
+        return h.hexdigest()[:20]
+
+    def face_normals(self) -> np.ndarray:
+        """(F, 3) unit geometric normals (zero for degenerate faces)."""
+        tri = self.vertices[self.faces]
+        n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        length = np.linalg.norm(n, axis=1, keepdims=True)
+        return np.where(length > 0, n / np.maximum(length, 1e-30), 0.0).astype(np.float32)
+
+    def face_areas(self) -> np.ndarray:
+        """(F,) triangle areas in square meters."""
+        tri = self.vertices[self.faces].astype(np.float64)
+        return 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+
+    def with_uv(self, vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray, vmap: np.ndarray) -> "Scene":
+        """A copy re-indexed by an unwrap: new vertex i copies old vertex ``vmap[i]``."""
+        normals = self.normals[vmap] if self.normals is not None else None
+        return replace(self, vertices=vertices, faces=faces, uv=uv, normals=normals)
+
+    def parts_table(self) -> dict:
+        """The parts.json document: id -> name and category (id 0 is background)."""
+        return {
+            "parts": [
+                {"id": i + 1, "name": n, "category": c}
+                for i, (n, c) in enumerate(zip(self.part_names, self.part_categories))
+            ]
+        }
+
+
+def merge_parts(parts: list[tuple[str, str, np.ndarray, np.ndarray, np.ndarray | None]], name: str = "scene") -> Scene:
+    """Concatenate (part_name, category, vertices, faces, normals) pieces into a Scene.
+
+    Pieces that share a part name are merged into one part.
+    """
+    names: list[str] = []
+    cats: list[str] = []
+    verts, faces, fparts, norms = [], [], [], []
+    offset = 0
+    have_normals = all(p[4] is not None for p in parts)
+    for pname, cat, v, f, n in parts:
+        if pname not in names:
+            names.append(pname)
+            cats.append(cat)
+        verts.append(np.asarray(v, np.float32))
+        faces.append(np.asarray(f, np.int64) + offset)
+        fparts.append(np.full(len(f), names.index(pname), np.int32))
+        if have_normals:
+            norms.append(np.asarray(n, np.float32))
+        offset += len(v)
+    return Scene(
+        vertices=np.concatenate(verts),
+        faces=np.concatenate(faces).astype(np.int32),
+        face_part=np.concatenate(fparts),
+        part_names=names,
+        part_categories=cats,
+        normals=np.concatenate(norms) if have_normals else None,
+        name=name,
+    )
+
+
+def category_for(name: str) -> str:
+    """Guess a part category from a part/object/material name (used by file loaders)."""
+    n = name.lower()
+    table = (
+        ("floor", ("floor", "ground", "parquet")),
+        ("ceiling", ("ceiling", "roof")),
+        ("wall", ("wall", "window", "door")),
+        ("soft", ("bed", "sofa", "couch", "cushion", "pillow", "curtain", "rug", "carpet", "blanket", "towel")),
+        ("metal_fixture", ("faucet", "tap", "handle", "rail", "frame_metal", "knob", "pipe")),
+        ("appliance", ("fridge", "oven", "stove", "microwave", "tv", "washer", "hood")),
+        ("furniture", ("table", "chair", "desk", "cabinet", "shelf", "counter", "wardrobe", "drawer", "stool", "bench", "nightstand", "dresser")),
+    )
+    for cat, words in table:
+        if any(w in n for w in words):
+            return cat
+    return "object"
