@@ -118,6 +118,8 @@ def _lpips_model(weights_path: str):
     import torch
 
     state = torch.load(weights_path, map_location="cpu", weights_only=True)
+    if "features.0.weight" not in state:
+        raise ValueError(f"{weights_path} is not a torchvision AlexNet/VGG16 state dict (no 'features.0.weight')")
     # The first conv tells the backbone apart: AlexNet 11x11, VGG 3x3.
     net = "alex" if state["features.0.weight"].shape[-1] == 11 else "vgg"
     # pnet_rand builds the backbone without downloading; its weights are loaded below.
@@ -161,7 +163,8 @@ def map_metrics(pred: dict[str, np.ndarray], gt: dict[str, np.ndarray], mask: np
 
     basecolor: linear (H, W, 3); made scale-invariant against gt in linear space, then both
     are sRGB-encoded before measuring. roughness, metallic: (H, W) linear, measured as is.
-    lpips is None when unavailable. mask (H, W) bool or None for all pixels.
+    lpips is None when unavailable; it sees gt's values outside the mask, so only masked
+    differences count. mask (H, W) bool or None for all pixels.
     """
     out: dict[str, dict] = {}
     for key in MAP_KEYS:
@@ -171,5 +174,8 @@ def map_metrics(pred: dict[str, np.ndarray], gt: dict[str, np.ndarray], mask: np
         if key == "basecolor":
             p = linear_to_srgb(scale_invariant(p, g, mask))
             g = linear_to_srgb(g)
-        out[key] = {"psnr": psnr(p, g, mask), "ssim": ssim(p, g, mask), "lpips": lpips_distance(p, g)}
+        # Outside the mask LPIPS sees gt in both images, so those pixels add no distance.
+        m = None if mask is None else np.asarray(mask, bool).reshape(p.shape[:2] + (1,) * (p.ndim - 2))
+        p_in_mask = p if m is None else np.where(m, p, g)
+        out[key] = {"psnr": psnr(p, g, mask), "ssim": ssim(p, g, mask), "lpips": lpips_distance(p_in_mask, g)}
     return out
