@@ -1,0 +1,1 @@
+"""Texture atlas baking: texel rasterization, visibility, masked photo blending, gutter fill."""

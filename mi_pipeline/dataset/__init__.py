@@ -1,0 +1,1 @@
+"""Ground-truth dataset generation and the torch Dataset."""

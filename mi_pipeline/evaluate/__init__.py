@@ -1,0 +1,1 @@
+"""Evaluation: metrics, flicker, benchmark tables, the HTML report."""

@@ -1,0 +1,1 @@
+"""View generation: the generator protocol, render / images / diffusers backends, inpainting, the progressive loop."""
