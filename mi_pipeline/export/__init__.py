@@ -6,9 +6,9 @@ from mi_pipeline.export.mitsuba_xml import (
     constant_emitter_xml,
     envmap_emitter_xml,
     write_mitsuba_xml,
-    write_ply,
 )
 from mi_pipeline.export.obj import write_obj
+from mi_pipeline.io.ply import write_ply
 
 __all__ = [
     "basecolor_png",

@@ -12,38 +12,6 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from mi_pipeline.export.common import check_mesh
-
-
-def write_ply(
-    path: str | Path, vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray, normals: np.ndarray | None = None
-) -> None:
-    """Write a binary little-endian PLY with vertex properties x y z nx ny nz u v.
-
-    vertices (V, 3) world meters, faces (F, 3), uv (V, 2) with v = 0 the top image row
-    (stored as is), normals (V, 3) or None (area-weighted normals are computed).
-    """
-    v, f, t, n = check_mesh(vertices, faces, uv, normals)
-    vert = np.empty(len(v), dtype=[(k, "<f4") for k in ("x", "y", "z", "nx", "ny", "nz", "u", "v")])
-    for i, k in enumerate(("x", "y", "z")):
-        vert[k] = v[:, i]
-    for i, k in enumerate(("nx", "ny", "nz")):
-        vert[k] = n[:, i]
-    vert["u"], vert["v"] = t[:, 0], t[:, 1]
-    # Each face is a list: a uint8 count (3) followed by three int32 indices.
-    face = np.empty(len(f), dtype=[("n", "u1"), ("i", "<i4", (3,))])
-    face["n"] = 3
-    face["i"] = f
-    header = (
-        "ply\nformat binary_little_endian 1.0\ncomment mi_pipeline\n"
-        f"element vertex {len(v)}\n"
-        + "".join(f"property float {k}\n" for k in vert.dtype.names)
-        + f"element face {len(f)}\nproperty list uchar int vertex_indices\nend_header\n"
-    )
-    with open(path, "wb") as fh:
-        fh.write(header.encode("ascii"))
-        fh.write(vert.tobytes())
-        fh.write(face.tobytes())
 
 
 def constant_emitter_xml(radiance: float = 1.0) -> str:

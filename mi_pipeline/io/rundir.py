@@ -98,6 +98,7 @@ class RunDir:
         ``key`` and ``config``. On any exception the temporary folder is deleted, RUN and
         run.json are untouched, and the exception propagates.
         """
+        created = not self.root.exists()
         self.root.mkdir(parents=True, exist_ok=True)
         tmp = self.root / f".tmp-{stage}"
         shutil.rmtree(tmp, ignore_errors=True)
@@ -107,6 +108,9 @@ class RunDir:
             yield tmp
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
+            # A run directory this stage created is removed again, so bad input leaves nothing.
+            if created and not any(self.root.iterdir()):
+                self.root.rmdir()
             raise
         for src in sorted(p for p in tmp.rglob("*") if p.is_file()):
             dst = self.root / src.relative_to(tmp)
