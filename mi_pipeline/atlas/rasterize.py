@@ -106,6 +106,18 @@ def rasterize(scene: Scene, size: int) -> TexelMap:
         face[idx] = f2
         tri_uv = scene.uv[scene.faces[f2]].astype(np.float64)
         bary[idx] = _barycentric(np.stack([u[idx], v[idx]], axis=1).astype(np.float64), tri_uv)
+    # Triangles thinner than a texel may still own no texel: give each its centroid's texel.
+    owned = np.zeros(len(scene.faces), bool)
+    owned[face[face >= 0]] = True
+    lonely = np.flatnonzero(~owned)
+    if lonely.size:
+        cen = scene.uv[scene.faces[lonely]].mean(axis=1)
+        ij = np.clip(np.floor(cen * size).astype(np.int64), 0, size - 1)
+        idx = ij[:, 1] * size + ij[:, 0]
+        free = face[idx] < 0
+        idx, lonely = idx[free], lonely[free]
+        face[idx] = lonely
+        bary[idx] = _barycentric(np.stack([u[idx], v[idx]], axis=1).astype(np.float64), scene.uv[scene.faces[lonely]].astype(np.float64))
     inside = face >= 0
     f = np.where(inside, face, 0)
     tri = scene.faces[f]

@@ -108,22 +108,26 @@ def render_gbuffers(mi_scene: Any, scene: Scene, cam: Camera) -> GBuffers:
 
 
 def contours(
-    depth: np.ndarray, normal: np.ndarray, part: np.ndarray, depth_rel: float = 0.04, normal_deg: float = 35.0
+    depth: np.ndarray, normal: np.ndarray, part: np.ndarray, depth_rel: float = 0.02, normal_deg: float = 35.0
 ) -> np.ndarray:
     """One-pixel line art from depth jumps, normal creases and part boundaries.
 
-    An edge between two neighbouring pixels is drawn on the nearer one (the occluding
+    Depth jumps are found on inverse depth, which is affine across the image for a plane:
+    a step between two pixels counts when it exceeds ``depth_rel`` of the inverse depth
+    and three times the smaller of the neighbouring steps, so receding planes seen at
+    grazing angles draw no lines. An edge is drawn on the nearer pixel (the occluding
     side), so silhouettes hug the foreground object like ControlNet lineart input.
 
     Args:
         depth: (H, W) z depth, 0 = background. normal: (H, W, 3) unit normals.
-        part: (H, W) part ids. depth_rel: relative z jump that counts as a discontinuity.
+        part: (H, W) part ids. depth_rel: relative inverse-depth step of a discontinuity.
         normal_deg: angle between normals that counts as a crease.
     Returns:
         (H, W) float32, 1 on lines, 0 elsewhere.
     """
     lines = np.zeros(depth.shape, bool)
     cos_t = np.cos(np.radians(normal_deg))
+    inv = np.where(depth > 0, 1.0 / np.maximum(depth, 1e-12), 0.0)
     for axis in (0, 1):
         a = [slice(None)] * 2
         b = [slice(None)] * 2
@@ -132,7 +136,13 @@ def contours(
         za, zb = depth[a], depth[b]
         cover_a, cover_b = za > 0, zb > 0
         both = cover_a & cover_b
-        jump = both & (np.abs(za - zb) > depth_rel * np.minimum(za, zb))
+        step = np.abs(np.diff(inv, axis=axis))
+        pad = [(0, 0), (0, 0)]
+        pad[axis] = (1, 1)
+        sp = np.pad(step, pad, mode="edge")
+        n = step.shape[axis]
+        prev, nxt = np.take(sp, range(0, n), axis=axis), np.take(sp, range(2, n + 2), axis=axis)
+        jump = both & (step > depth_rel * np.maximum(inv[a], inv[b])) & (step > 3.0 * np.minimum(prev, nxt))
         crease = both & (np.sum(normal[a] * normal[b], axis=-1) < cos_t)
         boundary = (part[a] != part[b]) | (cover_a != cover_b)
         edge = jump | crease | boundary

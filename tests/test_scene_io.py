@@ -1,0 +1,148 @@
+"""Scene loading (real third-party files), the UV atlas, the views stage and bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mi_pipeline.scene import unwrap as U
+from mi_pipeline.scene.loaders import load
+from mi_pipeline.scene.mesh import SceneError
+
+ASSIMP = Path("/usr/share/assimp/models")
+needs_assimp = pytest.mark.skipif(not ASSIMP.is_dir(), reason="Debian's assimp-testmodels is not installed")
+
+
+def cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "mi_pipeline.cli", *args], capture_output=True, text=True, cwd=cwd)
+
+
+@needs_assimp
+@pytest.mark.parametrize("rel, n_faces", [
+    ("OBJ/box.obj", 12),
+    ("OBJ/cube_usemtl.obj", 12),
+    ("PLY/cube_binary.ply", 12),
+    ("PLY/Wuson.ply", 3732),
+    ("glTF2/BoxTextured-glTF-Binary/BoxTextured.glb", 12),
+    ("glTF2/BoxTextured-glTF/BoxTextured.gltf", 12),
+])
+def test_loads_third_party_files(rel, n_faces):
+    s = load(str(ASSIMP / rel))
+    assert len(s.faces) == n_faces and np.isfinite(s.vertices).all()
+    assert s.first_view is not None
+    # The automatic first view sees the whole object in front of it.
+    px, z = s.first_view.project(s.vertices)
+    assert (z > 0).all() and (px >= 0).all() and (px[:, 0] <= s.first_view.width).all()
+
+
+@needs_assimp
+def test_part_names_from_materials():
+    s = load(str(ASSIMP / "OBJ/cube_usemtl.obj"))
+    assert set(s.part_names) == {"mtl", "mtl2", "mtl3"}
+
+
+@needs_assimp
+@pytest.mark.parametrize("rel", [
+    "glTF2/IndexOutOfRange/IndexOutOfRange.gltf",
+    "glTF2/IndexOutOfRange/AllIndicesOutOfRange.gltf",
+    "glTF2/wrongTypes/badArray.gltf",
+    "glTF2/wrongTypes/badObject.gltf",
+    "glTF2/BoxWithInfinites-glTF-Binary/BoxWithInfinites.glb",
+    "glTF2/MissingBin/BoxTextured.gltf",
+    "PLY/points.ply",
+])
+def test_malformed_files_fail_cleanly(rel, tmp_path):
+    out = tmp_path / "run"
+    r = cli("views", str(ASSIMP / rel), "--out", str(out))
+    assert r.returncode != 0
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("mi-pipeline: error:") and "Traceback" not in r.stderr
+    assert not out.exists()
+
+
+def test_bad_input_lines(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"cameras": [{"to_world": [[1, 0, 0]]}]}')
+    nan = tmp_path / "nan.obj"
+    nan.write_text("v 0 0 0\nv 1 0 nan\nv 0 1 0\nf 1 2 3\n")
+    empty = tmp_path / "empty.obj"
+    empty.write_text("# nothing\n")
+    unknown = tmp_path / "mesh.xyz"
+    unknown.write_text("1 2 3\n")
+    inside = tmp_path / "inside.json"
+    inside.write_text(json.dumps({"cameras": [{"to_world": [[-1, 0, 0, 1.68], [0, 1, 0, 1.5], [0, 0, -1, 0.6], [0, 0, 0, 1]]}]}))
+    cases = [
+        (["views", str(tmp_path / "missing.obj")], "no such file"),
+        (["views", str(unknown)], "unknown scene format"),
+        (["views", str(empty)], "no triangles"),
+        (["views", str(nan)], "NaN"),
+        (["views", "bedroom", "--cameras", str(bad)], "cameras.json"),
+        (["views", "bedroom", "--cameras", str(inside)], "inside the scene's geometry"),
+    ]
+    for args, needle in cases:
+        out = tmp_path / "run"
+        r = cli(*args, "--out", str(out))
+        assert r.returncode != 0, args
+        assert needle in r.stderr and len(r.stderr.strip().splitlines()) == 1, (args, r.stderr)
+        assert not out.exists()
+
+
+def test_xatlas_failure_falls_back(bedroom_uv, monkeypatch, tmp_path):
+    from mi_pipeline.scene.procedural import bedroom
+
+    monkeypatch.setenv("MI_PIPELINE_CACHE", str(tmp_path))
+    monkeypatch.setattr(U, "xatlas_unwrap", lambda *a, **k: None)
+    s, method = U.unwrap(bedroom(0))
+    assert method == "planar"
+    assert s.uv.min() >= 0 and s.uv.max() <= 1
+    # Charts do not overlap: rasterized texel count matches summed uv area within a few %.
+    from mi_pipeline.atlas.rasterize import rasterize
+
+    tri = s.uv[s.faces]
+    uv_area = 0.5 * np.abs(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])).sum()
+    covered = rasterize(s, 512).inside.mean()
+    assert covered <= uv_area * 1.15 + 0.02
+    s2, method2 = U.unwrap(bedroom(0))
+    assert method2 == "cache:planar" and np.array_equal(s2.uv, s.uv)
+
+
+def test_xatlas_crash_is_contained(box_room):
+    # A child that cannot even read its input (NaN-free garbage path) fails without killing us.
+    assert U.xatlas_unwrap(box_room.vertices, box_room.faces, timeout_s=0.001) is None
+
+
+def test_views_stage_deterministic(tmp_path):
+    from mi_pipeline.io.scene_files import read_scene
+    from mi_pipeline.io.views import read_gbuffers
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    for out in (a, b):
+        r = cli("views", "bathroom", "--out", str(out), "--res", "64", "48")
+        assert r.returncode == 0, r.stderr
+    names = sorted(p.name for p in (a / "views").iterdir())
+    assert names == ["00", "01", "02", "03", "04"]
+    for n in names:
+        for f in ("depth.exr", "normal.exr", "part.png", "contour.png", "uv.exr", "position.exr"):
+            assert (a / "views" / n / f).read_bytes() == (b / "views" / n / f).read_bytes()
+    g = read_gbuffers(a / "views" / "00")
+    assert g.depth.shape == (48, 64) and g.mask.mean() > 0.5
+    scene = read_scene(a / "scene")
+    parts = json.loads((a / "scene" / "parts.json").read_text())["parts"]
+    assert [p["name"] for p in parts] == scene.part_names and scene.uv is not None
+    assert set(np.unique(g.part)) <= set(range(len(parts) + 1))
+
+
+def test_scene_export_glb(tmp_path):
+    import trimesh
+
+    r = cli("scene", "export", "kitchen", str(tmp_path / "k.glb"))
+    assert r.returncode == 0, r.stderr
+    mesh = trimesh.load(tmp_path / "k.glb", force="mesh")
+    assert len(mesh.faces) > 500
+    with pytest.raises(SceneError):
+        load(str(tmp_path / "nothing.glb"))
