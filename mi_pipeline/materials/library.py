@@ -145,7 +145,7 @@ _MATERIALS: list[Material] = [
     _m("travertine", "stone", "travertine limestone beige cream sandstone stone",
        [_s(180, 160, 130), _s(215, 198, 170), _s(232, 220, 198)], (0.4, 0.7), 0.3, "concrete", pores=0.8),
     # Tiles: scale = tile width.
-    _m("tile_white", "tile", "tile tiles tiled white ceramic bathroom kitchen glossy square",
+    _m("tile_white", "tile", "tile tiles tiled white ceramic glossy square",
        [_s(170, 168, 160), _s(238, 238, 235), _s(225, 225, 222)], (0.08, 0.6), 0.2, "tiles", grout=0.025),
     _m("tile_subway", "tile", "tile tiles tiled subway metro white glossy backsplash",
        [_s(90, 90, 90), _s(240, 240, 238), _s(228, 230, 228)], (0.08, 0.6), 0.15, "tiles",
@@ -155,7 +155,7 @@ _MATERIALS: list[Material] = [
     _m("tile_terracotta", "tile", "tile tiles tiled terracotta clay cotto quarry orange red rustic",
        [_s(150, 140, 125), _s(165, 80, 50), _s(200, 110, 70)], (0.5, 0.9), 0.3, "tiles",
        vary=0.9, surface=0.15),
-    _m("tile_mosaic", "tile", "tile tiles tiled mosaic pool small blue",
+    _m("tile_mosaic", "tile", "tile tiles tiled mosaic pool blue",
        [_s(200, 200, 195), _s(40, 90, 150), _s(70, 140, 190), _s(150, 200, 220), _s(230, 240, 240)],
        (0.1, 0.7), 0.025, "tiles", grout=0.06, pick=1.0, ncolors=5.0),
     # Fabrics: scale = thread / tuft size; large-scale drift keeps them varied at room scale.
@@ -170,10 +170,10 @@ _MATERIALS: list[Material] = [
     _m("wool", "fabric", "wool felt knit blanket throw grey gray fabric",
        [_s(95, 95, 98), _s(140, 140, 142), _s(175, 175, 176)], (0.85, 1.0), 0.004, "pile", patch=0.05),
     # Carpets.
-    _m("carpet", "carpet", "carpet carpeted rug grey gray soft",
+    _m("carpet", "carpet", "carpet carpeted rug grey gray",
        [_s(80, 78, 75), _s(120, 118, 112), _s(150, 148, 140)], (0.85, 1.0), 0.003, "pile",
        patch=0.02, amp=0.6),
-    _m("carpet_beige", "carpet", "carpet carpeted rug beige cream wool soft",
+    _m("carpet_beige", "carpet", "carpet carpeted rug beige cream wool",
        [_s(150, 130, 100), _s(190, 170, 140), _s(215, 200, 175)], (0.85, 1.0), 0.003, "pile",
        patch=0.02, amp=0.6),
     # Concrete.

@@ -1,0 +1,227 @@
+"""Text prompt -> material assignment per scene part.
+
+The prompt is split into clauses (at , ; . and the words and / with / but). In each clause
+we find material words (library names, tags, categories), colour / brightness / size
+words, style words, and targets: part names (singular or plural, with synonyms such as
+couch = sofa) or generic words for part categories ("floor", "walls", "furniture").
+A clause with targets applies to them (part-name matches override category matches, later
+clauses override earlier ones); a clause without targets is a general hint applied where
+the material is typical for the part category. Parts left without a material get a seeded,
+coherent style: one draw per part category (so all furniture shares one wood), biased by
+style words ("rustic", "modern", ...), and a seeded accent palette for soft furnishings.
+"""
+
+from __future__ import annotations
+
+import re
+import zlib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import vocab
+from .library import LIBRARY, material_stats
+
+RGB = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Assignment:
+    """A part's material: a library name, a linear-RGB basecolor multiplier and a pattern
+    scale multiplier (both passed on to `Material.evaluate`)."""
+
+    material: str
+    tint: RGB = (1.0, 1.0, 1.0)
+    scale: float = 1.0
+
+
+def _words(text: str) -> list[str]:
+    return [vocab.singular(w) for w in re.findall(r"[a-z]+", text.lower())]
+
+
+# Words describing each material: name tokens, tags and category, all singular.
+_MATERIAL_WORDS: dict[str, frozenset[str]] = {
+    name: frozenset(vocab.singular(w) for w in (*name.split("_"), *m.tags, m.category))
+    for name, m in LIBRARY.items()
+}
+_DESCRIPTIVE = vocab.WEAK_WORDS | set(vocab.COLORS) | set(vocab.BRIGHTNESS)
+# "terracotta" is both a colour and a material; it may select a material.
+_STRONG = frozenset(w for ws in _MATERIAL_WORDS.values() for w in ws) - _DESCRIPTIVE | {"terracotta"}
+
+
+@dataclass
+class _Clause:
+    index: int
+    words: list[str]
+    strong: set[str] = field(default_factory=set)
+    colors: list[str] = field(default_factory=list)
+    brightness: list[str] = field(default_factory=list)
+    scale: float | None = None
+    styles: list[str] = field(default_factory=list)
+
+    @property
+    def empty(self) -> bool:
+        return not (self.strong or self.colors)
+
+
+def _parse(prompt: str) -> list[_Clause]:
+    """Split into clauses; a fragment holding only colours ("black and white ...") joins the next."""
+    fragments = re.split(r"[,;.\n]|\band\b|\bwith\b|\bbut\b|\bplus\b", prompt.lower())
+    clauses: list[_Clause] = []
+    carry: list[str] = []
+    for frag in fragments:
+        words = carry + _words(frag)
+        carry = []
+        if words and all(w in vocab.COLORS for w in words):
+            carry = words
+            continue
+        c = _Clause(len(clauses), words)
+        for w in words:
+            if w in _STRONG:
+                c.strong.add(w)
+            if w in vocab.COLORS:
+                c.colors.append(w)
+            if w in vocab.BRIGHTNESS:
+                c.brightness.append(w)
+            if w in vocab.SCALES:
+                c.scale = vocab.SCALES[w]
+            if w in vocab.STYLES:
+                c.styles.append(w)
+        clauses.append(c)
+    if carry:
+        clauses.append(_Clause(len(clauses), carry, colors=carry))
+    return clauses
+
+
+def _resolve(clause: _Clause, part_category: str | None) -> str | None:
+    """Best library material for a clause's words, with tie-breaks by how typical each
+    candidate is for the part category; None when no material word is present."""
+    best, best_score = None, 0.0
+    suited = vocab.SUITED.get(part_category, ()) if part_category else ()
+    descriptive = set(clause.colors) | set(clause.brightness) | (set(clause.words) & vocab.WEAK_WORDS)
+    for name, words in _MATERIAL_WORDS.items():
+        hits = len(clause.strong & words)
+        if not hits:
+            continue
+        score = 2.0 * hits + 0.5 * len(descriptive & words)
+        if name in suited:
+            score += 0.1 + 0.2 * (1.0 - suited.index(name) / len(suited))
+        if score > best_score:
+            best, best_score = name, score
+    return best
+
+
+def _categories_of(materials: tuple[str, ...]) -> set[str]:
+    return {LIBRARY[m].category for m in materials}
+
+
+def _part_tokens(name: str) -> set[str]:
+    return set(_words(name.replace("_", " ")))
+
+
+def _targets(clause: _Clause, parts: list[tuple[str, str]]) -> tuple[list[int], list[int]]:
+    """Indices of parts named by the clause, and of parts whose category it names."""
+    wanted = set(clause.words)
+    for group in vocab.NAME_SYNONYMS:
+        if wanted & group:
+            wanted |= group
+    by_name = [i for i, (n, _) in enumerate(parts) if _part_tokens(n) & wanted]
+    cats = {c for w in clause.words for c in vocab.TARGET_CATEGORIES.get(w, ())}
+    by_cat = [i for i, (_, c) in enumerate(parts) if c in cats and i not in by_name]
+    return by_name, by_cat
+
+
+def _tint(material: str, color: str | None, brightness: list[str]) -> RGB:
+    """Linear multiplier taking the material's mean basecolor to the named colour, times
+    brightness words; identity where the material already is that colour."""
+    words = _MATERIAL_WORDS[material]
+    tint = np.ones(3)
+    if color is not None and color not in words:
+        mean, _ = material_stats(LIBRARY[material])
+        tint = np.asarray(vocab.COLORS[color]) / np.maximum(mean, 1e-3)
+    for b in brightness:
+        if b not in words:
+            tint = tint * vocab.BRIGHTNESS[b]
+    return tuple(float(v) for v in np.clip(tint, 0.02, 5.0))
+
+
+def _default_style(seed: int, styles: list[str]) -> tuple[dict[str, str], tuple[str, ...]]:
+    """Seeded per-category material picks and an accent palette (one draw per category, in
+    a fixed order, so a part's pick never depends on which other parts exist)."""
+    rng = np.random.default_rng(seed)
+    palette = vocab.PALETTES[int(rng.integers(len(vocab.PALETTES)))]
+    liked = frozenset().union(*(vocab.STYLES[s] for s in styles)) if styles else frozenset()
+    picks = {}
+    for cat in vocab.PART_CATEGORIES:
+        # Liked typical picks first, then liked among the most suited, else the defaults.
+        options = ([m for m in vocab.DEFAULTS[cat] if m in liked]
+                   or [m for m in vocab.SUITED[cat][:8] if m in liked] or list(vocab.DEFAULTS[cat]))
+        picks[cat] = options[int(rng.integers(len(options)))]
+    return picks, palette
+
+
+def assign(prompt: str, parts: list[tuple[str, str]], seed: int = 0) -> dict[str, Assignment]:
+    """Assign a library material, tint and scale to every part from a text prompt.
+
+    parts: (part_name, part_category) pairs, categories from PART_CATEGORIES. Returns
+    {part_name: Assignment}; deterministic for a given prompt, parts and seed.
+    """
+    vocab.check_parts(parts)
+    clauses = _parse(prompt or "")
+    # Updates: (priority, clause index, part index, material or None, clause).
+    updates: list[tuple[int, int, int, str | None, _Clause]] = []
+    for c in clauses:
+        if c.empty:
+            continue
+        by_name, by_cat = _targets(c, parts)
+        if by_name or by_cat:
+            material = _resolve(c, None)
+            if material is not None and len(by_name) > 1:
+                # A name shared by several parts (bed frame, bed cover): keep those the
+                # material suits, if any.
+                cat = LIBRARY[material].category
+                fit = [i for i in by_name if cat in _categories_of(vocab.SUITED[parts[i][1]])]
+                by_name = fit or by_name
+            for prio, idx in ((3, by_name), (2, by_cat)):
+                for i in idx:
+                    m = _resolve(c, parts[i][1]) if material is not None else None
+                    updates.append((prio, c.index, i, m, c))
+            continue
+        # A general hint: only where the material is typical for the part category.
+        for i, (_, cat) in enumerate(parts):
+            m = _resolve(c, cat)
+            if m is not None and LIBRARY[m].category in _categories_of(vocab.DEFAULTS[cat]):
+                updates.append((1, c.index, i, m, c))
+            elif m is None and not c.strong and cat in ("wall", "soft", "object"):
+                updates.append((1, c.index, i, None, c))
+
+    state: list[dict] = [{"material": None, "color": None, "brightness": [], "scale": 1.0} for _ in parts]
+    for _, _, i, m, c in sorted(updates, key=lambda u: (u[0], u[1])):
+        s = state[i]
+        if m is not None:
+            s["material"] = m
+        if c.colors:
+            s["color"] = c.colors[0]
+        if c.brightness:
+            s["brightness"] = c.brightness
+        if c.scale is not None:
+            s["scale"] = c.scale
+
+    styles = [w for c in clauses for w in c.styles]
+    picks, palette = _default_style(seed, styles)
+    soft_rank = 0
+    out: dict[str, Assignment] = {}
+    for (name, cat), s in zip(parts, state):
+        material, color = s["material"], s["color"]
+        if material is None:
+            if cat == "object":
+                # Objects vary per part, seeded by the part's name.
+                rng = np.random.default_rng([seed, zlib.crc32(name.encode())])
+                material = vocab.DEFAULTS["object"][int(rng.integers(len(vocab.DEFAULTS["object"])))]
+            else:
+                material = picks[cat]
+            if cat == "soft" and color is None:
+                color = palette[soft_rank % len(palette)]
+                soft_rank += 1
+        out[name] = Assignment(material, _tint(material, color, s["brightness"]), s["scale"])
+    return out
