@@ -96,44 +96,46 @@ def gradient_noise(points: np.ndarray, seed: int = 0) -> np.ndarray:
     cell, frac = _split(points)
     hs = _corner_hashes(cell, seed)
     fx, fy, fz = frac
+    # Offsets from the low and high corner along each axis.
+    ox, oy, oz = (fx, fx - 1.0), (fy, fy - 1.0), (fz, fz - 1.0)
     dots = []
     for i, h in enumerate(hs):
         k = (h & np.uint32(15)).astype(np.intp)
         # Dot of the corner gradient with the offset from that corner.
-        dots.append(_GX.take(k) * (fx - (i & 1)) + _GY.take(k) * (fy - ((i >> 1) & 1)) + _GZ.take(k) * (fz - (i >> 2)))
+        dots.append(_GX.take(k) * ox[i & 1] + _GY.take(k) * oy[(i >> 1) & 1] + _GZ.take(k) * oz[i >> 2])
     return _trilerp(dots, _fade(fx), _fade(fy), _fade(fz))
 
 
-def fbm(points: np.ndarray, octaves: int = 5, lacunarity: float = 2.0, gain: float = 0.5,
-        seed: int = 0) -> np.ndarray:
-    """Fractal Brownian motion of gradient noise, normalized by total amplitude: (N,) in [-1, 1]."""
+def _octaves(points: np.ndarray, octaves: int, lacunarity: float, gain: float, seed: int,
+             ridged: bool) -> np.ndarray:
+    """Amplitude-normalized sum of gradient-noise octaves (of |noise| when ridged)."""
     p = np.asarray(points, dtype=np.float32)
     total = np.zeros(len(p), dtype=np.float32)
     amp, freq, norm = 1.0, 1.0, 0.0
     for o in range(octaves):
         # A fixed per-octave shift keeps lattice zeros of different octaves from aligning.
-        total += np.float32(amp) * gradient_noise(p * np.float32(freq) + np.float32(17.31 * o), seed + 7919 * o)
+        n = gradient_noise(p * np.float32(freq) + np.float32(17.31 * o), seed + 7919 * o)
+        total += np.float32(amp) * (np.abs(n) if ridged else n)
         norm += amp
         amp *= gain
         freq *= lacunarity
     return total / np.float32(norm)
 
 
+def fbm(points: np.ndarray, octaves: int = 5, lacunarity: float = 2.0, gain: float = 0.5,
+        seed: int = 0) -> np.ndarray:
+    """Fractal Brownian motion of gradient noise, normalized by total amplitude: (N,) in [-1, 1]."""
+    return _octaves(points, octaves, lacunarity, gain, seed, ridged=False)
+
+
 def turbulence(points: np.ndarray, octaves: int = 5, lacunarity: float = 2.0, gain: float = 0.5,
                seed: int = 0) -> np.ndarray:
     """Sum of |gradient noise| over octaves, normalized: (N,) in [0, 1], ridged features."""
-    p = np.asarray(points, dtype=np.float32)
-    total = np.zeros(len(p), dtype=np.float32)
-    amp, freq, norm = 1.0, 1.0, 0.0
-    for o in range(octaves):
-        total += np.float32(amp) * np.abs(gradient_noise(p * np.float32(freq) + np.float32(17.31 * o), seed + 7919 * o))
-        norm += amp
-        amp *= gain
-        freq *= lacunarity
-    return np.clip(total / np.float32(norm), 0.0, 1.0)
+    return np.clip(_octaves(points, octaves, lacunarity, gain, seed, ridged=True), 0.0, 1.0)
 
 
-def worley(points: np.ndarray, seed: int = 0, jitter: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def worley(points: np.ndarray, seed: int = 0,
+           jitter: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cellular noise with one feature point per unit cell.
 
     Returns (f1, f2, cell_id): the distances (N,) float32 to the nearest and second-nearest

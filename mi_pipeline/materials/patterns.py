@@ -212,7 +212,8 @@ def brushed(p: np.ndarray, n: np.ndarray, seed: int, opt: dict) -> Fields:
     """Brushed metal: fine streaks along the in-plane u axis, faint smudges."""
     u, v, w = planar(p, n)
     q = np.stack([u * 0.5, v * 80.0, w * 80.0], axis=1).astype(np.float32)
-    streak = noise.value_noise(q, seed) * 0.6 + noise.value_noise(q * np.float32([2.0, 3.1, 3.1]), seed + 1) * 0.4
+    fine = noise.value_noise(q * np.float32([2.0, 3.1, 3.1]), seed + 1)
+    streak = 0.6 * noise.value_noise(q, seed) + 0.4 * fine
     smudge = noise.fbm(p, octaves=3, seed=seed + 2)
     t = 0.5 + 0.35 * streak + 0.4 * smudge
     return _unit(t), _unit(0.5 + 0.4 * streak + 0.3 * smudge)

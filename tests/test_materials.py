@@ -1,0 +1,267 @@
+"""Tests of mi_pipeline.materials: noise, the material library, prompt and image matching."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from mi_pipeline.materials import (
+    CATEGORIES, LIBRARY, PART_CATEGORIES, Assignment, Material, assign, assign_from_image,
+    constant_material, fbm, get, gradient_noise, material_stats, turbulence, value_noise, worley,
+)
+
+LISTED = ("wood", "stone", "tile", "fabric", "carpet", "concrete", "plaster", "metal", "plastic",
+          "ceramic", "leather", "paper")
+LUM = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
+
+
+def _probe(n: int = 6000, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Points spread over a 1 m cube with random axis-aligned and oblique unit normals."""
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(0.0, 1.0, (n, 3)).astype(np.float32)
+    nrm = rng.normal(size=(n, 3)).astype(np.float32)
+    nrm[: n // 2] = np.eye(3, dtype=np.float32)[rng.integers(0, 3, n // 2)]
+    return pts, nrm / np.linalg.norm(nrm, axis=1, keepdims=True)
+
+
+@pytest.fixture(scope="module")
+def probe() -> tuple[np.ndarray, np.ndarray]:
+    return _probe()
+
+
+@pytest.fixture(scope="module")
+def evaluated(probe) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    return {name: m.evaluate(*probe, seed=0) for name, m in LIBRARY.items()}
+
+
+class TestNoise:
+    pts = np.random.default_rng(1).uniform(-20, 20, (20000, 3)).astype(np.float32)
+
+    @pytest.mark.parametrize("fn", [value_noise, gradient_noise, fbm, turbulence])
+    def test_shape_range_determinism(self, fn):
+        a = fn(self.pts, seed=3)
+        assert a.shape == (len(self.pts),) and a.dtype == np.float32
+        assert np.all(np.isfinite(a)) and np.all(np.abs(a) <= 1.0 + 1e-5)
+        assert a.std() > 0.05
+        np.testing.assert_array_equal(a, fn(self.pts, seed=3))
+        assert np.mean(np.abs(a - fn(self.pts, seed=4))) > 0.02
+
+    def test_gradient_noise_zero_on_lattice(self):
+        lattice = np.random.default_rng(0).integers(-50, 50, (500, 3)).astype(np.float32)
+        np.testing.assert_allclose(gradient_noise(lattice, seed=7), 0.0, atol=1e-6)
+
+    def test_noise_is_continuous(self):
+        eps = np.float32(1e-3)
+        d = np.abs(fbm(self.pts + eps, seed=1) - fbm(self.pts, seed=1))
+        assert d.max() < 0.05
+
+    def test_turbulence_nonnegative(self):
+        assert turbulence(self.pts).min() >= 0.0
+
+    def test_worley(self):
+        f1, f2, ids = worley(self.pts, seed=2)
+        assert f1.shape == f2.shape == ids.shape == (len(self.pts),)
+        assert np.all(f1 <= f2 + 1e-6) and np.all(f1 >= 0.0)
+        # With one feature per unit cell, nothing is farther than the cell diagonal.
+        assert f1.max() < np.sqrt(3.0) + 1e-5
+        # Cell ids are per-cell hashes: many distinct cells over a 40 m cube.
+        assert len(np.unique(ids)) > 1000
+
+    def test_fbm_speed_1m_points(self):
+        pts = np.random.default_rng(0).uniform(-10, 10, (1_000_000, 3)).astype(np.float32)
+        t = time.perf_counter()
+        fbm(pts, octaves=5)
+        dt = time.perf_counter() - t
+        print(f"fbm, 5 octaves, 1M points: {dt:.2f} s")
+        assert dt < 10.0
+
+
+class TestLibrary:
+    def test_size_names_categories(self):
+        assert len(LIBRARY) >= 30
+        assert all(name == m.name for name, m in LIBRARY.items())
+        cats = {m.category for m in LIBRARY.values()}
+        assert set(LISTED) <= cats <= set(CATEGORIES)
+        for m in LIBRARY.values():
+            assert m.tags and m.scale > 0 and 0 <= m.roughness[0] <= m.roughness[1] <= 1
+
+    def test_outputs_valid(self, probe, evaluated):
+        n = len(probe[0])
+        for name, (base, rough, metal) in evaluated.items():
+            m = LIBRARY[name]
+            assert base.shape == (n, 3) and rough.shape == (n,) and metal.shape == (n,), name
+            assert base.dtype == rough.dtype == metal.dtype == np.float32, name
+            for a in (base, rough, metal):
+                assert np.all(np.isfinite(a)) and a.min() >= 0.0 and a.max() <= 1.0, name
+            lo, hi = m.roughness
+            assert rough.min() >= lo - 1e-6 and rough.max() <= hi + 1e-6, name
+
+    def test_physical_plausibility(self, evaluated):
+        for name, (base, rough, metal) in evaluated.items():
+            m = LIBRARY[name]
+            if m.category == "metal":
+                assert np.all(metal == 1.0), name
+                assert base.mean(0).max() > 0.15, name
+            else:
+                assert np.all(metal == 0.0), name
+                assert base.min() >= 0.02 - 1e-6 and base.max() <= 0.9 + 1e-6, name
+        assert get("chrome").roughness[1] <= 0.2 and get("steel_polished").roughness[1] <= 0.2
+        assert 0.3 <= get("steel_brushed").roughness[0] <= get("steel_brushed").roughness[1] <= 0.45
+        assert get("ceramic_glazed").roughness == (0.1, 0.2)
+        assert all(LIBRARY[n].roughness[0] >= 0.8 for n in ("linen", "velvet", "cotton", "carpet"))
+        gold = material_stats(get("gold"))[0]
+        assert gold[0] > gold[1] > gold[2] and gold[0] > 0.85
+
+    def test_spatial_variation(self, evaluated):
+        for name, (base, rough, _) in evaluated.items():
+            lum = base @ LUM
+            assert lum.std() > 2e-3 or rough.std() > 1e-2, name
+            assert lum.std() > 1e-3, name
+
+    def test_patterned_materials_vary_at_tile_scale(self):
+        # A floor line through 1 m must cross grout / seams: a few distinct dark minima.
+        x = np.linspace(0.0, 1.0, 2000, dtype=np.float32)
+        pts = np.stack([x, np.zeros_like(x), np.full_like(x, 0.013)], 1)
+        nrm = np.tile(np.float32([0, 1, 0]), (len(x), 1))
+        for name in ("tile_white", "tile_checker", "wood_planks", "brick_red"):
+            lum = get(name).evaluate(pts, nrm)[0] @ LUM
+            assert lum.max() - lum.min() > 0.05, name
+
+    def test_determinism_and_seed(self, probe):
+        for name in ("oak", "marble_white", "granite", "tile_mosaic", "linen", "steel_brushed"):
+            m = get(name)
+            a = m.evaluate(*probe, seed=5)
+            b = m.evaluate(*probe, seed=5)
+            c = m.evaluate(*probe, seed=6)
+            for x, y in zip(a, b):
+                np.testing.assert_array_equal(x, y)
+            assert np.abs(a[0] - c[0]).mean() > 1e-4 or np.abs(a[1] - c[1]).mean() > 1e-4, name
+
+    def test_tint_and_scale(self, probe):
+        m = get("plaster_white")
+        base = m.evaluate(*probe)[0]
+        red = m.evaluate(*probe, tint=np.array([1.0, 0.1, 0.1]))[0]
+        assert red[:, 0].mean() > 3 * red[:, 1].mean() and base[:, 0].mean() < 1.2 * base[:, 1].mean()
+        big = get("tile_white").evaluate(*probe, scale=2.0)[0]
+        assert not np.array_equal(big, get("tile_white").evaluate(*probe)[0])
+
+    def test_constant_material(self, probe):
+        m = constant_material("grey", (0.2, 0.4, 0.6), 0.35, 0.0)
+        assert isinstance(m, Material) and m.is_constant
+        base, rough, metal = m.evaluate(*probe, seed=9)
+        np.testing.assert_array_equal(base, np.broadcast_to(np.float32([0.2, 0.4, 0.6]), base.shape))
+        np.testing.assert_array_equal(rough, np.float32(0.35))
+        np.testing.assert_array_equal(metal, np.float32(0.0))
+        assert Material.constant("m", (1, 1, 1), 0.1, 1.0).category == "metal"
+
+    def test_get(self):
+        assert get("Marble White") is LIBRARY["marble_white"]
+        with pytest.raises(ValueError, match="marble"):
+            get("marbel_white")
+
+
+PARTS = [("floor", "floor"), ("wall_north", "wall"), ("wall_east", "wall"), ("ceiling", "ceiling"),
+         ("bed", "furniture"), ("table", "furniture"), ("wardrobe", "furniture"),
+         ("bed_cover", "soft"), ("curtains", "soft"), ("vase", "object"), ("lamp", "object"),
+         ("door_handle", "metal_fixture"), ("fridge", "appliance")]
+
+
+class TestPrompt:
+    def test_example_prompt(self):
+        out = assign("white marble floor, walnut furniture, golden vase", PARTS, seed=0)
+        assert set(out) == {n for n, _ in PARTS}
+        assert out["floor"].material == "marble_white"
+        assert out["bed"].material == out["table"].material == out["wardrobe"].material == "walnut"
+        assert out["vase"].material == "gold"
+        assert all(isinstance(a, Assignment) for a in out.values())
+
+    def test_deterministic(self):
+        for p in ("white marble floor, walnut furniture, golden vase", "", "rustic cabin"):
+            assert assign(p, PARTS, seed=3) == assign(p, PARTS, seed=3)
+        styles = {tuple(a.material for a in assign("", PARTS, seed=s).values()) for s in range(8)}
+        assert len(styles) > 1
+
+    def test_clauses_colors_and_plurals(self):
+        out = assign("a cozy bedroom with oak floor and blue linen bed cover, red walls", PARTS)
+        assert LIBRARY[out["floor"].material].category == "wood"
+        assert out["bed_cover"].material == "linen"
+        tint = np.array(out["bed_cover"].tint)
+        assert tint[2] > 2 * tint[0]
+        for wall in ("wall_north", "wall_east"):
+            m = LIBRARY[out[wall].material]
+            base, _ = material_stats(m)
+            c = base * np.array(out[wall].tint)
+            assert c[0] > 2 * c[1] and c[0] > 2 * c[2]
+
+    def test_synonyms_and_categories(self):
+        out = assign("brushed steel fixtures; timber flooring; tiles on the walls", PARTS)
+        assert out["door_handle"].material == "steel_brushed"
+        assert LIBRARY[out["floor"].material].category == "wood"
+        assert LIBRARY[out["wall_north"].material].category == "tile"
+        out = assign("large checkerboard floor, black marble tables", PARTS)
+        assert out["floor"].material == "tile_checker" and out["floor"].scale == 2.0
+        assert out["table"].material == "marble_black"
+
+    def test_name_beats_category(self):
+        out = assign("oak furniture, white lacquered wardrobe", PARTS)
+        assert out["table"].material == "oak"
+        assert out["wardrobe"].material == "plastic_white"
+
+    def test_general_hint_where_compatible(self):
+        out = assign("brass", PARTS, seed=1)
+        assert out["door_handle"].material == "brass"
+        assert LIBRARY[out["floor"].material].category != "metal"
+        assert LIBRARY[out["wall_north"].material].category != "metal"
+
+    def test_unmatched_parts_plausible_and_coherent(self):
+        from mi_pipeline.materials.vocab import SUITED
+        for seed in range(6):
+            out = assign("", PARTS, seed=seed)
+            for name, cat in PARTS:
+                assert out[name].material in SUITED[cat], (seed, name)
+            assert out["bed"].material == out["table"].material == out["wardrobe"].material
+            assert out["wall_north"] == out["wall_east"]
+
+    def test_unknown_words_and_category(self):
+        out = assign("zorblax quux", PARTS, seed=0)
+        assert out == assign("", PARTS, seed=0)
+        with pytest.raises(ValueError, match="category"):
+            assign("", [("thing", "spaceship")])
+
+
+class TestImagePrompt:
+    def test_mostly_red_image(self):
+        rng = np.random.default_rng(0)
+        img = np.empty((120, 160, 3), dtype=np.float32)
+        img[:] = (0.75, 0.12, 0.10)
+        img[90:] = (0.55, 0.15, 0.12)
+        img[:8, :30] = (0.95, 0.95, 0.9)
+        img += rng.normal(0, 0.02, img.shape).astype(np.float32)
+        out = assign_from_image(np.clip(img, 0, 1), PARTS, seed=0)
+        assert set(out) == {n for n, _ in PARTS}
+        for name in ("wall_north", "floor"):
+            base, _ = material_stats(LIBRARY[out[name].material])
+            c = base * np.array(out[name].tint)
+            assert c[0] > 1.8 * c[1] and c[0] > 1.8 * c[2], name
+        assert out == assign_from_image(np.clip(img, 0, 1), PARTS, seed=0)
+
+    def test_gloss_picks_smoother_materials(self):
+        flat = np.full((64, 64, 3), 0.5, dtype=np.float32)
+        glossy = flat.copy()
+        glossy[::8, ::8] = 1.0
+        glossy[1::8, ::8] = 1.0
+        parts = [("floor", "floor")]
+        r_flat = material_stats(LIBRARY[assign_from_image(flat, parts)["floor"].material])[1]
+        r_gloss = material_stats(LIBRARY[assign_from_image(glossy, parts)["floor"].material])[1]
+        assert r_gloss < r_flat
+
+    def test_bad_image(self):
+        with pytest.raises(ValueError):
+            assign_from_image(np.zeros((4, 4)), PARTS)
+
+
+def test_part_categories_listed():
+    assert set(PART_CATEGORIES) == {"floor", "wall", "ceiling", "furniture", "soft", "metal_fixture",
+                                    "object", "appliance"}
