@@ -1,0 +1,68 @@
+"""The ``render`` generator: the embedded offline default, and the ground-truth generator.
+
+A prompt (or an example image's palette) picks a procedural PBR material per part; the
+materials are baked into the scene's UV atlas and Mitsuba path-traces each view under a
+lighting preset. Because the materials are known, every view also gets exact GT buffers.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import numpy as np
+
+from mi_pipeline.atlas.rasterize import rasterize
+from mi_pipeline.generate.protocol import ViewConditions
+from mi_pipeline.materials import Assignment, assign, assign_from_image, get
+from mi_pipeline.render import groundtruth, lighting, mitsuba_scene
+from mi_pipeline.scene.mesh import Scene
+
+
+def material_functions(scene: Scene, assignment: dict[str, Assignment], seed: int) -> dict[int, groundtruth.MaterialFn]:
+    """Part id -> material function for :func:`groundtruth.bake_materials`."""
+    fns = {}
+    for i, name in enumerate(scene.part_names):
+        a = assignment[name]
+        fns[i + 1] = partial(get(a.material).evaluate, seed=seed + i, tint=np.asarray(a.tint), scale=a.scale)
+    return fns
+
+
+class RenderGenerator:
+    """Path-traced views of the scene with prompt-chosen procedural materials."""
+
+    name = "render"
+
+    def __init__(
+        self,
+        scene: Scene,
+        prompt: str = "",
+        image_prompt: np.ndarray | None = None,
+        seed: int = 0,
+        light: str = "room",
+        spp: int = 64,
+        atlas_size: int = 1024,
+    ):
+        parts = list(zip(scene.part_names, scene.part_categories))
+        self.assignment = assign_from_image(image_prompt, parts, seed) if image_prompt is not None else assign(prompt, parts, seed)
+        self.atlas = groundtruth.bake_materials(rasterize(scene, atlas_size), material_functions(scene, self.assignment, seed))
+        emitters, self.exposure = lighting.preset(light, *scene.bbox)
+        bsdf = mitsuba_scene.principled_bsdf(self.atlas.basecolor, self.atlas.roughness, self.atlas.metallic)
+        self.mi_scene = mitsuba_scene.scene(scene, bsdf, emitters)
+        self.seed, self.spp = seed, spp
+        self.hdr: dict[str, np.ndarray] = {}
+
+    def _render(self, view: ViewConditions) -> np.ndarray:
+        hdr = groundtruth.path_trace(self.mi_scene, view.camera, self.spp, seed=self.seed * 1000 + view.index)
+        self.hdr[view.camera.name] = hdr
+        return lighting.tonemap(hdr, self.exposure)
+
+    def first(self, view: ViewConditions) -> np.ndarray:
+        return self._render(view)
+
+    def inpaint(self, view: ViewConditions, image: np.ndarray, known: np.ndarray) -> np.ndarray:
+        # Holes are filled by rendering the view; the loop keeps the reprojected pixels.
+        return self._render(view)
+
+    def gt(self, view: ViewConditions) -> dict[str, np.ndarray]:
+        """The view's GT basecolor / roughness / metallic buffers."""
+        return groundtruth.gt_buffers(self.mi_scene, view.camera, self.atlas)
