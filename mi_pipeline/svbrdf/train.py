@@ -1,0 +1,277 @@
+"""Training of the UNet SVBRDF predictors (unet-rgb, unet-rgb-nogeom) with the paper's loss.
+
+One process on the CPU or one GPU; several GPUs with DDP when launched by torchrun
+(``WORLD_SIZE`` > 1): every rank trains on its DistributedSampler share, rank 0 validates,
+logs and writes files. Output folder:
+  OUT/checkpoints/step_XXXXXXXX.safetensors   model weights (with metadata)
+  OUT/checkpoints/step_XXXXXXXX.pt            optimizer state, step, epoch, batch in epoch
+  OUT/{arch}-{preset}.safetensors             final weights, loadable by get_predictor
+  OUT/metrics.json                            validation PSNR per epoch, loss terms, timing
+  OUT/train.log                               the log lines printed during training
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from torch.utils.data import DataLoader, DistributedSampler, Sampler
+
+from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
+from mi_pipeline.svbrdf.loss import SVBRDFLoss
+from mi_pipeline.svbrdf.modelio import build_model, save_model
+from mi_pipeline.svbrdf.predictors import pad_to_multiple
+from mi_pipeline.svbrdf.unet import decode_output
+
+TRAINABLE = ("unet-rgb", "unet-rgb-nogeom")
+MAPS = {"basecolor": slice(0, 3), "roughness": slice(3, 4), "metallic": slice(4, 5)}
+
+
+@dataclass
+class TrainConfig:
+    """Configuration of :func:`train`."""
+
+    data: str
+    """Dataset folder holding manifest.json and its shards."""
+    out: str = "runs/train"
+    """Output folder for checkpoints, final weights, metrics and the log."""
+    arch: str = "unet-rgb"
+    """Architecture to train: unet-rgb (RGB + depth + normals) or unet-rgb-nogeom (RGB only)."""
+    preset: str = "lite"
+    """UNet width preset (see svbrdf/unet.py PRESETS): lite, ddpm or paper."""
+    epochs: int = 10
+    """Number of passes over the training split."""
+    max_steps: int | None = None
+    """Stop after this many optimizer steps in total (across resumes); None: run all epochs."""
+    batch_size: int = 8
+    """Samples per optimizer step on each process."""
+    lr: float = 1e-4
+    """Adam learning rate."""
+    crop: int | None = 256
+    """Side of the random square training crops in pixels; None trains on whole images."""
+    seed: int = 0
+    """Seed of initialization, data order and augmentation."""
+    resume: bool = True
+    """Continue from the latest checkpoint in OUT/checkpoints when there is one."""
+    device: str = "auto"
+    """auto (CUDA when available), cpu, cuda or cuda:N; under torchrun each rank takes cuda:LOCAL_RANK."""
+    num_workers: int = 0
+    """DataLoader worker processes."""
+    val_every: int = 1
+    """Validate every this many epochs (0: never); always after the last one."""
+    checkpoint_every: int = 0
+    """Also checkpoint every this many steps (0: at the end of each epoch and of training only)."""
+    keep_checkpoints: int = 3
+    """Checkpoints kept in OUT/checkpoints (oldest removed first)."""
+    log_every: int = 10
+    """Write a log line every this many steps."""
+
+
+class SkipSampler(Sampler[int]):
+    """Yield ``base``'s indices after dropping the first ``skip`` (to resume inside an epoch)."""
+
+    def __init__(self, base: DistributedSampler, skip: int = 0) -> None:
+        self.base, self.skip = base, skip
+
+    def __iter__(self) -> Iterator[int]:
+        for k, i in enumerate(self.base):
+            if k >= self.skip:
+                yield i
+
+    def __len__(self) -> int:
+        return max(0, len(self.base) - self.skip)
+
+
+def _setup_distributed(config: TrainConfig) -> tuple[int, int, torch.device]:
+    """(rank, world size, device); initializes the process group under torchrun."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world > 1:
+        import torch.distributed as dist
+
+        local = int(os.environ.get("LOCAL_RANK", "0"))
+        use_cuda = torch.cuda.is_available() and config.device != "cpu"
+        if use_cuda:
+            torch.cuda.set_device(local)
+        dist.init_process_group(backend="nccl" if use_cuda else "gloo")
+        return dist.get_rank(), world, torch.device(f"cuda:{local}" if use_cuda else "cpu")
+    if config.device == "auto":
+        return 0, 1, torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return 0, 1, torch.device(config.device)
+
+
+def _checkpoints(folder: Path) -> list[Path]:
+    """State files of complete checkpoints (both files present), oldest first."""
+    return sorted(p for p in folder.glob("step_*.pt") if p.with_suffix(".safetensors").is_file())
+
+
+def _save_checkpoint(folder: Path, model, optimizer, arch: str, state: dict, keep: int) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    stem = folder / f"step_{state['step']:08d}"
+    save_model(model, stem.with_suffix(".safetensors"), arch)
+    # Written last, through a rename: a state file marks a complete checkpoint.
+    tmp = stem.with_suffix(".pt.tmp")
+    torch.save({**state, "optimizer": optimizer.state_dict()}, tmp)
+    tmp.replace(stem.with_suffix(".pt"))
+    for old in _checkpoints(folder)[:-keep] if keep > 0 else []:
+        old.unlink()
+        old.with_suffix(".safetensors").unlink(missing_ok=True)
+
+
+def _forward(model, x: torch.Tensor, multiple: int) -> torch.Tensor:
+    """(B, C, H, W) -> (B, 5, H, W) in [0, 1], padding to the UNet's size multiple and back."""
+    h, w = x.shape[-2:]
+    return decode_output(model(pad_to_multiple(x, multiple)))[..., :h, :w]
+
+
+@torch.no_grad()
+def validate(model, loader: DataLoader, device: torch.device, multiple: int) -> dict[str, float]:
+    """Masked PSNR (dB) per map over a loader: 10 log10(1 / MSE), MSE pooled over all covered pixels."""
+    model.eval()
+    sse = {k: 0.0 for k in MAPS}
+    count = {k: 0.0 for k in MAPS}
+    for batch in loader:
+        x, t = batch["input"].to(device), batch["target"].to(device)
+        m = batch["mask"].to(device).float()
+        pred = _forward(model, x, multiple)
+        for k, s in MAPS.items():
+            err = (pred[:, s] - t[:, s]) ** 2 * m
+            sse[k] += float(err.sum())
+            count[k] += float(m.sum()) * (s.stop - s.start)
+    model.train()
+    return {f"psnr_{k}": 10.0 * math.log10(count[k] / max(sse[k], 1e-12)) if count[k] else float("nan") for k in MAPS}
+
+
+def train(config: TrainConfig) -> dict:
+    """Train ``config.arch`` on ``config.data``; returns the metrics written to OUT/metrics.json ({} on ranks > 0)."""
+    from tqdm import tqdm
+
+    if config.arch not in TRAINABLE:
+        raise ValueError(
+            f"cannot train {config.arch!r}: choose one of {', '.join(TRAINABLE)} "
+            "(unet-hf needs hyperfeatures, which the dataset does not store)"
+        )
+    rank, world, device = _setup_distributed(config)
+    main = rank == 0
+    out = Path(config.out)
+    ckpt_dir = out / "checkpoints"
+    log_lines: list[str] = []
+
+    def log(msg: str) -> None:
+        if main:
+            tqdm.write(msg)
+            log_lines.append(msg)
+            out.mkdir(parents=True, exist_ok=True)
+            with open(out / "train.log", "a") as f:
+                f.write(msg + "\n")
+
+    torch.manual_seed(config.seed)
+    train_set = SVBRDFDataset(config.data, "train", config.arch, config.crop, augment=True, seed=config.seed)
+    val_set = SVBRDFDataset(config.data, "val", config.arch)
+    if len(train_set) == 0:
+        raise ValueError(f"dataset {config.data} has no training samples")
+
+    model = build_model(config.arch, config.preset).to(device)
+    multiple = model.multiple
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
+    loss_fn = SVBRDFLoss().to(device)
+
+    # Resume: weights, optimizer, and the position in the data order.
+    step, epoch, batch_in_epoch = 0, 0, 0
+    latest = _checkpoints(ckpt_dir)[-1:] if config.resume else []
+    if latest:
+        from safetensors.torch import load_file
+
+        state = torch.load(latest[0], map_location="cpu", weights_only=False)
+        model.load_state_dict(load_file(str(latest[0].with_suffix(".safetensors"))))
+        optimizer.load_state_dict(state["optimizer"])
+        step, epoch, batch_in_epoch = state["step"], state["epoch"], state["batch_in_epoch"]
+        log(f"resumed from {latest[0]} at step {step} (epoch {epoch}, batch {batch_in_epoch})")
+
+    ddp_model = model
+    if world > 1:
+        from torch.nn.parallel import DistributedDataParallel
+
+        ddp_model = DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
+
+    log(f"training {config.arch} ({config.preset}) on {len(train_set)} samples, {len(val_set)} val, "
+        f"device {device}, world size {world}")
+    log(f"loss terms (weights, None = disabled): {loss_fn.loss_terms()}; {loss_fn.lpips_status}")
+
+    history: list[dict] = []
+    metrics: dict = {}
+    last_loss = float("nan")
+    t0 = time.time()
+    done = config.max_steps is not None and step >= config.max_steps
+    while epoch < config.epochs and not done:
+        train_set.set_epoch(epoch)
+        base = DistributedSampler(train_set, num_replicas=world, rank=rank, shuffle=True, seed=config.seed)
+        base.set_epoch(epoch)
+        sampler = SkipSampler(base, batch_in_epoch * config.batch_size)
+        loader = DataLoader(train_set, batch_size=config.batch_size, sampler=sampler,
+                            num_workers=config.num_workers, pin_memory=device.type == "cuda")
+        bar = tqdm(loader, desc=f"epoch {epoch + 1}/{config.epochs}", disable=not main, leave=False)
+        for batch in bar:
+            x, t = batch["input"].to(device), batch["target"].to(device)
+            m = batch["mask"].to(device)
+            loss, terms = loss_fn(_forward(ddp_model, x, multiple), t, m)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+            step += 1
+            batch_in_epoch += 1
+            last_loss = loss.item()
+            bar.set_postfix(loss=f"{last_loss:.4f}", step=step)
+            if step % max(config.log_every, 1) == 0:
+                log(f"step {step} loss {last_loss:.5f} " + " ".join(f"{k} {v.item():.4f}" for k, v in terms.items()))
+            done = config.max_steps is not None and step >= config.max_steps
+            if main and config.checkpoint_every and step % config.checkpoint_every == 0 and not done:
+                _save_checkpoint(ckpt_dir, model, optimizer, config.arch,
+                                 {"step": step, "epoch": epoch, "batch_in_epoch": batch_in_epoch}, config.keep_checkpoints)
+            if done:
+                break
+        # An epoch is complete once all its batches ran, even when max_steps ended it.
+        epoch_finished = batch_in_epoch >= math.ceil(len(base) / config.batch_size)
+        if epoch_finished:
+            epoch, batch_in_epoch = epoch + 1, 0
+        if main:
+            _save_checkpoint(ckpt_dir, model, optimizer, config.arch,
+                             {"step": step, "epoch": epoch, "batch_in_epoch": batch_in_epoch}, config.keep_checkpoints)
+            last = epoch >= config.epochs or done
+            due = config.val_every > 0 and epoch_finished and epoch % config.val_every == 0
+            if len(val_set) and (due or last):
+                val_loader = DataLoader(val_set, batch_size=config.batch_size, num_workers=config.num_workers)
+                psnr = validate(model, val_loader, device, multiple)
+                history.append({"epoch": epoch, "step": step, **psnr})
+                log(f"validation at step {step} ({epoch} epochs done): "
+                    + " ".join(f"{k} {v:.2f} dB" for k, v in psnr.items()))
+        if world > 1:
+            torch.distributed.barrier()
+
+    if main:
+        final = out / f"{config.arch}-{config.preset}.safetensors"
+        save_model(model, final, config.arch)
+        metrics = {
+            "arch": config.arch,
+            "preset": config.preset,
+            "steps": step,
+            "epochs_completed": epoch,
+            "final_train_loss": last_loss,
+            "validation": history,
+            "loss_terms": loss_fn.loss_terms(),
+            "lpips": loss_fn.lpips_status,
+            "wall_s": time.time() - t0,
+            "weights": str(final),
+            "config": dataclasses.asdict(config),
+        }
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
+        log(f"wrote {final} and {out / 'metrics.json'}")
+    if world > 1:
+        torch.distributed.destroy_process_group()
+    return metrics

@@ -1,0 +1,358 @@
+"""Tests of mi_pipeline.svbrdf (predictors, loss, training) and the torch Dataset."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
+from mi_pipeline.io.images import linear_to_srgb
+from mi_pipeline.svbrdf.baseline import estimate
+from mi_pipeline.svbrdf.hyperfeatures import UNetHF
+from mi_pipeline.svbrdf.inputs import make_input, normalize_depth
+from mi_pipeline.svbrdf.loss import LPIPS, SVBRDFLoss, linrgb_to_ycxcz, load_lpips, ycxcz_to_linrgb
+from mi_pipeline.svbrdf.modelio import build_model, save_model
+from mi_pipeline.svbrdf.predictors import NAMES, get_predictor
+from mi_pipeline.svbrdf.train import TrainConfig, train
+from mi_pipeline.svbrdf.unet import UNet, count_parameters
+
+
+def random_view(h: int, w: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """rgb (h, w, 3), depth (h, w), normals (h, w, 3), mask (h, w) with a hole of no surface."""
+    rng = np.random.default_rng(seed)
+    rgb = rng.random((h, w, 3), dtype=np.float32)
+    depth = (1.0 + rng.random((h, w))).astype(np.float32)
+    n = rng.normal(size=(h, w, 3)).astype(np.float32)
+    n /= np.linalg.norm(n, axis=2, keepdims=True)
+    mask = np.ones((h, w), bool)
+    mask[: h // 4, : w // 4] = False
+    depth[~mask] = 0.0
+    return rgb, depth, n, mask
+
+
+def write_dataset(root: Path, n: int = 16, res: int = 32, per_shard: int = 8) -> Path:
+    """A tiny synthetic dataset in the documented format: basecolor = a smooth function of rgb."""
+    root.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(0)
+    samples = []
+    for s in range(0, n, per_shard):
+        k = min(per_shard, n - s)
+        yy, xx = np.mgrid[0:res, 0:res] / res
+        base = np.stack([xx, yy, 0.5 * (xx + yy)], -1)[None] * rng.random((k, 1, 1, 3))
+        shade = 0.5 + 0.5 * xx[None, ..., None]
+        normal = np.zeros((k, res, res, 3), np.float16)
+        normal[..., 2] = -1.0
+        name = f"shard_{s // per_shard:04d}.npz"
+        np.savez(
+            root / name,
+            rgb=(np.clip(base * shade, 0, 1) * 255).astype(np.uint8),
+            basecolor=(base * 255).astype(np.uint8),
+            roughness=np.full((k, res, res), 128, np.uint8),
+            metallic=np.zeros((k, res, res), np.uint8),
+            depth=(2.0 + yy[None].repeat(k, 0)).astype(np.float16),
+            normal=normal,
+            mask=np.ones((k, res, res), bool),
+        )
+        for i in range(k):
+            split = "val" if s + i >= n - 4 else "train"
+            samples.append({"shard": name, "index": i, "scene": f"s{(s + i) % 3:04d}", "split": split})
+    (root / "manifest.json").write_text(json.dumps({"version": 1, "res": res, "samples": samples}))
+    return root
+
+
+@pytest.fixture
+def no_lpips(monkeypatch, tmp_path):
+    monkeypatch.setenv("MI_PIPELINE_LPIPS_WEIGHTS", str(tmp_path / "absent.pth"))
+
+
+class TestUNet:
+    def test_shapes_and_range(self):
+        torch.manual_seed(0)
+        model = UNet(7, "lite").eval()
+        with torch.no_grad():
+            out = model(torch.randn(2, 7, 64, 96))
+        assert out.shape == (2, 5, 64, 96)
+        with pytest.raises(ValueError, match="multiple of 32"):
+            model(torch.randn(1, 7, 40, 40))
+
+    def test_predictor_pads_odd_sizes(self, tmp_path):
+        save_model(build_model("unet-rgb"), tmp_path / "w.safetensors", "unet-rgb")
+        pred = get_predictor("unet-rgb", str(tmp_path / "w.safetensors"))
+        out = pred.predict(*random_view(37, 51))
+        assert out["basecolor"].shape == (37, 51, 3) and out["roughness"].shape == (37, 51)
+        for v in out.values():
+            assert v.dtype == np.float32 and np.isfinite(v).all() and v.min() >= 0 and v.max() <= 1
+
+    def test_parameter_counts(self):
+        assert 3e6 < count_parameters(UNet(7, "lite")) < 5e6
+        assert 90e6 < count_parameters(UNet(7, "ddpm")) < 110e6
+        assert 200e6 < count_parameters(UNet(7, "paper")) < 260e6
+
+    def test_lite_512_benchmark(self):
+        threads = torch.get_num_threads()
+        torch.set_num_threads(2)
+        try:
+            model = UNet(7, "lite").eval().to(memory_format=torch.channels_last)
+            x = torch.randn(1, 7, 512, 512).contiguous(memory_format=torch.channels_last)
+            with torch.inference_mode():
+                model(x)
+                t = time.perf_counter()
+                model(x)
+                ms = (time.perf_counter() - t) * 1000
+        finally:
+            torch.set_num_threads(threads)
+        print(f"\nlite UNet 512x512 forward, 2 threads: {ms:.0f} ms")
+
+
+class TestWeights:
+    def test_round_trip(self, tmp_path):
+        torch.manual_seed(1)
+        model = build_model("unet-rgb-nogeom").eval()
+        save_model(model, tmp_path / "w.safetensors", "unet-rgb-nogeom")
+        rgb, depth, n, mask = random_view(32, 32)
+        pred = get_predictor("unet-rgb-nogeom", str(tmp_path / "w.safetensors"))
+        a = pred.predict(rgb, depth, n, mask)
+        b = get_predictor("unet-rgb-nogeom", str(tmp_path / "w.safetensors")).predict(rgb, depth, n, mask)
+        x = torch.from_numpy(make_input(rgb, None, None, "unet-rgb-nogeom"))[None]
+        with torch.no_grad():
+            direct = (0.5 * model(x).clamp(-1, 1) + 0.5)[0, 3].numpy()
+        for k in a:
+            np.testing.assert_array_equal(a[k], b[k])
+        np.testing.assert_allclose(a["roughness"], direct, atol=1e-5)
+
+    def _rewrite(self, src: Path, dst: Path, **meta: str) -> Path:
+        from safetensors import safe_open
+        from safetensors.torch import load_file, save_file
+
+        with safe_open(str(src), framework="pt") as f:
+            m = dict(f.metadata())
+        save_file(load_file(str(src)), str(dst), metadata={**m, **meta})
+        return dst
+
+    def test_mismatches(self, tmp_path):
+        src = tmp_path / "w.safetensors"
+        save_model(build_model("unet-rgb"), src, "unet-rgb")
+        with pytest.raises(ValueError, match="for arch 'unet-rgb', not 'unet-rgb-nogeom'"):
+            get_predictor("unet-rgb-nogeom", str(src))
+        bad = self._rewrite(src, tmp_path / "p.safetensors", preset="paper")
+        with pytest.raises(ValueError, match="do not match the unet-rgb 'paper' preset") as e:
+            get_predictor("unet-rgb", str(bad))
+        assert "\n" not in str(e.value)
+        bad = self._rewrite(src, tmp_path / "c.safetensors", in_channels="3")
+        with pytest.raises(ValueError, match="take 3 input channels, but unet-rgb takes 7"):
+            get_predictor("unet-rgb", str(bad))
+        bad = self._rewrite(src, tmp_path / "u.safetensors", preset="huge")
+        with pytest.raises(ValueError, match="unknown preset 'huge'"):
+            get_predictor("unet-rgb", str(bad))
+
+    def test_missing_and_unknown(self, tmp_path):
+        with pytest.raises(FileNotFoundError, match="mi-pipeline train"):
+            get_predictor("unet-rgb", str(tmp_path / "none.safetensors"))
+        with pytest.raises(ValueError, match="choose one of: " + ", ".join(NAMES)):
+            get_predictor("pix2pix")
+
+    def test_oracle_and_baseline(self):
+        rgb, depth, n, mask = random_view(16, 16)
+        gt = {"basecolor": rgb, "roughness": depth, "metallic": mask.astype(np.float32)}
+        out = get_predictor("oracle").predict(rgb, depth, n, mask, gt=gt)
+        np.testing.assert_array_equal(out["basecolor"], rgb)
+        with pytest.raises(ValueError, match="ground-truth"):
+            get_predictor("oracle").predict(rgb, depth, n, mask)
+        out = get_predictor("baseline").predict(rgb, depth, n, mask)
+        assert out["basecolor"].shape == (16, 16, 3) and out["metallic"].shape == (16, 16)
+
+
+class TestInputs:
+    def test_make_input(self):
+        rgb, depth, n, mask = random_view(8, 10)
+        assert make_input(rgb, depth, n, "unet-rgb", mask).shape == (7, 8, 10)
+        assert make_input(rgb, None, None, "unet-rgb-nogeom").shape == (3, 8, 10)
+        x = make_input(rgb, depth, n, "unet-hf", mask)
+        assert x.shape == (5, 8, 10) and x[0].min() >= -1 and x[0].max() <= 1
+        d = normalize_depth(depth, mask)
+        assert d.max() == 1.0 and (d[~mask] == 0).all()
+        assert (x[2:][:, ~mask] == 0).all()
+        with pytest.raises(ValueError, match="needs depth and normals"):
+            make_input(rgb, None, None, "unet-rgb")
+
+    def test_dataset_flip_and_crop(self, tmp_path):
+        write_dataset(tmp_path)
+        plain = SVBRDFDataset(tmp_path, "train", "unet-rgb")
+        assert len(plain) == 12 and len(SVBRDFDataset(tmp_path, "val")) == 4
+        s = plain[0]
+        assert s["input"].shape == (7, 32, 32) and s["target"].shape == (5, 32, 32)
+        assert s["mask"].shape == (1, 32, 32) and s["mask"].dtype == torch.bool
+        aug = SVBRDFDataset(tmp_path, "train", "unet-rgb", augment=True, seed=3)
+        flipped = 0
+        for i in range(12):
+            a, p = aug[i], plain[i]
+            if not torch.equal(a["input"], p["input"]):
+                # Mirrored: the image flips and the normals' x component changes sign.
+                flipped += 1
+                torch.testing.assert_close(a["input"][:3], p["input"][:3].flip(-1))
+                torch.testing.assert_close(a["input"][4], -p["input"][4].flip(-1))
+                torch.testing.assert_close(a["target"], p["target"].flip(-1))
+        assert 0 < flipped < 12
+        crop = SVBRDFDataset(tmp_path, "train", "unet-rgb", crop=16, augment=True)
+        assert crop[5]["input"].shape == (7, 16, 16) and crop[5]["target"].shape == (5, 16, 16)
+
+
+class TestLoss:
+    def test_flip_color_space(self):
+        white = linrgb_to_ycxcz(torch.ones(1, 3, 1, 1)).flatten()
+        black = linrgb_to_ycxcz(torch.zeros(1, 3, 1, 1)).flatten()
+        torch.testing.assert_close(white, torch.tensor([100.0, 0.0, 0.0]), atol=1e-4, rtol=0)
+        torch.testing.assert_close(black, torch.tensor([-16.0, 0.0, 0.0]), atol=1e-4, rtol=0)
+        rgb = torch.rand(2, 3, 4, 4, dtype=torch.float64)
+        torch.testing.assert_close(ycxcz_to_linrgb(linrgb_to_ycxcz(rgb)), rgb)
+        grey = torch.linspace(0, 1, 11).view(1, 1, 11, 1).expand(1, 3, 11, 1)
+        assert (linrgb_to_ycxcz(grey)[0, 0].diff(dim=0) > 0).all()
+        red = linrgb_to_ycxcz(torch.tensor([1.0, 0, 0]).view(1, 3, 1, 1)).flatten()
+        assert red[1] > 0  # red sits on the positive Cx (red-green) axis
+
+    def test_zero_gradients_and_mask(self, no_lpips):
+        loss = SVBRDFLoss()
+        t = torch.rand(2, 5, 16, 16)
+        mask = torch.ones(2, 1, 16, 16, dtype=torch.bool)
+        mask[:, :, :8] = False
+        total, terms = loss(t.clone(), t, mask)
+        assert float(total) == 0.0 and set(terms) == {"basecolor_flip_l1", "metallic_l1", "roughness_l1"}
+        p = torch.rand(2, 5, 16, 16, requires_grad=True)
+        total, _ = loss(p, t, mask)
+        total.backward()
+        assert float(total.detach()) > 0 and p.grad[:, :, 8:].abs().sum() > 0
+        assert p.grad[:, :, :8].abs().sum() == 0
+        q = p.detach().clone()
+        q[:, :, :8] = torch.rand(2, 5, 8, 16)
+        assert torch.isclose(loss(q, t, mask)[0], loss(p.detach(), t, mask)[0])
+
+    def test_lpips_disabled_reported(self, no_lpips):
+        loss = SVBRDFLoss()
+        assert loss.lpips is None and "LPIPS disabled" in loss.lpips_status
+        terms = loss.loss_terms()
+        assert terms["basecolor_lpips"] is None and terms["roughness_lpips"] is None
+        assert terms["basecolor_flip_l1"] == 1.0 and terms["metallic_l1"] == 2.0 and terms["roughness_l1"] == 0.5
+
+    def test_lpips_from_local_files(self, tmp_path, monkeypatch):
+        net = LPIPS("alex")
+        torch.save({f"features.{k}": v for k, v in net.features.state_dict().items()}, tmp_path / "alex.pth")
+        lin = {f"lin{i}.model.1.weight": torch.rand_like(m.weight) for i, m in enumerate(net.lins)}
+        torch.save(lin, tmp_path / "lin.pth")
+        monkeypatch.setenv("MI_PIPELINE_LPIPS_WEIGHTS", str(tmp_path / "alex.pth"))
+        monkeypatch.setenv("MI_PIPELINE_LPIPS_LIN", str(tmp_path / "lin.pth"))
+        model, status = load_lpips()
+        assert model is not None and "enabled" in status
+        loss = SVBRDFLoss()
+        assert loss.loss_terms()["basecolor_lpips"] == 0.5 and loss.loss_terms()["roughness_lpips"] == 0.25
+        t = torch.rand(1, 5, 64, 64)
+        mask = torch.ones(1, 1, 64, 64)
+        assert float(loss(t, t, mask)[0]) == pytest.approx(0.0, abs=1e-6)
+        total, terms = loss(torch.rand(1, 5, 64, 64), t, mask)
+        assert float(terms["basecolor_lpips"]) > 0 and float(terms["roughness_lpips"]) > 0
+
+
+class TestTrain:
+    def test_train_and_resume(self, tmp_path, no_lpips):
+        data = write_dataset(tmp_path / "data")
+        cfg = TrainConfig(data=str(data), out=str(tmp_path / "run"), arch="unet-rgb", epochs=5, max_steps=2,
+                          batch_size=4, crop=32, lr=1e-3, log_every=1)
+        m = train(cfg)
+        assert m["steps"] == 2 and np.isfinite(m["final_train_loss"])
+        ckpts = sorted((tmp_path / "run/checkpoints").glob("step_*.pt"))
+        assert ckpts[-1].name == "step_00000002.pt"
+        assert (tmp_path / "run/checkpoints/step_00000002.safetensors").is_file()
+        log = (tmp_path / "run/train.log").read_text()
+        assert "LPIPS disabled" in log and "psnr_basecolor" in log
+        cfg.max_steps = 4
+        m = train(cfg)
+        assert m["steps"] == 4 and m["epochs_completed"] == 1
+        assert "resumed from" in (tmp_path / "run/train.log").read_text()
+        assert "at step 2 (epoch 0, batch 2)" in (tmp_path / "run/train.log").read_text()
+        assert m["validation"] and np.isfinite(m["validation"][-1]["psnr_basecolor"])
+        weights = tmp_path / "run/unet-rgb-lite.safetensors"
+        out = get_predictor("unet-rgb", str(weights)).predict(*random_view(32, 32))
+        assert out["basecolor"].shape == (32, 32, 3)
+        assert json.loads((tmp_path / "run/metrics.json").read_text())["steps"] == 4
+
+    def test_rejects_unet_hf(self, tmp_path):
+        with pytest.raises(ValueError, match="cannot train 'unet-hf'"):
+            train(TrainConfig(data=str(tmp_path), arch="unet-hf"))
+
+
+class TestBaseline:
+    def test_removes_smooth_illumination(self):
+        h, w = 64, 96
+        shade = np.linspace(0.2, 1.0, w, dtype=np.float32)[None, :, None] * np.ones((h, 1, 1), np.float32)
+        albedo = np.array([0.6, 0.4, 0.3], np.float32)
+        rgb = linear_to_srgb(albedo * shade)
+        out = estimate(rgb)
+
+        def cv(a: np.ndarray) -> float:
+            lum = a @ np.array([0.2126, 0.7152, 0.0722])
+            return float(lum.std() / lum.mean())
+
+        lin_in = albedo * shade
+        assert cv(out["basecolor"]) < 0.5 * cv(lin_in)
+        for k, v in out.items():
+            assert np.isfinite(v).all() and v.min() >= 0 and v.max() <= 1, k
+        assert out["metallic"].max() == 0.0
+
+
+class TestUNetHF:
+    @pytest.mark.parametrize("shapes", [[(64, 8, 8), (32, 16, 16)], [(32, 4, 4), (32, 8, 8), (16, 16, 16), (16, 5, 7)]])
+    def test_forward(self, shapes, tmp_path):
+        model = UNetHF([c for c, _, _ in shapes], "lite").eval()
+        feats = [torch.randn(2, c, h, w) for c, h, w in shapes]
+        with torch.no_grad():
+            out = model(torch.randn(2, 5, 64, 64), feats)
+        assert out.shape == (2, 5, 64, 64) and torch.isfinite(out).all()
+        save_model(model, tmp_path / "hf.safetensors", "unet-hf")
+        pred = get_predictor("unet-hf", str(tmp_path / "hf.safetensors"))
+        view = random_view(40, 36)
+        res = pred.predict(*view, hyperfeatures=[f[0].numpy() for f in feats])
+        assert res["basecolor"].shape == (40, 36, 3)
+        with pytest.raises(ValueError, match="hyperfeatures"):
+            pred.predict(*view)
+
+    def test_gradients_reach_the_aggregator(self):
+        model = UNetHF([8, 8], "lite")
+        out = model(torch.randn(1, 5, 32, 32), [torch.randn(1, 8, 4, 4), torch.randn(1, 8, 8, 8)])
+        out.square().mean().backward()
+        assert model.aggregate.mix.grad is not None and model.aggregate.proj[0].weight.grad.abs().sum() > 0
+
+
+class TestGenPercept:
+    def test_missing_folder(self, tmp_path):
+        with pytest.raises(FileNotFoundError, match=r"missing .*unet"):
+            get_predictor("genpercept", str(tmp_path / "gp"))
+
+    def test_tiny_components_through_the_loader(self, tmp_path):
+        diffusers = pytest.importorskip("diffusers")
+        from mi_pipeline.svbrdf.genpercept import GenPerceptHead, save_genpercept
+
+        torch.manual_seed(0)
+        unet = diffusers.UNet2DConditionModel(
+            block_out_channels=(16, 32), layers_per_block=1, sample_size=16, in_channels=4, out_channels=4,
+            down_block_types=("CrossAttnDownBlock2D", "DownBlock2D"), up_block_types=("UpBlock2D", "CrossAttnUpBlock2D"),
+            cross_attention_dim=32, attention_head_dim=4, norm_num_groups=8,
+        )
+        vae = diffusers.AutoencoderKL(
+            block_out_channels=[8, 16], in_channels=3, out_channels=3, latent_channels=4, norm_num_groups=4,
+            down_block_types=["DownEncoderBlock2D"] * 2, up_block_types=["UpDecoderBlock2D"] * 2,
+        )
+        for geometry in (False, True):
+            folder = tmp_path / f"gp{int(geometry)}"
+            head = GenPerceptHead(vae.decoder.conv_out.in_channels, geometry=geometry)
+            save_genpercept(folder, unet, vae, head, torch.randn(1, 8, 32))
+            pred = get_predictor("genpercept", str(folder))
+            out = pred.predict(*random_view(30, 26))
+            assert out["basecolor"].shape == (30, 26, 3) and out["metallic"].shape == (30, 26)
+            assert all(np.isfinite(v).all() and v.min() >= 0 and v.max() <= 1 for v in out.values())
+        (folder / "head.safetensors").unlink()
+        with pytest.raises(FileNotFoundError, match="head.safetensors"):
+            get_predictor("genpercept", str(folder))
