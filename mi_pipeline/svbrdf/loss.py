@@ -100,7 +100,8 @@ class LPIPS(nn.Module):
         self.net = net
         self.features = nn.ModuleDict()
         self.plan: list[tuple[str, object]] = []
-        taps = []
+        taps: list[int] = []
+        last = 3
         for layer in _NETS[net]["layers"]:
             if layer == "T":
                 self.plan.append(("tap", None))

@@ -20,6 +20,7 @@ from mi_pipeline.svbrdf.unet import decode_output
 
 NAMES = ("unet-rgb", "unet-rgb-nogeom", "unet-hf", "genpercept", "oracle", "baseline")
 MAPS = ("basecolor", "roughness", "metallic")
+Maps = dict[str, np.ndarray]
 
 
 @runtime_checkable
@@ -35,10 +36,14 @@ class Predictor(Protocol):
         normals: np.ndarray,
         mask: np.ndarray,
         *,
-        gt: dict[str, np.ndarray] | None = None,
+        gt: Maps | None = None,
         hyperfeatures: list[Any] | None = None,
-    ) -> dict[str, np.ndarray]:
-        """Return {"basecolor": (H, W, 3), "roughness": (H, W), "metallic": (H, W)} float32."""
+    ) -> Maps:
+        """Return {"basecolor": (H, W, 3), "roughness": (H, W), "metallic": (H, W)} float32.
+
+        ``gt`` (same keys and shapes) is used by the oracle only; ``hyperfeatures`` (list of
+        (C_i, H_i, W_i) or (1, C_i, H_i, W_i) arrays / tensors) by unet-hf only.
+        """
         ...
 
 
@@ -70,7 +75,16 @@ class UNetPredictor:
             self.model.to(memory_format=torch.channels_last)  # faster oneDNN convolutions
 
     @torch.inference_mode()
-    def predict(self, rgb, depth, normals, mask, *, gt=None, hyperfeatures=None) -> dict[str, np.ndarray]:
+    def predict(
+        self,
+        rgb: np.ndarray,
+        depth: np.ndarray,
+        normals: np.ndarray,
+        mask: np.ndarray,
+        *,
+        gt: Maps | None = None,
+        hyperfeatures: list[Any] | None = None,
+    ) -> Maps:
         _check_view(rgb, depth, normals, mask)
         h, w = np.shape(rgb)[:2]
         x = torch.from_numpy(make_input(rgb, depth, normals, self.name, mask))[None].to(self.device)
@@ -101,7 +115,16 @@ class GenPerceptPredictor:
         self.model = load_genpercept(weights if weights is not None else WEIGHTS_DIR / "genpercept", device)
 
     @torch.inference_mode()
-    def predict(self, rgb, depth, normals, mask, *, gt=None, hyperfeatures=None) -> dict[str, np.ndarray]:
+    def predict(
+        self,
+        rgb: np.ndarray,
+        depth: np.ndarray,
+        normals: np.ndarray,
+        mask: np.ndarray,
+        *,
+        gt: Maps | None = None,
+        hyperfeatures: list[Any] | None = None,
+    ) -> Maps:
         from mi_pipeline.svbrdf.genpercept import geometry_input
 
         _check_view(rgb, depth, normals, mask)
@@ -123,7 +146,16 @@ class OraclePredictor:
 
     name = "oracle"
 
-    def predict(self, rgb, depth, normals, mask, *, gt=None, hyperfeatures=None) -> dict[str, np.ndarray]:
+    def predict(
+        self,
+        rgb: np.ndarray,
+        depth: np.ndarray,
+        normals: np.ndarray,
+        mask: np.ndarray,
+        *,
+        gt: Maps | None = None,
+        hyperfeatures: list[Any] | None = None,
+    ) -> Maps:
         if gt is None or any(k not in gt for k in MAPS):
             raise ValueError("the oracle predictor needs ground-truth basecolor, roughness and metallic (gt=...)")
         return {k: np.array(gt[k], dtype=np.float32) for k in MAPS}
@@ -134,7 +166,16 @@ class BaselinePredictor:
 
     name = "baseline"
 
-    def predict(self, rgb, depth, normals, mask, *, gt=None, hyperfeatures=None) -> dict[str, np.ndarray]:
+    def predict(
+        self,
+        rgb: np.ndarray,
+        depth: np.ndarray,
+        normals: np.ndarray,
+        mask: np.ndarray,
+        *,
+        gt: Maps | None = None,
+        hyperfeatures: list[Any] | None = None,
+    ) -> Maps:
         from mi_pipeline.svbrdf.baseline import estimate
 
         _check_view(rgb, depth, normals, mask)

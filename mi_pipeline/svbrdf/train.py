@@ -111,7 +111,10 @@ def _checkpoints(folder: Path) -> list[Path]:
     return sorted(p for p in folder.glob("step_*.pt") if p.with_suffix(".safetensors").is_file())
 
 
-def _save_checkpoint(folder: Path, model, optimizer, arch: str, state: dict, keep: int) -> None:
+def _save_checkpoint(
+    folder: Path, model: torch.nn.Module, optimizer: torch.optim.Optimizer, arch: str, state: dict, keep: int
+) -> None:
+    """Write step_N.safetensors + step_N.pt (``state`` + optimizer) and keep the newest ``keep``."""
     folder.mkdir(parents=True, exist_ok=True)
     stem = folder / f"step_{state['step']:08d}"
     save_model(model, stem.with_suffix(".safetensors"), arch)
@@ -124,14 +127,14 @@ def _save_checkpoint(folder: Path, model, optimizer, arch: str, state: dict, kee
         old.with_suffix(".safetensors").unlink(missing_ok=True)
 
 
-def _forward(model, x: torch.Tensor, multiple: int) -> torch.Tensor:
+def _forward(model: torch.nn.Module, x: torch.Tensor, multiple: int) -> torch.Tensor:
     """(B, C, H, W) -> (B, 5, H, W) in [0, 1], padding to the UNet's size multiple and back."""
     h, w = x.shape[-2:]
     return decode_output(model(pad_to_multiple(x, multiple)))[..., :h, :w]
 
 
 @torch.no_grad()
-def validate(model, loader: DataLoader, device: torch.device, multiple: int) -> dict[str, float]:
+def validate(model: torch.nn.Module, loader: DataLoader, device: torch.device, multiple: int) -> dict[str, float]:
     """Masked PSNR (dB) per map over a loader: 10 log10(1 / MSE), MSE pooled over all covered pixels."""
     model.eval()
     sse = {k: 0.0 for k in MAPS}

@@ -18,6 +18,7 @@ are (B, 5, H, W) raw values, mapped to [0, 1] by :func:`decode_output`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
@@ -141,7 +142,9 @@ class UNet(nn.Module):
                 nn.Conv2d(2 * _TAIL, OUT_CHANNELS, 3, padding=1),
             )
 
-    def forward(self, x: torch.Tensor, bottleneck_hook=None) -> torch.Tensor:
+    def forward(
+        self, x: torch.Tensor, bottleneck_hook: Callable[[torch.Tensor], torch.Tensor] | None = None
+    ) -> torch.Tensor:
         """(B, in_channels, H, W) -> (B, 5, H, W); H, W multiples of ``self.multiple``."""
         if x.shape[-2] % self.multiple or x.shape[-1] % self.multiple:
             raise ValueError(f"UNet input size {tuple(x.shape[-2:])} is not a multiple of {self.multiple}")
