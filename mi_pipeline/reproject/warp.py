@@ -1,0 +1,225 @@
+"""Backward warp of source views into a target view with Dr.Jit (depth-tested).
+
+Every target pixel's 3D point (its depth unprojected through the pixel centre) is
+projected into each source camera with the pinhole model of
+:meth:`mi_pipeline.camera.Camera.project`. A source contributes when the point falls
+inside its image, in front of it, and the source sees it:
+
+- **Depth test, per bilinear neighbour.** Each of the 4 source pixels around the
+  projected point passes when ``|z_proj - z_src| <= depth_tol * z_proj`` (z is source
+  camera-space depth; the tolerance scales with depth as in the paper, 0.02). The colour
+  is the bilinear blend of the passing neighbours only, renormalised, so colour never
+  leaks across a depth edge. The point is visible when the passing neighbours hold at
+  least half of the bilinear weight: that puts the occlusion edge half-way between the
+  source's pixel centres, the best estimate from sampled depth.
+- **Ray test (optional).** With ``mi_scene``, visibility is decided exactly instead by
+  ``mi_scene.ray_test`` from the point towards the source camera; the per-neighbour
+  depth test then only selects the colours (at least one neighbour must pass).
+
+Sources are blended in linear space with one of two weightings:
+
+- ``"angle"``: ``w_s = ((1 + cos a_s) / 2) ** ANGLE_POWER`` where ``a_s`` is the angle at
+  the point between the target's and the source's viewing rays. Without normals this is
+  the proxy for "which source saw this surface most like the target does"; with
+  ``ANGLE_POWER = 8`` a source 25 degrees away weighs 0.68, 50 degrees away 0.20.
+- ``"first"``: the earliest valid source in the list wins (the paper's progressive
+  scheme keeps what earlier views established).
+
+All per-pixel work for all sources is one fused Dr.Jit kernel. Camera parameters and
+image sizes enter the kernel as opaque variables, so the kernel is compiled once per
+(number of sources, channels, weighting, ray test) and reused for any cameras and sizes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from mi_pipeline import backend
+from mi_pipeline.camera import Camera
+
+ANGLE_POWER = 8.0
+WEIGHTINGS = ("angle", "first")
+# Ray test: origin offset and shortened reach, as fractions of the point-camera distance.
+_RAY_EPS = 1e-3
+
+Source = tuple[Camera, np.ndarray, np.ndarray]
+
+
+@dataclass
+class ReprojectResult:
+    """The warp of the sources into the target view.
+
+    Attributes:
+        image: (H, W, C) float32 linear colour; 0 where unknown.
+        known: (H, W) bool, True where at least one source sees the pixel's point.
+        weights: (S, H, W) float32 normalised contribution of each source (sums to 1
+            where known, 0 elsewhere).
+    """
+
+    image: np.ndarray
+    known: np.ndarray
+    weights: np.ndarray
+
+
+def _opaque_camera(mi: Any, dr: Any, cam: Camera) -> dict[str, Any]:
+    """Camera constants as opaque Dr.Jit variables (kernel parameters, not literals)."""
+    r = mi.Matrix3f(cam.to_world[:3, :3].tolist())
+    r_inv = mi.Matrix3f(cam.to_world[:3, :3].T.tolist())
+    o = mi.Point3f(*cam.origin.tolist())
+    dr.make_opaque(r, r_inv, o)
+    return {
+        "to_world": r,
+        "to_cam": r_inv,
+        "origin": o,
+        "f": dr.opaque(mi.Float, cam.focal_px),
+        "cx": dr.opaque(mi.Float, 0.5 * cam.width),
+        "cy": dr.opaque(mi.Float, 0.5 * cam.height),
+        "w": dr.opaque(mi.Float, float(cam.width)),
+        "h": dr.opaque(mi.Float, float(cam.height)),
+        "wi": dr.opaque(mi.Int32, cam.width),
+    }
+
+
+def _check(target_cam: Camera, target_depth: np.ndarray, sources: Sequence[Source], weighting: str) -> int:
+    """Validate shapes at the boundary; returns the channel count C."""
+    if weighting not in WEIGHTINGS:
+        raise ValueError(f"weighting must be one of {WEIGHTINGS}, got {weighting!r}")
+    if np.shape(target_depth) != (target_cam.height, target_cam.width):
+        raise ValueError(f"target depth must be (H, W) = {(target_cam.height, target_cam.width)}, got {np.shape(target_depth)}")
+    if not sources:
+        raise ValueError("reproject needs at least one source view")
+    channels = None
+    for k, (cam, image, depth) in enumerate(sources):
+        hw = (cam.height, cam.width)
+        if np.ndim(image) != 3 or np.shape(image)[:2] != hw or np.shape(depth) != hw:
+            raise ValueError(f"source {k}: image must be (H, W, C) and depth (H, W) with (H, W) = {hw}")
+        if channels is None:
+            channels = np.shape(image)[2]
+        elif np.shape(image)[2] != channels:
+            raise ValueError(f"source {k}: {np.shape(image)[2]} channels, source 0 has {channels}")
+    return int(channels)
+
+
+def _sample_source(mi: Any, dr: Any, p: Any, cam: dict[str, Any], image: Any, depth: Any, channels: int,
+                   tol: Any, covered: Any) -> tuple[Any, list[Any], Any, Any]:
+    """Project points ``p`` into one source and sample it (Dr.Jit, traced into the kernel).
+
+    Returns (valid-by-depth-test mask, C colour channels, passing bilinear weight, source z).
+    """
+    # World -> source camera space -> continuous pixel coordinates (Camera.project).
+    q = cam["to_cam"] @ (p - cam["origin"])
+    z = q.z
+    inv_z = dr.rcp(z)
+    u = cam["cx"] - cam["f"] * q.x * inv_z
+    v = cam["cy"] - cam["f"] * q.y * inv_z
+    inside = covered & (z > 0) & (u >= 0) & (u < cam["w"]) & (v >= 0) & (v < cam["h"])
+    # Bilinear footprint: the 4 pixel centres around (u, v), clamped to the image.
+    x, y = u - 0.5, v - 0.5
+    x0, y0 = dr.floor(x), dr.floor(y)
+    fx, fy = x - x0, y - y0
+    wmax, hmax = cam["w"] - 1.0, cam["h"] - 1.0
+    xs = (mi.Int32(dr.clip(x0, 0.0, wmax)), mi.Int32(dr.clip(x0 + 1.0, 0.0, wmax)))
+    ys = (mi.Int32(dr.clip(y0, 0.0, hmax)), mi.Int32(dr.clip(y0 + 1.0, 0.0, hmax)))
+    wx, wy = (1.0 - fx, fx), (1.0 - fy, fy)
+    wsum = mi.Float(0.0)
+    acc = [mi.Float(0.0) for _ in range(channels)]
+    for j in range(2):
+        for i in range(2):
+            idx = mi.UInt32(ys[j] * cam["wi"] + xs[i])
+            d = dr.gather(mi.Float, depth, idx, inside)
+            # Per-neighbour depth test; failing neighbours drop out of the bilinear blend.
+            w = dr.select(dr.abs(z - d) <= tol * z, wx[i] * wy[j], 0.0)
+            wsum = wsum + w
+            base = idx * channels
+            for c in range(channels):
+                acc[c] = dr.fma(w, dr.gather(mi.Float, image, base + c, inside), acc[c])
+    inv = dr.select(wsum > 0, dr.rcp(wsum), 0.0)
+    return inside & (wsum >= 0.5), [a * inv for a in acc], wsum, inside
+
+
+def reproject(
+    target_cam: Camera,
+    target_depth: np.ndarray,
+    sources: Sequence[Source],
+    depth_tol: float = 0.02,
+    weighting: str = "angle",
+    mi_scene: Any | None = None,
+) -> ReprojectResult:
+    """Warp source views into ``target_cam`` (backward warp, depth-tested, linear blend).
+
+    Args:
+        target_cam: the view to fill.
+        target_depth: (H, W) camera-space z of the target in meters, 0 = no surface
+            (those pixels stay unknown).
+        sources: (camera, image (Hs, Ws, C) float32 LINEAR, depth (Hs, Ws) camera z in
+            meters, 0 = no surface) per source view, earliest first.
+        depth_tol: relative depth tolerance of the visibility test (fraction of z).
+        weighting: ``"angle"`` or ``"first"`` (see the module docstring).
+        mi_scene: optional Mitsuba scene; when given, visibility is an exact ray test.
+    Returns:
+        :class:`ReprojectResult` with (H, W, C) image, (H, W) known, (S, H, W) weights.
+    """
+    channels = _check(target_cam, target_depth, sources, weighting)
+    mi = backend.mitsuba()
+    import drjit as dr
+
+    h, w = target_cam.height, target_cam.width
+    tc = _opaque_camera(mi, dr, target_cam)
+    tol = dr.opaque(mi.Float, float(depth_tol))
+    # Target pixel centres and their 3D points (Camera.unproject).
+    idx = dr.arange(mi.Int32, h * w)
+    u = mi.Float(idx % tc["wi"]) + 0.5
+    v = mi.Float(idx // tc["wi"]) + 0.5
+    z_t = mi.Float(np.ascontiguousarray(target_depth, dtype=np.float32).ravel())
+    d_cam = mi.Vector3f((tc["cx"] - u) / tc["f"], (tc["cy"] - v) / tc["f"], 1.0)
+    p = tc["to_world"] @ (d_cam * z_t) + tc["origin"]
+    covered = z_t > 0
+    ray_t = dr.normalize(p - tc["origin"])
+
+    valids, colours, raw = [], [], []
+    taken = mi.Bool(False)
+    for cam, image, depth in sources:
+        sc = _opaque_camera(mi, dr, cam)
+        img = mi.Float(np.ascontiguousarray(image, dtype=np.float32).ravel())
+        dep = mi.Float(np.ascontiguousarray(depth, dtype=np.float32).ravel())
+        valid, colour, wsum, inside = _sample_source(mi, dr, p, sc, img, dep, channels, tol, covered)
+        to_src = sc["origin"] - p
+        dist = dr.norm(to_src)
+        dir_s = to_src / dist
+        if mi_scene is not None:
+            # Exact visibility: shadow ray from the point (offset off its surface) to the source.
+            ray = mi.Ray3f(p + dir_s * (_RAY_EPS * dist), dir_s, dist * (1.0 - 2.0 * _RAY_EPS))
+            valid = inside & (wsum > 0) & ~mi_scene.ray_test(ray, inside & (wsum > 0))
+        if weighting == "angle":
+            # Viewing rays at the point: target ray_t and the source's ray -dir_s.
+            cos_a = -dr.dot(ray_t, dir_s)
+            raw.append(dr.select(valid, dr.power(0.5 + 0.5 * cos_a, ANGLE_POWER), 0.0))
+        else:
+            raw.append(dr.select(valid & ~taken, 1.0, 0.0))
+            taken = taken | valid
+        valids.append(valid)
+        colours.append(colour)
+
+    total = raw[0]
+    for r in raw[1:]:
+        total = total + r
+    inv_total = dr.select(total > 0, dr.rcp(total), 0.0)
+    weights = [r * inv_total for r in raw]
+    known = valids[0]
+    for m in valids[1:]:
+        known = known | m
+    out = []
+    for c in range(channels):
+        acc = mi.Float(0.0)
+        for wgt, col in zip(weights, colours):
+            acc = dr.fma(wgt, col[c], acc)
+        out.append(acc)
+    dr.eval(out, known, weights)
+
+    image_np = np.stack([np.asarray(a) for a in out], axis=-1).reshape(h, w, channels)
+    weights_np = np.stack([np.asarray(a) for a in weights]).reshape(len(sources), h, w)
+    return ReprojectResult(image_np.astype(np.float32, copy=False), np.asarray(known).reshape(h, w),
+                           weights_np.astype(np.float32, copy=False))
