@@ -40,7 +40,8 @@ import numpy as np
 from mi_pipeline import backend
 from mi_pipeline.camera import Camera
 
-ANGLE_POWER = 8.0
+_ANGLE_SQUARINGS = 3  # the angle weight is raised to 2 ** 3 by repeated squaring in the kernel
+ANGLE_POWER = 2**_ANGLE_SQUARINGS
 WEIGHTINGS = ("angle", "first")
 # Ray test: origin offset and shortened reach, as fractions of the point-camera distance.
 _RAY_EPS = 1e-3
@@ -107,7 +108,8 @@ def _sample_source(mi: Any, dr: Any, p: Any, cam: dict[str, Any], image: Any, de
                    tol: Any, covered: Any) -> tuple[Any, list[Any], Any, Any]:
     """Project points ``p`` into one source and sample it (Dr.Jit, traced into the kernel).
 
-    Returns (valid-by-depth-test mask, C colour channels, passing bilinear weight, source z).
+    Returns the depth-test visibility mask, the C renormalised colour channels, the
+    bilinear weight of the passing neighbours and the inside-the-image mask.
     """
     # World -> source camera space -> continuous pixel coordinates (Camera.project).
     q = cam["to_cam"] @ (p - cam["origin"])
@@ -120,9 +122,10 @@ def _sample_source(mi: Any, dr: Any, p: Any, cam: dict[str, Any], image: Any, de
     x, y = u - 0.5, v - 0.5
     x0, y0 = dr.floor(x), dr.floor(y)
     fx, fy = x - x0, y - y0
-    wmax, hmax = cam["w"] - 1.0, cam["h"] - 1.0
-    xs = (mi.Int32(dr.clip(x0, 0.0, wmax)), mi.Int32(dr.clip(x0 + 1.0, 0.0, wmax)))
-    ys = (mi.Int32(dr.clip(y0, 0.0, hmax)), mi.Int32(dr.clip(y0 + 1.0, 0.0, hmax)))
+    # Inside points have x0 in [-1, W - 1]: clamping the outer side of each neighbour
+    # suffices (edge extension); gathers are masked by ``inside`` for the rest.
+    xs = (mi.Int32(dr.maximum(x0, 0.0)), mi.Int32(dr.minimum(x0 + 1.0, cam["w"] - 1.0)))
+    ys = (mi.Int32(dr.maximum(y0, 0.0)), mi.Int32(dr.minimum(y0 + 1.0, cam["h"] - 1.0)))
     wx, wy = (1.0 - fx, fx), (1.0 - fy, fy)
     wsum = mi.Float(0.0)
     acc = [mi.Float(0.0) for _ in range(channels)]
@@ -167,17 +170,21 @@ def reproject(
     import drjit as dr
 
     h, w = target_cam.height, target_cam.width
+    n = h * w
     tc = _opaque_camera(mi, dr, target_cam)
     tol = dr.opaque(mi.Float, float(depth_tol))
-    # Target pixel centres and their 3D points (Camera.unproject).
-    idx = dr.arange(mi.Int32, h * w)
-    u = mi.Float(idx % tc["wi"]) + 0.5
-    v = mi.Float(idx // tc["wi"]) + 0.5
+    # Target pixel centres in float arithmetic (exact below 2**24 pixels; no integer division).
+    pix = dr.arange(mi.Int32, n)
+    idx = mi.Float(pix)
+    row = dr.floor((idx + 0.5) / tc["w"])
+    u = idx - row * tc["w"] + 0.5
+    v = row + 0.5
+    # The pixels' 3D points (Camera.unproject) and the target's unit viewing rays.
     z_t = mi.Float(np.ascontiguousarray(target_depth, dtype=np.float32).ravel())
     d_cam = mi.Vector3f((tc["cx"] - u) / tc["f"], (tc["cy"] - v) / tc["f"], 1.0)
     p = tc["to_world"] @ (d_cam * z_t) + tc["origin"]
     covered = z_t > 0
-    ray_t = dr.normalize(p - tc["origin"])
+    ray_t = tc["to_world"] @ (d_cam * dr.rsqrt(dr.squared_norm(d_cam)))
 
     valids, colours, raw = [], [], []
     taken = mi.Bool(False)
@@ -187,22 +194,27 @@ def reproject(
         dep = mi.Float(np.ascontiguousarray(depth, dtype=np.float32).ravel())
         valid, colour, wsum, inside = _sample_source(mi, dr, p, sc, img, dep, channels, tol, covered)
         to_src = sc["origin"] - p
-        dist = dr.norm(to_src)
-        dir_s = to_src / dist
+        inv_dist = dr.rsqrt(dr.squared_norm(to_src))
+        dir_s = to_src * inv_dist
         if mi_scene is not None:
             # Exact visibility: shadow ray from the point (offset off its surface) to the source.
+            dist = dr.rcp(inv_dist)
             ray = mi.Ray3f(p + dir_s * (_RAY_EPS * dist), dir_s, dist * (1.0 - 2.0 * _RAY_EPS))
-            valid = inside & (wsum > 0) & ~mi_scene.ray_test(ray, inside & (wsum > 0))
+            valid = inside & (wsum > 0)
+            valid &= ~mi_scene.ray_test(ray, valid)
         if weighting == "angle":
-            # Viewing rays at the point: target ray_t and the source's ray -dir_s.
-            cos_a = -dr.dot(ray_t, dir_s)
-            raw.append(dr.select(valid, dr.power(0.5 + 0.5 * cos_a, ANGLE_POWER), 0.0))
+            # cos of the angle between the target's ray and the source's ray (-dir_s) at the point.
+            t = 0.5 - 0.5 * dr.dot(ray_t, dir_s)
+            for _ in range(_ANGLE_SQUARINGS):
+                t = t * t
+            raw.append(dr.select(valid, t, 0.0))
         else:
             raw.append(dr.select(valid & ~taken, 1.0, 0.0))
             taken = taken | valid
         valids.append(valid)
         colours.append(colour)
 
+    # Normalise the source weights and blend; the image is scattered pixel-interleaved (H, W, C).
     total = raw[0]
     for r in raw[1:]:
         total = total + r
@@ -218,8 +230,7 @@ def reproject(
             acc = dr.fma(wgt, col[c], acc)
         out.append(acc)
     dr.eval(out, known, weights)
+    out = np.stack([np.asarray(a) for a in out], axis=-1)
 
-    image_np = np.stack([np.asarray(a) for a in out], axis=-1).reshape(h, w, channels)
     weights_np = np.stack([np.asarray(a) for a in weights]).reshape(len(sources), h, w)
-    return ReprojectResult(image_np.astype(np.float32, copy=False), np.asarray(known).reshape(h, w),
-                           weights_np.astype(np.float32, copy=False))
+    return ReprojectResult(np.asarray(out).reshape(h, w, channels), np.asarray(known).reshape(h, w), weights_np)
