@@ -33,6 +33,20 @@ def _views(args: argparse.Namespace) -> None:
     print(f"views: {len(run.view_names())} views in {run.root}")
 
 
+def _generate(args: argparse.Namespace) -> None:
+    from mi_pipeline.generate.stage import run_generate
+
+    run_generate(args.run, args.generator, args.prompt, args.image_prompt, args.images, args.seed, args.light, args.spp)
+    print(f"generate: {args.generator} views in {args.run}")
+
+
+def _predict(args: argparse.Namespace) -> None:
+    from mi_pipeline.svbrdf.stage import run_predict
+
+    run = run_predict(args.run, args.predictor, args.weights, args.device)
+    print(f"predict: {args.predictor}, {run.manifest()['stages']['predict']['ms_per_view']} ms per view")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="mi-pipeline", description="Relightable SVBRDF atlases for 3D scenes from a prompt.")
     p.add_argument("--variant", help="Mitsuba variant (default: cuda_ad_rgb if a GPU works, else llvm_ad_rgb)")
@@ -53,6 +67,24 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--res", type=int, nargs=2, metavar=("W", "H"), help="image size of every view")
     v.add_argument("--seed", type=int, default=0)
     v.set_defaults(fn=_views)
+
+    g = sub.add_parser("generate", help="generate every view's image (progressive reproject + inpaint)")
+    g.add_argument("run")
+    g.add_argument("--generator", default="render", help="render (default, offline) | images | diffusers")
+    g.add_argument("--prompt", default="", help='e.g. "white marble floor, walnut furniture, golden vase"')
+    g.add_argument("--image-prompt", help="an example image whose palette and gloss pick the materials")
+    g.add_argument("--images", nargs="+", help="images for the images generator (view 00 first)")
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--light", default="room", help="lighting preset of the render generator: room | envmap")
+    g.add_argument("--spp", type=int, default=64, help="samples per pixel of the render generator")
+    g.set_defaults(fn=_generate)
+
+    pr = sub.add_parser("predict", help="per-view SVBRDF maps")
+    pr.add_argument("run")
+    pr.add_argument("--predictor", default="unet-rgb", help="unet-rgb | unet-rgb-nogeom | unet-hf | genpercept | oracle | baseline")
+    pr.add_argument("--weights", help="weights file or folder (default: the shipped ones)")
+    pr.add_argument("--device", default="cpu")
+    pr.set_defaults(fn=_predict)
     return p
 
 

@@ -87,7 +87,12 @@ def gt_buffers(mi_scene: Any, cam: Camera, atlas: MaterialAtlas) -> dict[str, np
 
 
 def path_trace(mi_scene: Any, cam: Camera, spp: int = 64, seed: int = 0) -> np.ndarray:
-    """(H, W, 3) float32 linear HDR radiance of ``cam`` (Mitsuba path tracer)."""
+    """(H, W, 3) float32 linear HDR radiance of ``cam`` (Mitsuba path tracer).
+
+    One sensor per image size is kept and re-posed through its parameters, so that
+    Dr.Jit reuses the compiled rendering kernel across views instead of recompiling it.
+    """
     mi = backend.mitsuba()
-    img = mi.render(mi_scene, sensor=mitsuba_scene.sensor(cam, spp), seed=int(seed), spp=int(spp))
+    sensor = mitsuba_scene.posed_sensor(cam, spp)
+    img = mi.render(mi_scene, sensor=sensor, seed=int(seed), spp=int(spp))
     return np.asarray(img, dtype=np.float32)[..., :3]

@@ -69,6 +69,26 @@ def sensor(cam: Camera, spp: int = 1) -> Any:
     return backend.mitsuba().load_dict(sensor_dict(cam, spp))
 
 
+_SENSORS: dict[tuple[int, int, int], Any] = {}
+
+
+def posed_sensor(cam: Camera, spp: int = 1) -> Any:
+    """A cached sensor of ``cam``'s size, moved to ``cam``'s pose and field of view.
+
+    Pose and field of view are sensor parameters, so renders through the same cached
+    sensor reuse Dr.Jit's compiled kernels.
+    """
+    mi = backend.mitsuba()
+    key = (cam.width, cam.height, spp)
+    if key not in _SENSORS:
+        _SENSORS[key] = sensor(cam, spp)
+    params = mi.traverse(_SENSORS[key])
+    params["to_world"] = mi.AffineTransform4f(cam.to_world.tolist())
+    params["x_fov"] = float(cam.fov_x_deg)
+    params.update()
+    return _SENSORS[key]
+
+
 def bitmap_texture(data: np.ndarray, srgb: bool) -> dict:
     """A Mitsuba bitmap texture dict over an (S, S[, C]) atlas.
 
