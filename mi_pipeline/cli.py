@@ -47,6 +47,85 @@ def _predict(args: argparse.Namespace) -> None:
     print(f"predict: {args.predictor}, {run.manifest()['stages']['predict']['ms_per_view']} ms per view")
 
 
+def _bake(args: argparse.Namespace) -> None:
+    from mi_pipeline.atlas.stage import run_bake
+
+    run = run_bake(args.run, args.backend, args.size)
+    print(f"bake: {args.backend} {args.size}² atlas in {run.root / 'atlas'}")
+
+
+def _export(args: argparse.Namespace) -> None:
+    from mi_pipeline.export.stage import run_export
+
+    run = run_export(args.run)
+    print(f"export: {run.root / 'export' / 'scene.glb'}")
+
+
+def _relight(args: argparse.Namespace) -> None:
+    from mi_pipeline.render.relight import RelightConfig
+    from mi_pipeline.render.relight_stage import run_relight
+
+    run = run_relight(args.run, RelightConfig(frames=args.frames, width=args.res, height=args.res, spp=args.spp))
+    print(f"relight: {run.root / 'relit'}")
+
+
+def _evaluate(args: argparse.Namespace) -> None:
+    from mi_pipeline.evaluate.report import write_report
+    from mi_pipeline.evaluate.stage import format_table, run_evaluate
+
+    print(format_table(run_evaluate(args.run)))
+    print(f"report: {write_report(args.run)}")
+
+
+def _run(args: argparse.Namespace) -> None:
+    from mi_pipeline.pipeline import RunConfig, run_all
+
+    cfg = RunConfig(prompt=args.prompt, generator=args.generator, predictor=args.predictor, res=args.res, spp=args.spp,
+                    atlas_size=args.atlas_size, seed=args.seed, light=args.light, images=args.images,
+                    image_prompt=args.image_prompt, weights=args.weights)
+    run = run_all(args.scene, args.out, cfg)
+    print(f"glb:       {run.root / 'export' / 'scene.glb'}")
+    print(f"turntable: {run.root / 'relit' / 'turntable_light.mp4'}")
+    print(f"report:    {run.root / 'report.html'}")
+
+
+def _dataset(args: argparse.Namespace) -> None:
+    from mi_pipeline.dataset.generate import generate_dataset
+
+    generate_dataset(args.out, scenes=args.scenes, views_per_scene=args.views_per_scene, res=args.res, seed=args.seed,
+                     spp=args.spp, workers=args.workers, ray=args.ray)
+
+
+def _train(args: argparse.Namespace) -> None:
+    from mi_pipeline.svbrdf.train import TrainConfig, train
+
+    cfg = TrainConfig(data=args.data, out=args.out, arch=args.arch, preset=args.preset, epochs=args.epochs,
+                      max_steps=args.max_steps, batch_size=args.batch_size, lr=args.lr, crop=args.crop, seed=args.seed,
+                      device=args.device)
+    print(train(cfg))
+
+
+DEMO_PROMPT = "white marble floor, walnut furniture, blue linen bed, golden vase, sage walls"
+
+
+def _demo(args: argparse.Namespace) -> None:
+    import dataclasses
+
+    from mi_pipeline.pipeline import RunConfig, run_all
+    from mi_pipeline.render.relight import RelightConfig
+    from mi_pipeline.svbrdf.modelio import default_weights_path
+
+    predictor = "unet-rgb" if default_weights_path("unet-rgb").is_file() else "baseline"
+    if predictor == "baseline":
+        print("demo: no trained unet-rgb weights shipped; predicting with the baseline")
+    cfg = RunConfig(prompt=DEMO_PROMPT, predictor=predictor, res=320, spp=32, atlas_size=1024,
+                    relight=dataclasses.replace(RelightConfig(), frames=12, env_frames=6, width=256, height=256))
+    run = run_all("bedroom", args.out, cfg)
+    print(f"glb:       {run.root / 'export' / 'scene.glb'}")
+    print(f"turntable: {run.root / 'relit' / 'turntable_light.mp4'}")
+    print(f"report:    {run.root / 'report.html'}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="mi-pipeline", description="Relightable SVBRDF atlases for 3D scenes from a prompt.")
     p.add_argument("--variant", help="Mitsuba variant (default: cuda_ad_rgb if a GPU works, else llvm_ad_rgb)")
@@ -85,6 +164,72 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("--weights", help="weights file or folder (default: the shipped ones)")
     pr.add_argument("--device", default="cpu")
     pr.set_defaults(fn=_predict)
+
+    b = sub.add_parser("bake", help="merge the per-view maps into one texture atlas")
+    b.add_argument("run")
+    b.add_argument("--backend", default="drjit", help="drjit (default) | meshlab (reference; extra 'meshlab')")
+    b.add_argument("--size", type=int, default=2048, help="atlas size in texels")
+    b.set_defaults(fn=_bake)
+
+    e = sub.add_parser("export", help="glb / obj / Mitsuba xml of the baked atlas")
+    e.add_argument("run")
+    e.set_defaults(fn=_export)
+
+    rl = sub.add_parser("relight", help="relit turntables of the baked atlas (and GT)")
+    rl.add_argument("run")
+    rl.add_argument("--frames", type=int, default=16)
+    rl.add_argument("--res", type=int, default=320)
+    rl.add_argument("--spp", type=int, default=16)
+    rl.set_defaults(fn=_relight)
+
+    ev = sub.add_parser("evaluate", help="accuracy against GT, relit error, report.html")
+    ev.add_argument("run")
+    ev.set_defaults(fn=_evaluate)
+
+    r = sub.add_parser("run", help="all stages")
+    r.add_argument("scene")
+    r.add_argument("--out", required=True)
+    r.add_argument("--prompt", default="")
+    r.add_argument("--generator", default="render")
+    r.add_argument("--predictor", default="unet-rgb")
+    r.add_argument("--weights")
+    r.add_argument("--images", nargs="+")
+    r.add_argument("--image-prompt")
+    r.add_argument("--res", type=int, default=384)
+    r.add_argument("--spp", type=int, default=32)
+    r.add_argument("--atlas-size", type=int, default=2048)
+    r.add_argument("--light", default="room")
+    r.add_argument("--seed", type=int, default=0)
+    r.set_defaults(fn=_run)
+
+    ds = sub.add_parser("dataset", help="render a ground-truth training dataset")
+    ds.add_argument("--out", required=True)
+    ds.add_argument("--scenes", type=int, default=40)
+    ds.add_argument("--views-per-scene", type=int, default=6)
+    ds.add_argument("--res", type=int, default=128)
+    ds.add_argument("--spp", type=int, default=32)
+    ds.add_argument("--seed", type=int, default=0)
+    ds.add_argument("--workers", type=int, default=1)
+    ds.add_argument("--ray", help="run on a Ray cluster: auto or an address")
+    ds.set_defaults(fn=_dataset)
+
+    t = sub.add_parser("train", help="train an SVBRDF predictor")
+    t.add_argument("--data", required=True)
+    t.add_argument("--out", default="runs/train")
+    t.add_argument("--arch", default="unet-rgb")
+    t.add_argument("--preset", default="lite")
+    t.add_argument("--epochs", type=int, default=10)
+    t.add_argument("--max-steps", type=int)
+    t.add_argument("--batch-size", type=int, default=8)
+    t.add_argument("--lr", type=float, default=1e-4)
+    t.add_argument("--crop", type=int, default=128)
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--device", default="auto")
+    t.set_defaults(fn=_train)
+
+    dm = sub.add_parser("demo", help="the shipped demo: bedroom textured from a prompt, end to end")
+    dm.add_argument("--out", default="runs/demo")
+    dm.set_defaults(fn=_demo)
     return p
 
 
@@ -98,7 +243,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         backend.set_variant(args.variant)
     try:
         args.fn(args)
-    except (ValueError, RunError, backend.BackendError, FileNotFoundError, ImportError) as e:
+    except (ValueError, RunError, backend.BackendError, FileNotFoundError, ImportError, OSError) as e:
         print(f"mi-pipeline: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -1,0 +1,81 @@
+"""Relit renders of an atlas-textured scene: a light moving along a path, and an envmap.
+
+Cameras orbit the scene's target on a turntable (none of them a generation view). Where
+GT materials exist, the same frames of the GT scene are rendered for side-by-side
+comparison and for the relit error of ``evaluate``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from mi_pipeline.camera import Camera, look_at
+from mi_pipeline.render import groundtruth, lighting, mitsuba_scene
+from mi_pipeline.render.groundtruth import MaterialAtlas
+from mi_pipeline.scene.mesh import Scene
+
+
+@dataclass
+class RelightConfig:
+    """Relighting settings.
+
+    Attributes:
+        frames: frames of the moving-light turntable.
+        env_frames: frames of the environment-map turntable.
+        sweep_deg: total longitude swept by the turntable camera.
+        width / height: frame size in pixels.
+        spp: samples per pixel.
+    """
+
+    frames: int = 16
+    env_frames: int = 8
+    sweep_deg: float = 60.0
+    width: int = 320
+    height: int = 320
+    spp: int = 16
+
+
+def turntable(first: Camera, target: np.ndarray, n: int, sweep_deg: float, width: int, height: int) -> list[Camera]:
+    """``n`` cameras orbiting ``target`` about +Y through +-sweep/2 from ``first``, offset by 7 degrees
+    so that no frame coincides with a generation view."""
+    off = first.origin - target
+    r_xz = math.hypot(off[0], off[2])
+    lon0 = math.atan2(off[0], off[2])
+    cams = []
+    for i in range(n):
+        a = lon0 + math.radians(-0.5 * sweep_deg + sweep_deg * (i + 0.5) / n + 7.0)
+        o = np.array([target[0] + r_xz * math.sin(a), first.origin[1], target[2] + r_xz * math.cos(a)])
+        cams.append(look_at(o, target, fov_x_deg=first.fov_x_deg, width=width, height=height, name=f"{i:03d}"))
+    return cams
+
+
+def light_path(scene: Scene, n: int) -> list[np.ndarray]:
+    """``n`` point-light positions circling the room at 75% of its height."""
+    lo, hi = scene.bbox
+    c, ext = 0.5 * (lo + hi), hi - lo
+    return [np.array([c[0] + 0.3 * ext[0] * math.cos(2 * math.pi * i / n), lo[1] + 0.75 * ext[1],
+                      c[2] + 0.3 * ext[2] * math.sin(2 * math.pi * i / n)]) for i in range(n)]
+
+
+def relight(scene: Scene, atlas: MaterialAtlas, first: Camera, target: np.ndarray, cfg: RelightConfig,
+            seed: int = 0) -> dict[str, list[np.ndarray]]:
+    """Relit sRGB frames (H, W, 3) in [0, 1]: {'light': [...], 'envmap': [...]}.
+
+    The point light's intensity follows the room's size so exposure 1 stays well exposed.
+    """
+    bsdf = mitsuba_scene.principled_bsdf(atlas.basecolor, atlas.roughness, atlas.metallic)
+    out: dict[str, list[np.ndarray]] = {"light": [], "envmap": []}
+    cams = turntable(first, target, cfg.frames, cfg.sweep_deg, cfg.width, cfg.height)
+    lo, hi = scene.bbox
+    intensity = 1.2 * float(np.linalg.norm(hi - lo)) ** 2 / 4.0
+    for i, (cam, pos) in enumerate(zip(cams, light_path(scene, cfg.frames))):
+        mis = mitsuba_scene.scene(scene, bsdf, lighting.point_light(pos, intensity))
+        out["light"].append(lighting.tonemap(groundtruth.path_trace(mis, cam, cfg.spp, seed + i)))
+    em, exposure = lighting.preset("envmap", lo, hi)
+    mis = mitsuba_scene.scene(scene, bsdf, em)
+    for i, cam in enumerate(turntable(first, target, cfg.env_frames, cfg.sweep_deg, cfg.width, cfg.height)):
+        out["envmap"].append(lighting.tonemap(groundtruth.path_trace(mis, cam, cfg.spp, seed + 1000 + i), exposure))
+    return out
