@@ -97,5 +97,3 @@ def reproject_torch(
     image_out = torch.einsum("shw,schw->hwc", weights, torch.stack(colours))
     known = torch.stack(valids).any(0)
     return ReprojectResult(image_out.numpy(), known.numpy(), weights.numpy())
-
-

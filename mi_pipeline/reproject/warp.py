@@ -180,7 +180,9 @@ def reproject(
     u = idx - row * tc["w"] + 0.5
     v = row + 0.5
     # The pixels' 3D points (Camera.unproject) and the target's unit viewing rays.
-    z_t = mi.Float(np.ascontiguousarray(target_depth, dtype=np.float32).ravel())
+    # Gathered rather than loaded: a direct load would bake the numpy buffer's alignment
+    # into the kernel and compile a second variant for misaligned inputs.
+    z_t = dr.gather(mi.Float, mi.Float(np.ascontiguousarray(target_depth, dtype=np.float32).ravel()), pix)
     d_cam = mi.Vector3f((tc["cx"] - u) / tc["f"], (tc["cy"] - v) / tc["f"], 1.0)
     p = tc["to_world"] @ (d_cam * z_t) + tc["origin"]
     covered = z_t > 0

@@ -1,0 +1,218 @@
+"""Reprojection tests: identity, a solid texture checked against each view's own rendering,
+ray-traced visibility, the torch reference, and an analytic occlusion case."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mi_pipeline import backend
+from mi_pipeline.camera import Camera, look_at, paper_schedule
+from mi_pipeline.evaluate.metrics import psnr
+from mi_pipeline.render import mitsuba_scene
+from mi_pipeline.render.gbuffers import GBuffers, render_gbuffers
+from mi_pipeline.reproject.torch_ref import reproject_torch
+from mi_pipeline.reproject.warp import reproject
+from mi_pipeline.scene.procedural import SCENES
+
+SIZE = 160
+
+
+def solid_texture(position: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """(H, W, 3) smooth colour in [0, 1] as a function of world position only."""
+    phase = np.array([0.0, 1.3, 2.6], np.float32)
+    k = np.array([2.3, 3.1, 2.7], np.float32)
+    img = 0.5 + 0.45 * np.sin(k * position + phase)
+    return np.ascontiguousarray(np.where(mask[..., None], img, 0.0), dtype=np.float32)
+
+
+@pytest.fixture(scope="module")
+def bedroom() -> dict:
+    """The bedroom, its Mitsuba scene, the 5-view schedule at SIZE and every view's G-buffers."""
+    scene = SCENES["bedroom"](0)
+    mi_scene = mitsuba_scene.scene(scene)
+    cams = paper_schedule(scene.first_view.with_size(SIZE, SIZE), scene.target)
+    gbs = [render_gbuffers(mi_scene, scene, c) for c in cams]
+    images = [solid_texture(g.position, g.mask) for g in gbs]
+    return {"mi_scene": mi_scene, "cams": cams, "gbs": gbs, "images": images}
+
+
+def raytraced_visibility(mi_scene, gb: GBuffers, source: Camera) -> np.ndarray:
+    """(H, W) bool: the target pixel's surface point (from its G-buffer) is inside
+    ``source``'s image and no geometry lies between it and the source's centre."""
+    mi = backend.mitsuba()
+    p = gb.position.reshape(-1, 3).astype(np.float64)
+    pix, z = source.project(p)
+    inside = (z > 0) & (pix[:, 0] >= 0) & (pix[:, 0] < source.width) & (pix[:, 1] >= 0) & (pix[:, 1] < source.height)
+    to_src = source.origin - p
+    dist = np.linalg.norm(to_src, axis=1)
+    d = to_src / np.maximum(dist, 1e-12)[:, None]
+    o = p + d * (1e-3 * dist)[:, None]
+    ray = mi.Ray3f(mi.Point3f(*[mi.Float(o[:, i].astype(np.float32)) for i in range(3)]),
+                   mi.Vector3f(*[mi.Float(d[:, i].astype(np.float32)) for i in range(3)]),
+                   mi.Float((dist * (1 - 2e-3)).astype(np.float32)))
+    occluded = np.asarray(mi_scene.ray_test(ray)).astype(bool)
+    return (inside & ~occluded & gb.mask.ravel()).reshape(gb.depth.shape)
+
+
+class TestIdentity:
+    def test_view_into_itself(self, bedroom):
+        cam, gb, img = bedroom["cams"][0], bedroom["gbs"][0], bedroom["images"][0]
+        res = reproject(cam, gb.depth, [(cam, img, gb.depth)])
+        assert res.image.shape == img.shape and res.known.shape == gb.depth.shape
+        assert res.weights.shape == (1, SIZE, SIZE)
+        np.testing.assert_array_equal(res.known, gb.mask)
+        assert psnr(res.image, img, gb.mask) > 60.0
+
+    def test_uncovered_target_pixels_are_unknown(self, bedroom):
+        cam, gb, img = bedroom["cams"][0], bedroom["gbs"][0], bedroom["images"][0]
+        depth = gb.depth.copy()
+        depth[:, : SIZE // 2] = 0.0
+        res = reproject(cam, depth, [(cam, img, gb.depth)])
+        assert not res.known[:, : SIZE // 2].any()
+        np.testing.assert_array_equal(res.known[:, SIZE // 2 :], gb.mask[:, SIZE // 2 :])
+
+
+class TestSolidTexture:
+    """View 00 warped into view 01 (25 degrees apart) against view 01's own rendering."""
+
+    def test_psnr_and_visibility(self, bedroom):
+        (ca, cb), (ga, gb) = bedroom["cams"][:2], bedroom["gbs"][:2]
+        res = reproject(cb, gb.depth, [(ca, bedroom["images"][0], ga.depth)])
+        truth = raytraced_visibility(bedroom["mi_scene"], gb, ca)
+        value = psnr(res.image, bedroom["images"][1], res.known)
+        agree = float((res.known == truth)[gb.mask].mean())
+        print(f"solid texture 00->01: PSNR {value:.1f} dB on {res.known.mean():.1%} known, mask agreement {agree:.4f}")
+        assert res.known.sum() > 0.4 * gb.mask.sum()
+        assert value >= 40.0
+        assert agree >= 0.99
+
+    def test_ray_test_visibility(self, bedroom):
+        (ca, cb), (ga, gb) = bedroom["cams"][:2], bedroom["gbs"][:2]
+        res = reproject(cb, gb.depth, [(ca, bedroom["images"][0], ga.depth)], mi_scene=bedroom["mi_scene"])
+        truth = raytraced_visibility(bedroom["mi_scene"], gb, ca)
+        agree = float((res.known == truth)[gb.mask].mean())
+        print(f"ray-test mode 00->01: mask agreement {agree:.4f}")
+        assert agree >= 0.995
+        assert psnr(res.image, bedroom["images"][1], res.known) >= 40.0
+
+    def test_four_sources(self, bedroom):
+        cams, gbs, imgs = bedroom["cams"], bedroom["gbs"], bedroom["images"]
+        for weighting in ("angle", "first"):
+            res = reproject(cams[4], gbs[4].depth, [(cams[i], imgs[i], gbs[i].depth) for i in range(4)], weighting=weighting)
+            assert psnr(res.image, imgs[4], res.known) >= 40.0
+            total = res.weights.sum(0)
+            np.testing.assert_allclose(total[res.known], 1.0, atol=1e-5)
+            assert np.all(total[~res.known] == 0.0)
+
+    def test_first_source_wins(self, bedroom):
+        cams, gbs, imgs = bedroom["cams"], bedroom["gbs"], bedroom["images"]
+        sources = [(cams[i], imgs[i], gbs[i].depth) for i in range(4)]
+        res = reproject(cams[4], gbs[4].depth, sources, weighting="first")
+        alone = reproject(cams[4], gbs[4].depth, sources[:1])
+        assert set(np.unique(res.weights)) <= {0.0, 1.0}
+        np.testing.assert_array_equal(res.weights[0] == 1.0, alone.known)
+        assert res.known.sum() > alone.known.sum()
+
+    def test_angle_weights_closed_form(self, bedroom):
+        """Sources 00 and 03 into view 04: w_s is ((1 + cos a_s) / 2) ** 8 normalised, a_s the
+        angle at the point between the rays from 04 and from s; 00 (25 deg of orbit away)
+        outweighs 03 (50 deg) wherever both see the point."""
+        cams, gbs, imgs = bedroom["cams"], bedroom["gbs"], bedroom["images"]
+        res = reproject(cams[4], gbs[4].depth, [(cams[i], imgs[i], gbs[i].depth) for i in (0, 3)])
+        both = (res.weights[0] > 0) & (res.weights[1] > 0)
+        assert both.sum() > 100
+        p = gbs[4].position[both].astype(np.float64)
+
+        def unit(v: np.ndarray) -> np.ndarray:
+            return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+        ray_t = unit(p - cams[4].origin)
+        w = [((1 + np.sum(ray_t * unit(p - cams[i].origin), -1)) / 2) ** 8 for i in (0, 3)]
+        np.testing.assert_allclose(res.weights[0][both], w[0] / (w[0] + w[1]), atol=2e-3)
+        assert np.all(res.weights[0][both] > res.weights[1][both])
+
+
+class TestTorchReference:
+    @pytest.mark.parametrize("weighting", ["angle", "first"])
+    def test_agrees_with_drjit(self, bedroom, weighting):
+        cams, gbs, imgs = bedroom["cams"], bedroom["gbs"], bedroom["images"]
+        sources = [(cams[i], imgs[i], gbs[i].depth) for i in range(4)]
+        a = reproject(cams[4], gbs[4].depth, sources, weighting=weighting)
+        b = reproject_torch(cams[4], gbs[4].depth, sources, weighting=weighting)
+        assert (a.known == b.known).mean() >= 0.995
+        same = a.known & b.known & (np.abs(a.weights - b.weights).max(0) < 1e-4)
+        assert same.mean() >= 0.99 * a.known.mean()
+        assert np.abs(a.image - b.image)[same].max() < 1e-3
+
+
+class TestOcclusion:
+    """A square at z = 2 in front of a wall at z = 5; the source at the origin, the
+    target 1 m to the side, both looking down +z (camera axes = world axes)."""
+
+    N = 128
+
+    @staticmethod
+    def depth(cam: Camera) -> np.ndarray:
+        """Analytic z depth of the square-and-wall scene for a camera looking down +z."""
+        ray = cam.ray_directions_camera(cam.pixel_centers())
+        o = cam.origin
+        hit = o[:2] + ray[..., :2] * (2.0 - o[2])
+        on_square = np.all(np.abs(hit) <= 0.5, axis=-1)
+        return np.where(on_square, 2.0 - o[2], 5.0 - o[2]).astype(np.float32)
+
+    def test_background_behind_the_square_is_unknown(self):
+        src = look_at((0, 0, 0), (0, 0, 1), width=self.N, height=self.N)
+        tgt = look_at((1, 0, 0), (1, 0, 1), width=self.N, height=self.N)
+        np.testing.assert_allclose(src.left, [1, 0, 0], atol=1e-12)
+        d_src, d_tgt = self.depth(src), self.depth(tgt)
+        image = np.where(d_src[..., None] < 3.0, 1.0, 0.25).astype(np.float32) * np.ones(3, np.float32)
+        res = reproject(tgt, d_tgt, [(src, image, d_src)])
+
+        p = tgt.unproject(tgt.pixel_centers(), d_tgt)
+        wall = d_tgt > 3.0
+        # The square's shadow on the wall, seen from the source: |x|, |y| < 1.25.
+        r = np.abs(p[..., :2]).max(-1)
+        half_fov = 5.0 * math.tan(math.radians(30.0))
+        shadow = wall & (r < 1.25 - 0.1)
+        lit = wall & (r > 1.25 + 0.1) & (np.abs(p[..., :2]).max(-1) < half_fov - 0.1)
+        assert shadow.sum() > 200 and lit.sum() > 200
+        assert not res.known[shadow].any()
+        assert res.known[lit].all()
+        # Known wall pixels carry the wall's colour only: nothing bleeds off the square's edge.
+        np.testing.assert_allclose(res.image[wall & res.known], 0.25, atol=1e-5)
+        square = (d_tgt < 3.0) & res.known
+        assert square.sum() > 200
+        np.testing.assert_allclose(res.image[square], 1.0, atol=1e-5)
+
+
+class TestKernel:
+    def test_one_compiled_kernel_for_any_cameras(self, bedroom):
+        """Cameras and sizes are kernel parameters: a new view pair reuses the same kernel."""
+        import drjit as dr
+
+        cams, gbs, imgs = bedroom["cams"], bedroom["gbs"], bedroom["images"]
+        small = [c.with_size(96, 80) for c in cams[:2]]
+        dr.set_flag(dr.JitFlag.KernelHistory, True)
+        try:
+            dr.kernel_history_clear()
+            reproject(cams[1], gbs[1].depth, [(cams[0], imgs[0], gbs[0].depth)])
+            reproject(small[0], np.ones((80, 96), np.float32), [(small[1], np.zeros((80, 96, 3), np.float32),
+                                                                 np.ones((80, 96), np.float32))])
+            hashes = [k["hash"] for k in dr.kernel_history() if k.get("size", 0) > 1000]
+        finally:
+            dr.set_flag(dr.JitFlag.KernelHistory, False)
+        assert len(hashes) == 2 and hashes[0] == hashes[1]
+
+    def test_bad_shapes(self, bedroom):
+        cam, gb, img = bedroom["cams"][0], bedroom["gbs"][0], bedroom["images"][0]
+        with pytest.raises(ValueError, match="target depth"):
+            reproject(cam, gb.depth[:-1], [(cam, img, gb.depth)])
+        with pytest.raises(ValueError, match="source 0"):
+            reproject(cam, gb.depth, [(cam, img[:-1], gb.depth)])
+        with pytest.raises(ValueError, match="weighting"):
+            reproject(cam, gb.depth, [(cam, img, gb.depth)], weighting="mean")
+        with pytest.raises(ValueError, match="at least one"):
+            reproject(cam, gb.depth, [])
