@@ -26,7 +26,7 @@ Sources are blended in linear space with one of two weightings:
   scheme keeps what earlier views established).
 
 All per-pixel work for all sources is one fused Dr.Jit kernel. Camera parameters and
-image sizes enter the kernel as opaque variables, so the kernel is compiled once per
+image sizes enter the kernel as gathered inputs, not literals, so the kernel is compiled once per
 (number of sources, channels, weighting, ray test) and reused for any cameras and sizes.
 """
 
@@ -54,7 +54,8 @@ class ReprojectResult:
     """The warp of the sources into the target view.
 
     Attributes:
-        image: (H, W, C) float32 linear colour; 0 where unknown.
+        image: (H, W, C) float32 linear colour, 0 where unknown (from :func:`reproject`, a
+            channel-last view of planar (C, H, W) memory).
         known: (H, W) bool, True where at least one source sees the pixel's point.
         weights: (S, H, W) float32 normalised contribution of each source (sums to 1
             where known, 0 elsewhere).
@@ -65,22 +66,34 @@ class ReprojectResult:
     weights: np.ndarray
 
 
-def _opaque_camera(mi: Any, dr: Any, cam: Camera) -> dict[str, Any]:
-    """Camera constants as opaque Dr.Jit variables (kernel parameters, not literals)."""
-    r = mi.Matrix3f(cam.to_world[:3, :3].tolist())
-    r_inv = mi.Matrix3f(cam.to_world[:3, :3].T.tolist())
-    o = mi.Point3f(*cam.origin.tolist())
-    dr.make_opaque(r, r_inv, o)
+# Per camera in the kernel's parameter array: to_world rotation (9, row major), origin (3),
+# focal length f, principal point (cx, cy), width, height (pixels).
+_CAM_FLOATS = 17
+
+
+def _camera_params(cam: Camera) -> np.ndarray:
+    """(_CAM_FLOATS,) float32 constants of ``cam`` for the kernel's parameter array."""
+    return np.concatenate([cam.to_world[:3, :3].ravel(), cam.origin,
+                           [cam.focal_px, 0.5 * cam.width, 0.5 * cam.height, cam.width, cam.height]]).astype(np.float32)
+
+
+def _camera(mi: Any, dr: Any, params: Any, k: int) -> dict[str, Any]:
+    """Camera ``k`` of the parameter array as Dr.Jit values.
+
+    Gathered from one uploaded array, so they are kernel inputs rather than literals and
+    the compiled kernel does not depend on the cameras.
+    """
+    c = [dr.gather(mi.Float, params, mi.UInt32(k * _CAM_FLOATS + i)) for i in range(_CAM_FLOATS)]
     return {
-        "to_world": r,
-        "to_cam": r_inv,
-        "origin": o,
-        "f": dr.opaque(mi.Float, cam.focal_px),
-        "cx": dr.opaque(mi.Float, 0.5 * cam.width),
-        "cy": dr.opaque(mi.Float, 0.5 * cam.height),
-        "w": dr.opaque(mi.Float, float(cam.width)),
-        "h": dr.opaque(mi.Float, float(cam.height)),
-        "wi": dr.opaque(mi.Int32, cam.width),
+        "to_world": mi.Matrix3f(c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8]),
+        "to_cam": mi.Matrix3f(c[0], c[3], c[6], c[1], c[4], c[7], c[2], c[5], c[8]),
+        "origin": mi.Point3f(c[9], c[10], c[11]),
+        "f": c[12],
+        "cx": c[13],
+        "cy": c[14],
+        "w": c[15],
+        "h": c[16],
+        "wi": mi.Int32(c[15]),
     }
 
 
@@ -171,8 +184,11 @@ def reproject(
 
     h, w = target_cam.height, target_cam.width
     n = h * w
-    tc = _opaque_camera(mi, dr, target_cam)
-    tol = dr.opaque(mi.Float, float(depth_tol))
+    # One upload of every constant: the cameras (target first), then the depth tolerance.
+    params = mi.Float(np.concatenate([_camera_params(c) for c in [target_cam] + [s[0] for s in sources]]
+                                     + [np.array([depth_tol], np.float32)]))
+    tc = _camera(mi, dr, params, 0)
+    tol = dr.gather(mi.Float, params, mi.UInt32(_CAM_FLOATS * (len(sources) + 1)))
     # Target pixel centres in float arithmetic (exact below 2**24 pixels; no integer division).
     pix = dr.arange(mi.Int32, n)
     idx = mi.Float(pix)
@@ -190,8 +206,8 @@ def reproject(
 
     valids, colours, raw = [], [], []
     taken = mi.Bool(False)
-    for cam, image, depth in sources:
-        sc = _opaque_camera(mi, dr, cam)
+    for k, (_, image, depth) in enumerate(sources, start=1):
+        sc = _camera(mi, dr, params, k)
         img = mi.Float(np.ascontiguousarray(image, dtype=np.float32).ravel())
         dep = mi.Float(np.ascontiguousarray(depth, dtype=np.float32).ravel())
         valid, colour, wsum, inside = _sample_source(mi, dr, p, sc, img, dep, channels, tol, covered)
@@ -203,7 +219,7 @@ def reproject(
             dist = dr.rcp(inv_dist)
             ray = mi.Ray3f(p + dir_s * (_RAY_EPS * dist), dir_s, dist * (1.0 - 2.0 * _RAY_EPS))
             valid = inside & (wsum > 0)
-            valid &= ~mi_scene.ray_test(ray, valid)
+            valid = valid & ~mi_scene.ray_test(ray, valid)
         if weighting == "angle":
             # cos of the angle between the target's ray and the source's ray (-dir_s) at the point.
             t = 0.5 - 0.5 * dr.dot(ray_t, dir_s)
@@ -216,7 +232,7 @@ def reproject(
         valids.append(valid)
         colours.append(colour)
 
-    # Normalise the source weights and blend; the image is scattered pixel-interleaved (H, W, C).
+    # Normalise the source weights and blend in linear space.
     total = raw[0]
     for r in raw[1:]:
         total = total + r
@@ -232,7 +248,8 @@ def reproject(
             acc = dr.fma(wgt, col[c], acc)
         out.append(acc)
     dr.eval(out, known, weights)
-    out = np.stack([np.asarray(a) for a in out], axis=-1)
 
+    # Channel planes are copied contiguously; the (H, W, C) image is a view of them.
+    image_np = np.moveaxis(np.stack([np.asarray(a) for a in out]).reshape(channels, h, w), 0, -1)
     weights_np = np.stack([np.asarray(a) for a in weights]).reshape(len(sources), h, w)
-    return ReprojectResult(np.asarray(out).reshape(h, w, channels), np.asarray(known).reshape(h, w), weights_np)
+    return ReprojectResult(image_np, np.asarray(known).reshape(h, w), weights_np)
