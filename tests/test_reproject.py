@@ -190,21 +190,24 @@ class TestOcclusion:
 
 class TestKernel:
     def test_one_compiled_kernel_for_any_cameras(self, bedroom):
-        """Cameras and sizes are kernel parameters: a new view pair reuses the same kernel."""
+        """Cameras and sizes are kernel inputs: a new view pair at another size reuses the same kernels."""
         import drjit as dr
 
         cams, gbs, imgs = bedroom["cams"], bedroom["gbs"], bedroom["images"]
         small = [c.with_size(96, 80) for c in cams[:2]]
+        calls = [lambda: reproject(cams[1], gbs[1].depth, [(cams[0], imgs[0], gbs[0].depth)]),
+                 lambda: reproject(small[0], np.ones((80, 96), np.float32),
+                                   [(small[1], np.zeros((80, 96, 3), np.float32), np.ones((80, 96), np.float32))])]
+        hashes = []
         dr.set_flag(dr.JitFlag.KernelHistory, True)
         try:
-            dr.kernel_history_clear()
-            reproject(cams[1], gbs[1].depth, [(cams[0], imgs[0], gbs[0].depth)])
-            reproject(small[0], np.ones((80, 96), np.float32), [(small[1], np.zeros((80, 96, 3), np.float32),
-                                                                 np.ones((80, 96), np.float32))])
-            hashes = [k["hash"] for k in dr.kernel_history() if k.get("size", 0) > 1000]
+            for call in calls:
+                dr.kernel_history_clear()
+                call()
+                hashes.append([k["hash"] for k in dr.kernel_history() if k.get("size", 0) > 1000])
         finally:
             dr.set_flag(dr.JitFlag.KernelHistory, False)
-        assert len(hashes) == 2 and hashes[0] == hashes[1]
+        assert len(hashes[0]) == 2 and hashes[0] == hashes[1]
 
     def test_bad_shapes(self, bedroom):
         cam, gb, img = bedroom["cams"][0], bedroom["gbs"][0], bedroom["images"][0]

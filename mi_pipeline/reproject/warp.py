@@ -25,9 +25,11 @@ Sources are blended in linear space with one of two weightings:
 - ``"first"``: the earliest valid source in the list wins (the paper's progressive
   scheme keeps what earlier views established).
 
-All per-pixel work for all sources is one fused Dr.Jit kernel. Camera parameters and
-image sizes enter the kernel as gathered inputs, not literals, so the kernel is compiled once per
-(number of sources, channels, weighting, ray test) and reused for any cameras and sizes.
+Two Dr.Jit kernels run per call: one packs every source's colour and depth into 4-float
+packets (one packet gather per neighbour instead of C + 1 scalar gathers), then one fused
+kernel does all the per-pixel work for all sources. Camera parameters and image sizes
+enter the kernels as gathered inputs, not literals, so they are compiled once per (number
+of sources, channels, weighting, ray test) and reused for any cameras and sizes.
 """
 
 from __future__ import annotations
@@ -117,7 +119,27 @@ def _check(target_cam: Camera, target_depth: np.ndarray, sources: Sequence[Sourc
     return int(channels)
 
 
-def _sample_source(mi: Any, dr: Any, p: Any, cam: dict[str, Any], image: Any, depth: Any, channels: int,
+def _packets(channels: int) -> int:
+    """Number of 4-float packets holding one pixel's C colour channels and its depth."""
+    return (channels + 4) // 4
+
+
+def _pack(mi: Any, dr: Any, image: np.ndarray, depth: np.ndarray, channels: int) -> Any:
+    """One source as a flat Dr.Jit array of per-pixel [colour (C), depth, zero padding].
+
+    Each pixel fills whole 4-float packets, so the warp kernel fetches a neighbour's
+    colour and depth with one packet gather instead of C + 1 scalar gathers.
+    """
+    stride = 4 * _packets(channels)
+    img = mi.Float(np.ascontiguousarray(image, dtype=np.float32).ravel())
+    dep = mi.Float(np.ascontiguousarray(depth, dtype=np.float32).ravel())
+    j = dr.arange(mi.UInt32, depth.size * stride)
+    pixel, ch = j // stride, j % stride
+    colour = dr.gather(mi.Float, img, pixel * channels + ch, ch < channels)
+    return dr.select(ch < channels, colour, dr.gather(mi.Float, dep, pixel, ch == channels))
+
+
+def _sample_source(mi: Any, dr: Any, p: Any, cam: dict[str, Any], packed: Any, channels: int,
                    tol: Any, covered: Any) -> tuple[Any, list[Any], Any, Any]:
     """Project points ``p`` into one source and sample it (Dr.Jit, traced into the kernel).
 
@@ -140,18 +162,19 @@ def _sample_source(mi: Any, dr: Any, p: Any, cam: dict[str, Any], image: Any, de
     xs = (mi.Int32(dr.maximum(x0, 0.0)), mi.Int32(dr.minimum(x0 + 1.0, cam["w"] - 1.0)))
     ys = (mi.Int32(dr.maximum(y0, 0.0)), mi.Int32(dr.minimum(y0 + 1.0, cam["h"] - 1.0)))
     wx, wy = (1.0 - fx, fx), (1.0 - fy, fy)
+    n_packets = _packets(channels)
     wsum = mi.Float(0.0)
     acc = [mi.Float(0.0) for _ in range(channels)]
     for j in range(2):
         for i in range(2):
-            idx = mi.UInt32(ys[j] * cam["wi"] + xs[i])
-            d = dr.gather(mi.Float, depth, idx, inside)
+            idx = mi.UInt32(ys[j] * cam["wi"] + xs[i]) * n_packets
+            # The neighbour's [colour, depth, pad] as packet gathers (Vector4f is just 4 floats here).
+            texel = [x for k in range(n_packets) for x in dr.gather(mi.Vector4f, packed, idx + k, inside)]
             # Per-neighbour depth test; failing neighbours drop out of the bilinear blend.
-            w = dr.select(dr.abs(z - d) <= tol * z, wx[i] * wy[j], 0.0)
+            w = dr.select(dr.abs(z - texel[channels]) <= tol * z, wx[i] * wy[j], 0.0)
             wsum = wsum + w
-            base = idx * channels
             for c in range(channels):
-                acc[c] = dr.fma(w, dr.gather(mi.Float, image, base + c, inside), acc[c])
+                acc[c] = dr.fma(w, texel[c], acc[c])
     inv = dr.select(wsum > 0, dr.rcp(wsum), 0.0)
     return inside & (wsum >= 0.5), [a * inv for a in acc], wsum, inside
 
@@ -206,11 +229,11 @@ def reproject(
 
     valids, colours, raw = [], [], []
     taken = mi.Bool(False)
-    for k, (_, image, depth) in enumerate(sources, start=1):
+    packed = [_pack(mi, dr, image, np.asarray(depth), channels) for _, image, depth in sources]
+    dr.eval(packed)
+    for k, source in enumerate(packed, start=1):
         sc = _camera(mi, dr, params, k)
-        img = mi.Float(np.ascontiguousarray(image, dtype=np.float32).ravel())
-        dep = mi.Float(np.ascontiguousarray(depth, dtype=np.float32).ravel())
-        valid, colour, wsum, inside = _sample_source(mi, dr, p, sc, img, dep, channels, tol, covered)
+        valid, colour, wsum, inside = _sample_source(mi, dr, p, sc, source, channels, tol, covered)
         to_src = sc["origin"] - p
         inv_dist = dr.rsqrt(dr.squared_norm(to_src))
         dir_s = to_src * inv_dist
