@@ -66,6 +66,16 @@ class TestIdentity:
         np.testing.assert_array_equal(res.known, gb.mask)
         assert psnr(res.image, img, gb.mask) > 60.0
 
+    @pytest.mark.parametrize("channels", [1, 4, 5])
+    def test_any_channel_count(self, bedroom, channels):
+        """Channels + depth span one or two 4-float packets."""
+        cam, gb = bedroom["cams"][0], bedroom["gbs"][0]
+        img = np.ascontiguousarray(np.resize(bedroom["images"][0], (SIZE, SIZE, channels)))
+        res = reproject(cam, gb.depth, [(cam, img, gb.depth)])
+        assert res.image.shape == (SIZE, SIZE, channels)
+        np.testing.assert_array_equal(res.known, gb.mask)
+        assert psnr(res.image, img, gb.mask) > 60.0
+
     def test_uncovered_target_pixels_are_unknown(self, bedroom):
         cam, gb, img = bedroom["cams"][0], bedroom["gbs"][0], bedroom["images"][0]
         depth = gb.depth.copy()
@@ -146,6 +156,29 @@ class TestTorchReference:
         same = a.known & b.known & (np.abs(a.weights - b.weights).max(0) < 1e-4)
         assert same.mean() >= 0.99 * a.known.mean()
         assert np.abs(a.image - b.image)[same].max() < 1e-3
+
+
+class TestProjection:
+    def test_matches_camera_project(self):
+        """A source image holding its own pixel coordinates, warped across a flat wall, gives
+        back the continuous pixel coordinates Camera.project computes for the target's points
+        (bilinear interpolation of a linear function is exact)."""
+        n = 96
+        src = look_at((0.3, 0.2, 0.0), (0.0, 0.0, 5.0), width=n, height=n - 16)
+        tgt = look_at((-0.4, 0.0, 0.5), (0.2, 0.1, 5.0), fov_x_deg=50.0, width=n + 8, height=n)
+
+        def wall_depth(cam: Camera) -> np.ndarray:
+            ray = cam.ray_directions_camera(cam.pixel_centers()) @ cam.to_world[:3, :3].T
+            t = (5.0 - cam.origin[2]) / ray[..., 2]
+            return (t * (ray @ cam.forward)).astype(np.float32)
+
+        image = src.pixel_centers().astype(np.float32)
+        res = reproject(tgt, wall_depth(tgt), [(src, image, wall_depth(src))])
+        pix, _ = src.project(tgt.unproject(tgt.pixel_centers(), wall_depth(tgt)))
+        interior = np.all((pix > 1.0) & (pix < np.array([src.width, src.height]) - 1.0), axis=-1)
+        assert interior.sum() > 2000
+        assert res.known[interior].all()
+        assert np.abs(res.image[interior] - pix[interior]).max() < 0.02
 
 
 class TestOcclusion:
