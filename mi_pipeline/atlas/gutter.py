@@ -1,0 +1,52 @@
+"""Gutter and hole filling of atlas textures by push-pull (Gortler et al. 1996).
+
+Push: a pyramid of weighted 2x2 averages of the known texels, down to one texel.
+Pull: from the coarsest level up, every unknown texel takes the value of its parent, so
+each hole gets the average of the nearest known texels at the finest level that has any.
+Every texel ends up filled, so bilinear lookups and mipmaps never read empty gutters.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _push(values: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One 2x2 weighted-average level: (H, W, C) premultiplied values and (H, W) weights."""
+    h, w = weight.shape
+    if h % 2 or w % 2:
+        # Odd sizes: pad with zero weight so the 2x2 blocks tile the image.
+        values = np.pad(values, ((0, h % 2), (0, w % 2), (0, 0)))
+        weight = np.pad(weight, ((0, h % 2), (0, w % 2)))
+    v = values[0::2, 0::2] + values[1::2, 0::2] + values[0::2, 1::2] + values[1::2, 1::2]
+    wt = weight[0::2, 0::2] + weight[1::2, 0::2] + weight[0::2, 1::2] + weight[1::2, 1::2]
+    return v, wt
+
+
+def push_pull(values: np.ndarray, known: np.ndarray) -> np.ndarray:
+    """Fill the unknown texels of ``values`` from the known ones.
+
+    Args:
+        values: (S, T) or (S, T, C) float texture.
+        known: (S, T) bool, the texels whose values are kept.
+    Returns:
+        float32 array of ``values``' shape: known texels unchanged, the others filled.
+        An image without known texels is returned as zeros.
+    """
+    squeeze = values.ndim == 2
+    v = np.asarray(values, np.float32)[..., None] if squeeze else np.asarray(values, np.float32)
+    k = np.asarray(known, bool)
+    wt = k.astype(np.float32)
+    levels = [(np.where(k[..., None], v, 0.0).astype(np.float32), wt)]
+    while max(levels[-1][1].shape) > 1:
+        levels.append(_push(*levels[-1]))
+    # Normalize each level; texels with no known descendant stay marked as empty.
+    filled = None
+    for pv, pw in reversed(levels):
+        cur = pv / np.maximum(pw, 1e-12)[..., None]
+        if filled is not None:
+            up = np.repeat(np.repeat(filled, 2, axis=0), 2, axis=1)[: pw.shape[0], : pw.shape[1]]
+            cur = np.where((pw > 0)[..., None], cur, up)
+        filled = cur
+    out = np.where(k[..., None], v, filled).astype(np.float32)
+    return out[..., 0] if squeeze else out
