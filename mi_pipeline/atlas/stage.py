@@ -1,0 +1,103 @@
+"""The ``bake`` stage: predicted per-view maps into RUN/atlas/ textures."""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mi_pipeline.atlas.bake import MAP_CHANNELS, BakeConfig, View, bake, texel_area
+from mi_pipeline.atlas.rasterize import rasterize
+from mi_pipeline.io.images import linear_to_srgb, read_exr, read_png, write_exr, write_png
+from mi_pipeline.io.rundir import RunDir, hash_inputs
+from mi_pipeline.io.scene_files import read_scene
+from mi_pipeline.io.views import read_maps
+from mi_pipeline.render.stage import read_cameras_file
+
+# Peak bytes per atlas texel: texel map (face, bary, position, normal, part), blend
+# accumulators, the three maps, weight and the push-pull pyramid (~1.33x, float32).
+_BYTES_PER_TEXEL = 4 * (1 + 3 + 3 + 3 + 1) + 4 * 6 * 2 + 4 * 5 * 3 + 8
+
+
+def atlas_bytes(size: int) -> int:
+    """Estimated peak memory in bytes of baking a (size, size) atlas."""
+    return int(size) * int(size) * _BYTES_PER_TEXEL
+
+
+def check_memory(size: int, fraction: float = 0.5) -> None:
+    """Raise ValueError when baking a (size, size) atlas would take over ``fraction`` of the available RAM."""
+    need = atlas_bytes(size)
+    avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    if need > fraction * avail:
+        raise ValueError(f"atlas size {size} needs about {need / 2**30:.1f} GiB, over {fraction:.0%} of the "
+                         f"{avail / 2**30:.1f} GiB of available memory: choose a smaller --size")
+
+
+def _read_views(run: RunDir) -> list[View]:
+    views: list[View] = []
+    for cam in read_cameras_file(run.cameras_path):
+        d = run.view_dir(cam.name)
+        maps = read_maps(d)
+        # The G-buffers guide the blend away from creases and part boundaries.
+        maps["normal"] = read_exr(d / "normal.exr")
+        maps["part"] = read_png(d / "part.png", as_float=False).astype(np.float32)
+        views.append((cam, read_exr(d / "depth.exr"), maps))
+    return views
+
+
+def run_bake(
+    run_root: str | Path,
+    backend: str = "drjit",
+    size: int = 2048,
+    config: BakeConfig = BakeConfig(),
+    deptheta: float | None = None,
+) -> dict:
+    """Bake RUN/views/NN predicted maps into RUN/atlas/ and record stats in run.json.
+
+    Writes atlas/basecolor.png (sRGB), roughness.png, metallic.png (linear 8-bit),
+    weight.exr (total blend weight; 1 on the charts for the meshlab backend, which reports
+    none) and coverage.png. Returns the stats: unseen fraction (None for meshlab), seconds
+    of rasterization and of the bake. Raises RunError when the views or predicted maps are missing, ValueError when the
+    atlas would not fit in memory or the backend is unknown.
+    """
+    if backend not in ("drjit", "meshlab"):
+        raise ValueError(f"unknown bake backend {backend!r} (drjit or meshlab)")
+    run = RunDir(run_root)
+    run.require("views", "scene/mesh.ply", "cameras.json")
+    cams = read_cameras_file(run.cameras_path)
+    run.require("predict", *(f"views/{c.name}/{k}.png" for c in cams for k in MAP_CHANNELS))
+    check_memory(size)
+    cfg = {"backend": backend, "size": int(size), "config": vars(config), "deptheta": deptheta}
+    key = hash_inputs(cfg, run.scene_dir, run.cameras_path, run.root / "views")
+    if run.is_current("bake", key):
+        return run.manifest()["stages"]["bake"]["config"].get("stats", {})
+    scene = read_scene(run.scene_dir)
+    views = _read_views(run)
+    t0 = time.perf_counter()
+    texels = rasterize(scene, size)
+    t_rast = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    if backend == "drjit":
+        res = bake(texels, views, config, texel_area(scene, texels))
+        maps, weight, coverage, unseen = res.maps, res.weight, res.coverage, res.unseen_fraction
+    else:
+        from mi_pipeline.atlas.meshlab import bake_meshlab
+
+        # MeshLab fills its own gutters and reports no per-texel weights.
+        maps, _ = bake_meshlab(scene, views, size, deptheta)
+        weight = texels.inside.astype(np.float32)
+        coverage = texels.inside
+        unseen = None
+    t_bake = time.perf_counter() - t0
+    stats = {"unseen_fraction": unseen, "rasterize_seconds": round(t_rast, 3), "bake_seconds": round(t_bake, 3)}
+    with run.stage("bake", key, {**cfg, "stats": stats}) as tmp:
+        out = tmp / "atlas"
+        out.mkdir(parents=True)
+        write_png(out / "basecolor.png", linear_to_srgb(maps["basecolor"]))
+        write_png(out / "roughness.png", maps["roughness"])
+        write_png(out / "metallic.png", maps["metallic"])
+        write_exr(out / "weight.exr", weight)
+        write_png(out / "coverage.png", coverage)
+    return stats
