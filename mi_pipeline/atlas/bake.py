@@ -37,7 +37,6 @@ from mi_pipeline import backend
 from mi_pipeline.atlas.gutter import push_pull
 from mi_pipeline.atlas.rasterize import TexelMap
 from mi_pipeline.camera import Camera
-from mi_pipeline.render.gbuffers import contours
 from mi_pipeline.scene.mesh import Scene
 
 MAP_CHANNELS = {"basecolor": 3, "roughness": 1, "metallic": 1}
@@ -120,12 +119,28 @@ def texel_area(scene: Scene, texels: TexelMap) -> np.ndarray:
 def image_weight(depth: np.ndarray, config: BakeConfig) -> np.ndarray:
     """(H, W) float32 border x depth-edge mask of one view, in [0, 1].
 
-    Depth discontinuities are the depth-jump and coverage lines of
-    :func:`~mi_pipeline.render.gbuffers.contours` (no creases, no part boundaries).
+    A depth discontinuity lies between neighbouring pixels whose inverse depths differ by
+    more than ``edge_rel`` of the larger one and by three times the smaller neighbouring
+    step (so grazing planes draw none); coverage changes count too (inverse depth 0).
+    Both pixels of the pair are marked.
     """
     h, w = depth.shape
     covered = depth > 0
-    edges = contours(depth, np.zeros((h, w, 3), np.float32), covered.astype(np.int32), config.edge_rel, 180.0) > 0
+    inv = np.where(covered, 1.0 / np.maximum(depth, 1e-12), 0.0).astype(np.float32)
+    edges = np.zeros((h, w), bool)
+    for axis in (0, 1):
+        step = np.abs(np.diff(inv, axis=axis))
+        big = np.maximum(inv[:-1], inv[1:]) if axis == 0 else np.maximum(inv[:, :-1], inv[:, 1:])
+        # Steps on receding planes grow smoothly; a jump also dwarfs its neighbouring steps.
+        sp = np.pad(step, [(1, 1) if i == axis else (0, 0) for i in range(2)], mode="edge")
+        n = step.shape[axis]
+        nb = np.minimum(np.take(sp, range(0, n), axis), np.take(sp, range(2, n + 2), axis))
+        jump = (step > config.edge_rel * big) & (step > 3.0 * nb)
+        lo = [slice(None)] * 2
+        hi = [slice(None)] * 2
+        lo[axis], hi[axis] = slice(None, -1), slice(1, None)
+        edges[tuple(lo)] |= jump
+        edges[tuple(hi)] |= jump
     d_edge = ndimage.distance_transform_edt(~edges) if edges.any() else np.full((h, w), np.inf)
     # Distance of each pixel centre to the nearest image border.
     jj, ii = np.arange(w) + 0.5, np.arange(h) + 0.5

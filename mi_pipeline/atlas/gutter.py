@@ -37,16 +37,20 @@ def push_pull(values: np.ndarray, known: np.ndarray) -> np.ndarray:
     v = np.asarray(values, np.float32)[..., None] if squeeze else np.asarray(values, np.float32)
     k = np.asarray(known, bool)
     wt = k.astype(np.float32)
-    levels = [(np.where(k[..., None], v, 0.0).astype(np.float32), wt)]
+    p0 = np.zeros(v.shape, np.float32)
+    np.copyto(p0, v, where=k[..., None])
+    levels = [(p0, wt)]
     while max(levels[-1][1].shape) > 1:
         levels.append(_push(*levels[-1]))
     # Normalize each level; texels with no known descendant stay marked as empty.
-    filled = None
-    for pv, pw in reversed(levels):
-        cur = pv / np.maximum(pw, 1e-12)[..., None]
-        if filled is not None:
-            up = np.repeat(np.repeat(filled, 2, axis=0), 2, axis=1)[: pw.shape[0], : pw.shape[1]]
-            cur = np.where((pw > 0)[..., None], cur, up)
-        filled = cur
-    out = np.where(k[..., None], v, filled).astype(np.float32)
-    return out[..., 0] if squeeze else out
+    filled = levels[-1][0] / np.maximum(levels[-1][1], 1e-12)[..., None]
+    for pv, pw in reversed(levels[:-1]):
+        h, w = pw.shape
+        # Nearest-parent upsampling as a broadcast view of the coarser level.
+        hc, wc = filled.shape[:2]
+        up = np.broadcast_to(filled[:, None, :, None], (hc, 2, wc, 2, filled.shape[2])).reshape(2 * hc, 2 * wc, -1)[:h, :w]
+        filled = np.ascontiguousarray(up)
+        has = pw > 0
+        np.copyto(filled, pv * (1.0 / np.maximum(pw, 1e-12))[..., None], where=has[..., None])
+    np.copyto(filled, v, where=k[..., None])
+    return filled[..., 0] if squeeze else filled
