@@ -66,13 +66,21 @@ def relight(scene: Scene, atlas: MaterialAtlas, first: Camera, target: np.ndarra
 
     The point light's intensity follows the room's size so exposure 1 stays well exposed.
     """
+    from mi_pipeline import backend
+
+    mi = backend.mitsuba()
     bsdf = mitsuba_scene.principled_bsdf(atlas.basecolor, atlas.roughness, atlas.metallic)
     out: dict[str, list[np.ndarray]] = {"light": [], "envmap": []}
     cams = turntable(first, target, cfg.frames, cfg.sweep_deg, cfg.width, cfg.height)
     lo, hi = scene.bbox
     intensity = 1.2 * float(np.linalg.norm(hi - lo)) ** 2 / 4.0
-    for i, (cam, pos) in enumerate(zip(cams, light_path(scene, cfg.frames))):
-        mis = mitsuba_scene.scene(scene, bsdf, lighting.point_light(pos, intensity))
+    path = light_path(scene, cfg.frames)
+    mis = mitsuba_scene.scene(scene, bsdf, lighting.point_light(path[0], intensity))
+    params = mi.traverse(mis)
+    for i, (cam, pos) in enumerate(zip(cams, path)):
+        # Moving the light through its parameter keeps the compiled kernel (no re-tracing per frame).
+        params["light.position"] = mi.Point3f(*[float(x) for x in pos])
+        params.update()
         out["light"].append(lighting.tonemap(groundtruth.path_trace(mis, cam, cfg.spp, seed + i)))
     em, exposure = lighting.preset("envmap", lo, hi)
     mis = mitsuba_scene.scene(scene, bsdf, em)
