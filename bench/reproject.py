@@ -5,7 +5,7 @@ which traces and compiles or loads the kernel, is reported apart) against the to
 ``grid_sample`` reference, both on the same inputs in the same process, and checks that
 they agree. "ms/view" is the time to fill one target view from all four sources.
 
-    PYTHONPATH=. python bench/reproject.py [--size 768] [--runs 10] [--weighting angle]
+    PYTHONPATH=. python bench/reproject.py [--size 768] [--runs 10] [--weighting angle] [--threads N]
 """
 
 from __future__ import annotations
@@ -45,9 +45,15 @@ def main() -> None:
     ap.add_argument("--size", type=int, default=768, help="image width and height in pixels")
     ap.add_argument("--runs", type=int, default=10, help="timed calls after the first")
     ap.add_argument("--weighting", default="angle", choices=["angle", "first"])
+    ap.add_argument("--threads", type=int, default=0, help="worker threads for both (0: each library's default)")
     args = ap.parse_args()
 
     mi = backend.mitsuba()
+    import drjit as dr
+
+    if args.threads > 0:
+        dr.set_thread_count(args.threads)
+        torch.set_num_threads(args.threads)
     scene = SCENES["bedroom"](0)
     mi_scene = mitsuba_scene.scene(scene)
     cams = paper_schedule(scene.first_view.with_size(args.size, args.size), scene.target)
@@ -62,7 +68,7 @@ def main() -> None:
 
     both = a.known & b.known
     print(f"bedroom {args.size}x{args.size}, sources 00-03 -> 04, weighting {args.weighting}, "
-          f"{mi.variant()}, torch {torch.__version__} ({torch.get_num_threads()} threads)")
+          f"{mi.variant()} ({dr.thread_count()} threads), torch {torch.__version__} ({torch.get_num_threads()} threads)")
     print(f"known: {a.known.mean():.1%} of the view; drjit/torch masks agree on {(a.known == b.known).mean():.4%}, "
           f"max |diff| {np.abs(a.image - b.image)[both].max():.2e}")
     print(f"first call: drjit {dj_first:.1f} ms  torch {th_first:.1f} ms")
