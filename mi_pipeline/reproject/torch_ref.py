@@ -15,7 +15,7 @@ import torch
 import torch.nn.functional as F
 
 from mi_pipeline.camera import Camera
-from mi_pipeline.reproject.warp import ANGLE_POWER, ReprojectResult, Source, _check
+from mi_pipeline.reproject.warp import ANGLE_POWER, ReprojectResult, Source, check_inputs
 
 
 def _fetch(packed: torch.Tensor, xi: torch.Tensor, yi: torch.Tensor) -> torch.Tensor:
@@ -40,7 +40,7 @@ def reproject_torch(
 
     Args and returns as for ``reproject`` (no ``mi_scene``).
     """
-    channels = _check(target_cam, target_depth, sources, weighting)
+    channels = check_inputs(target_cam, target_depth, sources, weighting)
     h, w = target_cam.height, target_cam.width
     f32 = torch.float32
     z_t = torch.as_tensor(np.asarray(target_depth, np.float32))

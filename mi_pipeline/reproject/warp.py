@@ -99,8 +99,8 @@ def _camera(mi: Any, dr: Any, params: Any, k: int) -> dict[str, Any]:
     }
 
 
-def _check(target_cam: Camera, target_depth: np.ndarray, sources: Sequence[Source], weighting: str) -> int:
-    """Validate shapes at the boundary; returns the channel count C."""
+def check_inputs(target_cam: Camera, target_depth: np.ndarray, sources: Sequence[Source], weighting: str) -> int:
+    """Validate the arguments of :func:`reproject` (shapes, weighting); returns the channel count C."""
     if weighting not in WEIGHTINGS:
         raise ValueError(f"weighting must be one of {WEIGHTINGS}, got {weighting!r}")
     if np.shape(target_depth) != (target_cam.height, target_cam.width):
@@ -201,7 +201,7 @@ def reproject(
     Returns:
         :class:`ReprojectResult` with (H, W, C) image, (H, W) known, (S, H, W) weights.
     """
-    channels = _check(target_cam, target_depth, sources, weighting)
+    channels = check_inputs(target_cam, target_depth, sources, weighting)
     mi = backend.mitsuba()
     import drjit as dr
 
