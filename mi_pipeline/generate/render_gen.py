@@ -48,6 +48,8 @@ class RenderGenerator:
         emitters, self.exposure = lighting.preset(light, *scene.bbox)
         bsdf = mitsuba_scene.principled_bsdf(self.atlas.basecolor, self.atlas.roughness, self.atlas.metallic)
         self.mi_scene = mitsuba_scene.scene(scene, bsdf, emitters)
+        # GT buffers look at the mesh alone, so no emitter shape can stand in front of it.
+        self.geometry = mitsuba_scene.scene(scene, bsdf)
         self.seed, self.spp = seed, spp
         self.hdr: dict[str, np.ndarray] = {}
 
@@ -65,4 +67,4 @@ class RenderGenerator:
 
     def gt(self, view: ViewConditions) -> dict[str, np.ndarray]:
         """The view's GT basecolor / roughness / metallic buffers."""
-        return groundtruth.gt_buffers(self.mi_scene, view.camera, self.atlas)
+        return groundtruth.gt_buffers(self.geometry, view.camera, self.atlas)

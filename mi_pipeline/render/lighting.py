@@ -1,7 +1,7 @@
 """Lighting presets for ground-truth renders and relighting, and the tonemapper.
 
 Presets are Mitsuba emitter dicts built from the scene's bounds:
-- ``room``: a warm ceiling-height area light over the room and two point lights inside
+- ``room``: a warm area skylight above the room's open top and two point lights inside
   it, towards the open front so that surfaces facing the cameras are lit directly (the scenes have an open top, so the area light faces down).
 - ``envmap``: a procedural sky (latitude-longitude, +Y up) with a sun, lighting the room
   through its open top and front.
@@ -51,10 +51,11 @@ def preset(name: str, bbox_min: np.ndarray, bbox_max: np.ndarray) -> tuple[dict[
     lo, hi = np.asarray(bbox_min, float), np.asarray(bbox_max, float)
     c, ext = 0.5 * (lo + hi), hi - lo
     if name == "room":
-        top = hi[1] - 0.05
-        to_world = mi.ScalarTransform4f().translate([c[0], top, c[2] + 0.15 * ext[2]]).rotate([1, 0, 0], 90).scale([0.5 * ext[0] * 0.4, 0.5 * ext[2] * 0.4, 1.0])
+        # A skylight well above the open top: cameras above the walls look under it, not at its back.
+        top = hi[1] + 0.6 * ext[1]
+        to_world = mi.ScalarTransform4f().translate([c[0], top, c[2] + 0.15 * ext[2]]).rotate([1, 0, 0], 90).scale([0.5 * ext[0] * 0.6, 0.5 * ext[2] * 0.6, 1.0])
         em = {
-            "ceiling": {"type": "rectangle", "to_world": to_world, "emitter": {"type": "area", "radiance": {"type": "rgb", "value": [9.0, 8.2, 7.0]}}},
+            "ceiling": {"type": "rectangle", "to_world": to_world, "emitter": {"type": "area", "radiance": {"type": "rgb", "value": [8.0, 7.3, 6.2]}}},
             "lamp_a": {"type": "point", "position": [c[0] - 0.3 * ext[0], lo[1] + 0.6 * ext[1], c[2] + 0.35 * ext[2]],
                        "intensity": {"type": "rgb", "value": [3.0, 2.6, 2.1]}},
             "lamp_b": {"type": "point", "position": [c[0] + 0.25 * ext[0], lo[1] + 0.5 * ext[1], c[2] + 0.3 * ext[2]],

@@ -1,7 +1,8 @@
 """The shipped procedural indoor scenes: bedroom, kitchen, livingroom, bathroom.
 
 Rooms are 4 m x 4 m (x, z in [-2, 2]), 2.6 m high, floor at y = 0, with a back wall
-(z = -2), side walls (x = +-2) and an open front and top so that the default first view,
+(z = -2), side walls (x = +-2) and an open front and top (the floor runs on past the
+front, under the cameras) so that the default first view,
 standing at the open side, and environment lighting both reach the inside. Each room is
 built from primitives with named parts, includes thin objects (a rug, a picture frame, a
 lamp pole, ...), and is deterministic by seed: the seed jitters furniture placement and
@@ -21,6 +22,7 @@ from mi_pipeline.scene.mesh import Scene, merge_parts
 ROOM_HALF = 2.0
 ROOM_HEIGHT = 2.6
 WALL = 0.1
+FLOOR_FRONT = 3.5
 
 Piece = tuple[str, str, np.ndarray, np.ndarray, np.ndarray]
 
@@ -42,7 +44,8 @@ class _Builder:
     def shell(self) -> None:
         """Floor and three walls (back, left, right), as boxes whose inner faces face the room."""
         h, r, t = ROOM_HEIGHT, ROOM_HALF, WALL
-        self.add("floor", "floor", P.box((0.0, -t / 2, 0.0), (2 * r + 2 * t, t, 2 * r)))
+        # The floor runs on past the open front, under the cameras of the orbit schedule.
+        self.add("floor", "floor", P.box((0.0, -t / 2, FLOOR_FRONT / 2 - r / 2), (2 * r + 2 * t, t, r + FLOOR_FRONT)))
         self.add("walls", "wall", P.box((0.0, h / 2, -r - t / 2), (2 * r + 2 * t, h, t)))
         self.add("walls", "wall", P.box((-r - t / 2, h / 2, 0.0), (t, h, 2 * r)))
         self.add("walls", "wall", P.box((r + t / 2, h / 2, 0.0), (t, h, 2 * r)))
@@ -99,7 +102,7 @@ def bedroom(seed: int = 0) -> Scene:
     b.add("wardrobe_handles", "metal_fixture", P.concat([P.cylinder((1.37, 0.9, 0.6 + dz), 0.012, 0.3, 10) for dz in (-0.05, 0.05)]))
     b.add("rug", "soft", P.box((bx + b.j(), 0.005, 0.55), (2.0, 0.01, 1.3)))
     b.add("picture_frame", "object", P.box((-1.98, 1.5, -0.6), (0.02, 0.6, 0.9)))
-    return b.scene("bedroom", (0.2, 1.7, 2.4), (0.0, 0.55, -0.8))
+    return b.scene("bedroom", (0.2, 2.0, 2.4), (0.0, 0.5, -0.8))
 
 
 def kitchen(seed: int = 0) -> Scene:
@@ -125,7 +128,7 @@ def kitchen(seed: int = 0) -> Scene:
     bowl = [(0.0, 0.0), (0.06, 0.0), (0.12, 0.05), (0.15, 0.1)]
     b.add("bowl", "object", P.lathe((tx + 0.2, 0.76, tz), bowl, 28))
     b.vase("vase", (tx - 0.3, 0.76, tz - 0.1), 0.25, 0.06)
-    return b.scene("kitchen", (0.3, 1.75, 2.5), (0.0, 0.75, -0.7))
+    return b.scene("kitchen", (0.3, 2.1, 2.5), (0.0, 0.65, -0.7))
 
 
 def livingroom(seed: int = 0) -> Scene:
@@ -152,7 +155,7 @@ def livingroom(seed: int = 0) -> Scene:
     b.add("rug", "soft", P.box((sx, 0.005, -0.3), (2.4, 0.01, 1.6)))
     b.vase("vase", (sx + 0.25 + b.j(), 0.42, -0.3), 0.3, 0.07)
     b.add("picture_frame", "object", P.box((sx, 1.6, -1.98), (1.0, 0.7, 0.02)))
-    return b.scene("livingroom", (0.0, 1.7, 2.5), (0.0, 0.55, -0.7))
+    return b.scene("livingroom", (0.0, 2.0, 2.5), (0.0, 0.5, -0.7))
 
 
 def bathroom(seed: int = 0) -> Scene:
@@ -177,7 +180,7 @@ def bathroom(seed: int = 0) -> Scene:
     b.add("towel_rail", "metal_fixture", P.box((1.93, 1.1, 0.2), (0.025, 0.025, 0.7)))
     b.add("towel", "soft", P.box((1.9, 0.85, 0.2), (0.04, 0.5, 0.5)))
     b.add("bath_mat", "soft", P.box((tx + 0.7, 0.006, -0.5), (0.5, 0.012, 0.8)))
-    return b.scene("bathroom", (0.1, 1.7, 2.4), (0.0, 0.6, -0.9))
+    return b.scene("bathroom", (0.1, 2.0, 2.4), (0.0, 0.55, -0.9))
 
 
 SCENES: dict[str, Callable[[int], Scene]] = {
