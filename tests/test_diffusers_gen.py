@@ -113,8 +113,9 @@ def models(tmp_path_factory) -> Path:
                   down_block_types=["DownEncoderBlock2D"] * 2, up_block_types=["UpDecoderBlock2D"] * 2,
                   ).save_pretrained(str(sd / "vae"))
     torch.manual_seed(5)
-    CLIPTextModel(CLIPTextConfig(bos_token_id=0, eos_token_id=2, pad_token_id=2, hidden_size=CROSS, intermediate_size=37,
-                                 num_attention_heads=4, num_hidden_layers=2, vocab_size=64)).save_pretrained(str(sd / "text_encoder"))
+    text = CLIPTextConfig(bos_token_id=0, eos_token_id=2, pad_token_id=2, hidden_size=CROSS, intermediate_size=37,
+                          num_attention_heads=4, num_hidden_layers=2, vocab_size=64)
+    CLIPTextModel(text).save_pretrained(str(sd / "text_encoder"))
     _tokenizer(sd / "tokenizer")
     # Stable Diffusion 1.5's own scheduler config (PNDM), which the generator turns into DDIM / UniPC.
     PNDMScheduler(beta_start=0.00085, beta_end=0.012, beta_schedule="scaled_linear", skip_prk_steps=True,

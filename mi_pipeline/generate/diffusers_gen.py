@@ -68,7 +68,8 @@ def _require_diffusers() -> Any:
         import diffusers
         import transformers  # noqa: F401
     except ImportError:
-        raise ImportError("the diffusers generator needs diffusers and transformers: pip install 'mi_pipeline[diffusion]'") from None
+        raise ImportError("the diffusers generator needs diffusers and transformers: "
+                          "pip install 'mi_pipeline[diffusion]'") from None
     return diffusers
 
 
@@ -92,7 +93,8 @@ def _require_folder(key: str, path: str | Path | None, files: Sequence[str] = ("
     folder = model_folder(key, path)
     if folder is None:
         sub, what = MODEL_FOLDERS[key]
-        raise FileNotFoundError(f"{what} weights not configured: pass {key}=DIR or set {MODELS_ENV}=/path with {sub}/ inside")
+        raise FileNotFoundError(f"{what} weights not configured: pass {key}=DIR "
+                                f"or set {MODELS_ENV}=/path with {sub}/ inside")
     if not folder.is_dir():
         raise _missing(key, folder, "no such folder")
     for f in files:
@@ -125,7 +127,8 @@ class DiffusersGenerator:
 
     Args:
         prompt: text prompt of every view.
-        image_prompt: PNG path or (H, W, 3) sRGB image for IP-Adapter on view 1 (needs ``ip_adapter``).
+        image_prompt: PNG path or (H, W, 3) sRGB image for IP-Adapter on view 1 (needs an IP-Adapter
+            folder; later views use the generated view 1 as their IP-Adapter image).
         seed: view i starts from the noise of seed ``seed + i``.
         model_dir: Stable Diffusion 1.5 folder (diffusers layout); default $MI_PIPELINE_MODELS/sd15.
         controlnet_depth, controlnet_lineart, controlnet_inpaint: ControlNet folders; default
@@ -176,12 +179,12 @@ class DiffusersGenerator:
     ) -> None:
         if scheduler not in SCHEDULERS:
             raise ValueError(f"unknown scheduler '{scheduler}' (have: {', '.join(SCHEDULERS)})")
+        d = _require_diffusers()
         sd = _require_folder("model_dir", model_dir, [f"{p}/" for p in SD15_PARTS] + ["unet/config.json"])
         cn_paths = [_require_folder(k, p) for k, p in (("controlnet_depth", controlnet_depth),
                                                         ("controlnet_lineart", controlnet_lineart),
                                                         ("controlnet_inpaint", controlnet_inpaint))]
         ip_folder = self._ip_adapter_folder(ip_adapter)
-        d = _require_diffusers()
         from transformers import CLIPTextModel, CLIPTokenizer
 
         self.prompt, self.seed, self.steps, self.size = prompt, seed, steps, size
@@ -199,7 +202,8 @@ class DiffusersGenerator:
         tokenizer = CLIPTokenizer.from_pretrained(str(sd / "tokenizer"), local_files_only=True)
         sched_cls = d.DDIMScheduler if scheduler == "ddim" else d.UniPCMultistepScheduler
         self.scheduler = sched_cls.from_pretrained(str(sd), subfolder="scheduler", local_files_only=True)
-        self.cn_depth, self.cn_lineart, self.cn_inpaint = (d.ControlNetModel.from_pretrained(str(p), **load) for p in cn_paths)
+        self.cn_depth, self.cn_lineart, self.cn_inpaint = (d.ControlNetModel.from_pretrained(str(p), **load)
+                                                           for p in cn_paths)
         self._multi_first = d.MultiControlNetModel([self.cn_depth, self.cn_lineart])
         self._multi_inpaint = d.MultiControlNetModel([self.cn_inpaint, self.cn_depth, self.cn_lineart])
         self.image_encoder = self._load_ip_adapter(ip_folder) if ip_folder is not None else None
@@ -282,9 +286,9 @@ class DiffusersGenerator:
         m = self.multiple
         return max(m, round(h * k / m) * m), max(m, round(w * k / m) * m)
 
-    def _control(self, img: np.ndarray, size: tuple[int, int], cfg: bool) -> torch.Tensor:
-        """(H, W, 3) control image -> (B, 3, h, w) on the device, B = 2 under guidance."""
-        t = _resize(_to_tensor(img), size).to(self.device, self.dtype)
+    def _control(self, img: np.ndarray | torch.Tensor, size: tuple[int, int], cfg: bool) -> torch.Tensor:
+        """(H, W, 3) or (1, 3, H, W) control image -> (B, 3, *size) on the device, B = 2 under guidance."""
+        t = _resize(img if torch.is_tensor(img) else _to_tensor(img), size).to(self.device, self.dtype)
         return torch.cat([t, t]) if cfg else t
 
     def _image_embeds(self, image: np.ndarray | None, cfg: bool) -> list[torch.Tensor] | None:
@@ -405,7 +409,7 @@ class DiffusersGenerator:
         known_g = _resize(_to_tensor(known.astype(np.float32)), size) > 1.0 - 1e-3
         img_g = _resize(_to_tensor(image), size).clamp(0, 1)
         # ControlNet v1.1 inpaint condition: the image in [0, 1] with the pixels to fill set to -1.
-        inpaint_cond = torch.where(known_g, img_g, -1.0)[0].permute(1, 2, 0).numpy()
+        inpaint_cond = torch.where(known_g, img_g, -1.0)
         controls = [self._control(inpaint_cond, size, cfg), self._control(depth_control(g.depth), size, cfg),
                     self._control(lineart_control(g.contour), size, cfg)]
         # Known latent cells: the known region eroded by erode_px, then only cells fully inside it.
