@@ -36,8 +36,15 @@ def _views(args: argparse.Namespace) -> None:
 def _generate(args: argparse.Namespace) -> None:
     from mi_pipeline.generate.stage import run_generate
 
-    run_generate(args.run, args.generator, args.prompt, args.image_prompt, args.images, args.seed, args.light, args.spp)
-    print(f"generate: {args.generator} views in {args.run}")
+    diffusers = {k: v for k, v in (("model_dir", args.model_dir), ("steps", args.steps)) if v is not None}
+    if args.hyperfeatures:
+        diffusers["hyperfeatures"] = True
+    run_generate(args.run, args.generator, args.prompt, args.image_prompt, args.images, args.seed, args.light, args.spp,
+                 diffusers_config=diffusers or None, export_conditions_to=args.export_conditions)
+    if args.export_conditions:
+        print(f"generate: ControlNet conditions in {args.export_conditions}")
+    else:
+        print(f"generate: {args.generator} views in {args.run}")
 
 
 def _predict(args: argparse.Namespace) -> None:
@@ -156,6 +163,10 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--light", default="room", help="lighting preset of the render generator: room | envmap")
     g.add_argument("--spp", type=int, default=64, help="samples per pixel of the render generator")
+    g.add_argument("--model-dir", help="diffusers: local Stable Diffusion 1.5 folder (default: $MI_PIPELINE_MODELS/sd15)")
+    g.add_argument("--steps", type=int, help="diffusers: denoising steps (default 30)")
+    g.add_argument("--hyperfeatures", action="store_true", help="diffusers: store decoder features for unet-hf")
+    g.add_argument("--export-conditions", metavar="DIR", help="write depth / lineart / inpaint masks for ComfyUI or A1111 and stop")
     g.set_defaults(fn=_generate)
 
     pr = sub.add_parser("predict", help="per-view SVBRDF maps")

@@ -85,7 +85,10 @@ def write_report(run_root: str | Path) -> Path:
     parts.append("<h2>Stage timings</h2><table class=m><tr><th>stage</th><th>seconds</th></tr>")
     for k, v in m.get("stages", {}).items():
         parts.append(f"<tr><td>{k}</td><td>{v.get('seconds', 0):.1f}</td></tr>")
-    parts.append("</table></body></html>")
+    # On load the page records how many of its images failed to decode (checked by the tests).
+    parts.append("</table><script>window.addEventListener('load',()=>{const bad=[...document.images]"
+                 ".filter(i=>!i.complete||i.naturalWidth===0).length;document.body.dataset.brokenImages=bad;"
+                 "document.body.dataset.images=document.images.length;});</script></body></html>")
     out = run.root / "report.html"
     tmp_out = out.with_suffix(".html.tmp")
     tmp_out.write_text("\n".join(parts))

@@ -11,8 +11,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from scipy import ndimage
 
+from mi_pipeline.generate.progressive import known_region
 from mi_pipeline.generate.protocol import ViewConditions
 from mi_pipeline.io.images import write_png
 
@@ -66,8 +66,7 @@ def known_masks(views: Sequence[ViewConditions], dilate_px: int = 4, depth_tol: 
         # Coverage does not depend on the colours: warp a constant image.
         sources = [(v.camera, np.ones((*v.gbuffers.depth.shape, 1), np.float32), v.gbuffers.depth) for v in views[:i]]
         warp = reproject(views[i].camera, views[i].gbuffers.depth, sources, depth_tol=depth_tol)
-        holes = ndimage.binary_dilation(~warp.known, iterations=dilate_px) if dilate_px > 0 else ~warp.known
-        out.append(~holes & views[i].gbuffers.mask)
+        out.append(known_region(warp.known, views[i].gbuffers.mask, dilate_px))
     return out
 
 

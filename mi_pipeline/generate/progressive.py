@@ -26,6 +26,16 @@ class GeneratedView:
     known: np.ndarray
 
 
+def known_region(covered: np.ndarray, mask: np.ndarray, dilate_px: int) -> np.ndarray:
+    """(H, W) bool pixels kept from earlier views.
+
+    A pixel is kept when reprojection ``covered`` it, it lies at least ``dilate_px`` pixels
+    from every uncovered pixel (so seams are regenerated), and it has a surface (``mask``).
+    """
+    holes = ndimage.binary_dilation(~covered, iterations=dilate_px) if dilate_px > 0 else ~covered
+    return ~holes & mask
+
+
 def run_progressive(
     generator: Generator,
     views: list[ViewConditions],
@@ -51,8 +61,7 @@ def run_progressive(
         else:
             sources = [(v.camera, srgb_to_linear(o.rgb), v.gbuffers.depth) for v, o in zip(views[:i], out)]
             warp = reproject(view.camera, view.gbuffers.depth, sources, depth_tol=depth_tol)
-            holes = ndimage.binary_dilation(~warp.known, iterations=dilate_px) if dilate_px > 0 else ~warp.known
-            known = ~holes & view.gbuffers.mask
+            known = known_region(warp.known, view.gbuffers.mask, dilate_px)
             warped = linear_to_srgb(warp.image)
             generated = np.clip(generator.inpaint(view, warped, known), 0.0, 1.0)
             result = GeneratedView(np.where(known[..., None], warped, generated).astype(np.float32), known)

@@ -39,9 +39,15 @@ def run_generate(
     spp: int = 64,
     dilate_px: int = 4,
     diffusers_config: dict | None = None,
+    export_conditions_to: str | Path | None = None,
     progress: bool = True,
 ) -> RunDir:
-    """Generate every view's rgb.png (and, for ``render``, its GT buffers) into ``run_root``."""
+    """Generate every view's rgb.png (and, for ``render``, its GT buffers) into ``run_root``.
+
+    With ``export_conditions_to``, only the ControlNet conditions (depth, lineart, inpaint
+    masks) are written there, for external tools; the ``images`` generator reads the
+    images made there back in.
+    """
     if generator not in GENERATORS:
         raise ValueError(f"unknown generator '{generator}' (have: {', '.join(GENERATORS)})")
     run = RunDir(run_root)
@@ -54,6 +60,11 @@ def run_generate(
         return run
     scene = read_scene(run.scene_dir)
     views = [ViewConditions(c, read_gbuffers(run.view_dir(c.name)), i) for i, c in enumerate(cams)]
+    if export_conditions_to is not None:
+        from mi_pipeline.generate.conditions import export_conditions
+
+        export_conditions(views, export_conditions_to, dilate_px=dilate_px)
+        return run
     gen: Generator
     if generator == "render":
         from mi_pipeline.generate.render_gen import RenderGenerator
@@ -76,9 +87,15 @@ def run_generate(
             d.mkdir(parents=True, exist_ok=True)
             write_png(d / "rgb.png", out.rgb)
             write_png(d / "known.png", out.known)
+            name = views[i].camera.name
             if generator == "render":
                 write_gt(d, gen.gt(views[i]))
-                write_exr(d / "rgb_hdr.exr", gen.hdr[views[i].camera.name])
+                write_exr(d / "rgb_hdr.exr", gen.hdr[name])
+            elif generator == "diffusers" and gen.features.get(name):
+                from mi_pipeline.generate.hyperfeatures_hook import save_hyperfeatures
+
+                save_hyperfeatures(d / "hyperfeatures.safetensors", gen.features[name], gen.feature_timesteps[name],
+                                   len(gen.decoder_channels))
             bar.update(1)
 
         run_progressive(gen, views, dilate_px=dilate_px, on_view=save)

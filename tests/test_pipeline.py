@@ -1,0 +1,99 @@
+"""End to end on a tiny configuration: every stage, the report in a real browser, bad input."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mi_pipeline.pipeline import RunConfig, run_all
+from mi_pipeline.render.relight import RelightConfig
+
+TINY = RunConfig(prompt="oak floor, white plaster walls, golden vase", predictor="oracle", res=64, spp=4, atlas_size=256,
+                 relight=dataclasses.replace(RelightConfig(), frames=2, env_frames=1, width=48, height=48, spp=4))
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("e2e") / "run"
+    run_all("bathroom", out, TINY)
+    return out
+
+
+def test_all_outputs_exist(tiny_run):
+    for rel in ("run.json", "cameras.json", "scene/mesh.ply", "views/00/rgb.png", "views/04/known.png",
+                "views/02/basecolor.png", "views/02/gt_basecolor.exr", "atlas/basecolor.png", "atlas/weight.exr",
+                "export/scene.glb", "export/scene.obj", "export/scene.xml", "relit/turntable_light.mp4",
+                "metrics.json", "report.html"):
+        assert (tiny_run / rel).is_file(), rel
+    stages = json.loads((tiny_run / "run.json").read_text())["stages"]
+    assert {"views", "generate", "predict", "bake", "export", "relight", "evaluate"} <= set(stages)
+    assert all(s["seconds"] >= 0 for s in stages.values())
+
+
+def test_oracle_accuracy_and_relit_error(tiny_run):
+    m = json.loads((tiny_run / "metrics.json").read_text())
+    # The oracle predicts the GT itself (8-bit PNG round trip): near-perfect per-view maps.
+    assert m["mean"]["basecolor"]["psnr"] > 40 and m["mean"]["roughness"]["psnr"] > 40
+    # Relit renders of the oracle-baked atlas and of the GT atlas use the same samples; what
+    # differs is the 256² atlas resampling and the texels no 64² view saw.
+    assert m["relit"]["psnr"] > 20
+
+
+def test_first_view_known_mask_is_empty_and_later_views_reuse_pixels(tiny_run):
+    from mi_pipeline.io.images import read_png
+
+    assert read_png(tiny_run / "views/00/known.png").max() == 0
+    assert read_png(tiny_run / "views/01/known.png").mean() > 0.2
+
+
+def test_stage_rerun_is_skipped(tiny_run):
+    before = json.loads((tiny_run / "run.json").read_text())["stages"]["bake"]["finished"]
+    from mi_pipeline.atlas.stage import run_bake
+
+    run_bake(tiny_run, "drjit", TINY.atlas_size)
+    assert json.loads((tiny_run / "run.json").read_text())["stages"]["bake"]["finished"] == before
+
+
+@pytest.mark.skipif(shutil.which("chromium") is None, reason="Debian's chromium is not installed")
+def test_report_in_headless_chromium(tiny_run, tmp_path):
+    cmd = ["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+           "--disable-background-networking", "--disable-component-update", "--disable-sync",
+           f"--user-data-dir={tmp_path / 'profile'}", "--enable-logging=stderr", "--v=0",
+           "--virtual-time-budget=5000", "--dump-dom", (tiny_run / "report.html").as_uri()]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    body = re.search(r'<body[^>]*data-broken-images="(\d+)"[^>]*data-images="(\d+)"', r.stdout)
+    assert body is not None, "the page's load handler did not run"
+    broken, images = int(body.group(1)), int(body.group(2))
+    assert broken == 0 and images >= 5 * 8
+    console_errors = [ln for ln in r.stderr.splitlines() if "CONSOLE" in ln and ("Error" in ln or "Uncaught" in ln)]
+    assert not console_errors, console_errors
+
+
+def test_missing_stage_names_the_stage(tmp_path):
+    def cli(*args):
+        return subprocess.run([sys.executable, "-m", "mi_pipeline.cli", *args], capture_output=True, text=True)
+
+    r = cli("bake", str(tmp_path / "nothing"))
+    assert r.returncode != 0 and "mi-pipeline views" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert cli("views", "bathroom", "--out", str(tmp_path / "run"), "--res", "32", "32").returncode == 0
+    for stage, needed in (("bake", "predict"), ("predict", "generate"), ("relight", "bake"), ("export", "bake")):
+        r = cli(stage, str(tmp_path / "run"))
+        assert r.returncode != 0 and f"mi-pipeline {needed}" in r.stderr, (stage, r.stderr)
+        assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_unknown_predictor_and_generator(tiny_run):
+    for args, needle in ((["predict", str(tiny_run), "--predictor", "nope"], "nope"),
+                         (["generate", str(tiny_run), "--generator", "nope"], "unknown generator")):
+        r = subprocess.run([sys.executable, "-m", "mi_pipeline.cli", *args], capture_output=True, text=True)
+        assert r.returncode != 0 and needle in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert np.isfinite(json.loads((tiny_run / "metrics.json").read_text())["mean"]["metallic"]["psnr"] or 0)
