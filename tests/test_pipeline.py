@@ -45,6 +45,8 @@ def test_oracle_accuracy_and_relit_error(tiny_run):
     # Relit renders of the oracle-baked atlas and of the GT atlas use the same samples; what
     # differs is the 256² atlas resampling and the texels no 64² view saw.
     assert m["relit"]["psnr"] > 20
+    # The oracle-baked atlas looked up from novel views matches the GT atlas where views saw it.
+    assert m["atlas"]["basecolor"]["psnr"] > 25 and m["atlas"]["metallic"]["psnr"] > 25
 
 
 def test_first_view_known_mask_is_empty_and_later_views_reuse_pixels(tiny_run):

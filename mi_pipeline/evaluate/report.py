@@ -80,6 +80,12 @@ def write_report(run_root: str | Path) -> Path:
             cells = ["n/a" if v[x] is None else f"{v[x]:.3f}" for x in ("psnr", "ssim", "lpips")]
             parts.append(f"<tr><td>{k}</td>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
         parts.append("</table>")
+        if "atlas" in mt:
+            parts.append("<h3>Atlas at novel views</h3><table class=m><tr><th>map</th><th>PSNR</th><th>SSIM</th></tr>")
+            for k, v in mt["atlas"].items():
+                cells = ["n/a" if v[x] is None else f"{v[x]:.3f}" for x in ("psnr", "ssim")]
+                parts.append(f"<tr><td>{k}</td>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
+            parts.append("</table>")
         if "relit" in mt:
             parts.append(f"<p>relit vs GT: PSNR {mt['relit']['psnr']:.2f} dB, FLIP {mt['relit']['flip']:.4f}</p>")
     parts.append("<h2>Stage timings</h2><table class=m><tr><th>stage</th><th>seconds</th></tr>")

@@ -35,6 +35,8 @@ def run_evaluate(run_root: str | Path) -> dict:
     rows = list(per_view.values())
     summary = {k: {m: _mean(rows, k, m) for m in ("psnr", "ssim", "lpips")} for k in MAPS}
     out = {"per_view": per_view, "mean": summary, "predictor": run.manifest()["stages"]["predict"]["config"].get("predictor")}
+    if (run.root / "gt" / "basecolor.png").is_file() and (run.root / "atlas" / "basecolor.png").is_file():
+        out["atlas"] = atlas_metrics(run)
     relit = run.root / "relit"
     if relit.is_dir() and (relit / "gt_light_000.png").is_file():
         scores = []
@@ -47,12 +49,42 @@ def run_evaluate(run_root: str | Path) -> dict:
     return out
 
 
+def atlas_metrics(run: RunDir, n_views: int = 4) -> dict:
+    """Baked atlas vs GT atlas, looked up from ``n_views`` novel turntable cameras.
+
+    Only pixels whose surface some generation view saw (atlas coverage) count.
+    """
+    from mi_pipeline.io.scene_files import read_scene
+    from mi_pipeline.render import mitsuba_scene
+    from mi_pipeline.render.groundtruth import sample_textures
+    from mi_pipeline.render.relight import turntable
+    from mi_pipeline.render.stage import read_cameras_file
+
+    scene = read_scene(run.scene_dir)
+    first = read_cameras_file(run.cameras_path)[0]
+    geometry = mitsuba_scene.scene(scene)
+    baked, gt = read_maps(run.root / "atlas"), read_maps(run.root / "gt")
+    coverage = read_png(run.root / "atlas" / "coverage.png").astype(np.float32)
+    rows = []
+    for cam in turntable(first, scene.target, n_views, 60.0, first.width, first.height):
+        tex = {f"{p}{k}": (m[k], k == "basecolor") for p, m in (("b_", baked), ("g_", gt)) for k in MAPS}
+        tex["coverage"] = (coverage, False)
+        s = sample_textures(geometry, cam, tex)
+        seen = s["coverage"] > 0.5
+        if seen.sum() > 16:
+            rows.append(map_metrics({k: s[f"b_{k}"] for k in MAPS}, {k: s[f"g_{k}"] for k in MAPS}, seen))
+    return {k: {m: _mean(rows, k, m) for m in ("psnr", "ssim", "lpips")} for k in MAPS}
+
+
 def format_table(metrics: dict) -> str:
     """A plain-text table of the mean metrics."""
     lines = [f"{'map':10s} {'PSNR':>8s} {'SSIM':>8s} {'LPIPS':>8s}"]
     for k, v in metrics["mean"].items():
         f = lambda x, p: "n/a" if x is None else f"{x:.{p}f}"  # noqa: E731
         lines.append(f"{k:10s} {f(v['psnr'], 2):>8s} {f(v['ssim'], 3):>8s} {f(v['lpips'], 3):>8s}")
+    if "atlas" in metrics:
+        a = metrics["atlas"]
+        lines.append("atlas (novel views): " + ", ".join(f"{k} {a[k]['psnr']:.2f} dB" for k in MAPS if a[k]["psnr"] is not None))
     if "relit" in metrics:
         lines.append(f"relit: PSNR {metrics['relit']['psnr']:.2f} dB, FLIP {metrics['relit']['flip']:.4f}")
     return "\n".join(lines)

@@ -59,11 +59,17 @@ def bake_materials(texels: TexelMap, materials: dict[int, MaterialFn]) -> Materi
     return MaterialAtlas(bc, rough, metal)
 
 
-def gt_buffers(mi_scene: Any, cam: Camera, atlas: MaterialAtlas) -> dict[str, np.ndarray]:
-    """Per-pixel GT basecolor (H,W,3) linear, roughness (H,W) and metallic (H,W) of a view.
+def sample_textures(mi_scene: Any, cam: Camera, textures: dict[str, tuple[np.ndarray, bool]]) -> dict[str, np.ndarray]:
+    """Look up atlas textures at every pixel centre of ``cam``.
 
-    One ray per pixel centre; the atlas textures are evaluated (bilinearly, as the renderer
-    does) at the hit's uv. Background pixels are 0.
+    Args:
+        mi_scene: a Mitsuba scene holding the UV-mapped mesh (no emitter shapes in front of it).
+        cam: the view.
+        textures: name -> ((S, S) or (S, S, 3) atlas, is_srgb_color). Colour textures go through
+            8-bit sRGB as the renderer's do and come back linear.
+    Returns:
+        name -> (H, W) or (H, W, 3) float32 values (bilinear, as the renderer samples them;
+        0 where no surface).
     """
     mi = backend.mitsuba()
     import drjit as dr
@@ -71,19 +77,22 @@ def gt_buffers(mi_scene: Any, cam: Camera, atlas: MaterialAtlas) -> dict[str, np
     ray, _ = pixel_rays(cam)
     si = mi_scene.ray_intersect(ray, mi.RayFlags.Minimal | mi.RayFlags.UV, True)
     valid = si.is_valid()
-    tex_bc = mi.load_dict(mitsuba_scene.bitmap_texture(atlas.basecolor, srgb=True))
-    tex_r = mi.load_dict(mitsuba_scene.bitmap_texture(atlas.roughness, srgb=False))
-    tex_m = mi.load_dict(mitsuba_scene.bitmap_texture(atlas.metallic, srgb=False))
-    bc = dr.select(valid, tex_bc.eval(si, valid), 0.0)
-    r = dr.select(valid, tex_r.eval_1(si, valid), 0.0)
-    m = dr.select(valid, tex_m.eval_1(si, valid), 0.0)
-    dr.eval(bc, r, m)
-    h, w = cam.height, cam.width
-    return {
-        "basecolor": np.asarray(bc).T.reshape(h, w, 3).astype(np.float32),
-        "roughness": np.asarray(r).reshape(h, w).astype(np.float32),
-        "metallic": np.asarray(m).reshape(h, w).astype(np.float32),
-    }
+    out = {}
+    for name, (data, srgb) in textures.items():
+        tex = mi.load_dict(mitsuba_scene.bitmap_texture(data, srgb=srgb))
+        color = np.ndim(data) == 3
+        val = dr.select(valid, tex.eval(si, valid) if color else tex.eval_1(si, valid), 0.0)
+        dr.eval(val)
+        a = np.asarray(val)
+        shape = (cam.height, cam.width, 3) if color else (cam.height, cam.width)
+        out[name] = (a.T if color else a).reshape(shape).astype(np.float32)
+    return out
+
+
+def gt_buffers(mi_scene: Any, cam: Camera, atlas: MaterialAtlas) -> dict[str, np.ndarray]:
+    """Per-pixel GT basecolor (H,W,3) linear, roughness (H,W) and metallic (H,W) of a view."""
+    return sample_textures(mi_scene, cam, {"basecolor": (atlas.basecolor, True), "roughness": (atlas.roughness, False),
+                                           "metallic": (atlas.metallic, False)})
 
 
 def path_trace(mi_scene: Any, cam: Camera, spp: int = 64, seed: int = 0) -> np.ndarray:

@@ -1,0 +1,72 @@
+"""Milliseconds per 512² view for each SVBRDF predictor and preset (median after warm-up).
+
+Usage: .venv/bin/python bench/predict.py [--res 512] [--repeats 5] [--device cpu|cuda] [--paper]
+Predictors whose weights are not on disk are listed as unavailable.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+import torch
+
+from mi_pipeline.svbrdf.modelio import build_model
+from mi_pipeline.svbrdf.predictors import get_predictor
+from mi_pipeline.svbrdf.unet import count_parameters
+
+
+def view(res: int, seed: int = 0) -> dict:
+    rng = np.random.default_rng(seed)
+    n = rng.normal(size=(res, res, 3)).astype(np.float32)
+    return {"rgb": rng.uniform(size=(res, res, 3)).astype(np.float32), "depth": rng.uniform(1, 5, (res, res)).astype(np.float32),
+            "normals": n / np.linalg.norm(n, axis=-1, keepdims=True), "mask": np.ones((res, res), bool)}
+
+
+def time_fn(fn, repeats: int) -> tuple[float, float]:
+    t0 = time.perf_counter()
+    fn()
+    first = time.perf_counter() - t0
+    fn()
+    runs = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        runs.append(time.perf_counter() - t0)
+    return first, statistics.median(runs)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--res", type=int, default=512)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--paper", action="store_true", help="also time the paper preset (about 100 s per 512² view on 2 cores)")
+    args = ap.parse_args()
+    v = view(args.res)
+    gt = {"basecolor": v["rgb"], "roughness": v["depth"] / 5, "metallic": v["depth"] / 5}
+    print(f"{args.res}x{args.res}, device {args.device}, torch threads {torch.get_num_threads()}")
+    print(f"{'predictor':24s} {'params':>10s} {'first':>9s} {'ms/view':>9s}")
+    for name in ("unet-rgb", "unet-rgb-nogeom", "baseline", "oracle"):
+        try:
+            p = get_predictor(name, device=args.device)
+        except (FileNotFoundError, ValueError) as e:
+            print(f"{name:24s} unavailable ({str(e).splitlines()[0][:60]})")
+            continue
+        first, med = time_fn(lambda: p.predict(v["rgb"], v["depth"], v["normals"], v["mask"], gt=gt), args.repeats)
+        model = getattr(p, "model", None)
+        params = f"{count_parameters(model) / 1e6:.1f}M" if model is not None else "-"
+        print(f"{name:24s} {params:>10s} {first * 1000:8.0f}  {med * 1000:8.1f}")
+    # Untrained presets: forward time of the architecture alone (random weights).
+    for arch, preset in (("unet-rgb", "lite"),) + ((("unet-rgb", "paper"),) if args.paper else ()):
+        model = build_model(arch, preset).eval().to(args.device)
+        x = torch.zeros(1, 7, args.res, args.res, device=args.device)
+        with torch.inference_mode():
+            first, med = time_fn(lambda: model(x), 1 if preset == "paper" else args.repeats)
+        print(f"{arch + ' ' + preset + ' (forward)':24s} {count_parameters(model) / 1e6:9.1f}M {first * 1000:8.0f}  {med * 1000:8.1f}")
+
+
+if __name__ == "__main__":
+    main()
