@@ -9,7 +9,7 @@ import numpy as np
 from tqdm import tqdm
 
 from mi_pipeline.io.images import read_png
-from mi_pipeline.io.rundir import RunDir, hash_inputs
+from mi_pipeline.io.rundir import RunDir, RunError, hash_inputs
 from mi_pipeline.io.views import read_gbuffers, read_gt, write_maps
 from mi_pipeline.render.stage import read_cameras_file
 
@@ -17,6 +17,16 @@ from mi_pipeline.render.stage import read_cameras_file
 def camera_normals(normal_world: np.ndarray, to_world: np.ndarray) -> np.ndarray:
     """(H, W, 3) world normals -> camera frame (+x left, +y up, +z forward)."""
     return (normal_world @ np.asarray(to_world)[:3, :3]).astype(np.float32)
+
+
+def _hyperfeatures(view_dir: Path) -> list:
+    """The diffusion decoder features stored by the diffusers generator for this view."""
+    from mi_pipeline.generate.hyperfeatures_hook import load_hyperfeatures
+
+    path = view_dir / "hyperfeatures.safetensors"
+    if not path.is_file():
+        raise RunError(f"{path} is missing: unet-hf needs `mi-pipeline generate --generator diffusers --hyperfeatures` first")
+    return load_hyperfeatures(path)[0]
 
 
 def run_predict(run_root: str | Path, predictor: str = "unet-rgb", weights: str | None = None, device: str = "cpu",
@@ -37,8 +47,10 @@ def run_predict(run_root: str | Path, predictor: str = "unet-rgb", weights: str 
         for c in tqdm(cams, desc="predict", disable=not progress, leave=False):
             d = run.view_dir(c.name)
             g = read_gbuffers(d)
+            feats = _hyperfeatures(d) if predictor == "unet-hf" else None
             t0 = time.perf_counter()
-            maps = model.predict(read_png(d / "rgb.png"), g.depth, camera_normals(g.normal, c.to_world), g.mask, gt=read_gt(d))
+            maps = model.predict(read_png(d / "rgb.png"), g.depth, camera_normals(g.normal, c.to_world), g.mask,
+                                 gt=read_gt(d), hyperfeatures=feats)
             timings.append(time.perf_counter() - t0)
             write_maps(tmp / "views" / c.name, maps)
     m = run.manifest()
