@@ -1,0 +1,181 @@
+"""Randomized procedural rooms for ground-truth training data.
+
+A room sample is one of the shipped procedural scenes (random type and seed) with random
+library materials per part (random tints and pattern scales, metals included), random
+lighting (the ``room`` preset with moved, rescaled lamps, or a sky with a random sun) and
+random cameras (jittered first views, orbits around the room's target, and in-room views
+looking at furniture), never inside geometry. Everything follows from one integer seed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mi_pipeline import backend
+from mi_pipeline.camera import Camera, look_at, paper_schedule
+from mi_pipeline.materials import LIBRARY, assign
+from mi_pipeline.materials.prompt import Assignment
+from mi_pipeline.materials.vocab import SUITED
+from mi_pipeline.render import lighting
+from mi_pipeline.render.gbuffers import inside_geometry, render_gbuffers
+from mi_pipeline.render.groundtruth import MaterialFn
+from mi_pipeline.scene.mesh import Scene
+from mi_pipeline.scene.procedural import SCENES
+
+ROOM_TYPES = tuple(sorted(SCENES))
+METALS = tuple(sorted(n for n, m in LIBRARY.items() if m.metallic >= 0.5))
+
+
+@dataclass
+class Room:
+    """One randomized room.
+
+    Attributes:
+        scene: the procedural scene (without UVs).
+        kind: its room type (a key of SCENES).
+        assignments: part name -> material assignment.
+        material_seed: the seed passed to every material's evaluation.
+        lighting: "room" or "envmap".
+        emitters: Mitsuba emitter dicts.
+        exposure: the tonemap exposure shared by all views of the room.
+    """
+
+    scene: Scene
+    kind: str
+    assignments: dict[str, Assignment]
+    material_seed: int
+    lighting: str
+    emitters: dict[str, Any]
+    exposure: float
+
+    def materials(self) -> dict[int, MaterialFn]:
+        """Part id (index + 1) -> material function, for ``bake_materials``."""
+        out: dict[int, MaterialFn] = {}
+        for i, name in enumerate(self.scene.part_names):
+            a = self.assignments[name]
+            mat = LIBRARY[a.material]
+
+            def fn(p: np.ndarray, n: np.ndarray, mat=mat, a=a) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                return mat.evaluate(p, n, self.material_seed, np.asarray(a.tint), a.scale)
+
+            out[i + 1] = fn
+        return out
+
+    def info(self) -> dict:
+        """JSON-able description (room type, lighting, materials)."""
+        return {"kind": self.kind, "lighting": self.lighting, "exposure": self.exposure,
+                "materials": {k: v.material for k, v in self.assignments.items()}}
+
+
+def random_assignments(parts: list[tuple[str, str]], rng: np.random.Generator) -> dict[str, Assignment]:
+    """A seeded coherent style, then per part a 40% chance of another material suited to its
+    category (10% any metal, 10% anything in the library), random tints and scales."""
+    base = assign("", parts, int(rng.integers(2**31)))
+    names = sorted(LIBRARY)
+    out = {}
+    for name, cat in parts:
+        a = base[name]
+        material, u = a.material, rng.random()
+        if u < 0.1:
+            material = METALS[int(rng.integers(len(METALS)))]
+        elif u < 0.2:
+            material = names[int(rng.integers(len(names)))]
+        elif u < 0.4:
+            options = SUITED.get(cat, names)
+            material = options[int(rng.integers(len(options)))]
+        tint = np.asarray(a.tint) * np.exp(rng.normal(0.0, 0.2, 3) + rng.normal(0.0, 0.25))
+        scale = a.scale * float(np.exp(rng.uniform(-0.5, 0.5)))
+        out[name] = Assignment(material, tuple(float(t) for t in np.clip(tint, 0.05, 5.0)), scale)
+    return out
+
+
+def random_lighting(bbox_min: np.ndarray, bbox_max: np.ndarray, rng: np.random.Generator) -> tuple[str, dict[str, Any], float]:
+    """(preset name, emitters, exposure): room lamps at random places and strengths, or a sky
+    with a random sun direction and strength."""
+    lo, hi = np.asarray(bbox_min, float), np.asarray(bbox_max, float)
+    if rng.random() < 0.6:
+        emitters, exposure = lighting.preset("room", lo, hi)
+        s = float(np.exp(rng.uniform(-0.5, 0.6)))
+        value = emitters["ceiling"]["emitter"]["radiance"]["value"]
+        emitters["ceiling"]["emitter"]["radiance"]["value"] = [v * s for v in value]
+        for k in ("lamp_a", "lamp_b"):
+            pos = rng.uniform([lo[0] + 0.4, 0.6, lo[2] + 0.4], [hi[0] - 0.4, min(2.0, hi[1] - 0.4), hi[2] - 0.4])
+            emitters[k]["position"] = [float(x) for x in pos]
+            color = np.clip(1.0 + rng.normal(0.0, 0.12, 3), 0.6, 1.4)
+            emitters[k]["intensity"]["value"] = [float(c) for c in color * 2.6 * np.exp(rng.uniform(-0.7, 0.7))]
+        return "room", emitters, exposure
+    mi = backend.mitsuba()
+    sky = lighting.sky(256, float(rng.uniform(25.0, 75.0)), float(rng.uniform(-60.0, 60.0)))
+    scale = float(np.exp(rng.uniform(-0.4, 0.5)))
+    return "envmap", {"sky": {"type": "envmap", "bitmap": mi.Bitmap(sky), "scale": scale}}, 1.0
+
+
+def random_room(seed: int) -> Room:
+    """The randomized room of ``seed`` (type, geometry seed, materials, lighting)."""
+    rng = np.random.default_rng([seed, 0x5CE2E])
+    kind = ROOM_TYPES[int(rng.integers(len(ROOM_TYPES)))]
+    scene = SCENES[kind](int(rng.integers(2**31)))
+    parts = list(zip(scene.part_names, scene.part_categories))
+    assignments = random_assignments(parts, rng)
+    name, emitters, exposure = random_lighting(*scene.bbox, rng)
+    return Room(scene, kind, assignments, int(rng.integers(2**31)), name, emitters, exposure)
+
+
+def _propose(scene: Scene, k: int, width: int, height: int, rng: np.random.Generator) -> Camera:
+    """One candidate camera: k % 3 picks a jittered first view, an orbit or an in-room view."""
+    first, target = scene.first_view, np.asarray(scene.target, float)
+    fov = float(rng.uniform(50.0, 75.0))
+    mode = k % 3
+    if mode == 0:
+        o = first.origin + rng.normal(0.0, [0.45, 0.2, 0.4])
+        t = target + rng.normal(0.0, 0.25, 3)
+        return look_at(o, t, fov_x_deg=fov, width=width, height=height)
+    if mode == 1:
+        cams = paper_schedule(first, target, float(rng.uniform(5.0, 40.0)), float(rng.uniform(5.0, 30.0)))
+        c = cams[1 + int(rng.integers(4))]
+        return look_at(c.origin, target + rng.normal(0.0, 0.15, 3), fov_x_deg=fov, width=width, height=height)
+    lo, hi = scene.bbox
+    o = rng.uniform([lo[0] + 0.4, 0.8, lo[2] + 0.6], [hi[0] - 0.4, min(2.1, hi[1] - 0.3), hi[2] + 0.8])
+    furniture = [i for i, c in enumerate(scene.part_categories) if c not in ("floor", "wall", "ceiling")]
+    part = furniture[int(rng.integers(len(furniture)))] if furniture else int(rng.integers(len(scene.part_names)))
+    verts = scene.vertices[scene.faces[scene.face_part == part].ravel()]
+    t = verts[int(rng.integers(len(verts)))]
+    return look_at(o, t, fov_x_deg=fov, width=width, height=height)
+
+
+def random_cameras(mi_scene: Any, scene: Scene, n: int, width: int, height: int, seed: int,
+                   max_tries: int = 40) -> list[Camera]:
+    """``n`` valid random cameras named "00".."NN" of ``width`` x ``height`` pixels.
+
+    A candidate is kept when its centre is not inside geometry, at least 60% of its pixels
+    see a surface, and its median depth is over 0.5 m (not pressed against a wall).
+    ``mi_scene`` holds the scene's geometry (no emitter shapes).
+    """
+    rng = np.random.default_rng([seed, 0xCA3])
+    cams: list[Camera] = []
+    k = 0
+    while len(cams) < n:
+        for _ in range(max_tries):
+            try:
+                cam = _propose(scene, k, 32, 32, rng)
+            except ValueError:  # a degenerate look_at
+                continue
+            if inside_geometry(mi_scene, cam.origin):
+                continue
+            depth = render_gbuffers(mi_scene, scene, cam).depth
+            if (depth > 0).mean() >= 0.6 and np.median(depth[depth > 0]) > 0.5:
+                break
+        else:
+            raise ValueError(f"no valid camera found in {max_tries} tries for view {len(cams)} of {scene.name}")
+        cams.append(Camera(cam.to_world, cam.fov_x_deg, width, height, f"{len(cams):02d}"))
+        k += 1
+    return cams
+
+
+def to_camera_space(normal_world: np.ndarray, cam: Camera) -> np.ndarray:
+    """(..., 3) world vectors -> camera frame (+x left, +y up, +z forward): R^T n."""
+    return np.asarray(normal_world, np.float32) @ cam.to_world[:3, :3].astype(np.float32)
+
