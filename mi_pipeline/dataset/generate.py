@@ -25,6 +25,11 @@ def _u8(x: np.ndarray) -> np.ndarray:
     return np.round(np.clip(x, 0.0, 1.0) * 255.0).astype(np.uint8)
 
 
+def scene_seed(seed: int, index: int) -> int:
+    """The room seed of scene ``index`` in the dataset of ``seed``."""
+    return int(np.random.default_rng([seed, index]).integers(2**31))
+
+
 def render_scene(index: int, views: int, res: int, seed: int = 0, spp: int = 32,
                  atlas_size: int = 512) -> dict[str, np.ndarray]:
     """Render scene ``index`` of the dataset of ``seed``: the shard arrays of its ``views`` views
@@ -37,16 +42,16 @@ def render_scene(index: int, views: int, res: int, seed: int = 0, spp: int = 32,
     from mi_pipeline.render.lighting import tonemap
     from mi_pipeline.scene.unwrap import unwrap
 
-    scene_seed = int(np.random.default_rng([seed, index]).integers(2**31))
-    room = random_room(scene_seed)
+    room_seed = scene_seed(seed, index)
+    room = random_room(room_seed)
     scene, _ = unwrap(room.scene)
     atlas = bake_materials(rasterize(scene, atlas_size), room.materials())
     geometry = mitsuba_scene.scene(scene)
     lit = mitsuba_scene.scene(scene, mitsuba_scene.principled_bsdf(atlas.basecolor, atlas.roughness, atlas.metallic),
                               room.emitters)
     out: dict[str, list[np.ndarray]] = {k: [] for k in shards.SHARD_DTYPES}
-    for v, cam in enumerate(random_cameras(geometry, scene, views, res, res, scene_seed)):
-        hdr = path_trace(lit, cam, spp, seed=scene_seed + v)
+    for v, cam in enumerate(random_cameras(geometry, scene, views, res, res, room_seed)):
+        hdr = path_trace(lit, cam, spp, seed=room_seed + v)
         gt = gt_buffers(geometry, cam, atlas)
         gb = render_gbuffers(geometry, scene, cam)
         mask = gb.mask
@@ -117,14 +122,14 @@ def generate_dataset(
             raise ValueError(f"dataset: {name} must be an integer >= {lo}, got {value!r}")
     if not str(out):
         raise ValueError("dataset: out must be a folder path")
+    rt = _import_ray() if ray is not None else None
     root = Path(out)
     root.mkdir(parents=True, exist_ok=True)
     todo = [i for i in range(scenes) if not (root / shards.shard_name(i)).is_file()]
     args = (views_per_scene, res, seed, spp, atlas_size)
     bar = tqdm(total=scenes, initial=scenes - len(todo), desc="dataset scenes", unit="scene",
                disable=not progress, file=sys.stderr)
-    if ray is not None:
-        rt = _import_ray()
+    if rt is not None:
         rt.init(address=None if ray == "local" else ray, ignore_reinit_error=True)
         task = rt.remote(render_scene)
         pending = {task.remote(i, *args): i for i in todo}
