@@ -1,0 +1,70 @@
+"""Accuracy of every predictor on a dataset's held-out test split (the issue's metric table).
+
+Usage: .venv/bin/python bench/test_split.py --data DIR [--split test] [--weights-dir DIR]
+PSNR and SSIM per map on the covered pixels of each view, averaged over views;
+basecolor is scale-invariant (prediction scaled by the ratio of GT and predicted
+per-channel means) and compared in sRGB, as in the paper.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
+from mi_pipeline.evaluate.metrics import map_metrics
+from mi_pipeline.io.images import srgb_to_linear
+from mi_pipeline.svbrdf.predictors import get_predictor
+
+MAPS = ("basecolor", "roughness", "metallic")
+
+
+def evaluate(data: str, split: str, names: list[str], weights_dir: str | None) -> dict[str, dict]:
+    """name -> map -> {psnr, ssim} means over the split's views."""
+    ds = SVBRDFDataset(data, split=split)
+    if len(ds) == 0:
+        raise SystemExit(f"{data}: the '{split}' split is empty")
+    out = {}
+    for name in names:
+        weights = None
+        if weights_dir is not None and name.startswith("unet"):
+            weights = str(Path(weights_dir) / f"{name}-lite.safetensors")
+        try:
+            p = get_predictor(name, weights=weights)
+        except (FileNotFoundError, ValueError) as e:
+            print(f"{name}: unavailable ({e})")
+            continue
+        rows = []
+        for i in range(len(ds)):
+            r = ds.raw(i)
+            mask = r["mask"].astype(bool)
+            gt = {"basecolor": srgb_to_linear(r["basecolor"] / 255.0), "roughness": r["roughness"] / 255.0,
+                  "metallic": r["metallic"] / 255.0}
+            pred = p.predict(r["rgb"] / 255.0, r["depth"].astype(np.float32), r["normal"].astype(np.float32), mask, gt=gt)
+            rows.append(map_metrics(pred, gt, mask))
+        out[name] = {k: {m: float(np.mean([row[k][m] for row in rows if np.isfinite(row[k][m])] or [np.inf]))
+                         for m in ("psnr", "ssim")} for k in MAPS}
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--data", required=True)
+    ap.add_argument("--split", default="test")
+    ap.add_argument("--weights-dir", help="folder holding unet-rgb-lite.safetensors etc. (default: shipped weights)")
+    ap.add_argument("--predictors", nargs="+", default=["unet-rgb", "unet-rgb-nogeom", "baseline", "oracle"])
+    args = ap.parse_args()
+    res = evaluate(args.data, args.split, args.predictors, args.weights_dir)
+    n = len(SVBRDFDataset(args.data, split=args.split))
+    print(f"{args.split} split of {args.data}: {n} views")
+    print("| predictor | " + " | ".join(f"{k} PSNR | {k} SSIM" for k in MAPS) + " |")
+    print("|---" * (1 + 2 * len(MAPS)) + "|")
+    for name, r in res.items():
+        cells = [f"{r[k]['psnr']:.2f} | {r[k]['ssim']:.3f}" for k in MAPS]
+        print(f"| {name} | " + " | ".join(cells) + " |")
+
+
+if __name__ == "__main__":
+    main()
