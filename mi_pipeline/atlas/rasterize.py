@@ -82,30 +82,82 @@ def _barycentric(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
     return w / np.maximum(w.sum(1, keepdims=True), 1e-12)
 
 
+def _near(hit: np.ndarray) -> np.ndarray:
+    """(S, S) bool texels that miss but touch a hit texel (8-neighbourhood)."""
+    p = np.pad(hit, 1)
+    s = hit.shape[0]
+    near = np.zeros_like(hit)
+    for di in (0, 1, 2):
+        for dj in (0, 1, 2):
+            near |= p[di:di + s, dj:dj + s]
+    return near & ~hit
+
+
+def _interpolate(scene: Scene, face: np.ndarray, bary: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World positions (N, 3) and unit normals (N, 3) at barycentrics (N, 3) of triangles ``face`` (N,)."""
+    tri = scene.faces[face]
+    position = np.einsum("nk,nkc->nc", bary, scene.vertices[tri])
+    nrm = np.einsum("nk,nkc->nc", bary, scene.normals[tri]) if scene.normals is not None else scene.face_normals()[face]
+    return position, nrm / np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
+
+
+def _centre_pass(mi_scene, scene: Scene, size: int) -> tuple[np.ndarray, ...]:
+    """One Dr.Jit kernel over every texel centre: face, barycentrics, position and normal.
+
+    Returns (face (N,) int, bary (N, 3), position (N, 3), normal (N, 3)), zeros where no hit.
+    """
+    mi = backend.mitsuba()
+    import drjit as dr
+
+    idx = dr.arange(mi.UInt32, size * size)
+    u = (mi.Float(idx % size) + 0.5) / size
+    v = (mi.Float(idx // size) + 0.5) / size
+    pi = mi_scene.ray_intersect_preliminary(mi.Ray3f(mi.Point3f(u, v, 1.0), mi.Vector3f(0.0, 0.0, -1.0)), True)
+    hit = pi.is_valid()
+    f = dr.select(hit, pi.prim_index, 0)
+    b1, b2 = pi.prim_uv[0], pi.prim_uv[1]
+    b0 = 1.0 - b1 - b2
+    faces = mi.UInt32(scene.faces.astype(np.uint32).ravel())
+    verts = mi.Float(scene.vertices.ravel())
+    norms = mi.Float((scene.normals if scene.normals is not None else np.zeros_like(scene.vertices)).ravel())
+    p = mi.Vector3f(0.0)
+    n = mi.Vector3f(0.0)
+    # Gather the three corners of each texel's triangle and blend them with the barycentrics.
+    for k, w in enumerate((b0, b1, b2)):
+        vi = dr.gather(mi.UInt32, faces, f * 3 + k, hit)
+        p += w * dr.gather(mi.Vector3f, verts, vi, hit)
+        n += w * dr.gather(mi.Vector3f, norms, vi, hit)
+    face = dr.select(hit, mi.Int32(pi.prim_index), -1)
+    bary = mi.Vector3f(dr.select(hit, b0, 0.0), dr.select(hit, b1, 0.0), dr.select(hit, b2, 0.0))
+    p = dr.select(hit, p, 0.0)
+    n = dr.select(hit, dr.normalize(n), 0.0)
+    dr.eval(face, bary, p, n)
+    face_np = np.asarray(face).astype(np.int64)
+    normal_np = np.asarray(n).T
+    if scene.normals is None:
+        inside = face_np >= 0
+        normal_np[inside] = scene.face_normals()[face_np[inside]]
+    return face_np, np.asarray(bary).T, np.asarray(p).T, normal_np
+
+
 def rasterize(scene: Scene, size: int) -> TexelMap:
     """Rasterize ``scene``'s UV atlas at ``size`` x ``size`` texels (see module docstring)."""
     if scene.uv is None:
         raise ValueError("rasterize needs a scene with a UV atlas (run the unwrap first)")
     mi_scene = _uv_mesh(scene)
-    n = size * size
-    jj, ii = np.meshgrid(np.arange(size), np.arange(size))
-    u = ((jj.ravel() + 0.5) / size).astype(np.float32)
-    v = ((ii.ravel() + 0.5) / size).astype(np.float32)
-    face, prim_uv = _cast(mi_scene, u, v)
-    bary = np.zeros((n, 3), np.float32)
-    hit = face >= 0
-    bary[hit] = np.stack([1.0 - prim_uv[hit, 0] - prim_uv[hit, 1], prim_uv[hit, 0], prim_uv[hit, 1]], axis=1)
-    # Conservative pass: missed texels retry at the corners and edge midpoints of their footprint.
+    face, bary, position, normal = _centre_pass(mi_scene, scene, size)
+    found: list[np.ndarray] = []
+    # Conservative pass: missed texels next to a chart retry at the corners and edge midpoints of their footprint.
+    band = np.flatnonzero(_near((face >= 0).reshape(size, size)).ravel())
+    bu, bv = ((band % size + 0.5) / size).astype(np.float32), ((band // size + 0.5) / size).astype(np.float32)
     for du, dv in ((-0.5, -0.5), (0.5, -0.5), (-0.5, 0.5), (0.5, 0.5), (0.0, -0.5), (0.0, 0.5), (-0.5, 0.0), (0.5, 0.0)):
-        miss = np.flatnonzero(face < 0)
-        if miss.size == 0:
+        todo = face[band] < 0
+        if not todo.any():
             break
-        f2, _ = _cast(mi_scene, u[miss] + du / size, v[miss] + dv / size)
-        got = f2 >= 0
-        idx, f2 = miss[got], f2[got]
-        face[idx] = f2
-        tri_uv = scene.uv[scene.faces[f2]].astype(np.float64)
-        bary[idx] = _barycentric(np.stack([u[idx], v[idx]], axis=1).astype(np.float64), tri_uv)
+        f2, _ = _cast(mi_scene, bu[todo] + du / size, bv[todo] + dv / size)
+        idx = band[todo][f2 >= 0]
+        face[idx] = f2[f2 >= 0]
+        found.append(idx)
     # Triangles thinner than a texel may still own no texel: give each its centroid's texel.
     owned = np.zeros(len(scene.faces), bool)
     owned[face[face >= 0]] = True
@@ -115,24 +167,19 @@ def rasterize(scene: Scene, size: int) -> TexelMap:
         ij = np.clip(np.floor(cen * size).astype(np.int64), 0, size - 1)
         idx = ij[:, 1] * size + ij[:, 0]
         free = face[idx] < 0
-        idx, lonely = idx[free], lonely[free]
-        face[idx] = lonely
-        bary[idx] = _barycentric(np.stack([u[idx], v[idx]], axis=1).astype(np.float64), scene.uv[scene.faces[lonely]].astype(np.float64))
+        face[idx[free]] = lonely[free]
+        found.append(idx[free])
+    # Texels found off-centre: barycentrics of their centre clamped into the triangle.
+    if found:
+        idx = np.concatenate(found)
+        uv = np.stack([(idx % size + 0.5) / size, (idx // size + 0.5) / size], axis=1)
+        bary[idx] = _barycentric(uv, scene.uv[scene.faces[face[idx]]].astype(np.float64))
+        position[idx], normal[idx] = _interpolate(scene, face[idx], bary[idx])
     inside = face >= 0
-    f = np.where(inside, face, 0)
-    tri = scene.faces[f]
-    position = np.einsum("nk,nkc->nc", bary, scene.vertices[tri])
-    if scene.normals is not None:
-        normal = np.einsum("nk,nkc->nc", bary, scene.normals[tri])
-    else:
-        normal = scene.face_normals()[f]
-    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
-    position[~inside] = 0.0
-    normal[~inside] = 0.0
-    part = np.where(inside, scene.face_part[f] + 1, 0)
+    part = np.where(inside, scene.face_part[np.maximum(face, 0)] + 1, 0)
     return TexelMap(
-        face=np.where(inside, face, -1).reshape(size, size).astype(np.int32),
-        bary=np.where(inside[:, None], bary, 0.0).reshape(size, size, 3).astype(np.float32),
+        face=face.reshape(size, size).astype(np.int32),
+        bary=bary.reshape(size, size, 3).astype(np.float32),
         position=position.reshape(size, size, 3).astype(np.float32),
         normal=normal.reshape(size, size, 3).astype(np.float32),
         part=part.reshape(size, size).astype(np.int32),
