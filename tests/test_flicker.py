@@ -131,3 +131,13 @@ class TestFlicker:
         assert img.shape == (360, 720, 3)
         # The first curve's colour (tab10 blue) is drawn.
         assert (np.abs(img.astype(int) - [31, 119, 180]).sum(axis=2) < 10).sum() > 50
+
+    def test_accumulator_checks_keys(self, sequence):
+        from mi_pipeline.evaluate.flicker import FlickerAccumulator
+
+        acc = FlickerAccumulator()
+        acc.add(sequence["frames"][0], sequence["cameras"][0], sequence["depths"][0])
+        with pytest.raises(ValueError, match="differ"):
+            acc.add({"basecolor": sequence["frames"][1]["basecolor"]}, sequence["cameras"][1], sequence["depths"][1])
+        with pytest.raises(ValueError, match="2 frames"):
+            acc.result()

@@ -65,6 +65,73 @@ def _stack(frame: Mapping[str, np.ndarray], keys: Sequence[str]) -> np.ndarray:
     return np.concatenate([np.atleast_3d(np.asarray(frame[k], np.float32)) for k in keys], axis=2)
 
 
+class FlickerAccumulator:
+    """Streaming :func:`flicker`: add frames one at a time, only the previous one is kept.
+
+    Args:
+        border_px: image border (pixels on each side of frame t + 1) left out of every pair.
+        ppd: FLIP's pixels per degree.
+    """
+
+    def __init__(self, border_px: int = 8, ppd: float = 67.0) -> None:
+        self.border_px, self.ppd = int(border_px), float(ppd)
+        self.keys: list[str] = []
+        self.values: dict[str, list[float]] = {}
+        self.timings = {"warp": 0.0, "flip": 0.0}
+        self._prev: tuple[np.ndarray, Camera, np.ndarray] | None = None
+
+    def add(self, frame: Mapping[str, np.ndarray], camera: Camera, depth: np.ndarray) -> None:
+        """Append frame t + 1 and score the pair (t, t + 1); the first frame only starts the sequence.
+
+        frame: {map: (H, W, 3) linear basecolor or (H, W) map in [0, 1]}, the same keys in every
+        frame; camera: its camera; depth: (H, W) camera-space z in meters, 0 = no surface.
+        Raises ValueError when the keys change or the pair shares no pixel inside the border.
+        """
+        if self._prev is None:
+            self.keys = list(frame)
+            self.values = {k: [] for k in self.keys}
+        elif set(frame) != set(self.keys):
+            raise ValueError(f"flicker: frame maps {list(frame)} differ from the first frame's {self.keys}")
+        stacked = _stack(frame, self.keys)
+        if self._prev is not None:
+            self._score(frame, camera, depth)
+        self._prev = (stacked, camera, np.asarray(depth))
+
+    def _score(self, frame: Mapping[str, np.ndarray], camera: Camera, depth: np.ndarray) -> None:
+        """FLIP of the warped previous frame against ``frame``, per map."""
+        prev, prev_cam, prev_depth = self._prev
+        t0 = time.perf_counter()
+        # All maps travel in one multi-channel warp; "first" with a single source = plain depth-tested warp.
+        warp = reproject(camera, depth, [(prev_cam, prev, prev_depth)], weighting="first")
+        mask = pair_mask(warp.known, depth, self.border_px)
+        t1 = time.perf_counter()
+        self.timings["warp"] += t1 - t0
+        if not mask.any():
+            raise ValueError(f"flicker: frame pair {len(self.values[self.keys[0]])} shares no visible pixel inside the border")
+        start = 0
+        for k in self.keys:
+            ref = display(k, frame[k])
+            c = 1 if ref.ndim == 2 else ref.shape[2]
+            warped = warp.image[..., start:start + c]
+            start += c
+            test = display(k, warped[..., 0] if ref.ndim == 2 else warped)
+            # Outside the mask the test image takes the reference's values, so unknown and border
+            # pixels add no difference, not even through FLIP's spatial filters.
+            m = mask if ref.ndim == 2 else mask[..., None]
+            self.values[k].append(flip(ref, np.where(m, test, ref), mask, self.ppd)[1])
+        self.timings["flip"] += time.perf_counter() - t1
+
+    def result(self) -> FlickerResult:
+        """The scores of the pairs added so far (needs at least 2 frames)."""
+        if not self.values or not self.values[self.keys[0]]:
+            raise ValueError("flicker needs at least 2 frames")
+        per_map = {}
+        for k, v in self.values.items():
+            a = np.asarray(v, dtype=np.float64)
+            per_map[k] = {"per_frame": a, "mean": float(a.mean()), "sum": float(a.sum())}
+        return FlickerResult(per_map, dict(self.timings))
+
+
 def flicker(
     frames: Sequence[Mapping[str, np.ndarray]],
     cameras: Sequence[Camera],
@@ -89,31 +156,10 @@ def flicker(
     n = len(frames)
     if n < 2 or len(cameras) != n or len(depths) != n:
         raise ValueError(f"flicker needs >= 2 frames with one camera and depth each, got {n}, {len(cameras)}, {len(depths)}")
-    keys = list(frames[0])
-    widths = [np.atleast_3d(np.asarray(frames[0][k])).shape[2] for k in keys]
-    offsets = np.cumsum([0] + widths)
-    per_frame = {k: np.zeros(n - 1) for k in keys}
-    t_warp = t_flip = 0.0
-    for t in range(n - 1):
-        t0 = time.perf_counter()
-        # All maps travel in one multi-channel warp; "first" with a single source = plain depth-tested warp.
-        warp = reproject(cameras[t + 1], depths[t + 1], [(cameras[t], _stack(frames[t], keys), depths[t])],
-                         weighting="first")
-        mask = pair_mask(warp.known, depths[t + 1], border_px)
-        t1 = time.perf_counter()
-        t_warp += t1 - t0
-        if not mask.any():
-            raise ValueError(f"flicker: frames {t} and {t + 1} share no visible pixel inside the border")
-        for k, a, b in zip(keys, offsets[:-1], offsets[1:]):
-            ref = display(k, frames[t + 1][k])
-            test = display(k, np.squeeze(warp.image[..., a:b], axis=2) if b - a == 1 else warp.image[..., a:b])
-            # Outside the mask the test image takes the reference's values, so unknown and border
-            # pixels add no difference, not even through FLIP's spatial filters.
-            m = mask if ref.ndim == 2 else mask[..., None]
-            per_frame[k][t] = flip(ref, np.where(m, test, ref), mask, ppd)[1]
-        t_flip += time.perf_counter() - t1
-    per_map = {k: {"per_frame": v, "mean": float(v.mean()), "sum": float(v.sum())} for k, v in per_frame.items()}
-    return FlickerResult(per_map, {"warp": t_warp, "flip": t_flip})
+    acc = FlickerAccumulator(border_px, ppd)
+    for frame, cam, depth in zip(frames, cameras, depths):
+        acc.add(frame, cam, depth)
+    return acc.result()
 
 
 def plot_curves(curves: Mapping[str, np.ndarray], path: str | Path, title: str = "",
