@@ -1,0 +1,254 @@
+"""The paper's two tables on our data: SVBRDF accuracy and multi-view consistency per predictor.
+
+For every scene, the ``render`` generator gives ground-truth materials (seeded, or from a
+prompt); a fly-through of N frames is rendered at one resolution: path-traced RGB, G-buffers
+and GT maps per frame. Every available predictor then predicts each frame (timed alone) and
+is scored for accuracy (PSNR / SSIM / LPIPS per map, scale-invariant basecolor, mean over
+frames, :func:`~mi_pipeline.evaluate.metrics.map_metrics`) and consistency (Stop-the-Pop
+flicker with exact warping, :mod:`~mi_pipeline.evaluate.flicker`). Frames are streamed: only
+the previous frame's predictions are kept, so memory does not grow with N.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mi_pipeline.evaluate.flicker import FlickerAccumulator, plot_curves
+from mi_pipeline.evaluate.metrics import MAP_KEYS, map_metrics
+
+METRICS = ("psnr", "ssim", "lpips")
+# unet-hf reads diffusion hyperfeatures, which only the diffusers generator produces.
+_NEEDS_HYPERFEATURES = {"unet-hf": "needs diffusion hyperfeatures, which the render generator does not produce"}
+
+
+def load_predictors(names: Sequence[str], device: str = "cpu") -> tuple[dict[str, Any], dict[str, str]]:
+    """Build the predictors that can run here.
+
+    Returns ({name: predictor}, {name: why it is unavailable}); a predictor is unavailable
+    when its weights (or an optional dependency) are missing. Unknown names raise ValueError.
+    """
+    from mi_pipeline.svbrdf.predictors import NAMES, get_predictor
+
+    unknown = [n for n in names if n not in NAMES]
+    if unknown:
+        raise ValueError(f"unknown predictor {unknown[0]!r}; choose from: {', '.join(NAMES)}")
+    ready, missing = {}, {}
+    for name in dict.fromkeys(names):
+        if name in _NEEDS_HYPERFEATURES:
+            missing[name] = _NEEDS_HYPERFEATURES[name]
+            continue
+        try:
+            ready[name] = get_predictor(name, device=device)
+        except (FileNotFoundError, ImportError, OSError, ValueError) as e:
+            missing[name] = str(e).splitlines()[0]
+    return ready, missing
+
+
+def _mean_metrics(per_frame: list[dict[str, dict]]) -> dict[str, dict[str, float | None]]:
+    """{map: {metric: mean over frames}}; a metric that is None (LPIPS unavailable) stays None."""
+    out: dict[str, dict[str, float | None]] = {}
+    for key in per_frame[0]:
+        out[key] = {}
+        for metric in METRICS:
+            values = [f[key][metric] for f in per_frame]
+            out[key][metric] = None if any(v is None for v in values) else float(np.mean(values))
+    return out
+
+
+def benchmark_scene(
+    scene_name: str,
+    predictors: dict[str, Any],
+    res: int = 256,
+    n_frames: int = 100,
+    seed: int = 0,
+    prompt: str = "",
+    spp: int = 16,
+    atlas_size: int = 1024,
+    border_px: int = 8,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Accuracy, consistency and runtime of ``predictors`` on one scene's fly-through.
+
+    Returns {"prompt", "render_s", "methods": {name: {"accuracy": {map: {psnr, ssim, lpips}},
+    "consistency": {map: {"mean", "sum"}}, "flicker": {map: [N - 1 per-pair FLIP]},
+    "ms_per_view": median prediction time, "flicker_s": {"warp", "flip"}}}}.
+    """
+    from tqdm import tqdm
+
+    from mi_pipeline.camera import fly_through
+    from mi_pipeline.generate.render_gen import RenderGenerator
+    from mi_pipeline.render import groundtruth, lighting
+    from mi_pipeline.render.gbuffers import render_gbuffers
+    from mi_pipeline.scene.procedural import SCENES
+    from mi_pipeline.scene.unwrap import unwrap
+    from mi_pipeline.svbrdf.stage import camera_normals
+
+    if scene_name not in SCENES:
+        raise ValueError(f"unknown scene {scene_name!r} (have: {', '.join(SCENES)})")
+    scene, _ = unwrap(SCENES[scene_name](seed))
+    gen = RenderGenerator(scene, prompt, seed=seed, spp=spp, atlas_size=atlas_size)
+    cams = fly_through(scene.first_view.with_size(res, res), scene.target, n_frames)
+    acc = {name: FlickerAccumulator(border_px) for name in predictors}
+    metrics: dict[str, list] = {name: [] for name in predictors}
+    times: dict[str, list[float]] = {name: [] for name in predictors}
+    render_s = 0.0
+    for i, cam in enumerate(tqdm(cams, desc=scene_name, disable=not progress, leave=False)):
+        t0 = time.perf_counter()
+        g = render_gbuffers(gen.mi_scene, scene, cam)
+        # The same per-view seed as the render generator, so frames match its views.
+        rgb = lighting.tonemap(groundtruth.path_trace(gen.mi_scene, cam, spp, seed=seed * 1000 + i), gen.exposure)
+        gt = groundtruth.gt_buffers(gen.mi_scene, cam, gen.atlas)
+        normals = camera_normals(g.normal, cam.to_world)
+        render_s += time.perf_counter() - t0
+        for name, model in predictors.items():
+            t0 = time.perf_counter()
+            pred = model.predict(rgb, g.depth, normals, g.mask, gt=gt)
+            times[name].append(time.perf_counter() - t0)
+            metrics[name].append(map_metrics(pred, gt, g.mask))
+            acc[name].add({k: pred[k] for k in MAP_KEYS}, cam, g.depth)
+    methods = {}
+    for name in predictors:
+        fl = acc[name].result()
+        methods[name] = {
+            "accuracy": _mean_metrics(metrics[name]),
+            "consistency": {k: {"mean": v["mean"], "sum": v["sum"]} for k, v in fl.per_map.items()},
+            "flicker": {k: v["per_frame"].tolist() for k, v in fl.per_map.items()},
+            "ms_per_view": 1000.0 * float(np.median(times[name])),
+            "flicker_s": fl.timings,
+        }
+    return {"prompt": prompt, "render_s": render_s, "methods": methods}
+
+
+def summarize(scenes: dict[str, dict]) -> dict[str, dict]:
+    """Per predictor over all scenes: mean accuracy, mean and summed consistency, median ms per view."""
+    names = list(next(iter(scenes.values()))["methods"])
+    out = {}
+    for name in names:
+        runs = [s["methods"][name] for s in scenes.values()]
+        accuracy = {}
+        for key in runs[0]["accuracy"]:
+            accuracy[key] = {}
+            for metric in METRICS:
+                values = [r["accuracy"][key][metric] for r in runs]
+                accuracy[key][metric] = None if any(v is None for v in values) else float(np.mean(values))
+        out[name] = {
+            "accuracy": accuracy,
+            "consistency": {k: float(np.mean([r["consistency"][k]["mean"] for r in runs])) for k in MAP_KEYS},
+            "consistency_sum": {k: float(np.sum([r["consistency"][k]["sum"] for r in runs])) for k in MAP_KEYS},
+            "ms_per_view": float(np.median([r["ms_per_view"] for r in runs])),
+        }
+    return out
+
+
+def benchmark(
+    scenes: Sequence[str],
+    predictors: Sequence[str],
+    res: int = 256,
+    n_frames: int = 100,
+    seed: int = 0,
+    prompts: Sequence[str] | None = None,
+    spp: int = 16,
+    atlas_size: int = 1024,
+    border_px: int = 8,
+    device: str = "cpu",
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Both tables of the paper for ``predictors`` on ``scenes`` (shipped scene names).
+
+    Args:
+        scenes: shipped procedural scene names (bedroom, kitchen, ...).
+        predictors: predictor names; those that cannot run here are listed as unavailable.
+        res: square frame size in pixels. n_frames: fly-through length per scene.
+        seed: scene jitter, material draw and path-tracing seed.
+        prompts: one material prompt per scene (cycled); None = "" (seeded materials).
+        spp: path-tracing samples per pixel of the RGB frames.
+        atlas_size: GT material atlas size. border_px: flicker's image border.
+    Returns:
+        {"config", "available": [names], "unavailable": {name: reason},
+        "scenes": {scene: :func:`benchmark_scene`'s dict}, "summary": :func:`summarize`'s dict}.
+    Raises:
+        ValueError: no scene, an unknown scene or predictor, or no predictor can run.
+    """
+    if not scenes:
+        raise ValueError("benchmark needs at least one scene")
+    ready, missing = load_predictors(predictors, device)
+    if not ready:
+        raise ValueError("no predictor can run: " + "; ".join(f"{k}: {v}" for k, v in missing.items()))
+    prompts = list(prompts) if prompts else [""]
+    per_scene = {}
+    for i, name in enumerate(scenes):
+        per_scene[name] = benchmark_scene(name, ready, res, n_frames, seed, prompts[i % len(prompts)], spp,
+                                          atlas_size, border_px, progress)
+    config = {"scenes": list(scenes), "predictors": list(predictors), "res": res, "n_frames": n_frames, "seed": seed,
+              "prompts": prompts, "spp": spp, "atlas_size": atlas_size, "border_px": border_px, "device": device}
+    return {"config": config, "available": list(ready), "unavailable": missing, "scenes": per_scene,
+            "summary": summarize(per_scene)}
+
+
+def _json_safe(x: Any) -> Any:
+    """``x`` with non-finite floats as strings ("inf"), which strict JSON cannot hold."""
+    if isinstance(x, dict):
+        return {k: _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return str(x)
+    return x
+
+
+def write_outputs(result: dict[str, Any], out: str | Path) -> dict[str, Path]:
+    """benchmark.json, the tables (:func:`tables.write_tables`) and per-scene flicker plots into ``out``."""
+    from mi_pipeline.evaluate.tables import write_tables
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = write_tables(result, out)
+    paths["json"] = out / "benchmark.json"
+    paths["json"].write_text(json.dumps(_json_safe(result), indent=1))
+    for scene, data in result["scenes"].items():
+        for key in MAP_KEYS:
+            curves = {name: np.asarray(m["flicker"][key]) for name, m in data["methods"].items()}
+            paths[f"flicker_{scene}_{key}"] = plot_curves(curves, out / f"flicker_{scene}_{key}.png",
+                                                          f"{scene}: {key} flicker (FLIP, warped t -> t+1)")
+    return paths
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The benchmark's command-line options (for ``mi-pipeline benchmark``)."""
+    p.add_argument("--scenes", nargs="+", default=["bedroom"], help="shipped scene names")
+    p.add_argument("--predictors", nargs="+", default=["baseline", "oracle", "unet-rgb"], help="predictor names")
+    p.add_argument("--res", type=int, default=256, help="square frame size in pixels")
+    p.add_argument("--frames", type=int, default=100, help="fly-through frames per scene")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--prompts", nargs="*", default=None, help="one material prompt per scene (default: seeded materials)")
+    p.add_argument("--spp", type=int, default=16, help="path-tracing samples per pixel")
+    p.add_argument("--atlas-size", type=int, default=1024, help="GT material atlas size")
+    p.add_argument("--device", default="cpu", help="torch device of the predictors")
+    p.add_argument("--out", required=True, help="output folder")
+
+
+def run_args(args: argparse.Namespace) -> None:
+    """Run the benchmark for parsed ``args`` and print the tables' paths."""
+    from mi_pipeline.evaluate.tables import markdown_tables
+
+    result = benchmark(args.scenes, args.predictors, args.res, args.frames, args.seed, args.prompts, args.spp,
+                       args.atlas_size, device=args.device, progress=True)
+    paths = write_outputs(result, args.out)
+    print(markdown_tables(result))
+    print(f"benchmark: {paths['html']}")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``mi-pipeline benchmark --scenes ... --predictors ... --res 256 --frames 100 --out DIR``."""
+    p = argparse.ArgumentParser(prog="mi-pipeline benchmark", description=__doc__.splitlines()[0])
+    add_arguments(p)
+    run_args(p.parse_args(argv))
+    return 0

@@ -1,0 +1,87 @@
+"""The benchmark on a tiny fly-through: oracle on top, tables with the paper's rows and columns."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import pytest
+
+from mi_pipeline.evaluate import tables
+from mi_pipeline.evaluate.benchmark import benchmark, main, write_outputs
+
+MAPS = ("basecolor", "roughness", "metallic")
+
+
+@pytest.fixture(scope="module")
+def result(mi):
+    """1 scene, 6 frames at 64², oracle + baseline (+ unet-hf, never runnable here)."""
+    return benchmark(["bedroom"], ["oracle", "baseline", "unet-hf"], res=64, n_frames=6, spp=4, atlas_size=256)
+
+
+@pytest.fixture(scope="module")
+def written(result, tmp_path_factory):
+    return write_outputs(result, tmp_path_factory.mktemp("bench"))
+
+
+class TestBenchmark:
+    def test_availability(self, result):
+        assert result["available"] == ["oracle", "baseline"]
+        assert "hyperfeatures" in result["unavailable"]["unet-hf"]
+
+    def test_oracle_is_exact_and_best(self, result):
+        s = result["summary"]
+        for key in MAPS:
+            assert math.isinf(s["oracle"]["accuracy"][key]["psnr"])
+            assert s["oracle"]["accuracy"][key]["ssim"] == pytest.approx(1.0)
+            assert s["oracle"]["accuracy"][key]["ssim"] >= s["baseline"]["accuracy"][key]["ssim"]
+        assert s["baseline"]["accuracy"]["basecolor"]["psnr"] < 40.0
+
+    def test_per_scene_fields(self, result):
+        m = result["scenes"]["bedroom"]["methods"]["baseline"]
+        for key in MAPS:
+            assert len(m["flicker"][key]) == 5
+            assert m["consistency"][key]["sum"] == pytest.approx(sum(m["flicker"][key]))
+            assert 0.0 <= m["consistency"][key]["mean"] <= 1.0
+        assert m["ms_per_view"] > 0.0
+
+    def test_tables_written(self, written):
+        for key in ("accuracy_md", "accuracy_csv", "consistency_md", "consistency_csv", "md", "html", "json"):
+            assert written[key].is_file(), key
+        acc = list(csv.reader(written["accuracy_csv"].open()))
+        assert acc[0] == ["method"] + [f"{k}_{m}" for k in MAPS for m in ("psnr", "ssim", "lpips")]
+        assert [r[0] for r in acc[1:]] == ["oracle", "baseline"]
+        assert acc[1][1] == "inf"
+        con = list(csv.reader(written["consistency_csv"].open()))
+        assert con[0] == ["method", "basecolor_flip", "roughness_flip", "metallic_flip", "ms_per_view"]
+        assert len(con) == 3
+        md = written["accuracy_md"].read_text()
+        assert "| oracle | **inf** |" in md
+        page = written["html"].read_text()
+        # The best cell of a column is the paper's green, bold.
+        assert f"background:#{tables.PALETTE[-1]}\"><b>inf</b>" in page
+        assert "unavailable: unet-hf" in page
+        assert written["flicker_bedroom_basecolor"].is_file()
+
+
+class TestTables:
+    def test_scores_and_colours(self):
+        assert tables._scores([1.0, 3.0, None, float("inf")], True) == [0.0, 1.0, None, 1.0]
+        assert tables._scores([1.0, 3.0], False) == [1.0, 0.0]
+        assert tables._scores([2.0, 2.0], True) == [1.0, 1.0]
+        assert tables.colour(0.0) == tables.PALETTE[0] and tables.colour(1.0) == tables.PALETTE[-1]
+
+    def test_unknown_predictor(self):
+        with pytest.raises(ValueError, match="unknown predictor"):
+            benchmark(["bedroom"], ["nope"])
+
+    def test_main_parses(self, monkeypatch, tmp_path):
+        from mi_pipeline.evaluate import benchmark as B
+
+        seen = {}
+        monkeypatch.setattr(B, "benchmark", lambda *a, **k: seen.setdefault("args", a) and None)
+        monkeypatch.setattr(B, "write_outputs", lambda r, out: {"html": tmp_path / "tables.html"})
+        monkeypatch.setattr(tables, "markdown_tables", lambda r: "")
+        assert main(["--scenes", "bedroom", "kitchen", "--predictors", "baseline", "oracle", "--res", "32",
+                     "--frames", "3", "--out", str(tmp_path)]) == 0
+        assert seen["args"][:4] == (["bedroom", "kitchen"], ["baseline", "oracle"], 32, 3)
