@@ -26,7 +26,7 @@ from mi_pipeline.evaluate.metrics import flip
 from mi_pipeline.io.images import linear_to_srgb
 from mi_pipeline.reproject import reproject
 
-# Line colours of the plots (the paper's figure palette order is not specified; these are tab10).
+# Line colours of the plots (matplotlib's tab10).
 _COLOURS = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
             (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207)]
 
@@ -34,6 +34,9 @@ _COLOURS = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 
 @dataclass
 class FlickerResult:
     """Flicker of a sequence of N frames.
+
+    The paper's consistency table reports, per map, the mean (or the sum over scenes) of
+    the per-pair values.
 
     Attributes:
         per_map: {map: {"per_frame": (N - 1,) float64 masked mean FLIP of pair (t, t + 1),
@@ -175,9 +178,9 @@ def plot_curves(curves: Mapping[str, np.ndarray], path: str | Path, title: str =
     img = Image.new("RGB", (w, h), "white")
     draw = ImageDraw.Draw(img)
     pw, ph = w - left - right, h - top - bottom
-    finite = [np.asarray(v, float) for v in curves.values()]
-    ymax = max([float(np.nanmax(v)) for v in finite if v.size] + [1e-6]) * 1.05
-    tmax = max([v.size - 1 for v in finite] + [1])
+    arrays = [np.asarray(v, float) for v in curves.values()]
+    ymax = max([float(np.nanmax(v)) for v in arrays if v.size] + [1e-6]) * 1.05
+    tmax = max([v.size - 1 for v in arrays] + [1])
     # Axes, y ticks (5 steps) and x ticks (about 5).
     draw.rectangle([left, top, left + pw, top + ph], outline="black")
     for i in range(6):
@@ -191,7 +194,7 @@ def plot_curves(curves: Mapping[str, np.ndarray], path: str | Path, title: str =
         draw.text((x - 6, top + ph + 8), str(t), fill="black")
     draw.text((left + pw / 2 - 30, h - 16), "frame pair t", fill="black")
     draw.text((left, 8), title or "FLIP flicker", fill="black")
-    for i, (label, v) in enumerate(zip(curves, finite)):
+    for i, (label, v) in enumerate(zip(curves, arrays)):
         colour = _COLOURS[i % len(_COLOURS)]
         pts = [(left + pw * t / tmax, top + ph - ph * float(y) / ymax) for t, y in enumerate(v)]
         if len(pts) > 1:
