@@ -103,6 +103,12 @@ def _dataset(args: argparse.Namespace) -> None:
                      spp=args.spp, workers=args.workers, ray=args.ray)
 
 
+def _benchmark(args: argparse.Namespace) -> None:
+    from mi_pipeline.evaluate.benchmark import run_args
+
+    run_args(args)
+
+
 def _train(args: argparse.Namespace) -> None:
     from mi_pipeline.svbrdf.train import TrainConfig, train
 
@@ -237,6 +243,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--device", default="auto")
     t.set_defaults(fn=_train)
+
+    from mi_pipeline.evaluate.benchmark import add_arguments
+
+    bm = sub.add_parser("benchmark", help="the paper's accuracy and consistency tables for SVBRDF predictors")
+    add_arguments(bm)
+    bm.set_defaults(fn=_benchmark)
 
     dm = sub.add_parser("demo", help="the shipped demo: bedroom textured from a prompt, end to end")
     dm.add_argument("--out", default="runs/demo")
