@@ -37,8 +37,10 @@ test: setup
 test-slow: setup
 	$(PY) -m pytest -q -m slow
 
+# bench/test_split.py needs a dataset (--data DIR); the rest run on shipped scenes.
+BENCHES := gbuffers reproject bake predict flicker dataset
 bench: setup
-	for b in bench/*.py; do $(PY) $$b || exit 1; done
+	for b in $(BENCHES); do $(PY) bench/$$b.py || exit 1; done
 
 clean:
 	rm -rf $(VENV) .cache runs

@@ -100,7 +100,7 @@ def _dataset(args: argparse.Namespace) -> None:
     from mi_pipeline.dataset.generate import generate_dataset
 
     generate_dataset(args.out, scenes=args.scenes, views_per_scene=args.views_per_scene, res=args.res, seed=args.seed,
-                     spp=args.spp, workers=args.workers, ray=args.ray)
+                     spp=args.spp, workers=args.workers, ray=args.ray, atlas_size=args.atlas_size)
 
 
 def _benchmark(args: argparse.Namespace) -> None:
@@ -227,7 +227,8 @@ def build_parser() -> argparse.ArgumentParser:
     ds.add_argument("--spp", type=int, default=32)
     ds.add_argument("--seed", type=int, default=0)
     ds.add_argument("--workers", type=int, default=1)
-    ds.add_argument("--ray", help="run on a Ray cluster: auto or an address")
+    ds.add_argument("--atlas-size", type=int, default=512, help="material atlas size in texels")
+    ds.add_argument("--ray", help="run on a Ray cluster: auto, local or an address")
     ds.set_defaults(fn=_dataset)
 
     t = sub.add_parser("train", help="train an SVBRDF predictor")

@@ -99,3 +99,24 @@ def test_unknown_predictor_and_generator(tiny_run):
         r = subprocess.run([sys.executable, "-m", "mi_pipeline.cli", *args], capture_output=True, text=True)
         assert r.returncode != 0 and needle in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert np.isfinite(json.loads((tiny_run / "metrics.json").read_text())["mean"]["metallic"]["psnr"] or 0)
+
+
+def test_images_generator_reads_user_images_back(tmp_path):
+    from mi_pipeline.generate.stage import run_generate
+    from mi_pipeline.io.images import read_png, write_png
+    from mi_pipeline.render.stage import run_views
+
+    run = tmp_path / "run"
+    run_views("bathroom", run, res=(48, 40), progress=False)
+    img = np.random.default_rng(0).uniform(size=(40, 48, 3)).astype(np.float32)
+    write_png(tmp_path / "v0.png", img)
+    write_png(tmp_path / "small.png", img[:20])
+    run_generate(run, "images", images=[str(tmp_path / "v0.png")], progress=False)
+    assert np.abs(read_png(run / "views/00/rgb.png") - img).max() <= 1 / 255 + 1e-6
+    # Later views keep what view 00 saw and inpaint the rest.
+    assert read_png(run / "views/01/known.png").mean() > 0.1
+    for bad, needle in (([str(tmp_path / "small.png")], "is 48x20"), ([str(tmp_path / "v0.png")] * 6, "6 images"),
+                        ([str(tmp_path / "none.png")], "no such image")):
+        r = subprocess.run([sys.executable, "-m", "mi_pipeline.cli", "generate", str(run), "--generator", "images",
+                            "--images", *bad], capture_output=True, text=True)
+        assert r.returncode != 0 and needle in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr

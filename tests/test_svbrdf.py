@@ -356,3 +356,16 @@ class TestGenPercept:
         (folder / "head.safetensors").unlink()
         with pytest.raises(FileNotFoundError, match="head.safetensors"):
             get_predictor("genpercept", str(folder))
+
+
+def test_straight_through_decode_keeps_gradients_outside_range():
+    from mi_pipeline.svbrdf.unet import decode_output
+
+    raw = torch.tensor([-3.0, -0.5, 0.5, 3.0], requires_grad=True)
+    y = decode_output(raw, straight_through=True)
+    assert torch.equal(y, decode_output(raw.detach()))
+    y.sum().backward()
+    assert torch.allclose(raw.grad, torch.full((4,), 0.5))
+    raw2 = raw.detach().clone().requires_grad_(True)
+    decode_output(raw2).sum().backward()
+    assert raw2.grad[0] == 0 and raw2.grad[3] == 0

@@ -20,11 +20,13 @@ GENERATORS = ("render", "images", "diffusers")
 
 
 def _read_images(paths: list[str]) -> list[np.ndarray]:
+    """(H, W, 3) sRGB images in [0, 1] (grey images repeated to three channels)."""
     imgs = []
     for p in paths:
         if not Path(p).is_file():
             raise ValueError(f"{p}: no such image")
-        imgs.append(read_png(p)[..., :3] if read_png(p).ndim == 3 else np.repeat(read_png(p)[..., None], 3, -1))
+        img = read_png(p)
+        imgs.append(img[..., :3] if img.ndim == 3 else np.repeat(img[..., None], 3, -1))
     return imgs
 
 
@@ -74,6 +76,8 @@ def run_generate(
     elif generator == "images":
         from mi_pipeline.generate.images_gen import ImagesGenerator
 
+        if len(images or []) > len(views):
+            raise ValueError(f"{len(images)} images given for {len(views)} views")
         gen = ImagesGenerator(_read_images(images or []))
     else:
         from mi_pipeline.generate.diffusers_gen import DiffusersGenerator

@@ -127,10 +127,10 @@ def _save_checkpoint(
         old.with_suffix(".safetensors").unlink(missing_ok=True)
 
 
-def _forward(model: torch.nn.Module, x: torch.Tensor, multiple: int) -> torch.Tensor:
+def _forward(model: torch.nn.Module, x: torch.Tensor, multiple: int, training: bool = False) -> torch.Tensor:
     """(B, C, H, W) -> (B, 5, H, W) in [0, 1], padding to the UNet's size multiple and back."""
     h, w = x.shape[-2:]
-    return decode_output(model(pad_to_multiple(x, multiple)))[..., :h, :w]
+    return decode_output(model(pad_to_multiple(x, multiple)), straight_through=training)[..., :h, :w]
 
 
 @torch.no_grad()
@@ -223,7 +223,7 @@ def train(config: TrainConfig) -> dict:
         for batch in bar:
             x, t = batch["input"].to(device), batch["target"].to(device)
             m = batch["mask"].to(device)
-            loss, terms = loss_fn(_forward(ddp_model, x, multiple), t, m)
+            loss, terms = loss_fn(_forward(ddp_model, x, multiple, training=True), t, m)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()

@@ -171,9 +171,17 @@ class UNet(nn.Module):
         return self.refine(torch.cat([F.pixel_shuffle(h, self.stem), x], dim=1))
 
 
-def decode_output(raw: torch.Tensor) -> torch.Tensor:
-    """Map raw (B, 5, H, W) outputs to [0, 1] by 0.5 * clamp(x, -1, 1) + 0.5 (the paper's mapping)."""
-    return 0.5 * raw.clamp(-1.0, 1.0) + 0.5
+def decode_output(raw: torch.Tensor, straight_through: bool = False) -> torch.Tensor:
+    """Map raw (B, 5, H, W) outputs to [0, 1] by 0.5 * clamp(x, -1, 1) + 0.5 (the paper's mapping).
+
+    With ``straight_through`` (training) the clamp passes gradients as if it were the
+    identity: a plain clamp has zero gradient outside [-1, 1], so a channel pushed there
+    (metallic, which is mostly 0) would never come back.
+    """
+    y = raw.clamp(-1.0, 1.0)
+    if straight_through:
+        y = raw + (y - raw).detach()
+    return 0.5 * y + 0.5
 
 
 def count_parameters(model: nn.Module) -> int:
