@@ -111,9 +111,18 @@ def test_xatlas_failure_falls_back(bedroom_uv, monkeypatch, tmp_path):
     assert method2 == "cache:planar" and np.array_equal(s2.uv, s.uv)
 
 
-def test_xatlas_crash_is_contained(box_room):
-    # A child that cannot even read its input (NaN-free garbage path) fails without killing us.
+def test_xatlas_hang_is_contained(box_room):
+    # A child that outlives its time limit is killed and reported as a failure.
     assert U.xatlas_unwrap(box_room.vertices, box_room.faces, timeout_s=0.001) is None
+
+
+def test_xatlas_segfault_is_contained(box_room, monkeypatch, tmp_path):
+    # A child that dies of SIGSEGV (as xatlas does on some meshes) leaves this process running.
+    crash = tmp_path / "crash.sh"
+    crash.write_text("#!/bin/sh\nkill -SEGV $$\n")
+    crash.chmod(0o755)
+    monkeypatch.setattr(U.sys, "executable", str(crash))
+    assert U.xatlas_unwrap(box_room.vertices, box_room.faces) is None
 
 
 def test_views_stage_deterministic(tmp_path):
