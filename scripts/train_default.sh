@@ -1,13 +1,25 @@
 #!/usr/bin/env bash
-# The commands that produced mi_pipeline/svbrdf/weights/unet-rgb-lite.safetensors (2 shared CPU cores).
+# The commands that produced mi_pipeline/svbrdf/weights/unet-rgb{,-nogeom}-lite.safetensors on 2 CPU cores.
 set -euo pipefail
-PY=${PY:-python}
+PY=${PY:-.venv/bin/python}
 DATA=${DATA:-/work/data/ds1}
-RUNS=${RUNS:-/work/data/runs}
+RUNS=${RUNS:-/work/data/runs3}
 # 1. Ground-truth dataset: 64 randomized rooms x 6 views at 128^2, 16 spp.
-PYTHONPATH=. "$PY" -c "from mi_pipeline.dataset.generate import generate_dataset; generate_dataset('$DATA', scenes=64, views_per_scene=6, res=128, seed=0, spp=16)"
-# 2. unet-rgb lite: crops of 128, batch 8, Adam 1e-4, 250 steps on the CPU (~22 min on 2 shared cores;
-#    the shipped run stopped at the step-150 checkpoint and this same command resumed it).
-PYTHONPATH=. "$PY" -c "from mi_pipeline.svbrdf.train import TrainConfig, train; train(TrainConfig(data='$DATA', out='$RUNS/unet-rgb-lite', arch='unet-rgb', preset='lite', epochs=1000, max_steps=250, batch_size=8, crop=128, lr=1e-4, seed=0, val_every=3, log_every=10, checkpoint_every=50, device='cpu'))"
+"$PY" -m mi_pipeline.cli dataset --out "$DATA" --scenes 64 --views-per-scene 6 --res 128 --seed 0 --spp 16
+# 2. Both predictors side by side, one torch thread each (two single-threaded runs use the
+#    2 cores better than one two-threaded run); the shipped runs were stopped at steps 1554 / 1443.
+for arch in unet-rgb unet-rgb-nogeom; do
+  OMP_NUM_THREADS=1 "$PY" -c "
+import torch; torch.set_num_threads(1)
+from mi_pipeline.svbrdf.train import TrainConfig, train
+train(TrainConfig(data='$DATA', out='$RUNS/$arch-lite', arch='$arch', preset='lite', epochs=100000, max_steps=4000,
+                  batch_size=8, crop=128, lr=5e-4, seed=0, val_every=8, log_every=50, checkpoint_every=100, device='cpu'))
+" &
+done
+wait
+# 3. Ship the latest checkpoints and check them on the held-out rooms.
 mkdir -p mi_pipeline/svbrdf/weights
-cp "$RUNS/unet-rgb-lite/unet-rgb-lite.safetensors" mi_pipeline/svbrdf/weights/unet-rgb-lite.safetensors
+for arch in unet-rgb unet-rgb-nogeom; do
+  cp "$(ls "$RUNS/$arch-lite/checkpoints/"*.safetensors | tail -n 1)" "mi_pipeline/svbrdf/weights/$arch-lite.safetensors"
+done
+"$PY" bench/test_split.py --data "$DATA"
