@@ -55,14 +55,20 @@ def pixel_rays(cam: Camera) -> tuple[Any, Any]:
     import drjit as dr
 
     idx = dr.arange(mi.UInt32, cam.width * cam.height)
+    # Camera constants are opaque so one compiled kernel serves every camera of a size.
+    f = dr.opaque(mi.Float, cam.focal_px)
+    half_w, half_h = dr.opaque(mi.Float, 0.5 * cam.width), dr.opaque(mi.Float, 0.5 * cam.height)
     u = mi.Float(idx % cam.width) + 0.5
     v = mi.Float(idx // cam.width) + 0.5
-    f = cam.focal_px
     # Camera +x is image left and +y is up, so u and v run against them.
-    d = mi.Vector3f((0.5 * cam.width - u) / f, (0.5 * cam.height - v) / f, 1.0)
+    d = mi.Vector3f((half_w - u) / f, (half_h - v) / f, 1.0)
     z_per_t = dr.rsqrt(dr.squared_norm(d))
-    rot = mi.Matrix3f(cam.to_world[:3, :3].tolist())
-    return mi.Ray3f(mi.Point3f(*cam.origin.tolist()), rot @ (d * z_per_t)), z_per_t
+    m = cam.to_world
+    axes = [mi.Vector3f(*[dr.opaque(mi.Float, float(m[r, c])) for r in range(3)]) for c in range(3)]
+    origin = mi.Point3f(*[dr.opaque(mi.Float, float(x)) for x in cam.origin])
+    d = d * z_per_t
+    # World direction: the camera axes (left, up, forward) weighted by the camera-space direction.
+    return mi.Ray3f(origin, axes[0] * d.x + axes[1] * d.y + axes[2] * d.z), z_per_t
 
 
 def intersect(mi_scene: Any, origins: np.ndarray, directions: np.ndarray) -> Any:
