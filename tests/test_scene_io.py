@@ -155,3 +155,18 @@ def test_scene_export_glb(tmp_path):
     assert len(mesh.faces) > 500
     with pytest.raises(SceneError):
         load(str(tmp_path / "nothing.glb"))
+
+
+def test_stage_keys_ignore_the_working_directory(tmp_path, monkeypatch):
+    from mi_pipeline.io.rundir import RunDir
+    from mi_pipeline.render.stage import run_views
+
+    work = tmp_path / "cwd"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    run = tmp_path / "run"
+    run_views("bathroom", run, res=(32, 24), progress=False)
+    key = RunDir(run).manifest()["stages"]["views"]["key"]
+    (work / "unrelated.bin").write_bytes(b"x" * 1000)
+    run_views("bathroom", run, res=(32, 24), progress=False)
+    assert RunDir(run).manifest()["stages"]["views"]["key"] == key

@@ -57,7 +57,7 @@ def run_generate(
     cams = read_cameras_file(run.cameras_path)
     config = {"generator": generator, "prompt": prompt, "image_prompt": image_prompt, "images": images, "seed": seed,
               "light": light, "spp": spp, "dilate_px": dilate_px, "diffusers": diffusers_config}
-    key = hash_inputs({**config, "views": run.manifest()["stages"]["views"]["key"]}, *(images or []), image_prompt or "")
+    key = hash_inputs({**config, "views": run.manifest()["stages"]["views"]["key"]}, *(images or []), image_prompt)
     if run.is_current("generate", key):
         return run
     scene = read_scene(run.scene_dir)

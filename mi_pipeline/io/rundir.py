@@ -129,10 +129,12 @@ class RunDir:
         _atomic_write_text(self.manifest_path, json.dumps(m, indent=2, sort_keys=True))
 
 
-def hash_inputs(config: dict, *files: str | Path) -> str:
-    """A short hash of a JSON-able config and the bytes of the given files."""
+def hash_inputs(config: dict, *files: str | Path | None) -> str:
+    """A short hash of a JSON-able config and the bytes of the given files or folders (None is skipped)."""
     h = hashlib.sha256(json.dumps(config, sort_keys=True, default=str).encode())
     for f in files:
+        if f is None:
+            continue
         p = Path(f)
         if p.is_file():
             h.update(p.read_bytes())

@@ -60,7 +60,7 @@ def run_views(
     if res is not None:
         cams = [c.with_size(*res) for c in cams]
     config = {"scene": scene_spec, "seed": seed, "res": res, "d_lon": d_lon_deg, "d_lat": d_lat_deg}
-    key = hash_inputs({**config, "cameras": cameras_to_json(cams)}, scene_spec if Path(scene_spec).is_file() else "")
+    key = hash_inputs({**config, "cameras": cameras_to_json(cams)}, scene_spec if Path(scene_spec).is_file() else None)
     if run.is_current("views", key):
         return run
     scene, uv_method = unwrap(scene)

@@ -32,13 +32,16 @@ def _hyperfeatures(view_dir: Path) -> list:
 def run_predict(run_root: str | Path, predictor: str = "unet-rgb", weights: str | None = None, device: str = "cpu",
                 progress: bool = True) -> RunDir:
     """Write views/NN/{basecolor,roughness,metallic}.png for every view of ``run_root``."""
+    from mi_pipeline.svbrdf.modelio import default_weights_path
     from mi_pipeline.svbrdf.predictors import get_predictor
 
     run = RunDir(run_root)
     run.require("generate", "cameras.json")
     cams = read_cameras_file(run.cameras_path)
+    # The weights' bytes are part of the key, so new shipped weights re-run the prediction.
+    weights_file = weights if weights is not None else (default_weights_path(predictor) if predictor.startswith("unet") else None)
     key = hash_inputs({"predictor": predictor, "weights": weights, "generate": run.manifest()["stages"]["generate"]["key"]},
-                      weights or "")
+                      weights_file)
     if run.is_current("predict", key):
         return run
     model = get_predictor(predictor, weights=weights, device=device)
