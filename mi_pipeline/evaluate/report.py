@@ -13,7 +13,7 @@ from mi_pipeline.io.images import linear_to_srgb, read_exr, write_png
 from mi_pipeline.io.rundir import RunDir
 
 
-def _img(path: Path, width: int = 192) -> str:
+def _img(path: Path, width: int = 140) -> str:
     if not path.is_file():
         return "<td class=na>–</td>"
     data = base64.b64encode(path.read_bytes()).decode()
