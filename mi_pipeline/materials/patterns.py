@@ -41,7 +41,7 @@ def planar(p: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
 
 def wood(p: np.ndarray, n: np.ndarray, seed: int, opt: dict) -> Fields:
     """Growth rings around an axis parallel to X, one ring per pattern unit."""
-    x, y, z = p[:, 0], p[:, 1], p[:, 2]
+    y, z = p[:, 1], p[:, 2]
     # Low-frequency warp of the ring radius (knots, uneven growth), stretched along the grain.
     warp = noise.fbm(p * np.float32([0.02, 0.15, 0.15]), octaves=3, seed=seed)
     radius = np.sqrt((y + 60.0) ** 2 + (z + 45.0) ** 2) + opt.get("warp", 6.0) * warp
