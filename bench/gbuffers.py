@@ -6,8 +6,8 @@ Usage: .venv/bin/python bench/gbuffers.py [--res 512] [--repeats 5]
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
+
+from timing import timed
 
 from mi_pipeline.atlas.rasterize import rasterize
 from mi_pipeline.camera import paper_schedule
@@ -17,19 +17,6 @@ from mi_pipeline.render import groundtruth, lighting, mitsuba_scene
 from mi_pipeline.render.gbuffers import render_gbuffers
 from mi_pipeline.scene.procedural import bedroom
 from mi_pipeline.scene.unwrap import unwrap
-
-
-def timed(fn, repeats: int) -> tuple[float, float]:
-    """(first call seconds, median of ``repeats`` later calls)."""
-    t0 = time.perf_counter()
-    fn()
-    first = time.perf_counter() - t0
-    runs = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        runs.append(time.perf_counter() - t0)
-    return first, statistics.median(runs)
 
 
 def main() -> None:

@@ -7,11 +7,11 @@ Predictors whose weights are not on disk are listed as unavailable.
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import numpy as np
 import torch
+
+from timing import timed
 
 from mi_pipeline.svbrdf.modelio import build_model
 from mi_pipeline.svbrdf.predictors import get_predictor
@@ -23,19 +23,6 @@ def view(res: int, seed: int = 0) -> dict:
     n = rng.normal(size=(res, res, 3)).astype(np.float32)
     return {"rgb": rng.uniform(size=(res, res, 3)).astype(np.float32), "depth": rng.uniform(1, 5, (res, res)).astype(np.float32),
             "normals": n / np.linalg.norm(n, axis=-1, keepdims=True), "mask": np.ones((res, res), bool)}
-
-
-def time_fn(fn, repeats: int) -> tuple[float, float]:
-    t0 = time.perf_counter()
-    fn()
-    first = time.perf_counter() - t0
-    fn()
-    runs = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        runs.append(time.perf_counter() - t0)
-    return first, statistics.median(runs)
 
 
 def main() -> None:
@@ -55,7 +42,7 @@ def main() -> None:
         except (FileNotFoundError, ValueError) as e:
             print(f"{name:24s} unavailable ({str(e).splitlines()[0][:60]})")
             continue
-        first, med = time_fn(lambda: p.predict(v["rgb"], v["depth"], v["normals"], v["mask"], gt=gt), args.repeats)
+        first, med = timed(lambda: p.predict(v["rgb"], v["depth"], v["normals"], v["mask"], gt=gt), args.repeats, warmup=1)
         model = getattr(p, "model", None)
         params = f"{count_parameters(model) / 1e6:.1f}M" if model is not None else "-"
         print(f"{name:24s} {params:>10s} {first * 1000:8.0f}  {med * 1000:8.1f}")
@@ -64,7 +51,7 @@ def main() -> None:
         model = build_model(arch, preset).eval().to(args.device)
         x = torch.zeros(1, 7, args.res, args.res, device=args.device)
         with torch.inference_mode():
-            first, med = time_fn(lambda: model(x), 1 if preset == "paper" else args.repeats)
+            first, med = timed(lambda: model(x), 1 if preset == "paper" else args.repeats, warmup=1)
         print(f"{arch + ' ' + preset + ' (forward)':24s} {count_parameters(model) / 1e6:9.1f}M {first * 1000:8.0f}  {med * 1000:8.1f}")
 
 
