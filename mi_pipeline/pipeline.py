@@ -23,6 +23,9 @@ class RunConfig:
         atlas_size: baked atlas size in texels.
         seed: seed of every randomized step.
         light: lighting preset of the render generator.
+        images: the images generator's input images (view 00 first).
+        image_prompt: an example image whose palette picks the materials.
+        weights: predictor weights (default: the shipped ones).
         relight: relit turntable settings.
     """
 

@@ -78,10 +78,12 @@ def atlas_metrics(run: RunDir, n_views: int = 4) -> dict:
 
 def format_table(metrics: dict) -> str:
     """A plain-text table of the mean metrics."""
+    def cell(x: float | None, digits: int) -> str:
+        return "n/a" if x is None else f"{x:.{digits}f}"
+
     lines = [f"{'map':10s} {'PSNR':>8s} {'SSIM':>8s} {'LPIPS':>8s}"]
     for k, v in metrics["mean"].items():
-        f = lambda x, p: "n/a" if x is None else f"{x:.{p}f}"  # noqa: E731
-        lines.append(f"{k:10s} {f(v['psnr'], 2):>8s} {f(v['ssim'], 3):>8s} {f(v['lpips'], 3):>8s}")
+        lines.append(f"{k:10s} {cell(v['psnr'], 2):>8s} {cell(v['ssim'], 3):>8s} {cell(v['lpips'], 3):>8s}")
     if "atlas" in metrics:
         a = metrics["atlas"]
         lines.append("atlas (novel views): " + ", ".join(f"{k} {a[k]['psnr']:.2f} dB" for k in MAPS if a[k]["psnr"] is not None))

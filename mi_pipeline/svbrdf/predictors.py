@@ -53,6 +53,11 @@ def pad_to_multiple(x: torch.Tensor, multiple: int) -> torch.Tensor:
     return F.pad(x, (0, pw, 0, ph), mode="replicate") if ph or pw else x
 
 
+def _maps(raw: torch.Tensor, h: int, w: int) -> Maps:
+    """Raw (1, 5, H', W') network output -> maps of the unpadded (h, w) view."""
+    return split_output(decode_output(raw)[0, :, :h, :w].float().cpu().numpy())
+
+
 def _check_view(rgb: np.ndarray, depth: np.ndarray | None, normals: np.ndarray | None, mask: np.ndarray | None) -> None:
     h, w = np.shape(rgb)[:2]
     if np.ndim(rgb) != 3 or np.shape(rgb)[2] != 3:
@@ -99,8 +104,7 @@ class UNetPredictor:
             raw = self.model(x, feats)
         else:
             raw = self.model(x)
-        out = decode_output(raw)[0, :, :h, :w].float().cpu().numpy()
-        return split_output(out)
+        return _maps(raw, h, w)
 
 
 class GenPerceptPredictor:
@@ -137,8 +141,7 @@ class GenPerceptPredictor:
             m = torch.from_numpy(np.asarray(mask, bool))[None, None]
             geo = pad_to_multiple(geometry_input(d, n, m).to(self.device), self.model.multiple)
         raw = self.model(pad_to_multiple(x, self.model.multiple), geo)
-        out = decode_output(raw)[0, :, :h, :w].float().cpu().numpy()
-        return split_output(out)
+        return _maps(raw, h, w)
 
 
 class OraclePredictor:
