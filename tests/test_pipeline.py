@@ -97,7 +97,8 @@ def test_unknown_predictor_and_generator(tiny_run):
                          (["generate", str(tiny_run), "--generator", "nope"], "unknown generator")):
         r = subprocess.run([sys.executable, "-m", "mi_pipeline.cli", *args], capture_output=True, text=True)
         assert r.returncode != 0 and needle in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
-    assert np.isfinite(json.loads((tiny_run / "metrics.json").read_text())["mean"]["metallic"]["psnr"] or 0)
+    # The failed stages left the finished run as it was.
+    assert (tiny_run / "views/02/basecolor.png").is_file() and not (tiny_run / ".tmp-generate").exists()
 
 
 def test_images_generator_reads_user_images_back(tmp_path):
