@@ -324,4 +324,4 @@ class TestErrors:
     def test_missing_package(self, monkeypatch):
         monkeypatch.setitem(sys.modules, "diffusers", None)
         with pytest.raises(ImportError, match=r"pip install 'mi_pipeline\[diffusion\]'"):
-            diffusers_gen._require_diffusers()
+            diffusers_gen.DiffusersGenerator(model_dir="/nonexistent")

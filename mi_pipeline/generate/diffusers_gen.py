@@ -41,6 +41,7 @@ from torch.nn import functional as F
 from mi_pipeline.generate.conditions import depth_control, lineart_control
 from mi_pipeline.generate.hyperfeatures_hook import DecoderFeatureHook
 from mi_pipeline.generate.protocol import ViewConditions
+from mi_pipeline.optional import require
 
 log = logging.getLogger(__name__)
 
@@ -61,16 +62,6 @@ DEFAULT_HF_TIMESTEPS = 11
 # CLIP image normalisation (OpenAI CLIP, used by IP-Adapter's image encoder).
 CLIP_MEAN = (0.48145466, 0.4578275, 0.40821073)
 CLIP_STD = (0.26862954, 0.26130258, 0.27577711)
-
-
-def _require_diffusers() -> Any:
-    try:
-        import diffusers
-        import transformers  # noqa: F401
-    except ImportError:
-        raise ImportError("the diffusers generator needs diffusers and transformers: "
-                          "pip install 'mi_pipeline[diffusion]'") from None
-    return diffusers
 
 
 def _missing(key: str, folder: Path, detail: str) -> FileNotFoundError:
@@ -179,7 +170,7 @@ class DiffusersGenerator:
     ) -> None:
         if scheduler not in SCHEDULERS:
             raise ValueError(f"unknown scheduler '{scheduler}' (have: {', '.join(SCHEDULERS)})")
-        d = _require_diffusers()
+        d = require("diffusers", "diffusion", "the diffusers generator", also=("transformers",))
         sd = _require_folder("model_dir", model_dir, [f"{p}/" for p in SD15_PARTS] + ["unet/config.json"])
         cn_paths = [_require_folder(k, p) for k, p in (("controlnet_depth", controlnet_depth),
                                                         ("controlnet_lineart", controlnet_lineart),

@@ -22,6 +22,8 @@ from pathlib import Path
 import torch
 from torch import nn
 
+from mi_pipeline.optional import require
+
 DEFAULT_TIMESTEP = 999
 GEOMETRY_CHANNELS = 5  # normalized depth, normals (3), mask
 
@@ -72,16 +74,6 @@ class GenPercept(nn.Module):
         return self.head(features, geometry)
 
 
-def _require_diffusers():
-    try:
-        import diffusers
-    except ImportError:
-        raise ImportError(
-            "the genpercept predictor needs diffusers: pip install 'mi_pipeline[diffusion]'"
-        ) from None
-    return diffusers
-
-
 def _empty_text_embedding(folder: Path) -> torch.Tensor:
     """(1, L, D) text embedding of the empty prompt, from a stored tensor or the CLIP text encoder."""
     from safetensors.torch import load_file
@@ -123,7 +115,7 @@ def load_genpercept(folder: str | Path, device: str = "cpu") -> GenPercept:
     from safetensors.torch import load_file
 
     folder = check_folder(folder)
-    diffusers = _require_diffusers()
+    diffusers = require("diffusers", "diffusion", "the genpercept predictor")
     unet = diffusers.UNet2DConditionModel.from_pretrained(str(folder / "unet"), local_files_only=True)
     vae = diffusers.AutoencoderKL.from_pretrained(str(folder / "vae"), local_files_only=True)
     head_path = folder / "head.safetensors"
