@@ -70,7 +70,10 @@ def run_bake(
     run.require("predict", *(f"views/{c.name}/{k}.png" for c in cams for k in MAP_CHANNELS))
     check_memory(size)
     cfg = {"backend": backend, "size": int(size), "config": vars(config), "deptheta": deptheta}
-    key = hash_inputs(cfg, run.scene_dir, run.cameras_path, run.root / "views")
+    # Only the files the bake reads: not the views' GT, HDR or other buffers.
+    read = [run.view_dir(c.name) / f for c in cams for f in ("depth.exr", "normal.exr", "part.png")
+            + tuple(f"{k}.png" for k in MAP_CHANNELS)]
+    key = hash_inputs(cfg, run.scene_dir, run.cameras_path, *read)
     if run.is_current("bake", key):
         return run.manifest()["stages"]["bake"]["config"].get("stats", {})
     scene = read_scene(run.scene_dir)
