@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 import zipfile
 
 import numpy as np
@@ -73,6 +74,18 @@ def test_resume_and_determinism(dataset, tmp_path):
     assert (tmp_path / "shard_0000.npz").read_bytes() != before["shard_0000.npz"]
 
 
+def test_ray_gives_the_same_bytes(dataset, tmp_path):
+    # Ray's own scheduling (a local cluster started for the call) renders the same shards.
+    pytest.importorskip("ray")
+    root, manifest = dataset
+    again = generate_dataset(tmp_path, scenes=2, views_per_scene=VIEWS, res=RES, seed=0, spp=SPP, progress=False,
+                             ray="local")
+    assert again == manifest
+    for i in range(2):
+        name = shards.shard_name(i)
+        assert (tmp_path / name).read_bytes() == (root / name).read_bytes(), name
+
+
 def test_torch_dataset_reads_it(dataset):
     from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
 
@@ -119,8 +132,10 @@ def test_bad_arguments(tmp_path):
                    {"scenes": 1, "views_per_scene": 1, "res": 0}, {"scenes": "2", "views_per_scene": 1}):
         with pytest.raises(ValueError, match="dataset: "):
             generate_dataset(tmp_path, **kwargs)
-    try:
-        import ray  # noqa: F401
-    except ImportError:
-        with pytest.raises(ImportError, match=r"pip install 'mi_pipeline\[ray\]'"):
-            generate_dataset(tmp_path, scenes=1, views_per_scene=1, ray="auto")
+
+
+def test_ray_missing(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` now fails as if not installed
+    with pytest.raises(ImportError, match=r"pip install 'mi_pipeline\[ray\]'"):
+        generate_dataset(tmp_path, scenes=1, views_per_scene=1, ray="auto")
+    assert not any(tmp_path.iterdir())

@@ -130,14 +130,21 @@ def generate_dataset(
     bar = tqdm(total=scenes, initial=scenes - len(todo), desc="dataset scenes", unit="scene",
                disable=not progress, file=sys.stderr)
     if rt is not None:
-        rt.init(address=None if ray == "local" else ray, ignore_reinit_error=True)
-        task = rt.remote(render_scene)
-        pending = {task.remote(i, *args): i for i in todo}
-        while pending:
-            ready, _ = rt.wait(list(pending), num_returns=1)
-            i = pending.pop(ready[0])
-            shards.write_shard(root / shards.shard_name(i), rt.get(ready[0]))
-            bar.update(1)
+        connected = rt.is_initialized()
+        if not connected:
+            rt.init(address=None if ray == "local" else ray)
+        try:
+            task = rt.remote(render_scene)
+            pending = {task.remote(i, *args): i for i in todo}
+            while pending:
+                ready, _ = rt.wait(list(pending), num_returns=1)
+                i = pending.pop(ready[0])
+                shards.write_shard(root / shards.shard_name(i), rt.get(ready[0]))
+                bar.update(1)
+        finally:
+            # Leave a connection made by the caller alone; drop (or stop, for "local") our own.
+            if not connected:
+                rt.shutdown()
     elif workers == 1:
         for i in todo:
             _render_and_write(str(root), i, *args)
