@@ -16,7 +16,7 @@ from mi_pipeline.svbrdf.baseline import estimate
 from mi_pipeline.svbrdf.hyperfeatures import UNetHF
 from mi_pipeline.svbrdf.inputs import make_input, normalize_depth
 from mi_pipeline.svbrdf.loss import LPIPS, SVBRDFLoss, linrgb_to_ycxcz, load_lpips, ycxcz_to_linrgb
-from mi_pipeline.svbrdf.modelio import build_model, save_model
+from mi_pipeline.svbrdf.modelio import build_model, load_model, save_model
 from mi_pipeline.svbrdf.predictors import NAMES, get_predictor
 from mi_pipeline.svbrdf.train import TrainConfig, train
 from mi_pipeline.svbrdf.unet import UNet, count_parameters
@@ -124,6 +124,20 @@ class TestWeights:
         for k in a:
             np.testing.assert_array_equal(a[k], b[k])
         np.testing.assert_allclose(a["roughness"], direct, atol=1e-5)
+
+    def test_half_storage(self, tmp_path):
+        # float16 files are half the size and load back into the float32 model within fp16 rounding.
+        torch.manual_seed(2)
+        model = build_model("unet-rgb").eval()
+        save_model(model, tmp_path / "f32.safetensors", "unet-rgb")
+        save_model(model, tmp_path / "f16.safetensors", "unet-rgb", half=True)
+        ratio = (tmp_path / "f16.safetensors").stat().st_size / (tmp_path / "f32.safetensors").stat().st_size
+        assert 0.49 < ratio < 0.51
+        loaded, _ = load_model(tmp_path / "f16.safetensors", "unet-rgb")
+        for (k, a), b in zip(model.state_dict().items(), loaded.state_dict().values()):
+            assert b.dtype == a.dtype == torch.float32, k
+            torch.testing.assert_close(b, a, rtol=1e-3, atol=1e-7)
+            assert torch.equal(b, a.half().float()), k
 
     def _rewrite(self, src: Path, dst: Path, **meta: str) -> Path:
         from safetensors import safe_open

@@ -45,12 +45,19 @@ def model_metadata(model: nn.Module, arch: str) -> dict[str, str]:
     return meta
 
 
-def save_model(model: nn.Module, path: str | Path, arch: str) -> None:
-    """Write ``model``'s weights with their metadata to ``path`` (.safetensors)."""
+def save_model(model: nn.Module, path: str | Path, arch: str, half: bool = False) -> None:
+    """Write ``model``'s weights with their metadata to ``path`` (.safetensors).
+
+    ``half`` stores floating-point tensors as float16 (half the size, for shipping);
+    :func:`load_model` casts them back to the model's float32.
+    """
+    import torch
     from safetensors.torch import save_file
 
     model = getattr(model, "module", model)  # unwrap DistributedDataParallel
     state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
+    if half:
+        state = {k: v.half() if v.is_floating_point() else v for k, v in state.items()}
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     save_file(state, str(path), metadata=model_metadata(model, arch))
 
