@@ -114,7 +114,7 @@ def _train(args: argparse.Namespace) -> None:
 
     cfg = TrainConfig(data=args.data, out=args.out, arch=args.arch, preset=args.preset, epochs=args.epochs,
                       max_steps=args.max_steps, batch_size=args.batch_size, lr=args.lr, crop=args.crop, seed=args.seed,
-                      device=args.device)
+                      lr_schedule=args.lr_schedule, device=args.device)
     print(train(cfg))
 
 
@@ -240,6 +240,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--max-steps", type=int)
     t.add_argument("--batch-size", type=int, default=8)
     t.add_argument("--lr", type=float, default=1e-4)
+    t.add_argument("--lr-schedule", default="constant", choices=("constant", "cosine"),
+                   help="cosine: 2%% warmup, then decay to 0 at --max-steps")
     t.add_argument("--crop", type=int, default=128)
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--device", default="auto")

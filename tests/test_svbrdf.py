@@ -293,6 +293,22 @@ class TestTrain:
         assert out["basecolor"].shape == (32, 32, 3)
         assert json.loads((tmp_path / "run/metrics.json").read_text())["steps"] == 4
 
+    def test_cosine_schedule(self, tmp_path):
+        from mi_pipeline.svbrdf.train import learning_rate
+
+        cfg = TrainConfig(data="", lr=1e-3, max_steps=1000, lr_schedule="cosine")
+        lrs = [learning_rate(cfg, s) for s in range(1000)]
+        assert lrs[0] == pytest.approx(1e-3 / 20) and lrs[19] == pytest.approx(1e-3)  # 2% = 20 warmup steps
+        assert max(lrs) == pytest.approx(1e-3)
+        assert all(a >= b for a, b in zip(lrs[19:], lrs[20:]))  # decays monotonically after the warmup
+        assert learning_rate(cfg, 20 + 490) == pytest.approx(0.5e-3, rel=1e-2)  # half-way through the decay
+        assert lrs[-1] < 1e-7
+        assert learning_rate(TrainConfig(data="", lr=1e-3), 500) == 1e-3
+        with pytest.raises(ValueError, match="needs max_steps"):
+            train(TrainConfig(data=str(tmp_path), lr_schedule="cosine"))
+        with pytest.raises(ValueError, match="unknown lr schedule 'step'"):
+            train(TrainConfig(data=str(tmp_path), lr_schedule="step"))
+
     def test_rejects_unet_hf(self, tmp_path):
         with pytest.raises(ValueError, match="cannot train 'unet-hf'"):
             train(TrainConfig(data=str(tmp_path), arch="unet-hf"))

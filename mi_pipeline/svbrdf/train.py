@@ -53,7 +53,9 @@ class TrainConfig:
     batch_size: int = 8
     """Samples per optimizer step on each process."""
     lr: float = 1e-4
-    """Adam learning rate."""
+    """Adam learning rate (the peak one under the cosine schedule)."""
+    lr_schedule: str = "constant"
+    """constant, or cosine: linear warmup over the first 2% of max_steps, then cosine decay to 0 at max_steps."""
     crop: int | None = 256
     """Side of the random square training crops in pixels; None trains on whole images."""
     seed: int = 0
@@ -87,6 +89,20 @@ class SkipSampler(Sampler[int]):
 
     def __len__(self) -> int:
         return max(0, len(self.base) - self.skip)
+
+
+SCHEDULES = ("constant", "cosine")
+
+
+def learning_rate(config: TrainConfig, step: int) -> float:
+    """Learning rate of optimizer step ``step`` (0-based) under ``config.lr_schedule``."""
+    if config.lr_schedule == "constant":
+        return config.lr
+    warmup = max(1, round(0.02 * config.max_steps))
+    if step < warmup:
+        return config.lr * (step + 1) / warmup
+    progress = min(1.0, (step - warmup) / max(1, config.max_steps - warmup))
+    return config.lr * 0.5 * (1.0 + math.cos(math.pi * progress))
 
 
 def _setup_distributed(config: TrainConfig) -> tuple[int, int, torch.device]:
@@ -160,6 +176,10 @@ def train(config: TrainConfig) -> dict:
             f"cannot train {config.arch!r}: choose one of {', '.join(TRAINABLE)} "
             "(unet-hf needs hyperfeatures, which the dataset does not store)"
         )
+    if config.lr_schedule not in SCHEDULES:
+        raise ValueError(f"unknown lr schedule {config.lr_schedule!r}; choose one of {', '.join(SCHEDULES)}")
+    if config.lr_schedule == "cosine" and not config.max_steps:
+        raise ValueError("the cosine lr schedule needs max_steps (it decays to 0 there)")
     rank, world, device = _setup_distributed(config)
     main = rank == 0
     out = Path(config.out)
@@ -224,6 +244,8 @@ def train(config: TrainConfig) -> dict:
             x, t = batch["input"].to(device), batch["target"].to(device)
             m = batch["mask"].to(device)
             loss, terms = loss_fn(_forward(ddp_model, x, multiple, training=True), t, m)
+            for group in optimizer.param_groups:
+                group["lr"] = learning_rate(config, step)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
