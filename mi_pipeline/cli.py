@@ -80,7 +80,7 @@ def _evaluate(args: argparse.Namespace) -> None:
     from mi_pipeline.evaluate.report import write_report
     from mi_pipeline.evaluate.stage import format_table, run_evaluate
 
-    print(format_table(run_evaluate(args.run)))
+    print(format_table(run_evaluate(args.run, args.flicker_frames, args.flicker_res)))
     print(f"report: {write_report(args.run)}")
 
 
@@ -201,6 +201,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = sub.add_parser("evaluate", help="accuracy against GT, relit error, report.html")
     ev.add_argument("run")
+    ev.add_argument("--flicker-frames", type=int, default=40, help="fly-through frames of the atlas flicker")
+    ev.add_argument("--flicker-res", type=int, default=256, help="their size in pixels (square)")
     ev.set_defaults(fn=_evaluate)
 
     r = sub.add_parser("run", help="all stages")

@@ -27,6 +27,7 @@ class RunConfig:
         image_prompt: an example image whose palette picks the materials.
         weights: predictor weights (default: the shipped ones).
         relight: relit turntable settings.
+        flicker_frames, flicker_res: the evaluate stage's fly-through over the atlas (frames, pixels).
     """
 
     prompt: str = ""
@@ -41,6 +42,8 @@ class RunConfig:
     image_prompt: str | None = None
     weights: str | None = None
     relight: RelightConfig = field(default_factory=RelightConfig)
+    flicker_frames: int = 40
+    flicker_res: int = 256
 
 
 def run_all(scene: str, out: str | Path, cfg: RunConfig) -> RunDir:
@@ -72,7 +75,7 @@ def run_all(scene: str, out: str | Path, cfg: RunConfig) -> RunDir:
         print(f"\r[{name:8s}] {time.perf_counter() - t0:6.1f} s", flush=True)
     if any(Path(run.view_dir(v), "gt_basecolor.exr").is_file() for v in run.view_names()):
         t0 = time.perf_counter()
-        metrics = run_evaluate(out)
+        metrics = run_evaluate(out, cfg.flicker_frames, cfg.flicker_res)
         print(f"[evaluate] {time.perf_counter() - t0:6.1f} s")
         print(format_table(metrics))
     write_report(out)

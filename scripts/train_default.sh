@@ -2,24 +2,30 @@
 # The commands that produced mi_pipeline/svbrdf/weights/unet-rgb{,-nogeom}-lite.safetensors on 2 CPU cores.
 set -euo pipefail
 PY=${PY:-.venv/bin/python}
-DATA=${DATA:-/work/data/ds1}
-RUNS=${RUNS:-/work/data/runs3}
-# 1. Ground-truth dataset: 64 randomized rooms x 6 views at 128^2, 16 spp.
-"$PY" -m mi_pipeline.cli dataset --out "$DATA" --scenes 64 --views-per-scene 6 --res 128 --seed 0 --spp 16
+DATA=${DATA:-/work/data/ds2}
+RUNS=${RUNS:-/work/data/runs4}
+STEPS=${STEPS:-3600}
+# 1. Ground-truth dataset: 320 randomized rooms x 8 views at 128^2, 16 spp.
+"$PY" -m mi_pipeline.cli dataset --out "$DATA" --scenes 320 --views-per-scene 8 --res 128 --seed 1 --spp 16
 # 2. Both predictors side by side, one torch thread each (two single-threaded runs use the
-#    2 cores better than one two-threaded run); the shipped runs were stopped at steps 1554 / 1443.
+#    2 cores better than one two-threaded run).
 for arch in unet-rgb unet-rgb-nogeom; do
   OMP_NUM_THREADS=1 "$PY" -c "
 import torch; torch.set_num_threads(1)
 from mi_pipeline.svbrdf.train import TrainConfig, train
-train(TrainConfig(data='$DATA', out='$RUNS/$arch-lite', arch='$arch', preset='lite', epochs=100000, max_steps=4000,
-                  batch_size=8, crop=128, lr=5e-4, seed=0, val_every=8, log_every=50, checkpoint_every=100, device='cpu'))
-" &
+train(TrainConfig(data='$DATA', out='$RUNS/$arch-lite', arch='$arch', preset='lite', epochs=100000, max_steps=$STEPS,
+                  batch_size=8, crop=128, lr=5e-4, lr_schedule='cosine', seed=0, val_every=2, log_every=50,
+                  checkpoint_every=200, device='cpu'))
+" > "$RUNS-$arch.log" 2>&1 &
 done
 wait
-# 3. Ship the latest checkpoints and check them on the held-out rooms.
-mkdir -p mi_pipeline/svbrdf/weights
+# 3. Ship the final weights in float16 and check them on the held-out rooms.
 for arch in unet-rgb unet-rgb-nogeom; do
-  cp "$(ls "$RUNS/$arch-lite/checkpoints/"*.safetensors | tail -n 1)" "mi_pipeline/svbrdf/weights/$arch-lite.safetensors"
+  "$PY" -c "
+from mi_pipeline.svbrdf.modelio import default_weights_path, load_model, save_model
+model, _ = load_model('$RUNS/$arch-lite/$arch-lite.safetensors', '$arch')
+save_model(model, default_weights_path('$arch'), '$arch', half=True)
+"
 done
 "$PY" bench/test_split.py --data "$DATA"
+"$PY" bench/test_split.py --data "$DATA" --split val

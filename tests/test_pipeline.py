@@ -16,7 +16,8 @@ from mi_pipeline.pipeline import RunConfig, run_all
 from mi_pipeline.render.relight import RelightConfig
 
 TINY = RunConfig(prompt="oak floor, white plaster walls, golden vase", predictor="oracle", res=64, spp=4, atlas_size=256,
-                 relight=dataclasses.replace(RelightConfig(), frames=2, env_frames=1, width=48, height=48, spp=4))
+                 relight=dataclasses.replace(RelightConfig(), frames=2, env_frames=1, width=48, height=48, spp=4),
+                 flicker_frames=4, flicker_res=48)
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +31,7 @@ def test_all_outputs_exist(tiny_run):
     for rel in ("run.json", "cameras.json", "scene/mesh.ply", "views/00/rgb.png", "views/04/known.png",
                 "views/02/basecolor.png", "views/02/gt_basecolor.exr", "atlas/basecolor.png", "atlas/weight.exr",
                 "export/scene.glb", "export/scene.obj", "export/scene.xml", "relit/turntable_light.mp4",
-                "metrics.json", "report.html"):
+                "metrics.json", "flicker.png", "report.html"):
         assert (tiny_run / rel).is_file(), rel
     stages = json.loads((tiny_run / "run.json").read_text())["stages"]
     assert {"views", "generate", "predict", "bake", "export", "relight", "evaluate"} <= set(stages)
@@ -46,6 +47,12 @@ def test_oracle_accuracy_and_relit_error(tiny_run):
     assert m["relit"]["psnr"] > 20
     # The oracle-baked atlas looked up from novel views matches the GT atlas where views saw it.
     assert m["atlas"]["basecolor"]["psnr"] > 25 and m["atlas"]["metallic"]["psnr"] > 25
+    # Flicker along the fly-through, for the baked atlas and for the GT atlas (the floor):
+    # the oracle-baked atlas is the GT atlas resampled, so it scores no more than twice the floor.
+    assert set(m["flicker"]) == {"atlas", "gt"}
+    for k in ("basecolor", "roughness", "metallic"):
+        assert 0 < m["flicker"]["atlas"][k]["mean"] < 2 * m["flicker"]["gt"][k]["mean"] < 0.4
+    assert "Consistency: flicker" in (tiny_run / "report.html").read_text()
 
 
 def test_first_view_known_mask_is_empty_and_later_views_reuse_pixels(tiny_run):

@@ -86,6 +86,14 @@ def write_report(run_root: str | Path) -> Path:
                 cells = ["n/a" if v[x] is None else f"{v[x]:.3f}" for x in ("psnr", "ssim")]
                 parts.append(f"<tr><td>{k}</td>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
             parts.append("</table>")
+        if "flicker" in mt:
+            names = list(mt["flicker"])
+            parts.append("<h3>Consistency: flicker along a fly-through (mean FLIP of warped t vs t + 1)</h3>"
+                         "<table class=m><tr><th>map</th>" + "".join(f"<th>{html.escape(n)}</th>" for n in names) + "</tr>")
+            for k in next(iter(mt["flicker"].values())):
+                parts.append(f"<tr><td>{k}</td>" + "".join(f"<td>{mt['flicker'][n][k]['mean']:.4f}</td>" for n in names) + "</tr>")
+            parts.append("</table><p>gt: the same path over the GT atlas, the measurement's resampling floor.</p>")
+            parts.append("<table><tr>" + _img(run.root / "flicker.png", 720) + "</tr></table>")
         if "relit" in mt:
             parts.append(f"<p>relit vs GT: PSNR {mt['relit']['psnr']:.2f} dB, FLIP {mt['relit']['flip']:.4f}</p>")
     parts.append("<h2>Stage timings</h2><table class=m><tr><th>stage</th><th>seconds</th></tr>")

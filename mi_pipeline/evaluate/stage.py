@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mi_pipeline.evaluate.flicker import FlickerAccumulator, FlickerResult, plot_curves
 from mi_pipeline.evaluate.metrics import flip, map_metrics, psnr
 from mi_pipeline.io.images import read_png
 from mi_pipeline.io.rundir import RunDir
@@ -18,8 +19,12 @@ def _mean(rows: list[dict], key: str, metric: str) -> float | None:
     return float(np.mean(vals)) if vals else None
 
 
-def run_evaluate(run_root: str | Path) -> dict:
-    """Compute and write RUN/metrics.json; returns it. Needs the predict stage and GT buffers."""
+def run_evaluate(run_root: str | Path, flicker_frames: int = 40, flicker_res: int = 256) -> dict:
+    """Compute and write RUN/metrics.json (and RUN/flicker.png once the atlas exists); returns it.
+
+    Needs the predict stage and GT buffers. ``flicker_frames`` / ``flicker_res``: the
+    fly-through of :func:`atlas_flicker`.
+    """
     run = RunDir(run_root)
     run.require("predict")
     per_view = {}
@@ -37,6 +42,11 @@ def run_evaluate(run_root: str | Path) -> dict:
     out = {"per_view": per_view, "mean": summary, "predictor": run.manifest()["stages"]["predict"]["config"].get("predictor")}
     if (run.root / "gt" / "basecolor.png").is_file() and (run.root / "atlas" / "basecolor.png").is_file():
         out["atlas"] = atlas_metrics(run)
+    flicker_result = None
+    if (run.root / "atlas" / "basecolor.png").is_file():
+        flicker_result = atlas_flicker(run, flicker_frames, flicker_res)
+        out["flicker"] = {name: {k: {"mean": v["mean"], "sum": v["sum"]} for k, v in r.per_map.items()}
+                          for name, r in flicker_result.items()}
     relit = run.root / "relit"
     if relit.is_dir() and (relit / "gt_light_000.png").is_file():
         scores = []
@@ -46,7 +56,40 @@ def run_evaluate(run_root: str | Path) -> dict:
         out["relit"] = {"psnr": float(np.mean([s[0] for s in scores])), "flip": float(np.mean([s[1] for s in scores]))}
     with run.stage("evaluate", "") as tmp:
         (tmp / "metrics.json").write_text(json.dumps(out, indent=2, default=float))
+        if flicker_result is not None:
+            curves = {f"{name} {k}": v["per_frame"] for name, r in flicker_result.items() for k, v in r.per_map.items()}
+            plot_curves(curves, tmp / "flicker.png", f"flicker along a {flicker_frames}-frame fly-through (FLIP, warped t -> t+1)")
     return out
+
+
+def atlas_flicker(run: RunDir, n_frames: int = 40, res: int = 256) -> dict[str, FlickerResult]:
+    """Flicker of the baked atlas re-rendered along a fly-through from the run's first view.
+
+    Returns {"atlas": result} plus {"gt": result} where the run has a GT atlas: the same
+    path over the GT maps, i.e. what the measurement itself scores on a consistent asset
+    (its resampling floor). Frames are ``res`` x ``res`` atlas lookups at pixel centres.
+    """
+    from mi_pipeline.camera import fly_through
+    from mi_pipeline.io.scene_files import read_scene
+    from mi_pipeline.render import mitsuba_scene
+    from mi_pipeline.render.gbuffers import render_gbuffers
+    from mi_pipeline.render.groundtruth import sample_textures
+    from mi_pipeline.render.stage import read_cameras_file
+
+    scene = read_scene(run.scene_dir)
+    first = read_cameras_file(run.cameras_path)[0]
+    geometry = mitsuba_scene.scene(scene)
+    atlases = {"atlas": read_maps(run.root / "atlas")}
+    if (run.root / "gt" / "basecolor.png").is_file():
+        atlases["gt"] = read_maps(run.root / "gt")
+    textures = {f"{name}/{k}": (m[k], k == "basecolor") for name, m in atlases.items() for k in MAPS}
+    accumulators = {name: FlickerAccumulator() for name in atlases}
+    for cam in fly_through(first.with_size(res, res), scene.target, n_frames):
+        depth = render_gbuffers(geometry, scene, cam).depth
+        frame = sample_textures(geometry, cam, textures)
+        for name, acc in accumulators.items():
+            acc.add({k: frame[f"{name}/{k}"] for k in MAPS}, cam, depth)
+    return {name: acc.result() for name, acc in accumulators.items()}
 
 
 def atlas_metrics(run: RunDir, n_views: int = 4) -> dict:
@@ -87,6 +130,9 @@ def format_table(metrics: dict) -> str:
     if "atlas" in metrics:
         a = metrics["atlas"]
         lines.append("atlas (novel views): " + ", ".join(f"{k} {a[k]['psnr']:.2f} dB" for k in MAPS if a[k]["psnr"] is not None))
+    for name, maps in metrics.get("flicker", {}).items():
+        lines.append(f"flicker of the {name} along a fly-through (mean FLIP): "
+                     + ", ".join(f"{k} {v['mean']:.4f}" for k, v in maps.items()))
     if "relit" in metrics:
         lines.append(f"relit: PSNR {metrics['relit']['psnr']:.2f} dB, FLIP {metrics['relit']['flip']:.4f}")
     return "\n".join(lines)
