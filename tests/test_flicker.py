@@ -26,8 +26,9 @@ def sequence(mi, bedroom_uv):
     mis = mitsuba_scene.scene(scene)
     cams = fly_through(scene.first_view.with_size(RES, RES), scene.target, FRAMES)
     gbs = [render_gbuffers(mis, scene, c) for c in cams]
+    gt_buffers = groundtruth.gt_sampler(mis, atlas)
     return {
-        "frames": [groundtruth.gt_buffers(mis, c, atlas) for c in cams],
+        "frames": [gt_buffers(c) for c in cams],
         "cameras": cams,
         "depths": [g.depth for g in gbs],
         "positions": [g.position for g in gbs],

@@ -109,6 +109,12 @@ def test_constant_material_gt_equals_material(mi, box_room):
     assert np.abs(gt["basecolor"] - colour).max() < 4e-3
     assert np.abs(gt["roughness"] - rough).max() < 1e-5
     assert np.abs(gt["metallic"] - metal).max() < 1e-6
+    # One sampler serves any number of views and gives each what a fresh lookup does.
+    sampler = groundtruth.gt_sampler(mis, atlas)
+    other = look_at((0.3, 0.8, 1.5), (0.0, 0.5, -3.0), fov_x_deg=40.0, width=24, height=16)
+    for c in (cam, other, cam):
+        fresh, reused = groundtruth.gt_buffers(mis, c, atlas), sampler(c)
+        assert all(np.array_equal(fresh[k], reused[k]) for k in fresh)
 
 
 def test_path_trace_is_deterministic_and_lit(mi, box_room):

@@ -38,7 +38,7 @@ def render_scene(index: int, views: int, res: int, seed: int = 0, spp: int = 32,
     from mi_pipeline.io.images import linear_to_srgb
     from mi_pipeline.render import mitsuba_scene
     from mi_pipeline.render.gbuffers import render_gbuffers
-    from mi_pipeline.render.groundtruth import bake_materials, gt_buffers, path_trace
+    from mi_pipeline.render.groundtruth import bake_materials, gt_sampler, path_trace
     from mi_pipeline.render.lighting import tonemap
     from mi_pipeline.scene.unwrap import unwrap
 
@@ -49,10 +49,11 @@ def render_scene(index: int, views: int, res: int, seed: int = 0, spp: int = 32,
     geometry = mitsuba_scene.scene(scene)
     lit = mitsuba_scene.scene(scene, mitsuba_scene.principled_bsdf(atlas.basecolor, atlas.roughness, atlas.metallic),
                               room.emitters)
+    gt_buffers = gt_sampler(geometry, atlas)
     out: dict[str, list[np.ndarray]] = {k: [] for k in shards.SHARD_DTYPES}
     for v, cam in enumerate(random_cameras(geometry, scene, views, res, res, room_seed)):
         hdr = path_trace(lit, cam, spp, seed=room_seed + v)
-        gt = gt_buffers(geometry, cam, atlas)
+        gt = gt_buffers(cam)
         gb = render_gbuffers(geometry, scene, cam)
         mask = gb.mask
         out["hdr"].append(hdr)

@@ -73,7 +73,7 @@ def atlas_flicker(run: RunDir, n_frames: int = 40, res: int = 256) -> dict[str, 
     from mi_pipeline.io.scene_files import read_scene
     from mi_pipeline.render import mitsuba_scene
     from mi_pipeline.render.gbuffers import render_gbuffers
-    from mi_pipeline.render.groundtruth import sample_textures
+    from mi_pipeline.render.groundtruth import TextureSampler
     from mi_pipeline.render.stage import read_cameras_file
 
     scene = read_scene(run.scene_dir)
@@ -82,11 +82,11 @@ def atlas_flicker(run: RunDir, n_frames: int = 40, res: int = 256) -> dict[str, 
     atlases = {"atlas": read_maps(run.root / "atlas")}
     if (run.root / "gt" / "basecolor.png").is_file():
         atlases["gt"] = read_maps(run.root / "gt")
-    textures = {f"{name}/{k}": (m[k], k == "basecolor") for name, m in atlases.items() for k in MAPS}
+    lookup = TextureSampler(geometry, {f"{name}/{k}": (m[k], k == "basecolor") for name, m in atlases.items() for k in MAPS})
     accumulators = {name: FlickerAccumulator() for name in atlases}
     for cam in fly_through(first.with_size(res, res), scene.target, n_frames):
         depth = render_gbuffers(geometry, scene, cam).depth
-        frame = sample_textures(geometry, cam, textures)
+        frame = lookup(cam)
         for name, acc in accumulators.items():
             acc.add({k: frame[f"{name}/{k}"] for k in MAPS}, cam, depth)
     return {name: acc.result() for name, acc in accumulators.items()}
@@ -99,7 +99,7 @@ def atlas_metrics(run: RunDir, n_views: int = 4) -> dict:
     """
     from mi_pipeline.io.scene_files import read_scene
     from mi_pipeline.render import mitsuba_scene
-    from mi_pipeline.render.groundtruth import sample_textures
+    from mi_pipeline.render.groundtruth import TextureSampler
     from mi_pipeline.render.relight import turntable
     from mi_pipeline.render.stage import read_cameras_file
 
@@ -108,11 +108,12 @@ def atlas_metrics(run: RunDir, n_views: int = 4) -> dict:
     geometry = mitsuba_scene.scene(scene)
     baked, gt = read_maps(run.root / "atlas"), read_maps(run.root / "gt")
     coverage = read_png(run.root / "atlas" / "coverage.png").astype(np.float32)
+    tex = {f"{p}{k}": (m[k], k == "basecolor") for p, m in (("b_", baked), ("g_", gt)) for k in MAPS}
+    tex["coverage"] = (coverage, False)
+    lookup = TextureSampler(geometry, tex)
     rows = []
     for cam in turntable(first, scene.target, n_views, 60.0, first.width, first.height):
-        tex = {f"{p}{k}": (m[k], k == "basecolor") for p, m in (("b_", baked), ("g_", gt)) for k in MAPS}
-        tex["coverage"] = (coverage, False)
-        s = sample_textures(geometry, cam, tex)
+        s = lookup(cam)
         seen = s["coverage"] > 0.5
         if seen.sum() > 16:
             rows.append(map_metrics({k: s[f"b_{k}"] for k in MAPS}, {k: s[f"g_{k}"] for k in MAPS}, seen))

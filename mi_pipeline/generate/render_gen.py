@@ -50,6 +50,7 @@ class RenderGenerator:
         self.mi_scene = mitsuba_scene.scene(scene, bsdf, emitters)
         # GT buffers look at the mesh alone, so no emitter shape can stand in front of it.
         self.geometry = mitsuba_scene.scene(scene, bsdf)
+        self._gt = groundtruth.gt_sampler(self.geometry, self.atlas)
         self.seed, self.spp = seed, spp
         self.hdr: dict[str, np.ndarray] = {}
 
@@ -67,4 +68,4 @@ class RenderGenerator:
 
     def gt(self, view: ViewConditions) -> dict[str, np.ndarray]:
         """The view's GT basecolor / roughness / metallic buffers."""
-        return groundtruth.gt_buffers(self.geometry, view.camera, self.atlas)
+        return self._gt(view.camera)

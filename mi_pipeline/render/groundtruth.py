@@ -59,40 +59,57 @@ def bake_materials(texels: TexelMap, materials: dict[int, MaterialFn]) -> Materi
     return MaterialAtlas(bc, rough, metal)
 
 
-def sample_textures(mi_scene: Any, cam: Camera, textures: dict[str, tuple[np.ndarray, bool]]) -> dict[str, np.ndarray]:
-    """Look up atlas textures at every pixel centre of ``cam``.
+class TextureSampler:
+    """Atlas textures loaded into Mitsuba once, looked up at the pixel centres of any view.
+
+    Loading a colour texture costs far more than a lookup (0.15 s for a 1024² sRGB one), so
+    loops over many views of one atlas keep one sampler.
 
     Args:
         mi_scene: a Mitsuba scene holding the UV-mapped mesh (no emitter shapes in front of it).
-        cam: the view.
         textures: name -> ((S, S) or (S, S, 3) atlas, is_srgb_color). Colour textures go through
             8-bit sRGB as the renderer's do and come back linear.
-    Returns:
-        name -> (H, W) or (H, W, 3) float32 values (bilinear, as the renderer samples them;
-        0 where no surface).
     """
-    mi = backend.mitsuba()
-    import drjit as dr
 
-    ray, _ = pixel_rays(cam)
-    si = mi_scene.ray_intersect(ray, mi.RayFlags.Minimal | mi.RayFlags.UV, True)
-    valid = si.is_valid()
-    out = {}
-    for name, (data, srgb) in textures.items():
-        tex = mi.load_dict(mitsuba_scene.bitmap_texture(data, srgb=srgb))
-        color = np.ndim(data) == 3
-        val = dr.select(valid, tex.eval(si, valid) if color else tex.eval_1(si, valid), 0.0)
-        dr.eval(val)
-        a = np.asarray(val)
-        shape = (cam.height, cam.width, 3) if color else (cam.height, cam.width)
-        out[name] = (a.T if color else a).reshape(shape).astype(np.float32)
-    return out
+    def __init__(self, mi_scene: Any, textures: dict[str, tuple[np.ndarray, bool]]) -> None:
+        mi = backend.mitsuba()
+        self.mi_scene = mi_scene
+        self.textures = {name: (mi.load_dict(mitsuba_scene.bitmap_texture(data, srgb=srgb)), np.ndim(data) == 3)
+                         for name, (data, srgb) in textures.items()}
+
+    def __call__(self, cam: Camera) -> dict[str, np.ndarray]:
+        """name -> (H, W) or (H, W, 3) float32 values at ``cam``'s pixel centres (bilinear, as the
+        renderer samples them; 0 where no surface)."""
+        mi = backend.mitsuba()
+        import drjit as dr
+
+        ray, _ = pixel_rays(cam)
+        si = self.mi_scene.ray_intersect(ray, mi.RayFlags.Minimal | mi.RayFlags.UV, True)
+        valid = si.is_valid()
+        out = {}
+        for name, (tex, color) in self.textures.items():
+            val = dr.select(valid, tex.eval(si, valid) if color else tex.eval_1(si, valid), 0.0)
+            dr.eval(val)
+            a = np.asarray(val)
+            shape = (cam.height, cam.width, 3) if color else (cam.height, cam.width)
+            out[name] = (a.T if color else a).reshape(shape).astype(np.float32)
+        return out
+
+
+def sample_textures(mi_scene: Any, cam: Camera, textures: dict[str, tuple[np.ndarray, bool]]) -> dict[str, np.ndarray]:
+    """Look up atlas textures at every pixel centre of ``cam`` (one view; see :class:`TextureSampler`)."""
+    return TextureSampler(mi_scene, textures)(cam)
+
+
+def gt_sampler(mi_scene: Any, atlas: MaterialAtlas) -> TextureSampler:
+    """A sampler of the GT basecolor (linear), roughness and metallic buffers of any view."""
+    return TextureSampler(mi_scene, {"basecolor": (atlas.basecolor, True), "roughness": (atlas.roughness, False),
+                                     "metallic": (atlas.metallic, False)})
 
 
 def gt_buffers(mi_scene: Any, cam: Camera, atlas: MaterialAtlas) -> dict[str, np.ndarray]:
-    """Per-pixel GT basecolor (H,W,3) linear, roughness (H,W) and metallic (H,W) of a view."""
-    return sample_textures(mi_scene, cam, {"basecolor": (atlas.basecolor, True), "roughness": (atlas.roughness, False),
-                                           "metallic": (atlas.metallic, False)})
+    """Per-pixel GT basecolor (H,W,3) linear, roughness (H,W) and metallic (H,W) of one view."""
+    return gt_sampler(mi_scene, atlas)(cam)
 
 
 def path_trace(mi_scene: Any, cam: Camera, spp: int = 64, seed: int = 0) -> np.ndarray:
