@@ -114,7 +114,8 @@ def _train(args: argparse.Namespace) -> None:
 
     cfg = TrainConfig(data=args.data, out=args.out, arch=args.arch, preset=args.preset, epochs=args.epochs,
                       max_steps=args.max_steps, batch_size=args.batch_size, lr=args.lr, crop=args.crop, seed=args.seed,
-                      lr_schedule=args.lr_schedule, device=args.device)
+                      lr_schedule=args.lr_schedule, roughness_ssim=args.roughness_ssim, init=args.init,
+                      device=args.device)
     print(train(cfg))
 
 
@@ -245,6 +246,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--lr-schedule", default="constant", choices=("constant", "cosine"),
                    help="cosine: 2%% warmup, then decay to 0 at --max-steps")
     t.add_argument("--crop", type=int, default=128)
+    t.add_argument("--roughness-ssim", type=float, default=0.0,
+                   help="weight of a (1 - SSIM) roughness term, relative to its L1 (0: the paper's loss)")
+    t.add_argument("--init", help="weights to fine-tune from (.safetensors of the same arch and preset)")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--device", default="auto")
     t.set_defaults(fn=_train)

@@ -245,6 +245,34 @@ class TestLoss:
         q[:, :, :8] = torch.rand(2, 5, 8, 16)
         assert torch.isclose(loss(q, t, mask)[0], loss(p.detach(), t, mask)[0])
 
+    def test_ssim_map_matches_skimage(self):
+        from skimage.metrics import structural_similarity
+
+        from mi_pipeline.svbrdf.loss import ssim_map
+
+        rng = np.random.default_rng(3)
+        a = rng.random((40, 48)).astype(np.float32)
+        b = np.clip(a + rng.normal(0, 0.1, a.shape), 0, 1).astype(np.float32)
+        _, ref = structural_similarity(a, b, data_range=1.0, full=True)
+        got = ssim_map(torch.from_numpy(a)[None, None], torch.from_numpy(b)[None, None])[0, 0].numpy()
+        # skimage crops its border; inside it the maps agree.
+        np.testing.assert_allclose(got[3:-3, 3:-3], ref[3:-3, 3:-3], atol=1e-4)
+        same = ssim_map(torch.from_numpy(a)[None, None], torch.from_numpy(a)[None, None])
+        torch.testing.assert_close(same, torch.ones_like(same))
+
+    def test_roughness_ssim_term(self, no_lpips):
+        pred = torch.rand(2, 5, 32, 32, requires_grad=True)
+        target, mask = torch.rand(2, 5, 32, 32), torch.ones(2, 1, 32, 32)
+        assert SVBRDFLoss().loss_terms()["roughness_ssim"] is None  # the paper's loss by default
+        loss = SVBRDFLoss(ssim_r=2.0)
+        assert loss.loss_terms()["roughness_ssim"] == pytest.approx(2.0 * 0.5)
+        total, terms = loss(pred, target, mask)
+        assert 0.5 < terms["roughness_ssim"].item() < 1.5
+        total.backward()
+        assert pred.grad[:, 3].abs().sum() > 0
+        _, exact = loss(target.clone(), target, mask)
+        assert exact["roughness_ssim"].item() == pytest.approx(0.0, abs=1e-5)
+
     def test_lpips_disabled_reported(self, no_lpips):
         loss = SVBRDFLoss()
         assert loss.lpips is None and "LPIPS disabled" in loss.lpips_status
@@ -292,6 +320,22 @@ class TestTrain:
         out = get_predictor("unet-rgb", str(weights)).predict(*random_view(32, 32))
         assert out["basecolor"].shape == (32, 32, 3)
         assert json.loads((tmp_path / "run/metrics.json").read_text())["steps"] == 4
+
+    def test_init_from_weights(self, tmp_path, no_lpips):
+        data = write_dataset(tmp_path / "data")
+        torch.manual_seed(5)
+        start = build_model("unet-rgb")
+        save_model(start, tmp_path / "start.safetensors", "unet-rgb")
+        cfg = TrainConfig(data=str(data), out=str(tmp_path / "run"), arch="unet-rgb", epochs=1, max_steps=1,
+                          batch_size=2, crop=32, lr=1e-9, init=str(tmp_path / "start.safetensors"), val_every=0)
+        train(cfg)
+        assert "initialized from" in (tmp_path / "run/train.log").read_text()
+        tuned, _ = load_model(tmp_path / "run/unet-rgb-lite.safetensors", "unet-rgb")
+        for a, b in zip(start.state_dict().values(), tuned.state_dict().values()):
+            torch.testing.assert_close(a, b, atol=1e-6, rtol=0)  # one step at lr 1e-9 from the init
+        cfg.out, cfg.init = str(tmp_path / "run2"), str(tmp_path / "missing.safetensors")
+        with pytest.raises(FileNotFoundError, match="no unet-rgb weights"):
+            train(cfg)
 
     def test_cosine_schedule(self, tmp_path):
         from mi_pipeline.svbrdf.train import learning_rate

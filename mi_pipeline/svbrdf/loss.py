@@ -2,7 +2,9 @@
 
     L = a_b (L1_FLIP(basecolor) + l_b LPIPS(basecolor)) + a_m L1(metallic) + a_r (L1(roughness) + l_r LPIPS(roughness))
 
-with a_b = 1, a_m = 2, a_r = 0.5, l_b = l_r = 0.5. L1_FLIP is the L1 distance in FLIP's YCxCz
+with a_b = 1, a_m = 2, a_r = 0.5, l_b = l_r = 0.5. An optional term a_r s_r (1 - SSIM(roughness))
+(``ssim_r``, 0 by default, so the default is the paper's loss) is our addition: a structural term
+that can stand in for the roughness LPIPS when no LPIPS weights are on disk. L1_FLIP is the L1 distance in FLIP's YCxCz
 opponent colour space (Andersson et al. 2020), divided by 100 so that it is on the [0, 1]
 scale of the other terms (white is Y = 100 there). LPIPS runs only when its backbone and
 linear-layer weights are on disk (nothing is downloaded); otherwise its terms are disabled and
@@ -63,6 +65,23 @@ def masked_mean(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     """Mean of (B, C, H, W) ``x`` over pixels where (B, 1, H, W) ``mask`` is set (0 if none are)."""
     m = mask.to(x.dtype).expand_as(x)
     return (x * m).sum() / m.sum().clamp_min(1.0)
+
+
+def ssim_map(a: torch.Tensor, b: torch.Tensor, window: int = 7, c1: float = 1e-4, c2: float = 9e-4) -> torch.Tensor:
+    """(B, C, H, W) SSIM map of images in [0, 1] with a ``window`` x ``window`` uniform window,
+    as skimage's default (data range 1, sample covariances); borders are reflect-padded."""
+    pad = window // 2
+    n = window * window
+    cov_norm = n / (n - 1)
+
+    def mean(x: torch.Tensor) -> torch.Tensor:
+        return F.avg_pool2d(F.pad(x, (pad, pad, pad, pad), mode="reflect"), window, stride=1)
+
+    mu_a, mu_b = mean(a), mean(b)
+    var_a = cov_norm * (mean(a * a) - mu_a * mu_a)
+    var_b = cov_norm * (mean(b * b) - mu_b * mu_b)
+    cov = cov_norm * (mean(a * b) - mu_a * mu_b)
+    return ((2 * mu_a * mu_b + c1) * (2 * cov + c2)) / ((mu_a * mu_a + mu_b * mu_b + c1) * (var_a + var_b + c2))
 
 
 # ---- LPIPS, torchvision-free -------------------------------------------------------------
@@ -202,11 +221,13 @@ class SVBRDFLoss(nn.Module):
         lambda_b: float = 0.5,
         lambda_r: float = 0.5,
         lpips: LPIPS | None | str = "auto",
+        ssim_r: float = 0.0,
     ) -> None:
-        """``lpips``: "auto" loads it from disk when present, None disables it, or pass a module."""
+        """``lpips``: "auto" loads it from disk when present, None disables it, or pass a module.
+        ``ssim_r``: weight of the (1 - SSIM) roughness term relative to a_r (0 disables it)."""
         super().__init__()
         self.alpha_b, self.alpha_m, self.alpha_r = alpha_b, alpha_m, alpha_r
-        self.lambda_b, self.lambda_r = lambda_b, lambda_r
+        self.lambda_b, self.lambda_r, self.ssim_r = lambda_b, lambda_r, ssim_r
         if lpips == "auto":
             lpips, self.lpips_status = load_lpips()
         else:
@@ -222,6 +243,7 @@ class SVBRDFLoss(nn.Module):
             "metallic_l1": self.alpha_m,
             "roughness_l1": self.alpha_r,
             "roughness_lpips": self.alpha_r * self.lambda_r if on else None,
+            "roughness_ssim": self.alpha_r * self.ssim_r if self.ssim_r > 0 else None,
         }
 
     def forward(
@@ -239,6 +261,8 @@ class SVBRDFLoss(nn.Module):
             "metallic_l1": masked_mean((pred[:, 4:5] - target[:, 4:5]).abs(), m),
             "roughness_l1": masked_mean((pred[:, 3:4] - target[:, 3:4]).abs(), m),
         }
+        if self.ssim_r > 0:
+            terms["roughness_ssim"] = masked_mean(1.0 - ssim_map(pred[:, 3:4], target[:, 3:4]), m)
         if self.lpips is not None:
             terms["basecolor_lpips"] = self.lpips(pb * 2 - 1, tb * 2 - 1, m)
             rough_p, rough_t = pred[:, 3:4].expand(-1, 3, -1, -1), target[:, 3:4].expand(-1, 3, -1, -1)

@@ -26,7 +26,7 @@ from torch.utils.data import DataLoader, DistributedSampler, Sampler
 
 from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
 from mi_pipeline.svbrdf.loss import SVBRDFLoss
-from mi_pipeline.svbrdf.modelio import build_model, save_model
+from mi_pipeline.svbrdf.modelio import build_model, load_model, save_model
 from mi_pipeline.svbrdf.predictors import pad_to_multiple
 from mi_pipeline.svbrdf.unet import decode_output
 
@@ -54,6 +54,10 @@ class TrainConfig:
     """Samples per optimizer step on each process."""
     lr: float = 1e-4
     """Adam learning rate (the peak one under the cosine schedule)."""
+    roughness_ssim: float = 0.0
+    """Weight (relative to the roughness L1's) of a (1 - SSIM) roughness term; 0 = the paper's loss."""
+    init: str | None = None
+    """Weights (.safetensors of the same arch) to start from, for fine-tuning; a checkpoint to resume wins."""
     lr_schedule: str = "constant"
     """constant, or cosine: linear warmup over the first 2% of max_steps, then cosine decay to 0 at max_steps."""
     crop: int | None = 256
@@ -203,7 +207,7 @@ def train(config: TrainConfig) -> dict:
     model = build_model(config.arch, config.preset).to(device)
     multiple = model.multiple
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
-    loss_fn = SVBRDFLoss().to(device)
+    loss_fn = SVBRDFLoss(ssim_r=config.roughness_ssim).to(device)
 
     # Resume: weights, optimizer, and the position in the data order.
     step, epoch, batch_in_epoch = 0, 0, 0
@@ -216,6 +220,12 @@ def train(config: TrainConfig) -> dict:
         optimizer.load_state_dict(state["optimizer"])
         step, epoch, batch_in_epoch = state["step"], state["epoch"], state["batch_in_epoch"]
         log(f"resumed from {latest[0]} at step {step} (epoch {epoch}, batch {batch_in_epoch})")
+    elif config.init is not None:
+        init, meta = load_model(config.init, config.arch)
+        if meta["preset"] != config.preset:
+            raise ValueError(f"init weights {config.init} are preset {meta['preset']!r}, not {config.preset!r}")
+        model.load_state_dict(init.state_dict())
+        log(f"initialized from {config.init}")
 
     ddp_model = model
     if world > 1:
