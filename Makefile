@@ -21,7 +21,7 @@ $(APT_STAMP):
 	@mkdir -p .cache && touch $@
 
 setup: apt $(SETUP_STAMP)
-$(SETUP_STAMP): pyproject.toml
+$(SETUP_STAMP): pyproject.toml Makefile
 	test -x $(PY) || python3 -m venv $(VENV)
 	$(PIP) install -q --upgrade pip
 	$(PIP) install -q torch==2.13.0
