@@ -39,12 +39,12 @@ def main() -> None:
     gen = RenderGenerator(scene, "", seed=0, spp=args.spp)
     model = get_predictor(args.predictor)
     cams = fly_through(scene.first_view.with_size(args.res, args.res), scene.target, args.frames)
-    gt_buffers = groundtruth.gt_sampler(gen.geometry, gen.atlas)
+    gt_lookup = groundtruth.gt_sampler(gen.geometry, gen.atlas)
     frames, depths = [], []
     for i, cam in enumerate(cams):
         g = render_gbuffers(gen.geometry, scene, cam)
         rgb = lighting.tonemap(groundtruth.path_trace(gen.mi_scene, cam, args.spp, seed=i), gen.exposure)
-        gt = gt_buffers(cam)
+        gt = gt_lookup(cam)
         frames.append(model.predict(rgb, g.depth, camera_normals(g.normal, cam.to_world), g.mask, gt=gt))
         depths.append(g.depth)
     setup = time.perf_counter() - t0

@@ -32,11 +32,11 @@ def main() -> None:
     emitters, _ = lighting.preset("room", *scene.bbox)
     bsdf = mitsuba_scene.principled_bsdf(atlas.basecolor, atlas.roughness, atlas.metallic)
     mis = mitsuba_scene.scene(scene, bsdf, emitters)
-    gt_buffers = groundtruth.gt_sampler(mis, atlas)
+    gt_lookup = groundtruth.gt_sampler(mis, atlas)
     k = iter(range(10**6))
     rows = [
         ("geometry buffers (depth, normal, position, uv, part, contour)", lambda: render_gbuffers(mis, scene, cams[next(k) % 5])),
-        ("GT buffers (basecolor, roughness, metallic; textures loaded once)", lambda: gt_buffers(cams[next(k) % 5])),
+        ("GT buffers (basecolor, roughness, metallic; textures loaded once)", lambda: gt_lookup(cams[next(k) % 5])),
         ("path-traced RGB, 64 spp", lambda: groundtruth.path_trace(mis, cams[next(k) % 5], 64)),
     ]
     print(f"bedroom, {args.res}x{args.res}, {len(scene.faces)} triangles, variant {mitsuba_scene.backend.variant()}")

@@ -26,9 +26,9 @@ def sequence(mi, bedroom_uv):
     mis = mitsuba_scene.scene(scene)
     cams = fly_through(scene.first_view.with_size(RES, RES), scene.target, FRAMES)
     gbs = [render_gbuffers(mis, scene, c) for c in cams]
-    gt_buffers = groundtruth.gt_sampler(mis, atlas)
+    gt_lookup = groundtruth.gt_sampler(mis, atlas)
     return {
-        "frames": [gt_buffers(c) for c in cams],
+        "frames": [gt_lookup(c) for c in cams],
         "cameras": cams,
         "depths": [g.depth for g in gbs],
         "positions": [g.position for g in gbs],

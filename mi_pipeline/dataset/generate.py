@@ -49,11 +49,11 @@ def render_scene(index: int, views: int, res: int, seed: int = 0, spp: int = 32,
     geometry = mitsuba_scene.scene(scene)
     lit = mitsuba_scene.scene(scene, mitsuba_scene.principled_bsdf(atlas.basecolor, atlas.roughness, atlas.metallic),
                               room.emitters)
-    gt_buffers = gt_sampler(geometry, atlas)
+    gt_lookup = gt_sampler(geometry, atlas)
     out: dict[str, list[np.ndarray]] = {k: [] for k in shards.SHARD_DTYPES}
     for v, cam in enumerate(random_cameras(geometry, scene, views, res, res, room_seed)):
         hdr = path_trace(lit, cam, spp, seed=room_seed + v)
-        gt = gt_buffers(cam)
+        gt = gt_lookup(cam)
         gb = render_gbuffers(geometry, scene, cam)
         mask = gb.mask
         out["hdr"].append(hdr)

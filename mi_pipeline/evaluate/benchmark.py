@@ -96,7 +96,7 @@ def benchmark_scene(
     scene, _ = unwrap(SCENES[scene_name](seed))
     gen = RenderGenerator(scene, prompt, seed=seed, spp=spp, atlas_size=atlas_size)
     cams = fly_through(scene.first_view.with_size(res, res), scene.target, n_frames)
-    gt_buffers = groundtruth.gt_sampler(gen.geometry, gen.atlas)
+    gt_lookup = groundtruth.gt_sampler(gen.geometry, gen.atlas)
     acc = {name: FlickerAccumulator(border_px) for name in predictors}
     metrics: dict[str, list] = {name: [] for name in predictors}
     times: dict[str, list[float]] = {name: [] for name in predictors}
@@ -106,7 +106,7 @@ def benchmark_scene(
         g = render_gbuffers(gen.geometry, scene, cam)
         # The same per-view seed as the render generator, so frames match its views.
         rgb = lighting.tonemap(groundtruth.path_trace(gen.mi_scene, cam, spp, seed=seed * 1000 + i), gen.exposure)
-        gt = gt_buffers(cam)
+        gt = gt_lookup(cam)
         normals = camera_normals(g.normal, cam.to_world)
         render_s += time.perf_counter() - t0
         for name, model in predictors.items():

@@ -1,17 +1,23 @@
-"""The ``evaluate`` stage: per-view map accuracy and relit error where GT exists -> RUN/metrics.json."""
+"""The ``evaluate`` stage: per-view map accuracy, atlas accuracy and flicker, relit error -> RUN/metrics.json."""
 
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from mi_pipeline.camera import Camera
 from mi_pipeline.evaluate.flicker import FlickerAccumulator, FlickerResult, plot_curves
 from mi_pipeline.evaluate.metrics import flip, map_metrics, psnr
 from mi_pipeline.io.images import read_png
 from mi_pipeline.io.rundir import RunDir
 from mi_pipeline.io.views import MAPS, read_gbuffers, read_gt, read_maps
+
+if TYPE_CHECKING:
+    from mi_pipeline.render.groundtruth import TextureSampler
 
 
 def _mean(rows: list[dict], key: str, metric: str) -> float | None:
@@ -40,11 +46,12 @@ def run_evaluate(run_root: str | Path, flicker_frames: int = 40, flicker_res: in
     rows = list(per_view.values())
     summary = {k: {m: _mean(rows, k, m) for m in ("psnr", "ssim", "lpips")} for k in MAPS}
     out = {"per_view": per_view, "mean": summary, "predictor": run.manifest()["stages"]["predict"]["config"].get("predictor")}
-    if (run.root / "gt" / "basecolor.png").is_file() and (run.root / "atlas" / "basecolor.png").is_file():
-        out["atlas"] = atlas_metrics(run)
     flicker_result = None
     if (run.root / "atlas" / "basecolor.png").is_file():
-        flicker_result = atlas_flicker(run, flicker_frames, flicker_res)
+        atlas = load_atlas_scene(run)
+        if "gt" in atlas.names:
+            out["atlas"] = atlas_metrics(atlas)
+        flicker_result = atlas_flicker(atlas, flicker_frames, flicker_res)
         out["flicker"] = {name: {k: {"mean": v["mean"], "sum": v["sum"]} for k, v in r.per_map.items()}
                           for name, r in flicker_result.items()}
     relit = run.root / "relit"
@@ -62,7 +69,43 @@ def run_evaluate(run_root: str | Path, flicker_frames: int = 40, flicker_res: in
     return out
 
 
-def atlas_flicker(run: RunDir, n_frames: int = 40, res: int = 256) -> dict[str, FlickerResult]:
+@dataclass
+class AtlasScene:
+    """What the atlas-level measurements share, loaded once per evaluation.
+
+    Attributes:
+        scene: the run's UV-mapped scene.
+        first: the run's first camera.
+        geometry: its Mitsuba scene (mesh only).
+        names: the atlases present: "atlas" (baked), then "gt" where the run has one.
+        lookup: a sampler of every atlas map as "NAME/MAP", plus "coverage" (baked texels some view saw).
+    """
+
+    scene: Any
+    first: Camera
+    geometry: Any
+    names: list[str]
+    lookup: TextureSampler
+
+
+def load_atlas_scene(run: RunDir) -> AtlasScene:
+    """The run's scene, first camera, geometry and atlas textures (baked, GT where present)."""
+    from mi_pipeline.io.scene_files import read_scene
+    from mi_pipeline.render import mitsuba_scene
+    from mi_pipeline.render.groundtruth import TextureSampler
+    from mi_pipeline.render.stage import read_cameras_file
+
+    scene = read_scene(run.scene_dir)
+    geometry = mitsuba_scene.scene(scene)
+    names = ["atlas"] + (["gt"] if (run.root / "gt" / "basecolor.png").is_file() else [])
+    textures = {"coverage": (read_png(run.root / "atlas" / "coverage.png").astype(np.float32), False)}
+    for name in names:
+        maps = read_maps(run.root / name)
+        textures.update({f"{name}/{k}": (maps[k], k == "basecolor") for k in MAPS})
+    return AtlasScene(scene, read_cameras_file(run.cameras_path)[0], geometry, names, TextureSampler(geometry, textures))
+
+
+def atlas_flicker(atlas: AtlasScene, n_frames: int = 40, res: int = 256) -> dict[str, FlickerResult]:
     """Flicker of the baked atlas re-rendered along a fly-through from the run's first view.
 
     Returns {"atlas": result} plus {"gt": result} where the run has a GT atlas: the same
@@ -70,53 +113,31 @@ def atlas_flicker(run: RunDir, n_frames: int = 40, res: int = 256) -> dict[str, 
     (its resampling floor). Frames are ``res`` x ``res`` atlas lookups at pixel centres.
     """
     from mi_pipeline.camera import fly_through
-    from mi_pipeline.io.scene_files import read_scene
-    from mi_pipeline.render import mitsuba_scene
     from mi_pipeline.render.gbuffers import render_gbuffers
-    from mi_pipeline.render.groundtruth import TextureSampler
-    from mi_pipeline.render.stage import read_cameras_file
 
-    scene = read_scene(run.scene_dir)
-    first = read_cameras_file(run.cameras_path)[0]
-    geometry = mitsuba_scene.scene(scene)
-    atlases = {"atlas": read_maps(run.root / "atlas")}
-    if (run.root / "gt" / "basecolor.png").is_file():
-        atlases["gt"] = read_maps(run.root / "gt")
-    lookup = TextureSampler(geometry, {f"{name}/{k}": (m[k], k == "basecolor") for name, m in atlases.items() for k in MAPS})
-    accumulators = {name: FlickerAccumulator() for name in atlases}
-    for cam in fly_through(first.with_size(res, res), scene.target, n_frames):
-        depth = render_gbuffers(geometry, scene, cam).depth
-        frame = lookup(cam)
+    accumulators = {name: FlickerAccumulator() for name in atlas.names}
+    for cam in fly_through(atlas.first.with_size(res, res), atlas.scene.target, n_frames):
+        depth = render_gbuffers(atlas.geometry, atlas.scene, cam).depth
+        frame = atlas.lookup(cam)
         for name, acc in accumulators.items():
             acc.add({k: frame[f"{name}/{k}"] for k in MAPS}, cam, depth)
     return {name: acc.result() for name, acc in accumulators.items()}
 
 
-def atlas_metrics(run: RunDir, n_views: int = 4) -> dict:
+def atlas_metrics(atlas: AtlasScene, n_views: int = 4) -> dict:
     """Baked atlas vs GT atlas, looked up from ``n_views`` novel turntable cameras.
 
     Only pixels whose surface some generation view saw (atlas coverage) count.
     """
-    from mi_pipeline.io.scene_files import read_scene
-    from mi_pipeline.render import mitsuba_scene
-    from mi_pipeline.render.groundtruth import TextureSampler
     from mi_pipeline.render.relight import turntable
-    from mi_pipeline.render.stage import read_cameras_file
 
-    scene = read_scene(run.scene_dir)
-    first = read_cameras_file(run.cameras_path)[0]
-    geometry = mitsuba_scene.scene(scene)
-    baked, gt = read_maps(run.root / "atlas"), read_maps(run.root / "gt")
-    coverage = read_png(run.root / "atlas" / "coverage.png").astype(np.float32)
-    tex = {f"{p}{k}": (m[k], k == "basecolor") for p, m in (("b_", baked), ("g_", gt)) for k in MAPS}
-    tex["coverage"] = (coverage, False)
-    lookup = TextureSampler(geometry, tex)
+    first = atlas.first
     rows = []
-    for cam in turntable(first, scene.target, n_views, 60.0, first.width, first.height):
-        s = lookup(cam)
+    for cam in turntable(first, atlas.scene.target, n_views, 60.0, first.width, first.height):
+        s = atlas.lookup(cam)
         seen = s["coverage"] > 0.5
         if seen.sum() > 16:
-            rows.append(map_metrics({k: s[f"b_{k}"] for k in MAPS}, {k: s[f"g_{k}"] for k in MAPS}, seen))
+            rows.append(map_metrics({k: s[f"atlas/{k}"] for k in MAPS}, {k: s[f"gt/{k}"] for k in MAPS}, seen))
     return {k: {m: _mean(rows, k, m) for m in ("psnr", "ssim", "lpips")} for k in MAPS}
 
 

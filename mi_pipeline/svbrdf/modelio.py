@@ -51,7 +51,6 @@ def save_model(model: nn.Module, path: str | Path, arch: str, half: bool = False
     ``half`` stores floating-point tensors as float16 (half the size, for shipping);
     :func:`load_model` casts them back to the model's float32.
     """
-    import torch
     from safetensors.torch import save_file
 
     model = getattr(model, "module", model)  # unwrap DistributedDataParallel
