@@ -1,8 +1,10 @@
 """Benchmark: Stop-the-Pop flicker of one predictor over a fly-through of the bedroom.
 
-Renders N frames (path-traced RGB, G-buffers) of the bedroom with seeded materials,
-predicts every frame with the chosen predictor, then times :func:`mi_pipeline.evaluate.flicker.flicker`
-alone: rendering and prediction are excluded. Prints the total seconds and the breakdown
+Renders N frames (path-traced RGB, G-buffers, GT maps anti-aliased from 4 x 4 samples per
+pixel) of the bedroom with seeded materials, predicts every frame with the chosen predictor,
+then times :func:`mi_pipeline.evaluate.flicker.flicker` alone: rendering and prediction are
+excluded. ``--predictor oracle`` returns the GT maps: its scores are the measure's floor on
+a perfectly consistent sequence. Prints the total seconds and the breakdown
 (warp = Dr.Jit reprojection + masks, FLIP = the official flip_evaluator, three maps per pair)
 and the process CPU time, which the machine's load does not inflate.
 
@@ -44,7 +46,7 @@ def main() -> None:
     for i, cam in enumerate(cams):
         g = render_gbuffers(gen.geometry, scene, cam)
         rgb = lighting.tonemap(groundtruth.path_trace(gen.mi_scene, cam, args.spp, seed=i), gen.exposure)
-        gt = gt_lookup(cam)
+        gt = gt_lookup(cam, supersample=4)
         frames.append(model.predict(rgb, g.depth, camera_normals(g.normal, cam.to_world), g.mask, gt=gt))
         depths.append(g.depth)
     setup = time.perf_counter() - t0

@@ -12,27 +12,40 @@ RES, FRAMES = 96, 20
 
 
 @pytest.fixture(scope="module")
-def sequence(mi, bedroom_uv):
-    """GT maps, cameras and depths of a 20-frame fly-through of the bedroom at 96²."""
+def gt_scene(mi, bedroom_uv):
+    """The bedroom, its Mitsuba scene and a sampler of its seeded GT maps."""
     from mi_pipeline.atlas.rasterize import rasterize
     from mi_pipeline.generate.render_gen import material_functions
     from mi_pipeline.materials import assign
     from mi_pipeline.render import groundtruth, mitsuba_scene
-    from mi_pipeline.render.gbuffers import render_gbuffers
 
     scene = bedroom_uv
     assignment = assign("", list(zip(scene.part_names, scene.part_categories)), seed=0)
     atlas = groundtruth.bake_materials(rasterize(scene, 512), material_functions(scene, assignment, 0))
     mis = mitsuba_scene.scene(scene)
-    cams = fly_through(scene.first_view.with_size(RES, RES), scene.target, FRAMES)
+    return scene, mis, groundtruth.gt_sampler(mis, atlas)
+
+
+def gt_sequence(gt_scene, res: int, n_frames: int, first: int | None = None) -> dict:
+    """GT maps (anti-aliased, as a render), cameras, depths and positions of a fly-through;
+    ``first`` successive frames of it when given."""
+    from mi_pipeline.render.gbuffers import render_gbuffers
+
+    scene, mis, gt_lookup = gt_scene
+    cams = fly_through(scene.first_view.with_size(res, res), scene.target, n_frames)[:first]
     gbs = [render_gbuffers(mis, scene, c) for c in cams]
-    gt_lookup = groundtruth.gt_sampler(mis, atlas)
     return {
-        "frames": [gt_lookup(c) for c in cams],
+        "frames": [gt_lookup(c, supersample=4) for c in cams],
         "cameras": cams,
         "depths": [g.depth for g in gbs],
         "positions": [g.position for g in gbs],
     }
+
+
+@pytest.fixture(scope="module")
+def sequence(gt_scene):
+    """The GT sequence of a 20-frame fly-through of the bedroom at 96²."""
+    return gt_sequence(gt_scene, RES, FRAMES)
 
 
 def means(r: FlickerResult) -> dict[str, float]:
@@ -91,7 +104,15 @@ class TestFlicker:
             series = [s[k] for s in scores]
             assert all(a < b for a, b in zip(series, series[1:])), (k, series)
         assert scores[0]["metallic"] <= 0.005
-        assert max(scores[0].values()) <= 0.05
+        assert max(scores[0].values()) <= 0.01
+
+    def test_consistent_sequence_floor(self, gt_scene):
+        """The issue's validation: GT maps along the default path (100 frames at 256²) score
+        at most 0.005 mean FLIP on every map; 4 successive frames of it are scored here,
+        ``bench/flicker.py --predictor oracle`` scores all 100."""
+        s = gt_sequence(gt_scene, 256, 100, first=4)
+        scores = means(flicker(s["frames"], s["cameras"], s["depths"]))
+        assert max(scores.values()) <= 0.005, scores
 
     def test_masked_and_border_pixels_do_not_count(self, sequence):
         frames, cams, depths = sequence["frames"][:2], sequence["cameras"][:2], sequence["depths"][:2]
@@ -100,7 +121,7 @@ class TestFlicker:
         from mi_pipeline.reproject import reproject
 
         known = reproject(cams[1], depths[1], [(cams[0], frames[0]["metallic"][..., None], depths[0])],
-                          weighting="first").known
+                          weighting="first", interpolation="cubic").known
         outside = ~pair_mask(known, depths[1], 8)
         rng = np.random.default_rng(1)
         spoiled = {k: np.where(outside if v.ndim == 2 else outside[..., None], rng.random(v.shape), v).astype(np.float32)

@@ -167,11 +167,7 @@ class TestProjection:
         src = look_at((0.3, 0.2, 0.0), (0.0, 0.0, 5.0), width=n, height=n - 16)
         tgt = look_at((-0.4, 0.0, 0.5), (0.2, 0.1, 5.0), fov_x_deg=50.0, width=n + 8, height=n)
 
-        def wall_depth(cam: Camera) -> np.ndarray:
-            ray = cam.ray_directions_camera(cam.pixel_centers()) @ cam.to_world[:3, :3].T
-            t = (5.0 - cam.origin[2]) / ray[..., 2]
-            return (t * (ray @ cam.forward)).astype(np.float32)
-
+        wall_depth = TestProjection.wall_depth
         image = src.pixel_centers().astype(np.float32)
         res = reproject(tgt, wall_depth(tgt), [(src, image, wall_depth(src))])
         pix, _ = src.project(tgt.unproject(tgt.pixel_centers(), wall_depth(tgt)))
@@ -179,6 +175,38 @@ class TestProjection:
         assert interior.sum() > 2000
         assert res.known[interior].all()
         assert np.abs(res.image[interior] - pix[interior]).max() < 0.02
+
+    def test_cubic_is_exact_on_quadratics(self):
+        """Warped across a flat wall, a source image holding quadratics of its pixel coordinates
+        comes back exactly with Catmull-Rom interpolation; bilinear misses (x / n)**2 by
+        f (1 - f) / n**2 at fraction f, up to 1 / (4 n**2)."""
+        n = 96
+        src = look_at((0.3, 0.2, 0.0), (0.0, 0.0, 5.0), width=n, height=n - 16)
+        tgt = look_at((-0.2, 0.1, 0.3), (0.2, 0.1, 5.0), fov_x_deg=50.0, width=n + 8, height=n)
+        d_src, d_tgt = self.wall_depth(src), self.wall_depth(tgt)
+
+        def quadratics(xy: np.ndarray) -> np.ndarray:
+            x, y = xy[..., 0] / n, xy[..., 1] / n
+            return np.stack([x * x, x * y, y * y], -1).astype(np.float32)
+
+        pix, _ = src.project(tgt.unproject(tgt.pixel_centers(), d_tgt))
+        interior = np.all((pix > 2.0) & (pix < np.array([src.width, src.height]) - 2.0), axis=-1)
+        assert interior.sum() > 2000
+        errors = {}
+        for interpolation in ("bilinear", "cubic"):
+            res = reproject(tgt, d_tgt, [(src, quadratics(src.pixel_centers()), d_src)],
+                            interpolation=interpolation)
+            assert res.known[interior].all()
+            errors[interpolation] = np.abs(res.image[interior] - quadratics(pix[interior])).max()
+        assert errors["cubic"] < 2e-6
+        assert 0.2 / n**2 < errors["bilinear"] <= 0.25 / n**2 * 1.01
+
+    @staticmethod
+    def wall_depth(cam: Camera) -> np.ndarray:
+        """Camera z of the wall z = 5 for each pixel centre of ``cam``."""
+        ray = cam.ray_directions_camera(cam.pixel_centers()) @ cam.to_world[:3, :3].T
+        t = (5.0 - cam.origin[2]) / ray[..., 2]
+        return (t * (ray @ cam.forward)).astype(np.float32)
 
 
 class TestOcclusion:
@@ -220,6 +248,21 @@ class TestOcclusion:
         assert square.sum() > 200
         np.testing.assert_allclose(res.image[square], 1.0, atol=1e-5)
 
+    def test_cubic_footprint_must_be_visible(self):
+        """Cubic: a point is known only when its 4 x 4 footprint is planar, so its known set is
+        the bilinear one less a band along the occlusion edges, and no colour crosses them."""
+        src = look_at((0, 0, 0), (0, 0, 1), width=self.N, height=self.N)
+        tgt = look_at((1, 0, 0), (1, 0, 1), width=self.N, height=self.N)
+        d_src, d_tgt = self.depth(src), self.depth(tgt)
+        image = np.where(d_src[..., None] < 3.0, 1.0, 0.25).astype(np.float32)
+        bilinear = reproject(tgt, d_tgt, [(src, image, d_src)])
+        cubic = reproject(tgt, d_tgt, [(src, image, d_src)], interpolation="cubic")
+        assert not (cubic.known & ~bilinear.known).any()
+        lost = bilinear.known & ~cubic.known
+        assert 0 < lost.sum() < 0.1 * bilinear.known.sum()
+        values = cubic.image[cubic.known, 0]
+        assert np.isin(np.round(values, 5), [1.0, 0.25]).all()
+
 
 class TestKernel:
     def test_one_compiled_kernel_for_any_cameras(self, bedroom):
@@ -250,5 +293,7 @@ class TestKernel:
             reproject(cam, gb.depth, [(cam, img[:-1], gb.depth)])
         with pytest.raises(ValueError, match="weighting"):
             reproject(cam, gb.depth, [(cam, img, gb.depth)], weighting="mean")
+        with pytest.raises(ValueError, match="interpolation"):
+            reproject(cam, gb.depth, [(cam, img, gb.depth)], interpolation="lanczos")
         with pytest.raises(ValueError, match="at least one"):
             reproject(cam, gb.depth, [])

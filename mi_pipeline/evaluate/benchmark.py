@@ -74,8 +74,13 @@ def benchmark_scene(
     atlas_size: int = 1024,
     border_px: int = 8,
     progress: bool = False,
+    gt_supersample: int = 4,
 ) -> dict[str, Any]:
     """Accuracy, consistency and runtime of ``predictors`` on one scene's fly-through.
+
+    GT maps are anti-aliased like the path-traced frames, from ``gt_supersample`` x
+    ``gt_supersample`` lookups per pixel (:func:`~mi_pipeline.render.film.gaussian_film`):
+    point-sampled maps alias, and the oracle's flicker would then score that shimmer.
 
     Returns {"prompt", "render_s", "methods": {name: {"accuracy": {map: {psnr, ssim, lpips}},
     "consistency": {map: {"mean", "sum"}}, "flicker": {map: [N - 1 per-pair FLIP]},
@@ -106,7 +111,7 @@ def benchmark_scene(
         g = render_gbuffers(gen.geometry, scene, cam)
         # The same per-view seed as the render generator, so frames match its views.
         rgb = lighting.tonemap(groundtruth.path_trace(gen.mi_scene, cam, spp, seed=seed * 1000 + i), gen.exposure)
-        gt = gt_lookup(cam)
+        gt = gt_lookup(cam, gt_supersample)
         normals = camera_normals(g.normal, cam.to_world)
         render_s += time.perf_counter() - t0
         for name, model in predictors.items():

@@ -8,6 +8,13 @@ minus an image border. Unlike Stop-the-Pop's script (RAFT optical flow), nothing
 subtracted afterwards (no per-pixel minimum across methods): a score is absolute, and a
 perfectly consistent sequence scores close to 0.
 
+The warp interpolates with Catmull-Rom cubics, and a pixel counts only when the whole 4 x 4
+source footprint passes the depth test. FLIP sees differences of a few 1e-4, which
+bilinear resampling of texture detail exceeds: on the bedroom's GT maps (256², anti-aliased
+with :func:`mi_pipeline.render.film.gaussian_film`) bilinear scores about 0.011 and cubic
+0.004. Frames that are looked up at one point per pixel alias, and that aliasing is real
+shimmer which this measure reports (about 0.014 on the same GT maps).
+
 Display values: ``basecolor`` is linear and is sRGB-encoded; every other map (roughness,
 metallic) is shown as is, as gray.
 """
@@ -105,12 +112,12 @@ class FlickerAccumulator:
         prev, prev_cam, prev_depth = self._prev
         t0 = time.perf_counter()
         # All maps travel in one multi-channel warp; "first" with a single source = plain depth-tested warp.
-        warp = reproject(camera, depth, [(prev_cam, prev, prev_depth)], weighting="first")
+        warp = reproject(camera, depth, [(prev_cam, prev, prev_depth)], weighting="first", interpolation="cubic")
         mask = pair_mask(warp.known, depth, self.border_px)
         t1 = time.perf_counter()
         self.timings["warp"] += t1 - t0
         if not mask.any():
-            raise ValueError(f"flicker: frame pair {len(self.values[self.keys[0]])} shares no visible pixel inside the border")
+            raise ValueError(f"flicker: frame pair {len(self.values[self.keys[0]])} shares no visible pixel inside the border; the cameras move too far between frames (use more frames)")
         start = 0
         for k in self.keys:
             ref = display(k, frame[k])

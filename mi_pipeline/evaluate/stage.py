@@ -105,12 +105,13 @@ def load_atlas_scene(run: RunDir) -> AtlasScene:
     return AtlasScene(scene, read_cameras_file(run.cameras_path)[0], geometry, names, TextureSampler(geometry, textures))
 
 
-def atlas_flicker(atlas: AtlasScene, n_frames: int = 40, res: int = 256) -> dict[str, FlickerResult]:
+def atlas_flicker(atlas: AtlasScene, n_frames: int = 40, res: int = 256, supersample: int = 4) -> dict[str, FlickerResult]:
     """Flicker of the baked atlas re-rendered along a fly-through from the run's first view.
 
     Returns {"atlas": result} plus {"gt": result} where the run has a GT atlas: the same
     path over the GT maps, i.e. what the measurement itself scores on a consistent asset
-    (its resampling floor). Frames are ``res`` x ``res`` atlas lookups at pixel centres.
+    (its resampling floor). Frames are ``res`` x ``res`` atlas lookups, anti-aliased from
+    ``supersample`` x ``supersample`` samples per pixel (:func:`~mi_pipeline.render.film.gaussian_film`).
     """
     from mi_pipeline.camera import fly_through
     from mi_pipeline.render.gbuffers import render_gbuffers
@@ -118,7 +119,7 @@ def atlas_flicker(atlas: AtlasScene, n_frames: int = 40, res: int = 256) -> dict
     accumulators = {name: FlickerAccumulator() for name in atlas.names}
     for cam in fly_through(atlas.first.with_size(res, res), atlas.scene.target, n_frames):
         depth = render_gbuffers(atlas.geometry, atlas.scene, cam).depth
-        frame = atlas.lookup(cam)
+        frame = atlas.lookup(cam, supersample)
         for name, acc in accumulators.items():
             acc.add({k: frame[f"{name}/{k}"] for k in MAPS}, cam, depth)
     return {name: acc.result() for name, acc in accumulators.items()}

@@ -18,6 +18,7 @@ from mi_pipeline import backend
 from mi_pipeline.atlas.rasterize import TexelMap
 from mi_pipeline.camera import Camera
 from mi_pipeline.render import mitsuba_scene
+from mi_pipeline.render.film import gaussian_film
 from mi_pipeline.render.gbuffers import pixel_rays
 
 # A material: (points (N,3) world m, normals (N,3)) -> (basecolor (N,3) linear, roughness (N,), metallic (N,)).
@@ -77,13 +78,18 @@ class TextureSampler:
         self.textures = {name: (mi.load_dict(mitsuba_scene.bitmap_texture(data, srgb=srgb)), np.ndim(data) == 3)
                          for name, (data, srgb) in textures.items()}
 
-    def __call__(self, cam: Camera) -> dict[str, np.ndarray]:
-        """name -> (H, W) or (H, W, 3) float32 values at ``cam``'s pixel centres (bilinear, as the
-        renderer samples them; 0 where no surface)."""
+    def __call__(self, cam: Camera, supersample: int = 1) -> dict[str, np.ndarray]:
+        """name -> (H, W) or (H, W, 3) float32 values of ``cam``'s pixels (0 where no surface).
+
+        ``supersample`` 1: the textures (bilinear, as the renderer samples them) at the pixel
+        centres. s > 1: s x s sub-pixel lookups per pixel through :func:`~mi_pipeline.render.film.gaussian_film`,
+        anti-aliased like a render, for sequences that must not shimmer.
+        """
         mi = backend.mitsuba()
         import drjit as dr
 
-        ray, _ = pixel_rays(cam)
+        view = cam if supersample == 1 else cam.with_size(supersample * cam.width, supersample * cam.height)
+        ray, _ = pixel_rays(view)
         si = self.mi_scene.ray_intersect(ray, mi.RayFlags.Minimal | mi.RayFlags.UV, True)
         valid = si.is_valid()
         out = {}
@@ -91,8 +97,9 @@ class TextureSampler:
             val = dr.select(valid, tex.eval(si, valid) if color else tex.eval_1(si, valid), 0.0)
             dr.eval(val)
             a = np.asarray(val)
-            shape = (cam.height, cam.width, 3) if color else (cam.height, cam.width)
-            out[name] = (a.T if color else a).reshape(shape).astype(np.float32)
+            shape = (view.height, view.width, 3) if color else (view.height, view.width)
+            a = (a.T if color else a).reshape(shape).astype(np.float32)
+            out[name] = a if supersample == 1 else gaussian_film(a, supersample)
         return out
 
 

@@ -12,6 +12,15 @@ inside its image, in front of it, and the source sees it:
   leaks across a depth edge. The point is visible when the passing neighbours hold at
   least half of the bilinear weight: that puts the occlusion edge half-way between the
   source's pixel centres, the best estimate from sampled depth.
+- **Cubic interpolation (optional).** ``interpolation="cubic"`` blends the 4 x 4 source
+  pixels around the point with Catmull-Rom weights (Keys, a = -0.5: interpolating, exact
+  on quadratics, where bilinear is exact only on linear images). Visibility is the
+  bilinear depth test's, and the footprint must be planar: on a plane 1 / z is affine in
+  pixel coordinates, so its second differences along every row and column of the taps
+  stay within ``depth_tol`` of 1 / z. Where a depth edge crosses the footprint they do
+  not, and the point is unknown: a kernel with negative lobes cannot be renormalised over
+  part of its taps, and a relative depth test on taps 2 pixels away would also reject
+  planes seen at grazing angles.
 - **Ray test (optional).** With ``mi_scene``, visibility is decided exactly instead by
   ``mi_scene.ray_test`` from the point towards the source camera; the per-neighbour
   depth test then only selects the colours (at least one neighbour must pass).
@@ -29,7 +38,7 @@ Two Dr.Jit kernels run per call: one packs every source's colour and depth into 
 packets (one packet gather per neighbour instead of C + 1 scalar gathers), then one fused
 kernel does all the per-pixel work for all sources. Camera parameters and image sizes
 enter the kernels as gathered inputs, not literals, so they are compiled once per (number
-of sources, channels, weighting, ray test) and reused for any cameras and sizes.
+of sources, channels, weighting, interpolation, ray test) and reused for any cameras and sizes.
 """
 
 from __future__ import annotations
@@ -45,6 +54,7 @@ from mi_pipeline.camera import Camera
 _ANGLE_SQUARINGS = 3  # the angle weight is raised to 2 ** 3 by repeated squaring in the kernel
 ANGLE_POWER = 2**_ANGLE_SQUARINGS
 WEIGHTINGS = ("angle", "first")
+INTERPOLATIONS = ("bilinear", "cubic")
 # Ray test: origin offset and shortened reach, as fractions of the point-camera distance.
 _RAY_EPS = 1e-3
 
@@ -99,10 +109,13 @@ def _camera(mi: Any, dr: Any, params: Any, k: int) -> dict[str, Any]:
     }
 
 
-def check_inputs(target_cam: Camera, target_depth: np.ndarray, sources: Sequence[Source], weighting: str) -> int:
-    """Validate the arguments of :func:`reproject` (shapes, weighting); returns the channel count C."""
+def check_inputs(target_cam: Camera, target_depth: np.ndarray, sources: Sequence[Source], weighting: str,
+                 interpolation: str = "bilinear") -> int:
+    """Validate the arguments of :func:`reproject` (shapes, weighting, interpolation); returns the channel count C."""
     if weighting not in WEIGHTINGS:
         raise ValueError(f"weighting must be one of {WEIGHTINGS}, got {weighting!r}")
+    if interpolation not in INTERPOLATIONS:
+        raise ValueError(f"interpolation must be one of {INTERPOLATIONS}, got {interpolation!r}")
     if np.shape(target_depth) != (target_cam.height, target_cam.width):
         raise ValueError(f"target depth must be (H, W) = {(target_cam.height, target_cam.width)}, got {np.shape(target_depth)}")
     if not sources:
@@ -139,12 +152,21 @@ def _pack(mi: Any, dr: Any, image: np.ndarray, depth: np.ndarray, channels: int)
     return dr.select(ch < channels, colour, dr.gather(mi.Float, dep, pixel, ch == channels))
 
 
+def _catmull_rom(f: Any) -> tuple[Any, Any, Any, Any]:
+    """Weights of the taps at offsets -1, 0, 1, 2 from ``floor`` for fraction ``f`` in [0, 1) (they sum to 1)."""
+    f2 = f * f
+    f3 = f2 * f
+    return (0.5 * (2.0 * f2 - f3 - f), 0.5 * (3.0 * f3 - 5.0 * f2 + 2.0),
+            0.5 * (4.0 * f2 - 3.0 * f3 + f), 0.5 * (f3 - f2))
+
+
 def _sample_source(mi: Any, dr: Any, p: Any, cam: dict[str, Any], packed: Any, channels: int,
-                   tol: Any, covered: Any) -> tuple[Any, list[Any], Any, Any]:
+                   tol: Any, covered: Any, interpolation: str) -> tuple[Any, list[Any], Any]:
     """Project points ``p`` into one source and sample it (Dr.Jit, traced into the kernel).
 
-    Returns the depth-test visibility mask, the C renormalised colour channels, the
-    bilinear weight of the passing neighbours and the inside-the-image mask.
+    Returns the visibility mask, the C colour channels and the mask of points whose colour
+    is defined (inside the image with some passing bilinear neighbour, and for cubic a
+    planar footprint).
     """
     # World -> source camera space -> continuous pixel coordinates (Camera.project).
     q = cam["to_cam"] @ (p - cam["origin"])
@@ -153,30 +175,54 @@ def _sample_source(mi: Any, dr: Any, p: Any, cam: dict[str, Any], packed: Any, c
     u = cam["cx"] - cam["f"] * q.x * inv_z
     v = cam["cy"] - cam["f"] * q.y * inv_z
     inside = covered & (z > 0) & (u >= 0) & (u < cam["w"]) & (v >= 0) & (v < cam["h"])
-    # Bilinear footprint: the 4 pixel centres around (u, v), clamped to the image.
+    # Interpolation footprint: the pixel centres around (u, v), clamped to the image.
     x, y = u - 0.5, v - 0.5
     x0, y0 = dr.floor(x), dr.floor(y)
     fx, fy = x - x0, y - y0
-    # Inside points have x0 in [-1, W - 1]: clamping the outer side of each neighbour
-    # suffices (edge extension); gathers are masked by ``inside`` for the rest.
-    xs = (mi.Int32(dr.maximum(x0, 0.0)), mi.Int32(dr.minimum(x0 + 1.0, cam["w"] - 1.0)))
-    ys = (mi.Int32(dr.maximum(y0, 0.0)), mi.Int32(dr.minimum(y0 + 1.0, cam["h"] - 1.0)))
-    wx, wy = (1.0 - fx, fx), (1.0 - fy, fy)
+    cubic = interpolation == "cubic"
+    offsets = (-1, 0, 1, 2) if cubic else (0, 1)
+    # Edge extension: taps outside the image repeat its outermost pixels; gathers are
+    # masked by ``inside`` for the rest.
+    xs = [mi.Int32(dr.clip(x0 + o, 0.0, cam["w"] - 1.0)) for o in offsets]
+    ys = [mi.Int32(dr.clip(y0 + o, 0.0, cam["h"] - 1.0)) for o in offsets]
+    bx, by = (1.0 - fx, fx), (1.0 - fy, fy)
+    cx, cy = (_catmull_rom(fx), _catmull_rom(fy)) if cubic else (None, None)
     n_packets = _packets(channels)
     wsum = mi.Float(0.0)
     acc = [mi.Float(0.0) for _ in range(channels)]
-    for j in range(2):
-        for i in range(2):
+    cub = [mi.Float(0.0) for _ in range(channels)]
+    inv_depth = [[None] * len(offsets) for _ in offsets]
+    surface = mi.Bool(True)
+    for j, oy in enumerate(offsets):
+        for i, ox in enumerate(offsets):
             idx = mi.UInt32(ys[j] * cam["wi"] + xs[i]) * n_packets
             # The neighbour's [colour, depth, pad] as packet gathers (Vector4f is just 4 floats here).
             texel = [x for k in range(n_packets) for x in dr.gather(mi.Vector4f, packed, idx + k, inside)]
-            # Per-neighbour depth test; failing neighbours drop out of the bilinear blend.
-            w = dr.select(dr.abs(z - texel[channels]) <= tol * z, wx[i] * wy[j], 0.0)
-            wsum = wsum + w
-            for c in range(channels):
-                acc[c] = dr.fma(w, texel[c], acc[c])
+            depth = texel[channels]
+            if cubic:
+                inv_depth[j][i] = dr.rcp(depth)
+                surface = surface & (depth > 0)
+                for c in range(channels):
+                    cub[c] = dr.fma(cx[i] * cy[j], texel[c], cub[c])
+            if ox in (0, 1) and oy in (0, 1):
+                # Bilinear neighbour with its depth test; failing ones drop out of the blend.
+                w = dr.select(dr.abs(z - depth) <= tol * z, bx[ox] * by[oy], 0.0)
+                wsum = wsum + w
+                for c in range(channels):
+                    acc[c] = dr.fma(w, texel[c], acc[c])
+    visible = inside & (wsum >= 0.5)
+    if cubic:
+        # On a plane 1 / z is affine in pixel coordinates: its second differences along every
+        # row and column of the footprint stay small unless a depth edge crosses it.
+        planar = surface
+        for a in range(4):
+            for b in (1, 2):
+                for q0, q1, q2 in ((inv_depth[a][b - 1], inv_depth[a][b], inv_depth[a][b + 1]),
+                                   (inv_depth[b - 1][a], inv_depth[b][a], inv_depth[b + 1][a])):
+                    planar = planar & (dr.abs(q0 - 2.0 * q1 + q2) <= tol * q1)
+        return visible & planar, cub, inside & planar & (wsum > 0)
     inv = dr.select(wsum > 0, dr.rcp(wsum), 0.0)
-    return inside & (wsum >= 0.5), [a * inv for a in acc], wsum, inside
+    return visible, [a * inv for a in acc], inside & (wsum > 0)
 
 
 def reproject(
@@ -186,6 +232,7 @@ def reproject(
     depth_tol: float = 0.02,
     weighting: str = "angle",
     mi_scene: Any | None = None,
+    interpolation: str = "bilinear",
 ) -> ReprojectResult:
     """Warp source views into ``target_cam`` (backward warp, depth-tested, linear blend).
 
@@ -198,10 +245,11 @@ def reproject(
         depth_tol: relative depth tolerance of the visibility test (fraction of z).
         weighting: ``"angle"`` or ``"first"`` (see the module docstring).
         mi_scene: optional Mitsuba scene; when given, visibility is an exact ray test.
+        interpolation: ``"bilinear"`` or ``"cubic"`` (see the module docstring).
     Returns:
         :class:`ReprojectResult` with (H, W, C) image, (H, W) known, (S, H, W) weights.
     """
-    channels = check_inputs(target_cam, target_depth, sources, weighting)
+    channels = check_inputs(target_cam, target_depth, sources, weighting, interpolation)
     mi = backend.mitsuba()
     import drjit as dr
 
@@ -233,7 +281,7 @@ def reproject(
     dr.eval(packed)
     for k, source in enumerate(packed, start=1):
         sc = _camera(mi, dr, params, k)
-        valid, colour, wsum, inside = _sample_source(mi, dr, p, sc, source, channels, tol, covered)
+        valid, colour, defined = _sample_source(mi, dr, p, sc, source, channels, tol, covered, interpolation)
         to_src = sc["origin"] - p
         inv_dist = dr.rsqrt(dr.squared_norm(to_src))
         dir_s = to_src * inv_dist
@@ -241,8 +289,7 @@ def reproject(
             # Exact visibility: shadow ray from the point (offset off its surface) to the source.
             dist = dr.rcp(inv_dist)
             ray = mi.Ray3f(p + dir_s * (_RAY_EPS * dist), dir_s, dist * (1.0 - 2.0 * _RAY_EPS))
-            valid = inside & (wsum > 0)
-            valid = valid & ~mi_scene.ray_test(ray, valid)
+            valid = defined & ~mi_scene.ray_test(ray, defined)
         if weighting == "angle":
             # cos of the angle between the target's ray and the source's ray (-dir_s) at the point.
             t = 0.5 - 0.5 * dr.dot(ray_t, dir_s)
