@@ -92,11 +92,14 @@ class TextureSampler:
         ray, _ = pixel_rays(view)
         si = self.mi_scene.ray_intersect(ray, mi.RayFlags.Minimal | mi.RayFlags.UV, True)
         valid = si.is_valid()
+        values = {name: dr.select(valid, tex.eval(si, valid) if color else tex.eval_1(si, valid), 0.0)
+                  for name, (tex, color) in self.textures.items()}
+        # One kernel for all textures: evaluated one by one, each would trace the rays again.
+        dr.eval(values)
         out = {}
-        for name, (tex, color) in self.textures.items():
-            val = dr.select(valid, tex.eval(si, valid) if color else tex.eval_1(si, valid), 0.0)
-            dr.eval(val)
+        for name, val in values.items():
             a = np.asarray(val)
+            color = a.ndim == 2
             shape = (view.height, view.width, 3) if color else (view.height, view.width)
             a = (a.T if color else a).reshape(shape).astype(np.float32)
             out[name] = a if supersample == 1 else gaussian_film(a, supersample)
