@@ -1,7 +1,7 @@
 """Benchmark: Stop-the-Pop flicker of one predictor over a fly-through of the bedroom.
 
 Renders N frames (path-traced RGB, G-buffers, GT maps anti-aliased from 4 x 4 samples per
-pixel) of the bedroom with seeded materials, predicts every frame with the chosen predictor,
+pixel by default) of the bedroom with seeded materials, predicts every frame with the chosen predictor,
 then times :func:`mi_pipeline.evaluate.flicker.flicker` alone: rendering and prediction are
 excluded. ``--predictor oracle`` returns the GT maps: its scores are the measure's floor on
 a perfectly consistent sequence. Prints the total seconds and the breakdown
@@ -9,6 +9,7 @@ a perfectly consistent sequence. Prints the total seconds and the breakdown
 and the process CPU time, which the machine's load does not inflate.
 
     PYTHONPATH=. python bench/flicker.py [--frames 100] [--res 256] [--predictor baseline]
+        [--gt-supersample 4] [--interpolation cubic]
 """
 
 from __future__ import annotations
@@ -34,6 +35,8 @@ def main() -> None:
     ap.add_argument("--res", type=int, default=256)
     ap.add_argument("--predictor", default="baseline")
     ap.add_argument("--spp", type=int, default=4, help="RGB samples per pixel (setup only, not timed)")
+    ap.add_argument("--gt-supersample", type=int, default=4, help="GT lookups per pixel and axis (1 = point-sampled)")
+    ap.add_argument("--interpolation", default="cubic", choices=("cubic", "bilinear"), help="the warp's")
     args = ap.parse_args()
 
     t0 = time.perf_counter()
@@ -46,17 +49,18 @@ def main() -> None:
     for i, cam in enumerate(cams):
         g = render_gbuffers(gen.geometry, scene, cam)
         rgb = lighting.tonemap(groundtruth.path_trace(gen.mi_scene, cam, args.spp, seed=i), gen.exposure)
-        gt = gt_lookup(cam, supersample=4)
+        gt = gt_lookup(cam, args.gt_supersample)
         frames.append(model.predict(rgb, g.depth, camera_normals(g.normal, cam.to_world), g.mask, gt=gt))
         depths.append(g.depth)
     setup = time.perf_counter() - t0
 
     t0, c0 = time.perf_counter(), time.process_time()
-    result = flicker(frames, cams, depths)
+    result = flicker(frames, cams, depths, interpolation=args.interpolation)
     total, cpu = time.perf_counter() - t0, time.process_time() - c0
     w, f = result.timings["warp"], result.timings["flip"]
     load = os.getloadavg()[0]
-    print(f"flicker of {args.frames} frames at {args.res}² ({args.predictor}; setup {setup:.1f} s not timed; "
+    print(f"flicker of {args.frames} frames at {args.res}² ({args.predictor}, GT {args.gt_supersample}² samples per pixel, "
+          f"{args.interpolation} warp; setup {setup:.1f} s not timed; "
           f"load average {load:.1f} on {os.cpu_count()} cores)")
     print(f"  total {total:.2f} s wall ({cpu:.2f} s CPU, all threads)  = warp {w:.2f} s + FLIP {f:.2f} s + other {total - w - f:.2f} s")
     print(f"  per pair: warp {1e3 * w / (args.frames - 1):.1f} ms, FLIP {1e3 * f / (3 * (args.frames - 1)):.1f} ms per map")

@@ -113,6 +113,10 @@ class TestFlicker:
         s = gt_sequence(gt_scene, 256, 100, first=4)
         scores = means(flicker(s["frames"], s["cameras"], s["depths"]))
         assert max(scores.values()) <= 0.005, scores
+        # Bilinear resampling of the same frames misses by far more than FLIP tolerates.
+        bilinear = means(flicker(s["frames"], s["cameras"], s["depths"], interpolation="bilinear"))
+        for k in ("basecolor", "roughness"):
+            assert bilinear[k] > 2.0 * scores[k], (k, bilinear[k], scores[k])
 
     def test_masked_and_border_pixels_do_not_count(self, sequence):
         frames, cams, depths = sequence["frames"][:2], sequence["cameras"][:2], sequence["depths"][:2]

@@ -8,12 +8,15 @@ minus an image border. Unlike Stop-the-Pop's script (RAFT optical flow), nothing
 subtracted afterwards (no per-pixel minimum across methods): a score is absolute, and a
 perfectly consistent sequence scores close to 0.
 
-The warp interpolates with Catmull-Rom cubics, and a pixel counts only when the whole 4 x 4
-source footprint passes the depth test. FLIP sees differences of a few 1e-4, which
-bilinear resampling of texture detail exceeds: on the bedroom's GT maps (256², anti-aliased
-with :func:`mi_pipeline.render.film.gaussian_film`) bilinear scores about 0.011 and cubic
-0.004. Frames that are looked up at one point per pixel alias, and that aliasing is real
-shimmer which this measure reports (about 0.014 on the same GT maps).
+The warp interpolates with Catmull-Rom cubics and drops pixels whose 4 x 4 source footprint
+crosses a depth edge (``interpolation="cubic"`` of the reprojection). FLIP sees differences
+of a few 1e-4, which bilinear resampling of texture detail exceeds. On the bedroom's GT maps
+(100 frames at 256²; ``bench/flicker.py --predictor oracle``), mean FLIP of basecolor / roughness:
+
+- anti-aliased frames (:func:`mi_pipeline.render.film.gaussian_film` of 4 x 4 samples per
+  pixel): cubic 0.0039 / 0.0041, bilinear 0.0125 / 0.0114 (``--interpolation bilinear``);
+- frames looked up at one point per pixel (``--gt-supersample 1``): cubic 0.0179 / 0.0223.
+  Their aliasing moves with the camera: it is real shimmer, and this measure reports it.
 
 Display values: ``basecolor`` is linear and is sRGB-encoded; every other map (roughness,
 metallic) is shown as is, as gray.
@@ -81,10 +84,11 @@ class FlickerAccumulator:
     Args:
         border_px: image border (pixels on each side of frame t + 1) left out of every pair.
         ppd: FLIP's pixels per degree.
+        interpolation: the warp's, ``"cubic"`` or ``"bilinear"`` (for comparison only).
     """
 
-    def __init__(self, border_px: int = 8, ppd: float = 67.0) -> None:
-        self.border_px, self.ppd = int(border_px), float(ppd)
+    def __init__(self, border_px: int = 8, ppd: float = 67.0, interpolation: str = "cubic") -> None:
+        self.border_px, self.ppd, self.interpolation = int(border_px), float(ppd), interpolation
         self.keys: list[str] = []
         self.values: dict[str, list[float]] = {}
         self.timings = {"warp": 0.0, "flip": 0.0}
@@ -112,7 +116,8 @@ class FlickerAccumulator:
         prev, prev_cam, prev_depth = self._prev
         t0 = time.perf_counter()
         # All maps travel in one multi-channel warp; "first" with a single source = plain depth-tested warp.
-        warp = reproject(camera, depth, [(prev_cam, prev, prev_depth)], weighting="first", interpolation="cubic")
+        warp = reproject(camera, depth, [(prev_cam, prev, prev_depth)], weighting="first",
+                         interpolation=self.interpolation)
         mask = pair_mask(warp.known, depth, self.border_px)
         t1 = time.perf_counter()
         self.timings["warp"] += t1 - t0
@@ -148,6 +153,7 @@ def flicker(
     depths: Sequence[np.ndarray],
     border_px: int = 8,
     ppd: float = 67.0,
+    interpolation: str = "cubic",
 ) -> FlickerResult:
     """Flicker of ``frames`` along a camera path (Stop-the-Pop, exact warping).
 
@@ -158,6 +164,7 @@ def flicker(
         depths: N (H, W) camera-space z in meters, 0 = no surface.
         border_px: image border (pixels on each side of frame t + 1) left out of every pair.
         ppd: FLIP's pixels per degree.
+        interpolation: the warp's, ``"cubic"`` or ``"bilinear"`` (for comparison only).
     Returns:
         :class:`FlickerResult` with N - 1 values per map.
     Raises:
@@ -166,7 +173,7 @@ def flicker(
     n = len(frames)
     if n < 2 or len(cameras) != n or len(depths) != n:
         raise ValueError(f"flicker needs >= 2 frames with one camera and depth each, got {n}, {len(cameras)}, {len(depths)}")
-    acc = FlickerAccumulator(border_px, ppd)
+    acc = FlickerAccumulator(border_px, ppd, interpolation)
     for frame, cam, depth in zip(frames, cameras, depths):
         acc.add(frame, cam, depth)
     return acc.result()
