@@ -189,8 +189,7 @@ def _sample_source(mi: Any, dr: Any, p: Any, cam: dict[str, Any], packed: Any, c
     cx, cy = (_catmull_rom(fx), _catmull_rom(fy)) if cubic else (None, None)
     n_packets = _packets(channels)
     wsum = mi.Float(0.0)
-    acc = [mi.Float(0.0) for _ in range(channels)]
-    cub = [mi.Float(0.0) for _ in range(channels)]
+    acc = [mi.Float(0.0) for _ in range(channels)]  # bilinear colour, or the cubic one
     inv_depth = [[None] * len(offsets) for _ in offsets]
     surface = mi.Bool(True)
     for j, oy in enumerate(offsets):
@@ -203,13 +202,15 @@ def _sample_source(mi: Any, dr: Any, p: Any, cam: dict[str, Any], packed: Any, c
                 inv_depth[j][i] = dr.rcp(depth)
                 surface = surface & (depth > 0)
                 for c in range(channels):
-                    cub[c] = dr.fma(cx[i] * cy[j], texel[c], cub[c])
+                    acc[c] = dr.fma(cx[i] * cy[j], texel[c], acc[c])
             if ox in (0, 1) and oy in (0, 1):
-                # Bilinear neighbour with its depth test; failing ones drop out of the blend.
+                # Bilinear neighbour with its depth test (visibility for both interpolations);
+                # failing ones drop out of the bilinear blend.
                 w = dr.select(dr.abs(z - depth) <= tol * z, bx[ox] * by[oy], 0.0)
                 wsum = wsum + w
-                for c in range(channels):
-                    acc[c] = dr.fma(w, texel[c], acc[c])
+                if not cubic:
+                    for c in range(channels):
+                        acc[c] = dr.fma(w, texel[c], acc[c])
     visible = inside & (wsum >= 0.5)
     if cubic:
         # On a plane 1 / z is affine in pixel coordinates: its second differences along every
@@ -220,7 +221,7 @@ def _sample_source(mi: Any, dr: Any, p: Any, cam: dict[str, Any], packed: Any, c
                 for q0, q1, q2 in ((inv_depth[a][b - 1], inv_depth[a][b], inv_depth[a][b + 1]),
                                    (inv_depth[b - 1][a], inv_depth[b][a], inv_depth[b + 1][a])):
                     planar = planar & (dr.abs(q0 - 2.0 * q1 + q2) <= tol * q1)
-        return visible & planar, cub, inside & planar & (wsum > 0)
+        return visible & planar, acc, inside & planar & (wsum > 0)
     inv = dr.select(wsum > 0, dr.rcp(wsum), 0.0)
     return visible, [a * inv for a in acc], inside & (wsum > 0)
 
