@@ -108,6 +108,21 @@ class TestSolidTexture:
         assert agree >= 0.995
         assert psnr(res.image, bedroom["images"][1], res.known) >= 40.0
 
+    @pytest.mark.parametrize("ray_test", [False, True])
+    def test_cubic(self, bedroom, ray_test):
+        """Cubic keeps what bilinear sees except bands at depth edges, and its colours match
+        view 01's own rendering of the smooth solid texture at least as well."""
+        (ca, cb), (ga, gb) = bedroom["cams"][:2], bedroom["gbs"][:2]
+        source = [(ca, bedroom["images"][0], ga.depth)]
+        mi_scene = bedroom["mi_scene"] if ray_test else None
+        bilinear = reproject(cb, gb.depth, source, mi_scene=mi_scene)
+        cubic = reproject(cb, gb.depth, source, mi_scene=mi_scene, interpolation="cubic")
+        assert not (cubic.known & ~bilinear.known).any()
+        assert cubic.known.sum() > 0.85 * bilinear.known.sum()
+        both = cubic.known
+        truth = bedroom["images"][1]
+        assert psnr(cubic.image, truth, both) >= max(50.0, psnr(bilinear.image, truth, both))
+
     def test_four_sources(self, bedroom):
         cams, gbs, imgs = bedroom["cams"], bedroom["gbs"], bedroom["images"]
         for weighting in ("angle", "first"):
