@@ -132,8 +132,10 @@ def _demo(args: argparse.Namespace) -> None:
     predictor = "unet-rgb" if default_weights_path("unet-rgb").is_file() else "baseline"
     if predictor == "baseline":
         print("demo: no trained unet-rgb weights shipped; predicting with the baseline")
+    # Shorter than a full run's turntable and flicker fly-through, so the demo takes minutes.
     cfg = RunConfig(prompt=DEMO_PROMPT, predictor=predictor, res=320, spp=32, atlas_size=1024,
-                    relight=dataclasses.replace(RelightConfig(), frames=12, env_frames=6, width=256, height=256))
+                    relight=dataclasses.replace(RelightConfig(), frames=12, env_frames=6, width=256, height=256),
+                    flicker_frames=40)
     run = run_all("bedroom", args.out, cfg)
     print(f"glb:       {run.root / 'export' / 'scene.glb'}")
     print(f"turntable: {run.root / 'relit' / 'turntable_light.mp4'}")
@@ -202,7 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = sub.add_parser("evaluate", help="accuracy against GT, relit error, report.html")
     ev.add_argument("run")
-    ev.add_argument("--flicker-frames", type=int, default=40, help="fly-through frames of the atlas flicker")
+    ev.add_argument("--flicker-frames", type=int, default=100, help="fly-through frames of the atlas flicker")
     ev.add_argument("--flicker-res", type=int, default=256, help="their size in pixels (square)")
     ev.set_defaults(fn=_evaluate)
 

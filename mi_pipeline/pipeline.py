@@ -42,7 +42,7 @@ class RunConfig:
     image_prompt: str | None = None
     weights: str | None = None
     relight: RelightConfig = field(default_factory=RelightConfig)
-    flicker_frames: int = 40
+    flicker_frames: int = 100
     flicker_res: int = 256
 
 

@@ -25,7 +25,7 @@ def _mean(rows: list[dict], key: str, metric: str) -> float | None:
     return float(np.mean(vals)) if vals else None
 
 
-def run_evaluate(run_root: str | Path, flicker_frames: int = 40, flicker_res: int = 256) -> dict:
+def run_evaluate(run_root: str | Path, flicker_frames: int = 100, flicker_res: int = 256) -> dict:
     """Compute and write RUN/metrics.json (and RUN/flicker.png once the atlas exists); returns it.
 
     Needs the predict stage and GT buffers. ``flicker_frames`` / ``flicker_res``: the
@@ -105,7 +105,7 @@ def load_atlas_scene(run: RunDir) -> AtlasScene:
     return AtlasScene(scene, read_cameras_file(run.cameras_path)[0], geometry, names, TextureSampler(geometry, textures))
 
 
-def atlas_flicker(atlas: AtlasScene, n_frames: int = 40, res: int = 256, supersample: int = 4) -> dict[str, FlickerResult]:
+def atlas_flicker(atlas: AtlasScene, n_frames: int = 100, res: int = 256, supersample: int = 4) -> dict[str, FlickerResult]:
     """Flicker of the baked atlas re-rendered along a fly-through from the run's first view.
 
     Returns {"atlas": result} plus {"gt": result} where the run has a GT atlas: the same
