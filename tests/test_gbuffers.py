@@ -115,6 +115,9 @@ def test_constant_material_gt_equals_material(mi, box_room):
     for c in (cam, other, cam):
         fresh, reused = groundtruth.gt_buffers(mis, c, atlas), sampler(c)
         assert all(np.array_equal(fresh[k], reused[k]) for k in fresh)
+    # Asking for some textures gives exactly those, with the same values.
+    some = sampler(other, names=["roughness"])
+    assert list(some) == ["roughness"] and np.array_equal(some["roughness"], sampler(other)["roughness"])
 
 
 def test_path_trace_is_deterministic_and_lit(mi, box_room):

@@ -117,9 +117,10 @@ def atlas_flicker(atlas: AtlasScene, n_frames: int = 100, res: int = 256, supers
     from mi_pipeline.render.gbuffers import render_gbuffers
 
     accumulators = {name: FlickerAccumulator() for name in atlas.names}
+    maps = [f"{name}/{k}" for name in atlas.names for k in MAPS]
     for cam in fly_through(atlas.first.with_size(res, res), atlas.scene.target, n_frames):
         depth = render_gbuffers(atlas.geometry, atlas.scene, cam).depth
-        frame = atlas.lookup(cam, supersample)
+        frame = atlas.lookup(cam, supersample, maps)
         for name, acc in accumulators.items():
             acc.add({k: frame[f"{name}/{k}"] for k in MAPS}, cam, depth)
     return {name: acc.result() for name, acc in accumulators.items()}

@@ -8,7 +8,7 @@ atlas-textured scene with Mitsuba.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -78,37 +78,33 @@ class TextureSampler:
         self.textures = {name: (mi.load_dict(mitsuba_scene.bitmap_texture(data, srgb=srgb)), np.ndim(data) == 3)
                          for name, (data, srgb) in textures.items()}
 
-    def __call__(self, cam: Camera, supersample: int = 1) -> dict[str, np.ndarray]:
+    def __call__(self, cam: Camera, supersample: int = 1, names: Sequence[str] | None = None) -> dict[str, np.ndarray]:
         """name -> (H, W) or (H, W, 3) float32 values of ``cam``'s pixels (0 where no surface).
 
         ``supersample`` 1: the textures (bilinear, as the renderer samples them) at the pixel
         centres. s > 1: s x s sub-pixel lookups per pixel through :func:`~mi_pipeline.render.film.gaussian_film`,
-        anti-aliased like a render, for sequences that must not shimmer.
+        anti-aliased like a render, for sequences that must not shimmer. ``names``: only
+        these textures (default: all).
         """
         mi = backend.mitsuba()
         import drjit as dr
 
+        chosen = {n: self.textures[n] for n in (self.textures if names is None else names)}
         view = cam if supersample == 1 else cam.with_size(supersample * cam.width, supersample * cam.height)
         ray, _ = pixel_rays(view)
         si = self.mi_scene.ray_intersect(ray, mi.RayFlags.Minimal | mi.RayFlags.UV, True)
         valid = si.is_valid()
         values = {name: dr.select(valid, tex.eval(si, valid) if color else tex.eval_1(si, valid), 0.0)
-                  for name, (tex, color) in self.textures.items()}
+                  for name, (tex, color) in chosen.items()}
         # One kernel for all textures: evaluated one by one, each would trace the rays again.
         dr.eval(values)
         out = {}
-        for name, val in values.items():
-            a = np.asarray(val)
-            color = a.ndim == 2
+        for name, (_, color) in chosen.items():
+            a = np.asarray(values[name])
             shape = (view.height, view.width, 3) if color else (view.height, view.width)
             a = (a.T if color else a).reshape(shape).astype(np.float32)
             out[name] = a if supersample == 1 else gaussian_film(a, supersample)
         return out
-
-
-def sample_textures(mi_scene: Any, cam: Camera, textures: dict[str, tuple[np.ndarray, bool]]) -> dict[str, np.ndarray]:
-    """Look up atlas textures at every pixel centre of ``cam`` (one view; see :class:`TextureSampler`)."""
-    return TextureSampler(mi_scene, textures)(cam)
 
 
 def gt_sampler(mi_scene: Any, atlas: MaterialAtlas) -> TextureSampler:
