@@ -14,7 +14,7 @@ import time
 import numpy as np
 
 from mi_pipeline import backend
-from mi_pipeline.atlas.bake import BakeConfig, bake, texel_area
+from mi_pipeline.atlas.bake import BlendConfig, bake, texel_area
 from mi_pipeline.atlas.gutter import push_pull
 from mi_pipeline.atlas.rasterize import rasterize
 from mi_pipeline.camera import _orbit, paper_schedule
@@ -67,9 +67,9 @@ def main() -> None:
     held_g, held_gt = render_gbuffers(mis, sc, held), groundtruth.gt_buffers(mis, held, gt)
     plain = mitsuba_scene.scene(sc)
     area = texel_area(sc, texels)
-    bake(texels, views[:1], BakeConfig(), area)  # JIT warm-up
+    bake(texels, views[:1], BlendConfig(), area)  # JIT warm-up
     t = time.perf_counter()
-    res = bake(texels, views, BakeConfig(), area)
+    res = bake(texels, views, BlendConfig(), area)
     t_bake = time.perf_counter() - t
     rows = [("drjit", t_bake, psnr(plain, held, held_g, held_gt, res.maps, res.coverage))]
     if not args.no_meshlab and importlib.util.find_spec("pymeshlab") is not None:

@@ -25,7 +25,7 @@ from mi_pipeline.render import groundtruth, lighting
 from mi_pipeline.render.gbuffers import render_gbuffers
 from mi_pipeline.scene.procedural import SCENES
 from mi_pipeline.scene.unwrap import unwrap
-from mi_pipeline.svbrdf.predictors import get_predictor
+from mi_pipeline.svbrdf.predictors import ViewInput, get_predictor
 from mi_pipeline.svbrdf.stage import camera_normals
 
 
@@ -50,7 +50,7 @@ def main() -> None:
         g = render_gbuffers(gen.geometry, scene, cam)
         rgb = lighting.tonemap(groundtruth.path_trace(gen.mi_scene, cam, args.spp, seed=i), gen.exposure)
         gt = gt_lookup(cam, args.gt_supersample)
-        frames.append(model.predict(rgb, g.depth, camera_normals(g.normal, cam.to_world), g.mask, gt=gt))
+        frames.append(model.predict(ViewInput(rgb, g.depth, camera_normals(g.normal, cam.to_world), g.mask, gt)))
         depths.append(g.depth)
     setup = time.perf_counter() - t0
 

@@ -13,16 +13,20 @@ import torch
 
 from timing import timed
 
+from mi_pipeline.registry import PREDICTORS
 from mi_pipeline.svbrdf.modelio import build_model
-from mi_pipeline.svbrdf.predictors import get_predictor
+from mi_pipeline.svbrdf.predictors import ViewInput, get_predictor
 from mi_pipeline.svbrdf.unet import count_parameters
 
 
-def view(res: int, seed: int = 0) -> dict:
+def view(res: int, seed: int = 0) -> ViewInput:
+    """A random (res, res) view with GT maps, so that every predictor can run on it."""
     rng = np.random.default_rng(seed)
     n = rng.normal(size=(res, res, 3)).astype(np.float32)
-    return {"rgb": rng.uniform(size=(res, res, 3)).astype(np.float32), "depth": rng.uniform(1, 5, (res, res)).astype(np.float32),
-            "normals": n / np.linalg.norm(n, axis=-1, keepdims=True), "mask": np.ones((res, res), bool)}
+    rgb = rng.uniform(size=(res, res, 3)).astype(np.float32)
+    depth = rng.uniform(1, 5, (res, res)).astype(np.float32)
+    gt = {"basecolor": rgb, "roughness": depth / 5, "metallic": depth / 5}
+    return ViewInput(rgb, depth, n / np.linalg.norm(n, axis=-1, keepdims=True), np.ones((res, res), bool), gt)
 
 
 def main() -> None:
@@ -33,16 +37,18 @@ def main() -> None:
     ap.add_argument("--paper", action="store_true", help="also time the paper preset (about 100 s per 512² view on 2 cores)")
     args = ap.parse_args()
     v = view(args.res)
-    gt = {"basecolor": v["rgb"], "roughness": v["depth"] / 5, "metallic": v["depth"] / 5}
     print(f"{args.res}x{args.res}, device {args.device}, torch threads {torch.get_num_threads()}")
     print(f"{'predictor':24s} {'params':>10s} {'first':>9s} {'ms/view':>9s}")
-    for name in ("unet-rgb", "unet-rgb-nogeom", "baseline", "oracle"):
+    for name in PREDICTORS.names():
+        if "hyperfeatures" in PREDICTORS.get(name).inputs:
+            print(f"{name:24s} unavailable (needs diffusion hyperfeatures)")
+            continue
         try:
             p = get_predictor(name, device=args.device)
-        except (FileNotFoundError, ValueError) as e:
+        except (FileNotFoundError, ImportError, ValueError) as e:
             print(f"{name:24s} unavailable ({str(e).splitlines()[0][:60]})")
             continue
-        first, med = timed(lambda: p.predict(v["rgb"], v["depth"], v["normals"], v["mask"], gt=gt), args.repeats, warmup=1)
+        first, med = timed(lambda: p.predict(v), args.repeats, warmup=1)
         model = getattr(p, "model", None)
         params = f"{count_parameters(model) / 1e6:.1f}M" if model is not None else "-"
         print(f"{name:24s} {params:>10s} {first * 1000:8.0f}  {med * 1000:8.1f}")

@@ -3,7 +3,7 @@
 Call :func:`mitsuba` to get the configured ``mitsuba`` module. The variant is, in order:
 ``MI_PIPELINE_VARIANT`` from the environment (or :func:`set_variant`), ``cuda_ad_rgb``
 when a CUDA device works, else ``llvm_ad_rgb``. For the LLVM variant Dr.Jit needs a
-libLLVM it does not crash with: Debian's LLVM 15 aborts on ``fminimum`` (NOTES.md), so we
+libLLVM it does not crash with: Debian's LLVM 15 aborts on ``fminimum``, so we
 look for the newest libLLVM >= 16 ourselves unless ``DRJIT_LIBLLVM_PATH`` is already set.
 """
 

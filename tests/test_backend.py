@@ -29,6 +29,7 @@ def test_no_libllvm_gives_one_line(monkeypatch, tmp_path):
 
 
 def test_unknown_variant_is_refused():
-    code = "from mi_pipeline.cli import main; import sys; sys.exit(main(['--variant', 'nope_rgb', 'views', 'bedroom', '--out', '/nonexistent/x']))"
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    code = "from mi_pipeline.cli import main; import sys; sys.exit(main(['views', 'bedroom', '--out', '/nonexistent/x']))"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       env={**os.environ, "MI_PIPELINE_VARIANT": "nope_rgb"})
     assert r.returncode == 2 and "nope_rgb" in r.stderr and len(r.stderr.strip().splitlines()) == 1

@@ -7,10 +7,11 @@ import importlib.util
 import numpy as np
 import pytest
 
-from mi_pipeline.atlas.bake import BakeConfig, bake, texel_area
+from mi_pipeline.atlas.bake import BlendConfig, bake, texel_area
 from mi_pipeline.atlas.gutter import push_pull
 from mi_pipeline.atlas.rasterize import rasterize
 from mi_pipeline.camera import _orbit, look_at, paper_schedule
+from mi_pipeline.configs import BakeConfig, ViewsConfig
 from mi_pipeline.io.images import linear_to_srgb
 
 VIEW_RES, ATLAS = 256, 1024
@@ -66,7 +67,7 @@ def held_out_psnr(o: dict, maps: dict, coverage: np.ndarray | None) -> dict[str,
 
 def test_oracle_round_trip(oracle):
     o = oracle
-    res = bake(o["texels"], o["views"], BakeConfig(), texel_area(o["scene"], o["texels"]))
+    res = bake(o["texels"], o["views"], BlendConfig(), texel_area(o["scene"], o["texels"]))
     psnr = held_out_psnr(o, res.maps, res.coverage)
     assert min(psnr.values()) >= 35.0, psnr
     assert res.basecolor.shape == (ATLAS, ATLAS, 3) and res.roughness.shape == (ATLAS, ATLAS)
@@ -77,8 +78,8 @@ def test_oracle_round_trip(oracle):
 
 def test_ray_visibility_agrees_with_depth_test(oracle):
     o = oracle
-    a = bake(o["texels"], o["views"][:2], BakeConfig())
-    b = bake(o["texels"], o["views"][:2], BakeConfig(visibility="rays"), mi_scene=o["mis"])
+    a = bake(o["texels"], o["views"][:2], BlendConfig())
+    b = bake(o["texels"], o["views"][:2], BlendConfig(visibility="rays"), mi_scene=o["mis"])
     inside = o["texels"].inside
     assert (a.coverage[inside] == b.coverage[inside]).mean() > 0.97
 
@@ -100,7 +101,7 @@ def test_push_pull_fills_gutters():
 
 def test_bake_fills_unseen_and_gutters(oracle):
     o = oracle
-    res = bake(o["texels"], o["views"][:1], BakeConfig())
+    res = bake(o["texels"], o["views"][:1], BlendConfig())
     from scipy import ndimage
 
     near = ndimage.binary_dilation(o["texels"].inside, iterations=4) & ~o["texels"].inside
@@ -121,7 +122,7 @@ def test_occluded_texel_gets_no_weight(mi, box_room):
     g = render_gbuffers(mis, scene, cam)
     grey = {"roughness": np.full(g.depth.shape, 0.5, np.float32)}
     texels = rasterize(scene, 256)
-    res = bake(texels, [(cam, g.depth, grey)], BakeConfig(border_px=1.0, edge_px=1.0))
+    res = bake(texels, [(cam, g.depth, grey)], BlendConfig(border_px=1.0, edge_px=1.0))
     # Floor texels (top face, y = 0) in the cube's shadow as seen from the camera.
     floor = texels.inside & (texels.part == 1) & (np.abs(texels.position[..., 1]) < 1e-4)
     p = texels.position[floor].astype(np.float64)
@@ -146,23 +147,23 @@ def test_stage_writes_atlas_and_refuses(tmp_path, mi):
     from mi_pipeline.io.views import write_maps
     from mi_pipeline.render.stage import run_views
 
-    run = run_views("bedroom", tmp_path / "run", res=(96, 96), progress=False)
+    run = run_views("bedroom", tmp_path / "run", ViewsConfig(res=(96, 96)), progress=False)
     with pytest.raises(RunError, match="mi-pipeline predict"):
-        run_bake(run.root, size=128)
+        run_bake(run.root, BakeConfig(size=128))
     with RunDir(run.root).stage("predict") as tmp:
         for name in run.view_names():
             h = 96
             write_maps(tmp / "views" / name, {"basecolor": np.full((h, h, 3), 0.25, np.float32),
                                               "roughness": np.full((h, h), 0.6, np.float32),
                                               "metallic": np.zeros((h, h), np.float32)})
-    stats = run_bake(run.root, size=128)
+    stats = run_bake(run.root, BakeConfig(size=128))
     atlas = run.root / "atlas"
     bc = read_png(atlas / "basecolor.png")
     assert bc.shape == (128, 128, 3) and np.allclose(bc, linear_to_srgb(np.float32(0.25)), atol=1 / 255)
     assert np.allclose(read_png(atlas / "roughness.png"), 0.6, atol=1 / 255)
     assert (atlas / "weight.exr").is_file() and (atlas / "coverage.png").is_file()
     assert 0 < stats["unseen_fraction"] < 1
-    assert RunDir(run.root).manifest()["stages"]["bake"]["config"]["stats"]["bake_seconds"] >= 0
+    assert RunDir(run.root).manifest()["stages"]["bake"]["stats"]["bake_seconds"] >= 0
     with pytest.raises(ValueError, match="GiB"):
         check_memory(200_000)
 

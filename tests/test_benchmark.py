@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import csv
 import math
+from pathlib import Path
 
 import pytest
 
 from mi_pipeline.evaluate import tables
-from mi_pipeline.evaluate.benchmark import benchmark, main, write_outputs
+from mi_pipeline.evaluate.benchmark import BenchmarkConfig, benchmark, write_outputs
 
 MAPS = ("basecolor", "roughness", "metallic")
 
@@ -16,7 +17,8 @@ MAPS = ("basecolor", "roughness", "metallic")
 @pytest.fixture(scope="module")
 def result(mi):
     """1 scene, 6 frames at 64², oracle + baseline (+ unet-hf, never runnable here)."""
-    return benchmark(["bedroom"], ["oracle", "baseline", "unet-hf"], res=64, n_frames=6, spp=4, atlas_size=256)
+    return benchmark(BenchmarkConfig(Path("unused"), ("bedroom",), ("oracle", "baseline", "unet-hf"), res=64, frames=6,
+                                     spp=4, atlas_size=256))
 
 
 @pytest.fixture(scope="module")
@@ -73,15 +75,16 @@ class TestTables:
 
     def test_unknown_predictor(self):
         with pytest.raises(ValueError, match="unknown predictor"):
-            benchmark(["bedroom"], ["nope"])
+            benchmark(BenchmarkConfig(Path("unused"), predictors=("nope",)))
 
-    def test_main_parses(self, monkeypatch, tmp_path):
+    def test_cli_parses(self, monkeypatch, tmp_path):
+        from mi_pipeline import cli
         from mi_pipeline.evaluate import benchmark as B
 
         seen = {}
-        monkeypatch.setattr(B, "benchmark", lambda *a, **k: seen.setdefault("args", a) and None)
-        monkeypatch.setattr(B, "write_outputs", lambda r, out: {"html": tmp_path / "tables.html"})
-        monkeypatch.setattr(tables, "markdown_tables", lambda r: "")
-        assert main(["--scenes", "bedroom", "kitchen", "--predictors", "baseline", "oracle", "--res", "32",
-                     "--frames", "3", "--out", str(tmp_path)]) == 0
-        assert seen["args"][:4] == (["bedroom", "kitchen"], ["baseline", "oracle"], 32, 3)
+        monkeypatch.setattr(B, "run_benchmark", lambda cfg: seen.setdefault("cfg", cfg))
+        assert cli.main(["benchmark", "--scenes", "bedroom", "kitchen", "--predictors", "baseline", "oracle",
+                         "--res", "32", "--frames", "3", "--out", str(tmp_path)]) == 0
+        cfg = seen["cfg"]
+        assert (cfg.scenes, cfg.predictors, cfg.res, cfg.frames, cfg.out) == (("bedroom", "kitchen"), ("baseline", "oracle"),
+                                                                             32, 3, tmp_path)

@@ -5,18 +5,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from mi_pipeline.configs import ViewsConfig
 from mi_pipeline.generate.conditions import depth_control, export_conditions, known_masks, lineart_control
 from mi_pipeline.generate.progressive import run_progressive
 from mi_pipeline.generate.protocol import ViewConditions
 from mi_pipeline.io.images import read_png
 from mi_pipeline.io.views import read_gbuffers
-from mi_pipeline.render.stage import read_cameras_file, run_views
+from mi_pipeline.io.cameras import read_cameras_file
+from mi_pipeline.render.stage import run_views
 
 
 @pytest.fixture(scope="module")
 def views(mi, tmp_path_factory) -> list[ViewConditions]:
     """The bathroom's 5 views at 64x48, read back from a views run."""
-    run = run_views("bathroom", tmp_path_factory.mktemp("run"), res=(64, 48), progress=False)
+    run = run_views("bathroom", tmp_path_factory.mktemp("run"), ViewsConfig(res=(64, 48)), progress=False)
     cams = read_cameras_file(run.cameras_path)
     return [ViewConditions(c, read_gbuffers(run.view_dir(c.name)), i) for i, c in enumerate(cams)]
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import re
 import shutil
@@ -12,18 +11,20 @@ import sys
 import numpy as np
 import pytest
 
-from mi_pipeline.pipeline import RunConfig, run_all
-from mi_pipeline.render.relight import RelightConfig
+from mi_pipeline.configs import (BakeConfig, EvaluateConfig, GenerateConfig, PredictConfig, RelightConfig, RunConfig,
+                                 ViewsConfig)
+from mi_pipeline.pipeline import run_all
 
-TINY = RunConfig(prompt="oak floor, white plaster walls, golden vase", predictor="oracle", res=64, spp=4, atlas_size=256,
-                 relight=dataclasses.replace(RelightConfig(), frames=2, env_frames=1, width=48, height=48, spp=4),
-                 flicker_frames=4, flicker_res=48)
+TINY = RunConfig(generate=GenerateConfig(prompt="oak floor, white plaster walls, golden vase", spp=4),
+                 predict=PredictConfig(predictor="oracle"), views=ViewsConfig(res=(64, 64)), bake=BakeConfig(size=256),
+                 relight=RelightConfig(frames=2, env_frames=1, res=(48, 48), spp=4),
+                 evaluate=EvaluateConfig(flicker_frames=4, flicker_res=(48, 48)))
 
 
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("e2e") / "run"
-    run_all("bathroom", out, TINY)
+    run_all("bathroom", out, TINY, progress=False)
     return out
 
 
@@ -66,7 +67,7 @@ def test_stage_rerun_is_skipped(tiny_run):
     before = json.loads((tiny_run / "run.json").read_text())["stages"]["bake"]["finished"]
     from mi_pipeline.atlas.stage import run_bake
 
-    run_bake(tiny_run, "drjit", TINY.atlas_size)
+    run_bake(tiny_run, TINY.bake)
     assert json.loads((tiny_run / "run.json").read_text())["stages"]["bake"]["finished"] == before
 
 
@@ -114,11 +115,11 @@ def test_images_generator_reads_user_images_back(tmp_path):
     from mi_pipeline.render.stage import run_views
 
     run = tmp_path / "run"
-    run_views("bathroom", run, res=(48, 40), progress=False)
+    run_views("bathroom", run, ViewsConfig(res=(48, 40)), progress=False)
     img = np.random.default_rng(0).uniform(size=(40, 48, 3)).astype(np.float32)
     write_png(tmp_path / "v0.png", img)
     write_png(tmp_path / "small.png", img[:20])
-    run_generate(run, "images", images=[str(tmp_path / "v0.png")], progress=False)
+    run_generate(run, GenerateConfig(generator="images", images=(tmp_path / "v0.png",)), progress=False)
     assert np.abs(read_png(run / "views/00/rgb.png") - img).max() <= 1 / 255 + 1e-6
     # Later views keep what view 00 saw and inpaint the rest.
     assert read_png(run / "views/01/known.png").mean() > 0.1

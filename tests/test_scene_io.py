@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mi_pipeline.configs import ViewsConfig
 from mi_pipeline.scene import unwrap as U
 from mi_pipeline.scene.loaders import load
 from mi_pipeline.scene.mesh import SceneError
@@ -165,8 +166,8 @@ def test_stage_keys_ignore_the_working_directory(tmp_path, monkeypatch):
     work.mkdir()
     monkeypatch.chdir(work)
     run = tmp_path / "run"
-    run_views("bathroom", run, res=(32, 24), progress=False)
+    run_views("bathroom", run, ViewsConfig(res=(32, 24)), progress=False)
     key = RunDir(run).manifest()["stages"]["views"]["key"]
     (work / "unrelated.bin").write_bytes(b"x" * 1000)
-    run_views("bathroom", run, res=(32, 24), progress=False)
+    run_views("bathroom", run, ViewsConfig(res=(32, 24)), progress=False)
     assert RunDir(run).manifest()["stages"]["views"]["key"] == key

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
-import time
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +17,8 @@ from mi_pipeline.svbrdf.hyperfeatures import UNetHF
 from mi_pipeline.svbrdf.inputs import make_input, normalize_depth
 from mi_pipeline.svbrdf.loss import LPIPS, SVBRDFLoss, linrgb_to_ycxcz, load_lpips, ycxcz_to_linrgb
 from mi_pipeline.svbrdf.modelio import build_model, load_model, save_model
-from mi_pipeline.svbrdf.predictors import NAMES, get_predictor
+from mi_pipeline.registry import PREDICTORS
+from mi_pipeline.svbrdf.predictors import ViewInput, get_predictor
 from mi_pipeline.svbrdf.train import TrainConfig, train
 from mi_pipeline.svbrdf.unet import UNet, count_parameters
 
@@ -83,7 +84,7 @@ class TestUNet:
     def test_predictor_pads_odd_sizes(self, tmp_path):
         save_model(build_model("unet-rgb"), tmp_path / "w.safetensors", "unet-rgb")
         pred = get_predictor("unet-rgb", str(tmp_path / "w.safetensors"))
-        out = pred.predict(*random_view(37, 51))
+        out = pred.predict(ViewInput(*random_view(37, 51)))
         assert out["basecolor"].shape == (37, 51, 3) and out["roughness"].shape == (37, 51)
         for v in out.values():
             assert v.dtype == np.float32 and np.isfinite(v).all() and v.min() >= 0 and v.max() <= 1
@@ -93,21 +94,6 @@ class TestUNet:
         assert 90e6 < count_parameters(UNet(7, "ddpm")) < 110e6
         assert 200e6 < count_parameters(UNet(7, "paper")) < 260e6
 
-    def test_lite_512_benchmark(self):
-        threads = torch.get_num_threads()
-        torch.set_num_threads(2)
-        try:
-            model = UNet(7, "lite").eval().to(memory_format=torch.channels_last)
-            x = torch.randn(1, 7, 512, 512).contiguous(memory_format=torch.channels_last)
-            with torch.inference_mode():
-                model(x)
-                t = time.perf_counter()
-                model(x)
-                ms = (time.perf_counter() - t) * 1000
-        finally:
-            torch.set_num_threads(threads)
-        print(f"\nlite UNet 512x512 forward, 2 threads: {ms:.0f} ms")
-
 
 class TestWeights:
     def test_round_trip(self, tmp_path):
@@ -116,8 +102,8 @@ class TestWeights:
         save_model(model, tmp_path / "w.safetensors", "unet-rgb-nogeom")
         rgb, depth, n, mask = random_view(32, 32)
         pred = get_predictor("unet-rgb-nogeom", str(tmp_path / "w.safetensors"))
-        a = pred.predict(rgb, depth, n, mask)
-        b = get_predictor("unet-rgb-nogeom", str(tmp_path / "w.safetensors")).predict(rgb, depth, n, mask)
+        a = pred.predict(ViewInput(rgb, depth, n, mask))
+        b = get_predictor("unet-rgb-nogeom", str(tmp_path / "w.safetensors")).predict(ViewInput(rgb, depth, n, mask))
         x = torch.from_numpy(make_input(rgb, None, None, "unet-rgb-nogeom"))[None]
         with torch.no_grad():
             direct = (0.5 * model(x).clamp(-1, 1) + 0.5)[0, 3].numpy()
@@ -167,17 +153,17 @@ class TestWeights:
     def test_missing_and_unknown(self, tmp_path):
         with pytest.raises(FileNotFoundError, match="mi-pipeline train"):
             get_predictor("unet-rgb", str(tmp_path / "none.safetensors"))
-        with pytest.raises(ValueError, match="choose one of: " + ", ".join(NAMES)):
+        with pytest.raises(ValueError, match="unknown predictor 'pix2pix' \\(have: " + ", ".join(PREDICTORS.names())):
             get_predictor("pix2pix")
 
     def test_oracle_and_baseline(self):
         rgb, depth, n, mask = random_view(16, 16)
         gt = {"basecolor": rgb, "roughness": depth, "metallic": mask.astype(np.float32)}
-        out = get_predictor("oracle").predict(rgb, depth, n, mask, gt=gt)
+        out = get_predictor("oracle").predict(ViewInput(rgb, depth, n, mask, gt))
         np.testing.assert_array_equal(out["basecolor"], rgb)
         with pytest.raises(ValueError, match="ground-truth"):
-            get_predictor("oracle").predict(rgb, depth, n, mask)
-        out = get_predictor("baseline").predict(rgb, depth, n, mask)
+            get_predictor("oracle").predict(ViewInput(rgb, depth, n, mask))
+        out = get_predictor("baseline").predict(ViewInput(rgb, depth, n, mask))
         assert out["basecolor"].shape == (16, 16, 3) and out["metallic"].shape == (16, 16)
 
 
@@ -310,14 +296,15 @@ class TestTrain:
         assert (tmp_path / "run/checkpoints/step_00000002.safetensors").is_file()
         log = (tmp_path / "run/train.log").read_text()
         assert "LPIPS disabled" in log and "psnr_basecolor" in log
-        cfg.max_steps = 4
-        m = train(cfg)
+        with pytest.raises(ValueError, match="pass --resume"):
+            train(cfg)
+        m = train(dataclasses.replace(cfg, max_steps=4, resume=True))
         assert m["steps"] == 4 and m["epochs_completed"] == 1
         assert "resumed from" in (tmp_path / "run/train.log").read_text()
         assert "at step 2 (epoch 0, batch 2)" in (tmp_path / "run/train.log").read_text()
         assert m["validation"] and np.isfinite(m["validation"][-1]["psnr_basecolor"])
         weights = tmp_path / "run/unet-rgb-lite.safetensors"
-        out = get_predictor("unet-rgb", str(weights)).predict(*random_view(32, 32))
+        out = get_predictor("unet-rgb", str(weights)).predict(ViewInput(*random_view(32, 32)))
         assert out["basecolor"].shape == (32, 32, 3)
         assert json.loads((tmp_path / "run/metrics.json").read_text())["steps"] == 4
 
@@ -388,10 +375,10 @@ class TestUNetHF:
         save_model(model, tmp_path / "hf.safetensors", "unet-hf")
         pred = get_predictor("unet-hf", str(tmp_path / "hf.safetensors"))
         view = random_view(40, 36)
-        res = pred.predict(*view, hyperfeatures=[f[0].numpy() for f in feats])
+        res = pred.predict(ViewInput(*view, hyperfeatures=[f[0].numpy() for f in feats]))
         assert res["basecolor"].shape == (40, 36, 3)
         with pytest.raises(ValueError, match="hyperfeatures"):
-            pred.predict(*view)
+            pred.predict(ViewInput(*view))
 
     def test_gradients_reach_the_aggregator(self):
         model = UNetHF([8, 8], "lite")
@@ -424,7 +411,7 @@ class TestGenPercept:
             head = GenPerceptHead(vae.decoder.conv_out.in_channels, geometry=geometry)
             save_genpercept(folder, unet, vae, head, torch.randn(1, 8, 32))
             pred = get_predictor("genpercept", str(folder))
-            out = pred.predict(*random_view(30, 26))
+            out = pred.predict(ViewInput(*random_view(30, 26)))
             assert out["basecolor"].shape == (30, 26, 3) and out["metallic"].shape == (30, 26)
             assert all(np.isfinite(v).all() and v.min() >= 0 and v.max() <= 1 for v in out.values())
         (folder / "head.safetensors").unlink()

@@ -28,7 +28,7 @@ texel's is ignored, which removes the remaining half-pixel bands of the wrong fa
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from scipy import ndimage
@@ -50,7 +50,7 @@ View = tuple[Camera, np.ndarray, dict[str, np.ndarray]]
 
 
 @dataclass(frozen=True)
-class BakeConfig:
+class BlendConfig:
     """Masked photo blending settings."""
 
     angle_power: float = 2.0
@@ -69,14 +69,24 @@ class BakeConfig:
     """Visibility tolerance as a fraction of the texel's camera z."""
     depth_abs_tol: float = 0.002
     """Visibility tolerance added in meters."""
-    visibility: str = "depth"
+    visibility: Literal["depth", "rays"] = "depth"
     """"depth" (depth-map test) or "rays" (Mitsuba ray tests; needs ``mi_scene``)."""
-    sampling: str = "nearest"
+    sampling: Literal["nearest", "bilinear"] = "nearest"
     """How the views' maps are sampled: "bilinear" or "nearest" (the pixel the texel falls in)."""
     normal_cos: float = 0.8
     """With per-view "normal" maps, pixels whose normal differs more from the texel's are ignored."""
     fill: bool = True
     """Fill unseen texels and gutters by push-pull."""
+
+    def __post_init__(self) -> None:
+        if self.visibility not in ("depth", "rays"):
+            raise ValueError(f"bake: visibility must be 'depth' or 'rays', got {self.visibility!r}")
+        if self.sampling not in ("nearest", "bilinear"):
+            raise ValueError(f"bake: sampling must be 'nearest' or 'bilinear', got {self.sampling!r}")
+        if not 0.0 <= self.min_cos < 1.0 or not -1.0 <= self.normal_cos <= 1.0:
+            raise ValueError("bake: min-cos must lie in [0, 1) and normal-cos in [-1, 1]")
+        if min(self.border_px, self.edge_px, self.depth_rel_tol, self.depth_abs_tol, self.edge_rel) < 0:
+            raise ValueError("bake: ramp widths and tolerances must be >= 0")
 
 
 @dataclass
@@ -116,7 +126,7 @@ def texel_area(scene: Scene, texels: TexelMap) -> np.ndarray:
     return np.where(texels.inside, density[np.maximum(texels.face, 0)], 0.0).astype(np.float32)
 
 
-def image_weight(depth: np.ndarray, config: BakeConfig) -> np.ndarray:
+def image_weight(depth: np.ndarray, config: BlendConfig) -> np.ndarray:
     """(H, W) float32 border x depth-edge mask of one view, in [0, 1].
 
     A depth discontinuity lies between neighbouring pixels whose inverse depths differ by
@@ -169,7 +179,7 @@ def _check_view(cam: Camera, depth: np.ndarray, maps: dict[str, np.ndarray], nam
 def bake(
     texels: TexelMap,
     views: list[View],
-    config: BakeConfig = BakeConfig(),
+    config: BlendConfig = BlendConfig(),
     texel_area: np.ndarray | None = None,
     mi_scene: Any = None,
 ) -> BakeResult:
@@ -190,8 +200,6 @@ def bake(
 
     if not views:
         raise ValueError("bake needs at least one view")
-    if config.visibility not in ("depth", "rays"):
-        raise ValueError(f"bake: visibility must be 'depth' or 'rays', got {config.visibility!r}")
     if config.visibility == "rays" and mi_scene is None:
         raise ValueError("bake: visibility='rays' needs mi_scene")
     names = _map_names(views)

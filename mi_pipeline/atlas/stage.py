@@ -2,19 +2,21 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import time
 from pathlib import Path
 
 import numpy as np
 
-from mi_pipeline.atlas.bake import MAP_CHANNELS, BakeConfig, View, bake, texel_area
+from mi_pipeline.atlas.bake import MAP_CHANNELS, View, bake, texel_area
 from mi_pipeline.atlas.rasterize import rasterize
+from mi_pipeline.configs import BakeConfig
 from mi_pipeline.io.images import linear_to_srgb, read_exr, read_png, write_exr, write_png
 from mi_pipeline.io.rundir import RunDir, hash_inputs
 from mi_pipeline.io.scene_files import read_scene
 from mi_pipeline.io.views import read_maps
-from mi_pipeline.render.stage import read_cameras_file
+from mi_pipeline.io.cameras import read_cameras_file
 
 # Peak bytes per atlas texel: texel map (face, bary, position, normal, part), blend
 # accumulators, the three maps, weight and the push-pull pyramid (~1.33x, float32).
@@ -47,55 +49,47 @@ def _read_views(run: RunDir) -> list[View]:
     return views
 
 
-def run_bake(
-    run_root: str | Path,
-    backend: str = "drjit",
-    size: int = 2048,
-    config: BakeConfig = BakeConfig(),
-    deptheta: float | None = None,
-) -> dict:
+def run_bake(run_root: str | Path, cfg: BakeConfig = BakeConfig(), force: bool = False) -> dict:
     """Bake RUN/views/NN predicted maps into RUN/atlas/ and record stats in run.json.
 
     Writes atlas/basecolor.png (sRGB), roughness.png, metallic.png (linear 8-bit),
     weight.exr (total blend weight; 1 on the charts for the meshlab backend, which reports
     none) and coverage.png. Returns the stats: unseen fraction (None for meshlab), seconds
-    of rasterization and of the bake. Raises RunError when the views or predicted maps are missing, ValueError when the
-    atlas would not fit in memory or the backend is unknown.
+    of rasterization and of the bake. Raises RunError when the views or predicted maps are
+    missing or stale, ValueError when the atlas would not fit in memory.
     """
-    if backend not in ("drjit", "meshlab"):
-        raise ValueError(f"unknown bake backend {backend!r} (drjit or meshlab)")
     run = RunDir(run_root)
-    run.require("views", "scene/mesh.ply", "cameras.json")
+    run.require("views", "scene/mesh.ply", "cameras.json", force=force)
     cams = read_cameras_file(run.cameras_path)
-    run.require("predict", *(f"views/{c.name}/{k}.png" for c in cams for k in MAP_CHANNELS))
-    check_memory(size)
-    cfg = {"backend": backend, "size": int(size), "config": vars(config), "deptheta": deptheta}
+    inputs = {"predict": run.require("predict", *(f"views/{c.name}/{k}.png" for c in cams for k in MAP_CHANNELS),
+                                     force=force)}
+    check_memory(cfg.size)
+    config = dataclasses.asdict(cfg)
     # Only the files the bake reads: not the views' GT, HDR or other buffers.
     read = [run.view_dir(c.name) / f for c in cams for f in ("depth.exr", "normal.exr", "part.png")
             + tuple(f"{k}.png" for k in MAP_CHANNELS)]
-    key = hash_inputs(cfg, run.scene_dir, run.cameras_path, *read)
+    key = hash_inputs({**config, "inputs": inputs}, run.scene_dir, run.cameras_path, *read)
     if run.is_current("bake", key):
-        return run.manifest()["stages"]["bake"]["config"].get("stats", {})
-    scene = read_scene(run.scene_dir)
-    views = _read_views(run)
-    t0 = time.perf_counter()
-    texels = rasterize(scene, size)
-    t_rast = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    if backend == "drjit":
-        res = bake(texels, views, config, texel_area(scene, texels))
-        maps, weight, coverage, unseen = res.maps, res.weight, res.coverage, res.unseen_fraction
-    else:
-        from mi_pipeline.atlas.meshlab import bake_meshlab
+        return run.stage_info("bake")["stats"]
+    with run.stage("bake", key, config, inputs) as tmp:
+        scene = read_scene(run.scene_dir)
+        views = _read_views(run)
+        t0 = time.perf_counter()
+        texels = rasterize(scene, cfg.size)
+        t_rast = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        if cfg.backend == "drjit":
+            res = bake(texels, views, cfg.blend, texel_area(scene, texels))
+            maps, weight, coverage, unseen = res.maps, res.weight, res.coverage, res.unseen_fraction
+        else:
+            from mi_pipeline.atlas.meshlab import bake_meshlab
 
-        # MeshLab fills its own gutters and reports no per-texel weights.
-        maps, _ = bake_meshlab(scene, views, size, deptheta)
-        weight = texels.inside.astype(np.float32)
-        coverage = texels.inside
-        unseen = None
-    t_bake = time.perf_counter() - t0
-    stats = {"unseen_fraction": unseen, "rasterize_seconds": round(t_rast, 3), "bake_seconds": round(t_bake, 3)}
-    with run.stage("bake", key, {**cfg, "stats": stats}) as tmp:
+            # MeshLab fills its own gutters and reports no per-texel weights.
+            maps, _ = bake_meshlab(scene, views, cfg.size, cfg.deptheta)
+            weight = texels.inside.astype(np.float32)
+            coverage = texels.inside
+            unseen = None
+        t_bake = time.perf_counter() - t0
         out = tmp / "atlas"
         out.mkdir(parents=True)
         write_png(out / "basecolor.png", linear_to_srgb(maps["basecolor"]))
@@ -103,4 +97,6 @@ def run_bake(
         write_png(out / "metallic.png", maps["metallic"])
         write_exr(out / "weight.exr", weight)
         write_png(out / "coverage.png", coverage)
+    stats = {"unseen_fraction": unseen, "rasterize_seconds": round(t_rast, 3), "bake_seconds": round(t_bake, 3)}
+    run.update_stage("bake", stats=stats)
     return stats

@@ -93,12 +93,10 @@ def generate_dataset(
     atlas_size: int = 512,
     progress: bool = True,
 ) -> dict:
-    """Render a ground-truth dataset into ``out`` and return its manifest.
+    """Render a ground-truth dataset of randomized rooms into ``out``; returns its manifest.
 
     Resumable: scenes whose shard exists are skipped, and the manifest is rebuilt from the
-    shards. Deterministic: the same arguments give the same bytes. Expected CLI:
-    ``mi-pipeline dataset --out DIR --scenes N --views V --res R --seed S --spp P
-    --workers W [--ray auto|ADDRESS] --atlas-size A``.
+    shards. Deterministic: the same arguments give the same bytes.
 
     Args:
         out: dataset folder (created).

@@ -11,11 +11,12 @@ the previous frame's predictions are kept, so memory does not grow with N.
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 import math
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -25,8 +26,8 @@ from mi_pipeline.evaluate.flicker import FlickerAccumulator, plot_curves
 from mi_pipeline.evaluate.metrics import MAP_KEYS, map_metrics
 
 METRICS = ("psnr", "ssim", "lpips")
-# unet-hf reads diffusion hyperfeatures, which only the diffusers generator produces.
-_NEEDS_HYPERFEATURES = {"unet-hf": "needs diffusion hyperfeatures, which the render generator does not produce"}
+# What the benchmark's frames can give a predictor: the render generator makes no diffusion hyperfeatures.
+_AVAILABLE_INPUTS = {"rgb", "depth", "normals", "gt"}
 
 
 def load_predictors(names: Sequence[str], device: str = "cpu") -> tuple[dict[str, Any], dict[str, str]]:
@@ -35,15 +36,16 @@ def load_predictors(names: Sequence[str], device: str = "cpu") -> tuple[dict[str
     Returns ({name: predictor}, {name: why it is unavailable}); a predictor is unavailable
     when its weights (or an optional dependency) are missing. Unknown names raise ValueError.
     """
-    from mi_pipeline.svbrdf.predictors import NAMES, get_predictor
+    from mi_pipeline.registry import PREDICTORS
+    from mi_pipeline.svbrdf.predictors import get_predictor
 
-    unknown = [n for n in names if n not in NAMES]
-    if unknown:
-        raise ValueError(f"unknown predictor {unknown[0]!r}; choose from: {', '.join(NAMES)}")
+    entries = [PREDICTORS.get(n) for n in dict.fromkeys(names)]
     ready, missing = {}, {}
-    for name in dict.fromkeys(names):
-        if name in _NEEDS_HYPERFEATURES:
-            missing[name] = _NEEDS_HYPERFEATURES[name]
+    for entry in entries:
+        name = entry.name
+        lacking = set(entry.inputs) - _AVAILABLE_INPUTS
+        if lacking:
+            missing[name] = f"needs {', '.join(sorted(lacking))}, which the render generator's frames do not have"
             continue
         try:
             ready[name] = get_predictor(name, device=device)
@@ -94,6 +96,7 @@ def benchmark_scene(
     from mi_pipeline.render.gbuffers import render_gbuffers
     from mi_pipeline.scene.procedural import SCENES
     from mi_pipeline.scene.unwrap import unwrap
+    from mi_pipeline.svbrdf.predictors import ViewInput
     from mi_pipeline.svbrdf.stage import camera_normals
 
     if scene_name not in SCENES:
@@ -112,11 +115,11 @@ def benchmark_scene(
         # The same per-view seed as the render generator, so frames match its views.
         rgb = lighting.tonemap(groundtruth.path_trace(gen.mi_scene, cam, spp, seed=seed * 1000 + i), gen.exposure)
         gt = gt_lookup(cam, gt_supersample)
-        normals = camera_normals(g.normal, cam.to_world)
+        view = ViewInput(rgb, g.depth, camera_normals(g.normal, cam.to_world), g.mask, gt)
         render_s += time.perf_counter() - t0
         for name, model in predictors.items():
             t0 = time.perf_counter()
-            pred = model.predict(rgb, g.depth, normals, g.mask, gt=gt)
+            pred = model.predict(view)
             times[name].append(time.perf_counter() - t0)
             metrics[name].append(map_metrics(pred, gt, g.mask))
             acc[name].add({k: pred[k] for k in MAP_KEYS}, cam, g.depth)
@@ -154,47 +157,59 @@ def summarize(scenes: dict[str, dict]) -> dict[str, dict]:
     return out
 
 
-def benchmark(
-    scenes: Sequence[str],
-    predictors: Sequence[str],
-    res: int = 256,
-    n_frames: int = 100,
-    seed: int = 0,
-    prompts: Sequence[str] | None = None,
-    spp: int = 16,
-    atlas_size: int = 1024,
-    border_px: int = 8,
-    device: str = "cpu",
-    progress: bool = False,
-) -> dict[str, Any]:
-    """Both tables of the paper for ``predictors`` on ``scenes`` (shipped scene names).
+@dataclass(frozen=True)
+class BenchmarkConfig:
+    """The paper's two tables (accuracy, multi-view consistency) for predictors on shipped scenes' fly-throughs."""
 
-    Args:
-        scenes: shipped procedural scene names (bedroom, kitchen, ...).
-        predictors: predictor names; those that cannot run here are listed as unavailable.
-        res: square frame size in pixels. n_frames: fly-through length per scene.
-        seed: scene jitter, material draw and path-tracing seed.
-        prompts: one material prompt per scene (cycled); None = "" (seeded materials).
-        spp: path-tracing samples per pixel of the RGB frames.
-        atlas_size: GT material atlas size. border_px: flicker's image border.
+    out: Path
+    """Output folder of benchmark.json, the tables (Markdown, CSV, HTML) and the flicker plots."""
+    scenes: tuple[str, ...] = ("bedroom",)
+    """Shipped scene names."""
+    predictors: tuple[str, ...] = ("baseline", "oracle", "unet-rgb")
+    """Predictor names; those that cannot run here are listed as unavailable."""
+    res: int = 256
+    """Square frame size in pixels."""
+    frames: int = 100
+    """Fly-through frames per scene."""
+    seed: int = 0
+    """Scene jitter, material draw and path-tracing seed."""
+    prompts: tuple[str, ...] = ()
+    """One material prompt per scene, cycled (default: seeded materials)."""
+    spp: int = 16
+    """Path-tracing samples per pixel of the RGB frames."""
+    atlas_size: int = 1024
+    """GT material atlas size in texels."""
+    border_px: int = 8
+    """Image border excluded from the flicker."""
+    device: str = "cpu"
+    """Torch device of the predictors."""
+
+    def __post_init__(self) -> None:
+        if not self.scenes:
+            raise ValueError("benchmark needs at least one scene")
+        for name, low in (("res", 8), ("frames", 2), ("spp", 1), ("atlas_size", 16), ("border_px", 0)):
+            if getattr(self, name) < low:
+                raise ValueError(f"benchmark: {name.replace('_', '-')} must be >= {low}, got {getattr(self, name)}")
+
+
+def benchmark(cfg: BenchmarkConfig, progress: bool = False) -> dict[str, Any]:
+    """Both tables of the paper for ``cfg.predictors`` on ``cfg.scenes``.
+
     Returns:
         {"config", "available": [names], "unavailable": {name: reason},
         "scenes": {scene: :func:`benchmark_scene`'s dict}, "summary": :func:`summarize`'s dict}.
     Raises:
-        ValueError: no scene, an unknown scene or predictor, or no predictor can run.
+        ValueError: an unknown scene or predictor, or no predictor can run.
     """
-    if not scenes:
-        raise ValueError("benchmark needs at least one scene")
-    ready, missing = load_predictors(predictors, device)
+    ready, missing = load_predictors(cfg.predictors, cfg.device)
     if not ready:
         raise ValueError("no predictor can run: " + "; ".join(f"{k}: {v}" for k, v in missing.items()))
-    prompts = list(prompts) if prompts else [""]
+    prompts = list(cfg.prompts) or [""]
     per_scene = {}
-    for i, name in enumerate(scenes):
-        per_scene[name] = benchmark_scene(name, ready, res, n_frames, seed, prompts[i % len(prompts)], spp,
-                                          atlas_size, border_px, progress)
-    config = {"scenes": list(scenes), "predictors": list(predictors), "res": res, "n_frames": n_frames, "seed": seed,
-              "prompts": prompts, "spp": spp, "atlas_size": atlas_size, "border_px": border_px, "device": device}
+    for i, name in enumerate(cfg.scenes):
+        per_scene[name] = benchmark_scene(name, ready, cfg.res, cfg.frames, cfg.seed, prompts[i % len(prompts)], cfg.spp,
+                                          cfg.atlas_size, cfg.border_px, progress)
+    config = {**dataclasses.asdict(cfg), "prompts": prompts}
     return {"config": config, "available": list(ready), "unavailable": missing, "scenes": per_scene,
             "summary": summarize(per_scene)}
 
@@ -218,7 +233,7 @@ def write_outputs(result: dict[str, Any], out: str | Path) -> dict[str, Path]:
     out.mkdir(parents=True, exist_ok=True)
     paths = write_tables(result, out)
     paths["json"] = out / "benchmark.json"
-    paths["json"].write_text(json.dumps(_json_safe(result), indent=1))
+    paths["json"].write_text(json.dumps(_json_safe(result), indent=1, default=str))
     for scene, data in result["scenes"].items():
         for key in MAP_KEYS:
             curves = {name: np.asarray(m["flicker"][key]) for name, m in data["methods"].items()}
@@ -227,34 +242,11 @@ def write_outputs(result: dict[str, Any], out: str | Path) -> dict[str, Path]:
     return paths
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """The benchmark's command-line options (for ``mi-pipeline benchmark``)."""
-    p.add_argument("--scenes", nargs="+", default=["bedroom"], help="shipped scene names")
-    p.add_argument("--predictors", nargs="+", default=["baseline", "oracle", "unet-rgb"], help="predictor names")
-    p.add_argument("--res", type=int, default=256, help="square frame size in pixels")
-    p.add_argument("--frames", type=int, default=100, help="fly-through frames per scene")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--prompts", nargs="*", default=None, help="one material prompt per scene (default: seeded materials)")
-    p.add_argument("--spp", type=int, default=16, help="path-tracing samples per pixel")
-    p.add_argument("--atlas-size", type=int, default=1024, help="GT material atlas size")
-    p.add_argument("--device", default="cpu", help="torch device of the predictors")
-    p.add_argument("--out", required=True, help="output folder")
-
-
-def run_args(args: argparse.Namespace) -> None:
-    """Run the benchmark for parsed ``args`` and print the tables' paths."""
+def run_benchmark(cfg: BenchmarkConfig) -> dict[str, Path]:
+    """Run the benchmark of ``cfg``, write its outputs into ``cfg.out`` and print the tables; returns the paths."""
     from mi_pipeline.evaluate.tables import markdown_tables
 
-    result = benchmark(args.scenes, args.predictors, args.res, args.frames, args.seed, args.prompts, args.spp,
-                       args.atlas_size, device=args.device, progress=True)
-    paths = write_outputs(result, args.out)
+    paths = write_outputs(result := benchmark(cfg, progress=True), cfg.out)
     print(markdown_tables(result))
     print(f"benchmark: {paths['html']}")
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``mi-pipeline benchmark --scenes ... --predictors ... --res 256 --frames 100 --out DIR``."""
-    p = argparse.ArgumentParser(prog="mi-pipeline benchmark", description=__doc__.splitlines()[0])
-    add_arguments(p)
-    run_args(p.parse_args(argv))
-    return 0
+    return paths

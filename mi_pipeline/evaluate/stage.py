@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -10,10 +12,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from mi_pipeline.camera import Camera
+from mi_pipeline.configs import EvaluateConfig
 from mi_pipeline.evaluate.flicker import FlickerAccumulator, FlickerResult, plot_curves
 from mi_pipeline.evaluate.metrics import flip, map_metrics, psnr
 from mi_pipeline.io.images import read_png
-from mi_pipeline.io.rundir import RunDir
+from mi_pipeline.io.rundir import RunDir, hash_inputs
 from mi_pipeline.io.views import MAPS, read_gbuffers, read_gt, read_maps
 
 if TYPE_CHECKING:
@@ -25,47 +28,76 @@ def _mean(rows: list[dict], key: str, metric: str) -> float | None:
     return float(np.mean(vals)) if vals else None
 
 
-def run_evaluate(run_root: str | Path, flicker_frames: int = 100, flicker_res: int = 256) -> dict:
-    """Compute and write RUN/metrics.json (and RUN/flicker.png once the atlas exists); returns it.
+def _relit_error(run: RunDir) -> dict:
+    """Mean PSNR / FLIP of the relit frames against the GT frames the relight stage wrote.
 
-    Needs the predict stage and GT buffers. ``flicker_frames`` / ``flicker_res``: the
-    fly-through of :func:`atlas_flicker`.
+    Frames identical to their GT (infinite PSNR) are counted, not averaged.
     """
-    run = RunDir(run_root)
-    run.require("predict")
-    per_view = {}
-    for name in run.view_names():
-        d = run.view_dir(name)
-        gt = read_gt(d)
-        if gt is None:
-            continue
-        mask = read_gbuffers(d).mask
-        per_view[name] = map_metrics(read_maps(d), gt, mask)
-    if not per_view:
-        raise ValueError(f"{run.root} has no ground truth to evaluate against (use the render generator)")
-    rows = list(per_view.values())
-    summary = {k: {m: _mean(rows, k, m) for m in ("psnr", "ssim", "lpips")} for k in MAPS}
-    out = {"per_view": per_view, "mean": summary, "predictor": run.manifest()["stages"]["predict"]["config"].get("predictor")}
-    flicker_result = None
-    if (run.root / "atlas" / "basecolor.png").is_file():
-        atlas = load_atlas_scene(run)
-        if "gt" in atlas.names:
-            out["atlas"] = atlas_metrics(atlas)
-        flicker_result = atlas_flicker(atlas, flicker_frames, flicker_res)
-        out["flicker"] = {name: {k: {"mean": v["mean"], "sum": v["sum"]} for k, v in r.per_map.items()}
-                          for name, r in flicker_result.items()}
     relit = run.root / "relit"
-    if relit.is_dir() and (relit / "gt_light_000.png").is_file():
-        scores = []
-        for f in sorted(relit.glob("light_*.png")) + sorted(relit.glob("envmap_*.png")):
-            a, b = read_png(f), read_png(relit / f"gt_{f.name}")
-            scores.append((psnr(a, b), flip(b, a)[1]))
-        out["relit"] = {"psnr": float(np.mean([s[0] for s in scores])), "flip": float(np.mean([s[1] for s in scores]))}
-    with run.stage("evaluate", "") as tmp:
+    info = json.loads((relit / "relit.json").read_text())
+    names = [f"light_{i:03d}.png" for i in range(info["frames"])] + [f"envmap_{i:03d}.png" for i in range(info["env_frames"])]
+    psnrs, flips = [], []
+    for name in names:
+        a, b = read_png(relit / name), read_png(relit / f"gt_{name}")
+        psnrs.append(psnr(a, b))
+        flips.append(flip(b, a)[1])
+    finite = [p for p in psnrs if np.isfinite(p)]
+    return {"psnr": float(np.mean(finite)) if finite else None, "identical_frames": len(psnrs) - len(finite),
+            "flip": float(np.mean(flips)), "frames": len(names)}
+
+
+def run_evaluate(run_root: str | Path, cfg: EvaluateConfig = EvaluateConfig(), force: bool = False) -> dict:
+    """Score what the run's current stages produced; write RUN/metrics.json, flicker.png and report.html.
+
+    Needs the predict stage. Per-view accuracy needs the generation's ground truth; the
+    atlas (when baked) is scored against the GT atlas and measured for flicker along a
+    fly-through; relit frames against the GT frames. A baked atlas or relit frames that are
+    stale refuse the evaluation (unless ``force``). Returns the metrics.
+    """
+    from mi_pipeline.evaluate.report import write_report
+
+    run = RunDir(run_root)
+    inputs = {"predict": run.require("predict", force=force)}
+    for stage, needed in (("bake", "atlas/basecolor.png"), ("relight", "relit/relit.json")):
+        if run.stage_info(stage):
+            inputs[stage] = run.require(stage, needed, force=force)
+    generate = run.stage_info("generate")["config"]
+    has_gt = bool(generate.get("has_gt"))
+    key = hash_inputs({**dataclasses.asdict(cfg), "inputs": inputs})
+    if run.is_current("evaluate", key):
+        return json.loads((run.root / "metrics.json").read_text())
+    with run.stage("evaluate", key, dataclasses.asdict(cfg), inputs) as tmp:
+        t0 = time.perf_counter()
+        bake = run.stage_info("bake").get("config", {})
+        out: dict[str, Any] = {"scored": {"generator": generate.get("generator"), "prompt": generate.get("prompt"),
+                                          "predictor": run.stage_info("predict")["config"].get("predictor"),
+                                          "atlas": {k: bake[k] for k in ("backend", "size")} if "bake" in inputs else None,
+                                          "has_gt": has_gt}}
+        if has_gt:
+            per_view = {}
+            for name in run.view_names():
+                d = run.view_dir(name)
+                per_view[name] = map_metrics(read_maps(d), read_gt(d), read_gbuffers(d).mask)
+            rows = list(per_view.values())
+            out["per_view"] = per_view
+            out["mean"] = {k: {m: _mean(rows, k, m) for m in ("psnr", "ssim", "lpips")} for k in MAPS}
+        flicker_result = None
+        if "bake" in inputs:
+            atlas = load_atlas_scene(run, has_gt)
+            if has_gt:
+                out["atlas"] = atlas_metrics(atlas, cfg.atlas_views)
+            if cfg.flicker_frames:
+                flicker_result = atlas_flicker(atlas, cfg.flicker_frames, cfg.flicker_res)
+                out["flicker"] = {name: {k: {"mean": v["mean"], "sum": v["sum"]} for k, v in r.per_map.items()}
+                                  for name, r in flicker_result.items()}
+        if "relight" in inputs and json.loads((run.root / "relit" / "relit.json").read_text())["has_gt"]:
+            out["relit"] = _relit_error(run)
         (tmp / "metrics.json").write_text(json.dumps(out, indent=2, default=float))
         if flicker_result is not None:
             curves = {f"{name} {k}": v["per_frame"] for name, r in flicker_result.items() for k, v in r.per_map.items()}
-            plot_curves(curves, tmp / "flicker.png", f"flicker along a {flicker_frames}-frame fly-through (FLIP, warped t -> t+1)")
+            plot_curves(curves, tmp / "flicker.png",
+                        f"flicker along a {cfg.flicker_frames}-frame fly-through (FLIP, warped t -> t+1)")
+        write_report(run, out, tmp, time.perf_counter() - t0)
     return out
 
 
@@ -88,16 +120,16 @@ class AtlasScene:
     lookup: TextureSampler
 
 
-def load_atlas_scene(run: RunDir) -> AtlasScene:
-    """The run's scene, first camera, geometry and atlas textures (baked, GT where present)."""
+def load_atlas_scene(run: RunDir, with_gt: bool) -> AtlasScene:
+    """The run's scene, first camera, geometry and atlas textures (baked, and GT when ``with_gt``)."""
     from mi_pipeline.io.scene_files import read_scene
     from mi_pipeline.render import mitsuba_scene
     from mi_pipeline.render.groundtruth import TextureSampler
-    from mi_pipeline.render.stage import read_cameras_file
+    from mi_pipeline.io.cameras import read_cameras_file
 
     scene = read_scene(run.scene_dir)
     geometry = mitsuba_scene.scene(scene)
-    names = ["atlas"] + (["gt"] if (run.root / "gt" / "basecolor.png").is_file() else [])
+    names = ["atlas"] + (["gt"] if with_gt else [])
     textures = {"coverage": (read_png(run.root / "atlas" / "coverage.png").astype(np.float32), False)}
     for name in names:
         maps = read_maps(run.root / name)
@@ -105,12 +137,13 @@ def load_atlas_scene(run: RunDir) -> AtlasScene:
     return AtlasScene(scene, read_cameras_file(run.cameras_path)[0], geometry, names, TextureSampler(geometry, textures))
 
 
-def atlas_flicker(atlas: AtlasScene, n_frames: int = 100, res: int = 256, supersample: int = 4) -> dict[str, FlickerResult]:
+def atlas_flicker(atlas: AtlasScene, n_frames: int = 100, res: tuple[int, int] = (256, 256),
+                  supersample: int = 4) -> dict[str, FlickerResult]:
     """Flicker of the baked atlas re-rendered along a fly-through from the run's first view.
 
     Returns {"atlas": result} plus {"gt": result} where the run has a GT atlas: the same
     path over the GT maps, i.e. what the measurement itself scores on a consistent asset
-    (its resampling floor). Frames are ``res`` x ``res`` atlas lookups, anti-aliased from
+    (its resampling floor). Frames are ``res`` (W, H) atlas lookups, anti-aliased from
     ``supersample`` x ``supersample`` samples per pixel (:func:`~mi_pipeline.render.film.gaussian_film`).
     """
     from mi_pipeline.camera import fly_through
@@ -118,7 +151,7 @@ def atlas_flicker(atlas: AtlasScene, n_frames: int = 100, res: int = 256, supers
 
     accumulators = {name: FlickerAccumulator() for name in atlas.names}
     maps = [f"{name}/{k}" for name in atlas.names for k in MAPS]
-    for cam in fly_through(atlas.first.with_size(res, res), atlas.scene.target, n_frames):
+    for cam in fly_through(atlas.first.with_size(*res), atlas.scene.target, n_frames):
         depth = render_gbuffers(atlas.geometry, atlas.scene, cam).depth
         frame = atlas.lookup(cam, supersample, maps)
         for name, acc in accumulators.items():
@@ -148,9 +181,15 @@ def format_table(metrics: dict) -> str:
     def cell(x: float | None, digits: int) -> str:
         return "n/a" if x is None else f"{x:.{digits}f}"
 
-    lines = [f"{'map':10s} {'PSNR':>8s} {'SSIM':>8s} {'LPIPS':>8s}"]
-    for k, v in metrics["mean"].items():
-        lines.append(f"{k:10s} {cell(v['psnr'], 2):>8s} {cell(v['ssim'], 3):>8s} {cell(v['lpips'], 3):>8s}")
+    sc = metrics["scored"]
+    lines = [f"scored: generator {sc['generator']}, predictor {sc['predictor']}, "
+             + (f"atlas {sc['atlas']['backend']} {sc['atlas']['size']}²" if sc["atlas"] else "no atlas")]
+    if "mean" in metrics:
+        lines.append(f"{'map':10s} {'PSNR':>8s} {'SSIM':>8s} {'LPIPS':>8s}")
+        for k, v in metrics["mean"].items():
+            lines.append(f"{k:10s} {cell(v['psnr'], 2):>8s} {cell(v['ssim'], 3):>8s} {cell(v['lpips'], 3):>8s}")
+    else:
+        lines.append("no ground truth: per-view and atlas accuracy not measured (the render generator has it)")
     if "atlas" in metrics:
         a = metrics["atlas"]
         lines.append("atlas (novel views): " + ", ".join(f"{k} {a[k]['psnr']:.2f} dB" for k in MAPS if a[k]["psnr"] is not None))
@@ -158,5 +197,7 @@ def format_table(metrics: dict) -> str:
         lines.append(f"flicker of the {name} along a fly-through (mean FLIP): "
                      + ", ".join(f"{k} {v['mean']:.4f}" for k, v in maps.items()))
     if "relit" in metrics:
-        lines.append(f"relit: PSNR {metrics['relit']['psnr']:.2f} dB, FLIP {metrics['relit']['flip']:.4f}")
+        r = metrics["relit"]
+        same = f" ({r['identical_frames']} of {r['frames']} frames identical)" if r["identical_frames"] else ""
+        lines.append(f"relit: PSNR {cell(r['psnr'], 2)} dB{same}, FLIP {r['flip']:.4f}")
     return "\n".join(lines)

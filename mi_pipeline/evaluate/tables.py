@@ -151,7 +151,7 @@ def to_html(table: Table) -> str:
 def _notes(result: dict[str, Any]) -> list[str]:
     """One line on the setup, and one per unavailable predictor."""
     c = result["config"]
-    lines = [f"scenes: {', '.join(c['scenes'])}; {c['n_frames']} frames at {c['res']}² per scene, seed {c['seed']}; "
+    lines = [f"scenes: {', '.join(c['scenes'])}; {c['frames']} frames at {c['res']}² per scene, seed {c['seed']}; "
              "basecolor scale-invariant; consistency = mean FLIP of warped frame t vs frame t+1 (nothing subtracted)"]
     lines += [f"unavailable: {name} ({why})" for name, why in result["unavailable"].items()]
     return lines

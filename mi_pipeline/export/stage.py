@@ -12,24 +12,24 @@ from mi_pipeline.io.ply import write_ply
 from mi_pipeline.io.rundir import RunDir, hash_inputs
 from mi_pipeline.io.scene_files import read_scene
 from mi_pipeline.io.views import read_maps
-from mi_pipeline.render.stage import read_cameras_file
+from mi_pipeline.io.cameras import read_cameras_file
 
 
-def run_export(run_root: str | Path) -> RunDir:
+def run_export(run_root: str | Path, force: bool = False) -> RunDir:
     """Export the baked atlas on the scene mesh in three formats."""
     run = RunDir(run_root)
-    run.require("bake", "atlas/basecolor.png")
-    key = hash_inputs({"bake": run.manifest()["stages"]["bake"]["key"]})
+    inputs = {"bake": run.require("bake", "atlas/basecolor.png", force=force)}
+    key = hash_inputs({"inputs": inputs})
     if run.is_current("export", key):
         return run
-    scene = read_scene(run.scene_dir)
-    maps = read_maps(run.root / "atlas")
-    cams = read_cameras_file(run.cameras_path)
-    gltf_cams = []
-    for c in cams:
-        node, persp = to_gltf(c)
-        gltf_cams.append((c.name, node, persp["yfov"], persp["aspectRatio"]))
-    with run.stage("export", key) as tmp:
+    with run.stage("export", key, inputs=inputs) as tmp:
+        scene = read_scene(run.scene_dir)
+        maps = read_maps(run.root / "atlas")
+        cams = read_cameras_file(run.cameras_path)
+        gltf_cams = []
+        for c in cams:
+            node, persp = to_gltf(c)
+            gltf_cams.append((c.name, node, persp["yfov"], persp["aspectRatio"]))
         out = tmp / "export"
         out.mkdir()
         bc, r, m = maps["basecolor"], maps["roughness"], maps["metallic"]

@@ -32,7 +32,7 @@ import os
 from collections.abc import Sequence
 from contextlib import nullcontext
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -42,6 +42,11 @@ from mi_pipeline.generate.conditions import depth_control, lineart_control
 from mi_pipeline.generate.hyperfeatures_hook import DecoderFeatureHook
 from mi_pipeline.generate.protocol import ViewConditions
 from mi_pipeline.optional import require
+from mi_pipeline.registry import GENERATORS
+
+if TYPE_CHECKING:
+    from mi_pipeline.configs import GenerateConfig
+    from mi_pipeline.scene.mesh import Scene
 
 log = logging.getLogger(__name__)
 
@@ -113,6 +118,8 @@ def _resize(x: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
     return F.interpolate(x, size=size, mode="bilinear", antialias=True, align_corners=False)
 
 
+@GENERATORS.register("diffusers", extra="diffusion",
+                     summary="Stable Diffusion 1.5 + ControlNet depth/lineart/inpaint, from local weights")
 class DiffusersGenerator:
     """Stable Diffusion 1.5 + ControlNet v1.1 view generator (see the module docstring).
 
@@ -216,6 +223,25 @@ class DiffusersGenerator:
         self.features: dict[str, list[torch.Tensor]] = {}
         self.feature_timesteps: dict[str, list[int]] = {}
 
+    @classmethod
+    def from_config(cls, cfg: GenerateConfig, scene: Scene) -> DiffusersGenerator:
+        """The generator of ``cfg`` (models loaded from the configured local folders)."""
+        d = cfg.diffusers
+        return cls(prompt=cfg.prompt, image_prompt=cfg.image_prompt, seed=cfg.seed, model_dir=d.model_dir,
+                   steps=d.steps, hyperfeatures=d.hyperfeatures, device=d.device)
+
+    def save_view(self, view: ViewConditions, folder: Path) -> None:
+        """hyperfeatures.safetensors: the view's UNet decoder features, when they were kept."""
+        from mi_pipeline.generate.hyperfeatures_hook import save_hyperfeatures
+
+        name = view.camera.name
+        if self.features.get(name):
+            save_hyperfeatures(folder / "hyperfeatures.safetensors", self.features[name], self.feature_timesteps[name],
+                               len(self.decoder_channels))
+
+    def save_run(self, folder: Path) -> None:
+        """No run-level files."""
+
     # Loading ------------------------------------------------------------------------------
 
     @staticmethod
@@ -249,6 +275,7 @@ class DiffusersGenerator:
                      for part in ("image_proj", "ip_adapter")}
         else:
             state = torch.load(str(weights), map_location="cpu", weights_only=True)
+        # A private diffusers method (no public one loads IP-Adapter into a bare UNet); pinned in pyproject.
         self.unet._load_ip_adapter_weights([state], low_cpu_mem_usage=False)
         encoder = CLIPVisionModelWithProjection.from_pretrained(str(folder / "image_encoder"), local_files_only=True,
                                                                 torch_dtype=self.dtype)
@@ -262,12 +289,9 @@ class DiffusersGenerator:
             return None
         if isinstance(image_prompt, np.ndarray):
             return image_prompt[..., :3].astype(np.float32)
-        from mi_pipeline.io.images import read_png
+        from mi_pipeline.io.images import read_rgb
 
-        if not Path(image_prompt).is_file():
-            raise ValueError(f"{image_prompt}: no such image")
-        img = read_png(image_prompt)
-        return img[..., :3] if img.ndim == 3 else np.repeat(img[..., None], 3, axis=-1)
+        return read_rgb(image_prompt)
 
     # Conditioning -------------------------------------------------------------------------
 

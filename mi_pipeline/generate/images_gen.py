@@ -2,13 +2,21 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from mi_pipeline.generate.inpaint import inpaint
-from mi_pipeline.generate.protocol import ViewConditions
+from mi_pipeline.generate.protocol import GeneratorBase, ViewConditions
+from mi_pipeline.registry import GENERATORS
+
+if TYPE_CHECKING:
+    from mi_pipeline.configs import GenerateConfig
+    from mi_pipeline.scene.mesh import Scene
 
 
-class ImagesGenerator:
+@GENERATORS.register("images", inputs=("images",))
+class ImagesGenerator(GeneratorBase):
     """View i uses the user's image i when given, else inpaints the reprojected image.
 
     Args:
@@ -21,6 +29,13 @@ class ImagesGenerator:
         if not images:
             raise ValueError("the images generator needs at least one image (for view 00)")
         self.images = images
+
+    @classmethod
+    def from_config(cls, cfg: GenerateConfig, scene: Scene) -> ImagesGenerator:
+        """The generator of ``cfg.images`` (read here)."""
+        from mi_pipeline.io.images import read_rgb
+
+        return cls([read_rgb(p) for p in cfg.images])
 
     def _check(self, view: ViewConditions, img: np.ndarray) -> np.ndarray:
         h, w = view.camera.height, view.camera.width

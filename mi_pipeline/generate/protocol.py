@@ -7,6 +7,7 @@ values in [0, 1] (what an image model sees); the loop warps in linear space.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Protocol
 
 import numpy as np
@@ -45,3 +46,21 @@ class Generator(Protocol):
         Returns the full (H, W, 3) image; the loop keeps the known pixels afterwards.
         """
         ...
+
+    def save_view(self, view: ViewConditions, folder: Path) -> None:
+        """Write the view's extra files into ``folder`` (e.g. ground-truth buffers, HDR, features)."""
+        ...
+
+    def save_run(self, folder: Path) -> None:
+        """Write files that belong to the whole generation into the run folder ``folder`` (e.g. the GT atlas)."""
+        ...
+
+
+class GeneratorBase:
+    """Defaults for the optional parts of :class:`Generator`: no extra files."""
+
+    def save_view(self, view: ViewConditions, folder: Path) -> None:
+        """No extra files per view."""
+
+    def save_run(self, folder: Path) -> None:
+        """No extra files per run."""

@@ -7,15 +7,22 @@ lighting preset. Because the materials are known, every view also gets exact GT 
 
 from __future__ import annotations
 
+import json
 from functools import partial
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mi_pipeline.atlas.rasterize import rasterize
 from mi_pipeline.generate.protocol import ViewConditions
 from mi_pipeline.materials import Assignment, assign, assign_from_image, get
+from mi_pipeline.registry import GENERATORS
 from mi_pipeline.render import groundtruth, lighting, mitsuba_scene
 from mi_pipeline.scene.mesh import Scene
+
+if TYPE_CHECKING:
+    from mi_pipeline.configs import GenerateConfig
 
 
 def material_functions(scene: Scene, assignment: dict[str, Assignment], seed: int) -> dict[int, groundtruth.MaterialFn]:
@@ -27,6 +34,8 @@ def material_functions(scene: Scene, assignment: dict[str, Assignment], seed: in
     return fns
 
 
+@GENERATORS.register("render", provides_gt=True,
+                     summary="offline default: prompt-chosen procedural materials, path-traced, with ground truth")
 class RenderGenerator:
     """Path-traced views of the scene with prompt-chosen procedural materials."""
 
@@ -51,8 +60,16 @@ class RenderGenerator:
         # GT buffers look at the mesh alone, so no emitter shape can stand in front of it.
         self.geometry = mitsuba_scene.scene(scene, bsdf)
         self._gt = groundtruth.gt_sampler(self.geometry, self.atlas)
-        self.seed, self.spp = seed, spp
+        self.seed, self.spp, self.light = seed, spp, light
         self.hdr: dict[str, np.ndarray] = {}
+
+    @classmethod
+    def from_config(cls, cfg: GenerateConfig, scene: Scene) -> RenderGenerator:
+        """The generator of ``cfg`` (its image prompt read here)."""
+        from mi_pipeline.io.images import read_rgb
+
+        ip = read_rgb(cfg.image_prompt) if cfg.image_prompt is not None else None
+        return cls(scene, cfg.prompt, ip, cfg.seed, cfg.light, cfg.spp)
 
     def _render(self, view: ViewConditions) -> np.ndarray:
         hdr = groundtruth.path_trace(self.mi_scene, view.camera, self.spp, seed=self.seed * 1000 + view.index)
@@ -69,3 +86,22 @@ class RenderGenerator:
     def gt(self, view: ViewConditions) -> dict[str, np.ndarray]:
         """The view's GT basecolor / roughness / metallic buffers."""
         return self._gt(view.camera)
+
+    def save_view(self, view: ViewConditions, folder: Path) -> None:
+        """gt_basecolor / gt_roughness / gt_metallic.exr and the raw path-traced rgb_hdr.exr (linear)."""
+        from mi_pipeline.io.images import write_exr
+        from mi_pipeline.io.views import write_gt
+
+        write_gt(folder, self.gt(view))
+        write_exr(folder / "rgb_hdr.exr", self.hdr[view.camera.name])
+
+    def save_run(self, folder: Path) -> None:
+        """gt/: the GT atlas maps and materials.json (lighting preset, exposure, material per part)."""
+        from mi_pipeline.io.views import write_maps
+
+        gt = folder / "gt"
+        a = self.atlas
+        write_maps(gt, {"basecolor": a.basecolor, "roughness": a.roughness, "metallic": a.metallic})
+        parts = {k: {"material": v.material, "tint": list(v.tint), "scale": v.scale} for k, v in self.assignment.items()}
+        (gt / "materials.json").write_text(json.dumps({"light": self.light, "exposure": self.exposure, "parts": parts},
+                                                      indent=2))

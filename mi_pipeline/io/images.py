@@ -1,7 +1,7 @@
 """PNG and EXR reading and writing, and the sRGB transfer function.
 
 PNG basecolor / RGB files are sRGB-encoded; EXR files hold linear values; roughness and
-metallic are linear in both (DESIGN.md). Arrays are (H, W) or (H, W, C) float32 in [0, 1]
+metallic are linear in both. Arrays are (H, W) or (H, W, C) float32 in [0, 1]
 for PNG data, float32 of any range for EXR.
 """
 
@@ -60,6 +60,23 @@ def read_png(path: str | Path, as_float: bool = True) -> np.ndarray:
         return a
     scale = 65535.0 if a.dtype == np.uint16 or a.max(initial=0) > 255 else 255.0
     return (a.astype(np.float32) / scale).astype(np.float32)
+
+
+def read_rgb(path: str | Path) -> np.ndarray:
+    """An image file (PNG, JPEG, ...) as (H, W, 3) floats in [0, 1]; grey images repeated to three channels.
+
+    Raises ValueError with one line when the file is missing or is not an image.
+    """
+    from PIL import UnidentifiedImageError
+
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"{p}: no such image")
+    try:
+        img = read_png(p)
+    except (UnidentifiedImageError, OSError, SyntaxError) as e:
+        raise ValueError(f"{p}: not a readable image ({e.__class__.__name__})") from None
+    return np.ascontiguousarray(img[..., :3] if img.ndim == 3 else np.repeat(img[..., None], 3, axis=-1))
 
 
 def write_exr(path: str | Path, image: np.ndarray) -> None:

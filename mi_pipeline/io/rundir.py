@@ -1,9 +1,14 @@
-"""The run directory: paths, the run.json manifest, and atomic stage writes.
+"""The run directory: paths, the run.json manifest, stage ownership of files and staleness.
 
-Each stage writes its files into ``RUN/.tmp-<stage>/`` (mirroring RUN's layout); only when
-the stage succeeds are they moved into place and the stage marked done in run.json, so a
-crash never leaves a half-written stage. A stage whose inputs and config hash to the value
-recorded in run.json is skipped.
+Each stage writes its files into ``RUN/.tmp-<stage>/`` (mirroring RUN's layout). When the
+stage succeeds, the files it wrote the previous time are removed and the new ones moved in,
+and run.json records the stage as done with its key, config, wall time, the files it owns
+and the keys of the upstream stages it consumed. A crash during that swap is recorded
+first ("swapping", with the old and new file lists), so the next attempt removes both: a
+stage's output is always its old files, its new files, or nothing, never a mix.
+
+A stage is *stale* when an upstream stage it consumed has been re-run since (its key
+changed) or is itself stale; ``require`` refuses stale inputs unless forced.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ import hashlib
 import json
 import os
 import platform
+import re
 import shutil
 import time
 from collections.abc import Iterator
@@ -20,10 +26,20 @@ from pathlib import Path
 from typing import Any
 
 MANIFEST = "run.json"
+NAME_RE = re.compile(r"[A-Za-z0-9_-]+")
+# Stage order of a run; a stage can only consume stages before it.
+STAGE_ORDER = ("views", "generate", "predict", "bake", "export", "relight", "evaluate")
 
 
 class RunError(RuntimeError):
     """A run directory lacks what a stage needs; the message names the stage to run first."""
+
+
+def check_name(name: str, what: str) -> str:
+    """Return ``name`` when it is safe as a file or folder name (``[A-Za-z0-9_-]+``), else raise ValueError."""
+    if not isinstance(name, str) or not NAME_RE.fullmatch(name):
+        raise ValueError(f"{what} name {name!r} is not allowed (use letters, digits, '_' and '-')")
+    return name
 
 
 def _atomic_write_text(path: Path, text: str) -> None:
@@ -53,12 +69,13 @@ class RunDir:
 
     def view_dir(self, name: str) -> Path:
         """``RUN/views/<name>/``."""
-        return self.root / "views" / name
+        return self.root / "views" / check_name(name, "view")
 
     def view_names(self) -> list[str]:
-        """Names of the views that exist, in order."""
-        d = self.root / "views"
-        return sorted(p.name for p in d.iterdir() if p.is_dir()) if d.is_dir() else []
+        """Names of the run's views in cameras.json order (empty before the views stage)."""
+        if not self.cameras_path.is_file():
+            return []
+        return [c["name"] for c in json.loads(self.cameras_path.read_text())["cameras"]]
 
     # --- manifest ----------------------------------------------------------------
     def manifest(self) -> dict[str, Any]:
@@ -67,39 +84,97 @@ class RunDir:
             return json.loads(self.manifest_path.read_text())
         return {"stages": {}, "versions": {}}
 
-    def update_manifest(self, **fields: Any) -> None:
-        """Merge top-level ``fields`` into run.json."""
-        m = self.manifest()
-        m.update(fields)
+    def _write_manifest(self, m: dict[str, Any]) -> None:
         self.root.mkdir(parents=True, exist_ok=True)
-        _atomic_write_text(self.manifest_path, json.dumps(m, indent=2, sort_keys=True))
+        _atomic_write_text(self.manifest_path, json.dumps(m, indent=2, sort_keys=True, default=str))
 
-    def stage_done(self, stage: str) -> bool:
-        return self.manifest().get("stages", {}).get(stage, {}).get("status") == "done"
+    def stage_info(self, stage: str) -> dict[str, Any]:
+        """The manifest entry of ``stage`` ({} when it never finished)."""
+        s = self.manifest().get("stages", {}).get(stage, {})
+        return s if s.get("status") == "done" else {}
 
-    def require(self, stage: str, *paths: str) -> None:
-        """Raise RunError unless ``stage`` is done and every relative path exists."""
+    def update_stage(self, stage: str, **fields: Any) -> None:
+        """Merge ``fields`` into the manifest entry of a finished ``stage``."""
+        m = self.manifest()
+        m["stages"][stage].update(fields)
+        self._write_manifest(m)
+
+    def key(self, stage: str) -> str | None:
+        """The key ``stage`` finished with, or None."""
+        return self.stage_info(stage).get("key")
+
+    def stale_reason(self, stage: str) -> str | None:
+        """Why a finished ``stage`` no longer matches its inputs (None when it is current).
+
+        The reason names the earliest stage to re-run.
+        """
+        stages = self.manifest().get("stages", {})
+
+        def reason(name: str) -> str | None:
+            for up, key in sorted(stages.get(name, {}).get("inputs", {}).items(), key=lambda kv: STAGE_ORDER.index(kv[0])):
+                info = stages.get(up, {})
+                if info.get("status") != "done":
+                    return f"'{up}' has no output any more: run `mi-pipeline {up} {self.root}`"
+                deeper = reason(up)
+                if deeper is not None:
+                    return deeper
+                if info.get("key") != key:
+                    return f"'{up}' was re-run after '{name}': run `mi-pipeline {name} {self.root}`"
+            return None
+
+        return reason(stage)
+
+    def require(self, stage: str, *paths: str, force: bool = False) -> str:
+        """Return the key of ``stage``; raise RunError unless it is done, current and every relative path exists.
+
+        ``force`` accepts a stale stage (its files are used as they are).
+        """
         missing = [p for p in paths if not (self.root / p).exists()]
-        if not self.stage_done(stage) or missing:
+        if not self.stage_info(stage) or missing:
             what = f" (missing {missing[0]})" if missing else ""
             raise RunError(f"{self.root} has no '{stage}' stage output{what}: run `mi-pipeline {stage}` first")
+        why = None if force else self.stale_reason(stage)
+        if why is not None:
+            raise RunError(f"{self.root}: the '{stage}' output is stale ({why} first, or pass --force)")
+        return self.stage_info(stage)["key"]
 
     def is_current(self, stage: str, key: str) -> bool:
         """True when ``stage`` is done with the same input/config hash ``key``."""
-        s = self.manifest().get("stages", {}).get(stage, {})
-        return s.get("status") == "done" and s.get("key") == key
+        return self.key(stage) == key
+
+    def _remove(self, files: list[str]) -> None:
+        """Delete run-relative ``files`` and the folders they leave empty."""
+        for rel in files:
+            p = self.root / rel
+            p.unlink(missing_ok=True)
+            parent = p.parent
+            while parent != self.root and parent.is_dir() and not any(parent.iterdir()):
+                parent.rmdir()
+                parent = parent.parent
 
     @contextlib.contextmanager
-    def stage(self, stage: str, key: str = "", config: dict | None = None) -> Iterator[Path]:
-        """Write a stage atomically.
+    def stage(self, stage: str, key: str = "", config: dict | None = None,
+              inputs: dict[str, str] | None = None) -> Iterator[Path]:
+        """Write a stage atomically and record it.
 
-        Yields a temporary folder mirroring RUN; on success its files are moved into RUN
-        (replacing older ones), and the stage is recorded in run.json with its wall time,
-        ``key`` and ``config``. On any exception the temporary folder is deleted, RUN and
-        run.json are untouched, and the exception propagates.
+        Yields a temporary folder mirroring RUN; on success the stage's previous files are
+        replaced by the new ones, and run.json records the stage's wall time (from entering
+        this block), ``key``, ``config``, its files and ``inputs`` ({upstream stage: key}).
+        On any exception the temporary folder is deleted, RUN and run.json are untouched,
+        and the exception propagates.
         """
+        if stage not in STAGE_ORDER:
+            raise ValueError(f"unknown stage {stage!r}")
         created = not self.root.exists()
         self.root.mkdir(parents=True, exist_ok=True)
+        m = self.manifest()
+        prev = m.setdefault("stages", {}).get(stage, {})
+        if prev.get("status") == "swapping":
+            # A crash during the last swap: neither its old nor its new files are trusted.
+            self._remove(prev.get("files", []))
+            del m["stages"][stage]
+            self._write_manifest(m)
+            prev = {}
         tmp = self.root / f".tmp-{stage}"
         shutil.rmtree(tmp, ignore_errors=True)
         tmp.mkdir(parents=True)
@@ -112,37 +187,52 @@ class RunDir:
             if created and not any(self.root.iterdir()):
                 self.root.rmdir()
             raise
-        for src in sorted(p for p in tmp.rglob("*") if p.is_file()):
-            dst = self.root / src.relative_to(tmp)
+        new = sorted(str(p.relative_to(tmp)) for p in tmp.rglob("*") if p.is_file())
+        old = prev.get("files", [])
+        m["stages"][stage] = {"status": "swapping", "files": sorted(set(old) | set(new))}
+        self._write_manifest(m)
+        self._remove(sorted(set(old) - set(new)))
+        for rel in new:
+            dst = self.root / rel
             dst.parent.mkdir(parents=True, exist_ok=True)
-            os.replace(src, dst)
+            os.replace(tmp / rel, dst)
         shutil.rmtree(tmp, ignore_errors=True)
-        m = self.manifest()
-        m.setdefault("stages", {})[stage] = {
+        m["stages"][stage] = {
             "status": "done",
             "key": key,
             "seconds": round(time.perf_counter() - t0, 3),
             "config": config or {},
+            "inputs": inputs or {},
+            "files": new,
             "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
         }
         m["versions"] = versions()
-        _atomic_write_text(self.manifest_path, json.dumps(m, indent=2, sort_keys=True))
+        self._write_manifest(m)
 
 
 def hash_inputs(config: dict, *files: str | Path | None) -> str:
-    """A short hash of a JSON-able config and the bytes of the given files or folders (None is skipped)."""
+    """A short hash of a JSON-able config and the bytes of the given files or folders (None is skipped).
+
+    Files are read in 1 MiB blocks, so large weights are hashed without loading them whole.
+    """
     h = hashlib.sha256(json.dumps(config, sort_keys=True, default=str).encode())
+
+    def add(p: Path) -> None:
+        with p.open("rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+
     for f in files:
         if f is None:
             continue
         p = Path(f)
         if p.is_file():
-            h.update(p.read_bytes())
+            add(p)
         elif p.is_dir():
             for q in sorted(p.rglob("*")):
                 if q.is_file():
                     h.update(str(q.relative_to(p)).encode())
-                    h.update(q.read_bytes())
+                    add(q)
     return h.hexdigest()[:16]
 
 

@@ -93,7 +93,7 @@ def bitmap_texture(data: np.ndarray, srgb: bool) -> dict:
     """A Mitsuba bitmap texture dict over an (S, S[, C]) atlas.
 
     Color data (``srgb``) is passed as 8-bit sRGB so that Mitsuba decodes it to linear
-    (a float bitmap would be taken as linear whatever ``raw`` says, NOTES.md).
+    (Mitsuba takes a float32 bitmap as linear whatever ``raw`` says).
     """
     mi = backend.mitsuba()
     a = np.asarray(data, dtype=np.float32)

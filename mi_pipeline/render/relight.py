@@ -18,24 +18,27 @@ from mi_pipeline.render.groundtruth import MaterialAtlas
 from mi_pipeline.scene.mesh import Scene
 
 
-@dataclass
+@dataclass(frozen=True)
 class RelightConfig:
-    """Relighting settings.
-
-    Attributes:
-        frames: frames of the moving-light turntable.
-        env_frames: frames of the environment-map turntable.
-        sweep_deg: total longitude swept by the turntable camera.
-        width / height: frame size in pixels.
-        spp: samples per pixel.
-    """
+    """Relit turntables of the atlas (and of the GT) under a moving light and an environment map."""
 
     frames: int = 16
+    """Frames of the moving-light turntable."""
     env_frames: int = 8
+    """Frames of the environment-map turntable."""
     sweep_deg: float = 60.0
-    width: int = 320
-    height: int = 320
+    """Total longitude swept by the turntable camera (degrees)."""
+    res: tuple[int, int] = (320, 320)
+    """Frame size W H."""
     spp: int = 16
+    """Path-tracing samples per pixel."""
+
+    def __post_init__(self) -> None:
+        for name in ("frames", "env_frames", "spp"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"relight: {name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        if len(self.res) != 2 or min(self.res) < 1:
+            raise ValueError(f"relight: res must be two sizes W H >= 1, got {self.res}")
 
 
 def turntable(first: Camera, target: np.ndarray, n: int, sweep_deg: float, width: int, height: int) -> list[Camera]:
@@ -71,7 +74,7 @@ def relight(scene: Scene, atlas: MaterialAtlas, first: Camera, target: np.ndarra
     mi = backend.mitsuba()
     bsdf = mitsuba_scene.principled_bsdf(atlas.basecolor, atlas.roughness, atlas.metallic)
     out: dict[str, list[np.ndarray]] = {"light": [], "envmap": []}
-    cams = turntable(first, target, cfg.frames, cfg.sweep_deg, cfg.width, cfg.height)
+    cams = turntable(first, target, cfg.frames, cfg.sweep_deg, *cfg.res)
     lo, hi = scene.bbox
     intensity = 1.2 * float(np.linalg.norm(hi - lo)) ** 2 / 4.0
     path = light_path(scene, cfg.frames)
@@ -84,6 +87,6 @@ def relight(scene: Scene, atlas: MaterialAtlas, first: Camera, target: np.ndarra
         out["light"].append(lighting.tonemap(groundtruth.path_trace(mis, cam, cfg.spp, seed + i)))
     em, exposure = lighting.preset("envmap", lo, hi)
     mis = mitsuba_scene.scene(scene, bsdf, em)
-    for i, cam in enumerate(turntable(first, target, cfg.env_frames, cfg.sweep_deg, cfg.width, cfg.height)):
+    for i, cam in enumerate(turntable(first, target, cfg.env_frames, cfg.sweep_deg, *cfg.res)):
         out["envmap"].append(lighting.tonemap(groundtruth.path_trace(mis, cam, cfg.spp, seed + 1000 + i), exposure))
     return out

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -14,7 +15,7 @@ from mi_pipeline.io.video import write_video
 from mi_pipeline.io.views import read_maps
 from mi_pipeline.render.groundtruth import MaterialAtlas
 from mi_pipeline.render.relight import RelightConfig, relight
-from mi_pipeline.render.stage import read_cameras_file
+from mi_pipeline.io.cameras import read_cameras_file
 
 
 def _atlas(folder: Path) -> MaterialAtlas:
@@ -22,21 +23,24 @@ def _atlas(folder: Path) -> MaterialAtlas:
     return MaterialAtlas(m["basecolor"], m["roughness"], m["metallic"])
 
 
-def run_relight(run_root: str | Path, cfg: RelightConfig | None = None, seed: int = 0) -> RunDir:
+def run_relight(run_root: str | Path, cfg: RelightConfig = RelightConfig(), seed: int = 0, force: bool = False) -> RunDir:
     """Write RUN/relit/{light,envmap}_NNN.png, turntable videos and, with GT, gt_* frames."""
-    cfg = cfg or RelightConfig()
     run = RunDir(run_root)
-    run.require("bake", "atlas/basecolor.png")
-    key = hash_inputs({"cfg": cfg.__dict__, "seed": seed, "bake": run.manifest()["stages"]["bake"]["key"]})
+    inputs = {"bake": run.require("bake", "atlas/basecolor.png", force=force)}
+    has_gt = bool(run.stage_info("generate").get("config", {}).get("has_gt"))
+    if has_gt:
+        inputs["generate"] = run.require("generate", "gt/basecolor.png", force=force)
+    config = {**dataclasses.asdict(cfg), "seed": seed}
+    key = hash_inputs({**config, "inputs": inputs})
     if run.is_current("relight", key):
         return run
-    scene = read_scene(run.scene_dir)
-    first = read_cameras_file(run.cameras_path)[0]
-    target = scene.target if scene.target is not None else first.origin + 3.0 * first.forward
-    variants = {"": _atlas(run.root / "atlas")}
-    if (run.root / "gt" / "basecolor.png").is_file():
-        variants["gt_"] = _atlas(run.root / "gt")
-    with run.stage("relight", key, {"cfg": cfg.__dict__}) as tmp:
+    with run.stage("relight", key, config, inputs) as tmp:
+        scene = read_scene(run.scene_dir)
+        first = read_cameras_file(run.cameras_path)[0]
+        target = scene.target if scene.target is not None else first.origin + 3.0 * first.forward
+        variants = {"": _atlas(run.root / "atlas")}
+        if has_gt:
+            variants["gt_"] = _atlas(run.root / "gt")
         out = tmp / "relit"
         out.mkdir()
         videos = {}

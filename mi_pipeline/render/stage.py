@@ -7,7 +7,9 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from mi_pipeline.camera import Camera, cameras_from_json, cameras_to_json, paper_schedule
+from mi_pipeline.camera import cameras_to_json, paper_schedule
+from mi_pipeline.configs import ViewsConfig
+from mi_pipeline.io.cameras import check_camera_names, read_cameras_file
 from mi_pipeline.io.rundir import RunDir, hash_inputs
 from mi_pipeline.io.scene_files import write_scene
 from mi_pipeline.io.views import write_gbuffers
@@ -18,59 +20,43 @@ from mi_pipeline.scene.mesh import SceneError
 from mi_pipeline.scene.unwrap import unwrap
 
 
-def read_cameras_file(path: str | Path) -> list[Camera]:
-    """Cameras from a cameras.json file; ValueError with one line when malformed."""
-    p = Path(path)
-    if not p.is_file():
-        raise ValueError(f"{p}: no such cameras file")
-    try:
-        doc = json.loads(p.read_text())
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{p}: not valid JSON ({e.msg} at line {e.lineno})") from None
-    try:
-        return cameras_from_json(doc)
-    except ValueError as e:
-        raise ValueError(f"{p}: {e}") from None
+AUTO_RES = (384, 384)
+"""Image size W H of the automatic 5-view schedule when none is given."""
 
 
-def run_views(
-    scene_spec: str,
-    out: str | Path,
-    cameras_file: str | Path | None = None,
-    res: tuple[int, int] | None = None,
-    seed: int = 0,
-    d_lon_deg: float = 25.0,
-    d_lat_deg: float = 25.0,
-    progress: bool = True,
-) -> RunDir:
+def run_views(scene_spec: str, out: str | Path, cfg: ViewsConfig = ViewsConfig(), progress: bool = True) -> RunDir:
     """Load/build the scene, unwrap it, set up cameras and write every view's G-buffers.
 
-    Without ``cameras_file`` the paper's 5-view schedule is built from the scene's first
-    view. ``res`` (W, H) resizes every camera, keeping its horizontal field of view.
+    Without ``cfg.cameras`` the paper's 5-view schedule is built from the scene's first
+    view. ``cfg.res`` (W, H) resizes every camera, keeping its horizontal field of view.
     Raises SceneError / ValueError before anything is written when the input is bad.
     """
     run = RunDir(out)
-    scene = load(scene_spec, seed=seed)
-    if cameras_file is not None:
-        cams = read_cameras_file(cameras_file)
+    scene = load(scene_spec, seed=cfg.seed)
+    res = cfg.res
+    if cfg.cameras is not None:
+        cams = read_cameras_file(cfg.cameras)
     else:
         if scene.first_view is None:
             raise SceneError(f"{scene_spec}: the scene has no first view; pass --cameras")
-        cams = paper_schedule(scene.first_view, scene.target, d_lon_deg, d_lat_deg)
+        cams = paper_schedule(scene.first_view, scene.target, cfg.d_lon_deg, cfg.d_lat_deg)
+        res = res or AUTO_RES
     if res is not None:
         cams = [c.with_size(*res) for c in cams]
-    config = {"scene": scene_spec, "seed": seed, "res": res, "d_lon": d_lon_deg, "d_lat": d_lat_deg}
+    check_camera_names(cams)
+    config = {"scene": scene_spec, "seed": cfg.seed, "res": res, "d_lon": cfg.d_lon_deg, "d_lat": cfg.d_lat_deg}
     key = hash_inputs({**config, "cameras": cameras_to_json(cams)}, scene_spec if Path(scene_spec).is_file() else None)
     if run.is_current("views", key):
         return run
-    scene, uv_method = unwrap(scene)
-    mi_scene = mitsuba_scene.scene(scene)
-    for c in cams:
-        if inside_geometry(mi_scene, c.origin):
-            raise SceneError(f"camera '{c.name}' at {c.origin.round(3).tolist()} is inside the scene's geometry")
-    with run.stage("views", key, {**config, "uv_method": uv_method}) as tmp:
+    with run.stage("views", key, config) as tmp:
+        scene, uv_method = unwrap(scene)
+        mi_scene = mitsuba_scene.scene(scene)
+        for c in cams:
+            if inside_geometry(mi_scene, c.origin):
+                raise SceneError(f"camera '{c.name}' at {c.origin.round(3).tolist()} is inside the scene's geometry")
         write_scene(tmp / "scene", scene)
         (tmp / "cameras.json").write_text(json.dumps(cameras_to_json(cams), indent=2))
         for c in tqdm(cams, desc="views", disable=not progress, leave=False):
             write_gbuffers(tmp / "views" / c.name, render_gbuffers(mi_scene, scene, c))
+    run.update_stage("views", uv_method=uv_method)
     return run

@@ -256,12 +256,14 @@ def reproject(
 
     h, w = target_cam.height, target_cam.width
     n = h * w
+    if n >= 2**23:
+        raise ValueError(f"reproject: a {w}x{h} target has over 2^23 pixels, beyond the kernel's exact float32 indexing")
     # One upload of every constant: the cameras (target first), then the depth tolerance.
     params = mi.Float(np.concatenate([_camera_params(c) for c in [target_cam] + [s[0] for s in sources]]
                                      + [np.array([depth_tol], np.float32)]))
     tc = _camera(mi, dr, params, 0)
     tol = dr.gather(mi.Float, params, mi.UInt32(_CAM_FLOATS * (len(sources) + 1)))
-    # Target pixel centres in float arithmetic (exact below 2**24 pixels; no integer division).
+    # Target pixel centres in float arithmetic: idx + 0.5 is exact below 2**23 pixels (no integer division).
     pix = dr.arange(mi.Int32, n)
     idx = mi.Float(pix)
     row = dr.floor((idx + 0.5) / tc["w"])

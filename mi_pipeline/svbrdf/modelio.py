@@ -75,9 +75,12 @@ def load_model(path: str | Path, arch: str) -> tuple[nn.Module, dict[str, str]]:
         raise FileNotFoundError(
             f"no {arch} weights at {path}: train them with `mi-pipeline train --arch {arch}` or pass --weights FILE"
         )
-    with safe_open(str(path), framework="pt") as f:
-        meta = dict(f.metadata() or {})
     where = f"weights {path}"
+    try:
+        with safe_open(str(path), framework="pt") as f:
+            meta = dict(f.metadata() or {})
+    except Exception as e:  # safetensors raises its own error types for a file that is not safetensors
+        raise ValueError(f"{where} are not a readable safetensors file ({str(e).splitlines()[0]})") from None
     if meta.get("arch") != arch:
         raise ValueError(f"{where} are for arch {meta.get('arch')!r}, not {arch!r}")
     preset = meta.get("preset")

@@ -1,12 +1,13 @@
-"""SVBRDF predictors behind one protocol, and the registry that builds them by name.
+"""SVBRDF predictors behind one protocol, registered by name in :data:`~mi_pipeline.registry.PREDICTORS`.
 
-Every predictor maps one view — rgb (H, W, 3) sRGB in [0, 1], depth (H, W) camera z in meters
-(0 = no surface), normals (H, W, 3) camera-space unit normals, mask (H, W) bool — to
-basecolor (H, W, 3) linear, roughness (H, W) perceptual, metallic (H, W), float32 in [0, 1].
+Every predictor maps one :class:`ViewInput` to basecolor (H, W, 3) linear, roughness (H, W)
+perceptual, metallic (H, W), float32 in [0, 1]. A new predictor is one class in this file
+(or in a plugin package) decorated with ``@PREDICTORS.register(NAME, inputs=...)``.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
@@ -14,13 +15,43 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
+from mi_pipeline.registry import PREDICTORS
 from mi_pipeline.svbrdf.inputs import make_input, normalize_depth, split_output
-from mi_pipeline.svbrdf.modelio import WEIGHTS_DIR, default_weights_path, load_model
+from mi_pipeline.svbrdf.modelio import WEIGHTS_DIR, load_model
 from mi_pipeline.svbrdf.unet import decode_output
 
-NAMES = ("unet-rgb", "unet-rgb-nogeom", "unet-hf", "genpercept", "oracle", "baseline")
 MAPS = ("basecolor", "roughness", "metallic")
 Maps = dict[str, np.ndarray]
+
+
+@dataclass(frozen=True)
+class ViewInput:
+    """What a predictor may read of one view (it uses what its registry entry's ``inputs`` name).
+
+    Attributes:
+        rgb: (H, W, 3) sRGB-encoded image in [0, 1].
+        depth: (H, W) camera-space z in meters, 0 where no surface.
+        normals: (H, W, 3) camera-space unit normals (+x left, +y up, +z forward).
+        mask: (H, W) bool, pixels that hit the scene.
+        gt: ground-truth maps (same keys and shapes as the output), for the oracle.
+        hyperfeatures: diffusion decoder features, (C_i, H_i, W_i) or (1, C_i, H_i, W_i) arrays
+            or tensors, for unet-hf.
+    """
+
+    rgb: np.ndarray
+    depth: np.ndarray
+    normals: np.ndarray
+    mask: np.ndarray
+    gt: Maps | None = None
+    hyperfeatures: list[Any] | None = None
+
+    def __post_init__(self) -> None:
+        h, w = np.shape(self.rgb)[:2]
+        if np.ndim(self.rgb) != 3 or np.shape(self.rgb)[2] != 3:
+            raise ValueError(f"rgb must be (H, W, 3), got {np.shape(self.rgb)}")
+        for name, shape in (("depth", (h, w)), ("normals", (h, w, 3)), ("mask", (h, w))):
+            if np.shape(getattr(self, name)) != shape:
+                raise ValueError(f"{name} must be {shape} like rgb, got {np.shape(getattr(self, name))}")
 
 
 @runtime_checkable
@@ -29,21 +60,8 @@ class Predictor(Protocol):
 
     name: str
 
-    def predict(
-        self,
-        rgb: np.ndarray,
-        depth: np.ndarray,
-        normals: np.ndarray,
-        mask: np.ndarray,
-        *,
-        gt: Maps | None = None,
-        hyperfeatures: list[Any] | None = None,
-    ) -> Maps:
-        """Return {"basecolor": (H, W, 3), "roughness": (H, W), "metallic": (H, W)} float32.
-
-        ``gt`` (same keys and shapes) is used by the oracle only; ``hyperfeatures`` (list of
-        (C_i, H_i, W_i) or (1, C_i, H_i, W_i) arrays / tensors) by unet-hf only.
-        """
+    def predict(self, view: ViewInput) -> Maps:
+        """Return {"basecolor": (H, W, 3), "roughness": (H, W), "metallic": (H, W)} float32."""
         ...
 
 
@@ -58,48 +76,37 @@ def _maps(raw: torch.Tensor, h: int, w: int) -> Maps:
     return split_output(decode_output(raw)[0, :, :h, :w].float().cpu().numpy())
 
 
-def _check_view(rgb: np.ndarray, depth: np.ndarray | None, normals: np.ndarray | None, mask: np.ndarray | None) -> None:
-    h, w = np.shape(rgb)[:2]
-    if np.ndim(rgb) != 3 or np.shape(rgb)[2] != 3:
-        raise ValueError(f"rgb must be (H, W, 3), got {np.shape(rgb)}")
-    for name, a, shape in (("depth", depth, (h, w)), ("normals", normals, (h, w, 3)), ("mask", mask, (h, w))):
-        if a is not None and np.shape(a) != shape:
-            raise ValueError(f"{name} must be {shape} like rgb, got {np.shape(a)}")
 
-
+# Decorators apply bottom-up: unet-rgb registers first.
+@PREDICTORS.register("unet-hf", inputs=("rgb", "depth", "normals", "hyperfeatures"), weights="unet-hf-lite.safetensors",
+                     summary="grayscale + geometry + diffusion hyperfeatures (needs the diffusers generator)")
+@PREDICTORS.register("unet-rgb-nogeom", inputs=("rgb",), weights="unet-rgb-nogeom-lite.safetensors",
+                     summary="UNet-RGB from the image alone")
+@PREDICTORS.register("unet-rgb", inputs=("rgb", "depth", "normals"), weights="unet-rgb-lite.safetensors",
+                     summary="the paper's UNet-RGB: image + depth + normals (trained here, shipped)")
 class UNetPredictor:
     """unet-rgb, unet-rgb-nogeom and unet-hf: a trained UNet from a safetensors file."""
 
-    def __init__(self, name: str, weights: str | Path | None = None, device: str = "cpu") -> None:
+    def __init__(self, name: str = "unet-rgb", weights: str | Path | None = None, device: str = "cpu") -> None:
         self.name = name
         self.device = torch.device(device)
-        self.weights = Path(weights) if weights is not None else default_weights_path(name)
+        self.weights = Path(weights) if weights is not None else WEIGHTS_DIR / PREDICTORS.get(name).weights
         self.model, self.metadata = load_model(self.weights, name)
         self.model.to(self.device)
         if self.device.type == "cpu":
             self.model.to(memory_format=torch.channels_last)  # faster oneDNN convolutions
 
     @torch.inference_mode()
-    def predict(
-        self,
-        rgb: np.ndarray,
-        depth: np.ndarray,
-        normals: np.ndarray,
-        mask: np.ndarray,
-        *,
-        gt: Maps | None = None,
-        hyperfeatures: list[Any] | None = None,
-    ) -> Maps:
-        _check_view(rgb, depth, normals, mask)
-        h, w = np.shape(rgb)[:2]
-        x = torch.from_numpy(make_input(rgb, depth, normals, self.name, mask))[None].to(self.device)
+    def predict(self, view: ViewInput) -> Maps:
+        h, w = np.shape(view.rgb)[:2]
+        x = torch.from_numpy(make_input(view.rgb, view.depth, view.normals, self.name, view.mask))[None].to(self.device)
         x = pad_to_multiple(x, self.model.multiple)
         if self.device.type == "cpu":
             x = x.contiguous(memory_format=torch.channels_last)
         if self.name == "unet-hf":
-            if hyperfeatures is None:
+            if view.hyperfeatures is None:
                 raise ValueError("unet-hf needs the diffusion hyperfeatures of this view (hyperfeatures=[...])")
-            feats = [torch.as_tensor(np.asarray(f) if not torch.is_tensor(f) else f) for f in hyperfeatures]
+            feats = [torch.as_tensor(np.asarray(f) if not torch.is_tensor(f) else f) for f in view.hyperfeatures]
             feats = [(f[None] if f.ndim == 3 else f).float().to(self.device) for f in feats]
             raw = self.model(x, feats)
         else:
@@ -107,92 +114,76 @@ class UNetPredictor:
         return _maps(raw, h, w)
 
 
+@PREDICTORS.register("genpercept", inputs=("rgb", "depth", "normals"), weights="genpercept", extra="diffusion")
 class GenPerceptPredictor:
     """genpercept: single-step diffusion, from a local weights folder (see svbrdf/genpercept.py)."""
 
-    name = "genpercept"
-
-    def __init__(self, weights: str | Path | None = None, device: str = "cpu") -> None:
+    def __init__(self, name: str = "genpercept", weights: str | Path | None = None, device: str = "cpu") -> None:
         from mi_pipeline.svbrdf.genpercept import load_genpercept
 
+        self.name = name
         self.device = torch.device(device)
-        self.model = load_genpercept(weights if weights is not None else WEIGHTS_DIR / "genpercept", device)
+        self.model = load_genpercept(weights if weights is not None else WEIGHTS_DIR / PREDICTORS.get(name).weights, device)
 
     @torch.inference_mode()
-    def predict(
-        self,
-        rgb: np.ndarray,
-        depth: np.ndarray,
-        normals: np.ndarray,
-        mask: np.ndarray,
-        *,
-        gt: Maps | None = None,
-        hyperfeatures: list[Any] | None = None,
-    ) -> Maps:
+    def predict(self, view: ViewInput) -> Maps:
         from mi_pipeline.svbrdf.genpercept import geometry_input
 
-        _check_view(rgb, depth, normals, mask)
-        h, w = np.shape(rgb)[:2]
-        x = torch.from_numpy(make_input(rgb, None, None, "unet-rgb-nogeom"))[None].to(self.device)
+        h, w = np.shape(view.rgb)[:2]
+        x = torch.from_numpy(make_input(view.rgb, None, None, "unet-rgb-nogeom"))[None].to(self.device)
         geo = None
         if self.model.head.geometry:
-            d = torch.from_numpy(normalize_depth(depth, mask))[None, None]
-            n = torch.from_numpy(np.asarray(normals, np.float32).transpose(2, 0, 1).copy())[None]
-            m = torch.from_numpy(np.asarray(mask, bool))[None, None]
+            d = torch.from_numpy(normalize_depth(view.depth, view.mask))[None, None]
+            n = torch.from_numpy(np.asarray(view.normals, np.float32).transpose(2, 0, 1).copy())[None]
+            m = torch.from_numpy(np.asarray(view.mask, bool))[None, None]
             geo = pad_to_multiple(geometry_input(d, n, m).to(self.device), self.model.multiple)
         raw = self.model(pad_to_multiple(x, self.model.multiple), geo)
         return _maps(raw, h, w)
 
 
+@PREDICTORS.register("oracle", inputs=("gt",))
 class OraclePredictor:
-    """oracle: returns the ground-truth maps given as ``gt`` (isolates the later stages)."""
+    """oracle: the ground-truth maps themselves (isolates the later stages)."""
 
-    name = "oracle"
+    def __init__(self, name: str = "oracle", weights: str | Path | None = None, device: str = "cpu") -> None:
+        self.name = name
 
-    def predict(
-        self,
-        rgb: np.ndarray,
-        depth: np.ndarray,
-        normals: np.ndarray,
-        mask: np.ndarray,
-        *,
-        gt: Maps | None = None,
-        hyperfeatures: list[Any] | None = None,
-    ) -> Maps:
-        if gt is None or any(k not in gt for k in MAPS):
+    def predict(self, view: ViewInput) -> Maps:
+        if view.gt is None or any(k not in view.gt for k in MAPS):
             raise ValueError("the oracle predictor needs ground-truth basecolor, roughness and metallic (gt=...)")
-        return {k: np.array(gt[k], dtype=np.float32) for k in MAPS}
+        return {k: np.array(view.gt[k], dtype=np.float32) for k in MAPS}
 
 
+@PREDICTORS.register("baseline", inputs=("rgb",))
 class BaselinePredictor:
-    """baseline: the classical training-free estimate of svbrdf/baseline.py."""
+    """baseline: a classical, training-free (retinex-style) estimate from the image."""
 
-    name = "baseline"
+    def __init__(self, name: str = "baseline", weights: str | Path | None = None, device: str = "cpu") -> None:
+        self.name = name
 
-    def predict(
-        self,
-        rgb: np.ndarray,
-        depth: np.ndarray,
-        normals: np.ndarray,
-        mask: np.ndarray,
-        *,
-        gt: Maps | None = None,
-        hyperfeatures: list[Any] | None = None,
-    ) -> Maps:
+    def predict(self, view: ViewInput) -> Maps:
         from mi_pipeline.svbrdf.baseline import estimate
 
-        _check_view(rgb, depth, normals, mask)
-        return estimate(rgb, mask)
+        return estimate(view.rgb, view.mask)
 
 
-def get_predictor(name: str, weights: str | None = None, device: str = "cpu") -> Predictor:
-    """Build the predictor called ``name`` (one of NAMES); ``weights`` overrides the shipped file/folder."""
-    if name in ("unet-rgb", "unet-rgb-nogeom", "unet-hf"):
-        return UNetPredictor(name, weights, device)
-    if name == "genpercept":
-        return GenPerceptPredictor(weights, device)
-    if name == "oracle":
-        return OraclePredictor()
-    if name == "baseline":
-        return BaselinePredictor()
-    raise ValueError(f"unknown predictor {name!r}; choose one of: {', '.join(NAMES)}")
+def get_predictor(name: str, weights: str | Path | None = None, device: str = "cpu") -> Predictor:
+    """Build the registered predictor ``name``; ``weights`` overrides its default file or folder.
+
+    Raises ValueError for an unknown name or a torch device that is not available here.
+    """
+    entry = PREDICTORS.get(name)
+    check_device(device)
+    return entry.cls(name=name, weights=weights, device=device)
+
+
+def check_device(device: str) -> None:
+    """Raise ValueError with one line when ``device`` is not a torch device this machine has."""
+    try:
+        dev = torch.device(device)
+    except RuntimeError:
+        raise ValueError(f"{device!r} is not a torch device (e.g. cpu, cuda, cuda:1)") from None
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device {device!r} requested, but this torch build sees no CUDA GPU (use --device cpu)")
+    if dev.type == "mps" and not torch.backends.mps.is_available():
+        raise ValueError(f"device {device!r} requested, but MPS is not available here")

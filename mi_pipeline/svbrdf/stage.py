@@ -1,17 +1,22 @@
-"""The ``predict`` stage: per-view basecolor / roughness / metallic maps from any predictor."""
+"""The ``predict`` stage: per-view basecolor / roughness / metallic maps from any registered predictor."""
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
+from mi_pipeline.camera import Camera
+from mi_pipeline.configs import PredictConfig
+from mi_pipeline.io.cameras import read_cameras_file
 from mi_pipeline.io.images import read_png
 from mi_pipeline.io.rundir import RunDir, RunError, hash_inputs
 from mi_pipeline.io.views import read_gbuffers, read_gt, write_maps
-from mi_pipeline.render.stage import read_cameras_file
+from mi_pipeline.registry import PREDICTORS
+from mi_pipeline.svbrdf.predictors import ViewInput
 
 
 def camera_normals(normal_world: np.ndarray, to_world: np.ndarray) -> np.ndarray:
@@ -25,38 +30,54 @@ def _hyperfeatures(view_dir: Path) -> list:
 
     path = view_dir / "hyperfeatures.safetensors"
     if not path.is_file():
-        raise RunError(f"{path} is missing: unet-hf needs `mi-pipeline generate --generator diffusers --hyperfeatures` first")
+        raise RunError(f"{path} is missing: unet-hf needs `mi-pipeline generate --generator diffusers --diffusers.hyperfeatures` first")
     return load_hyperfeatures(path)[0]
 
 
-def run_predict(run_root: str | Path, predictor: str = "unet-rgb", weights: str | None = None, device: str = "cpu",
-                progress: bool = True) -> RunDir:
+def read_view_input(run: RunDir, cam: Camera, inputs: tuple[str, ...]) -> ViewInput:
+    """One view of a run as a predictor's input; ground truth and hyperfeatures only where ``inputs`` names them."""
+    d = run.view_dir(cam.name)
+    g = read_gbuffers(d)
+    gt = read_gt(d) if "gt" in inputs else None
+    if "gt" in inputs and gt is None:
+        raise RunError(f"{run.root}: view {cam.name} has no ground truth (the oracle needs `--generator render`)")
+    feats = _hyperfeatures(d) if "hyperfeatures" in inputs else None
+    return ViewInput(read_png(d / "rgb.png"), g.depth, camera_normals(g.normal, cam.to_world), g.mask, gt, feats)
+
+
+def weights_file(cfg: PredictConfig) -> Path | None:
+    """The weights file or folder the predictor of ``cfg`` will read (None when it needs none)."""
+    from mi_pipeline.svbrdf.modelio import WEIGHTS_DIR
+
+    if cfg.weights is not None:
+        return Path(cfg.weights)
+    entry = PREDICTORS.get(cfg.predictor)
+    return WEIGHTS_DIR / entry.weights if entry.weights else None
+
+
+def run_predict(run_root: str | Path, cfg: PredictConfig = PredictConfig(), progress: bool = True,
+                force: bool = False) -> RunDir:
     """Write views/NN/{basecolor,roughness,metallic}.png for every view of ``run_root``."""
-    from mi_pipeline.svbrdf.modelio import default_weights_path
     from mi_pipeline.svbrdf.predictors import get_predictor
 
+    entry = PREDICTORS.get(cfg.predictor)
     run = RunDir(run_root)
-    run.require("generate", "cameras.json")
-    cams = read_cameras_file(run.cameras_path)
+    inputs = {"generate": run.require("generate", "cameras.json", force=force)}
+    if cfg.weights is not None and not Path(cfg.weights).exists():
+        raise ValueError(f"{cfg.weights}: no such weights file or folder")
+    config = dataclasses.asdict(cfg)
     # The weights' bytes are part of the key, so new shipped weights re-run the prediction.
-    weights_file = weights if weights is not None else (default_weights_path(predictor) if predictor.startswith("unet") else None)
-    key = hash_inputs({"predictor": predictor, "weights": weights, "generate": run.manifest()["stages"]["generate"]["key"]},
-                      weights_file)
+    key = hash_inputs({**config, "device": None, "inputs": inputs}, weights_file(cfg))
     if run.is_current("predict", key):
         return run
-    model = get_predictor(predictor, weights=weights, device=device)
+    model = get_predictor(cfg.predictor, weights=cfg.weights, device=cfg.device)
     timings = []
-    with run.stage("predict", key, {"predictor": predictor, "weights": weights}) as tmp:
-        for c in tqdm(cams, desc="predict", disable=not progress, leave=False):
-            d = run.view_dir(c.name)
-            g = read_gbuffers(d)
-            feats = _hyperfeatures(d) if predictor == "unet-hf" else None
+    with run.stage("predict", key, config, inputs) as tmp:
+        for c in tqdm(read_cameras_file(run.cameras_path), desc="predict", disable=not progress, leave=False):
+            view = read_view_input(run, c, entry.inputs)
             t0 = time.perf_counter()
-            maps = model.predict(read_png(d / "rgb.png"), g.depth, camera_normals(g.normal, c.to_world), g.mask,
-                                 gt=read_gt(d), hyperfeatures=feats)
+            maps = model.predict(view)
             timings.append(time.perf_counter() - t0)
             write_maps(tmp / "views" / c.name, maps)
-    m = run.manifest()
-    m["stages"]["predict"]["ms_per_view"] = round(1000 * float(np.median(timings)), 1)
-    run.update_manifest(stages=m["stages"])
+    run.update_stage("predict", ms_per_view=round(1000 * float(np.median(timings)), 1))
     return run

@@ -64,8 +64,8 @@ class TrainConfig:
     """Side of the random square training crops in pixels; None trains on whole images."""
     seed: int = 0
     """Seed of initialization, data order and augmentation."""
-    resume: bool = True
-    """Continue from the latest checkpoint in OUT/checkpoints when there is one."""
+    resume: bool = False
+    """Continue from the latest checkpoint in OUT/checkpoints (without it, OUT must be new or empty)."""
     device: str = "auto"
     """auto (CUDA when available), cpu, cuda or cuda:N; under torchrun each rank takes cuda:LOCAL_RANK."""
     num_workers: int = 0
@@ -78,6 +78,17 @@ class TrainConfig:
     """Checkpoints kept in OUT/checkpoints (oldest removed first)."""
     log_every: int = 10
     """Write a log line every this many steps."""
+
+    def __post_init__(self) -> None:
+        for name in ("epochs", "batch_size", "log_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"train: {name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        if self.max_steps is not None and self.max_steps < 1:
+            raise ValueError(f"train: max-steps must be >= 1, got {self.max_steps}")
+        if self.crop is not None and self.crop < 16:
+            raise ValueError(f"train: crop must be >= 16 pixels (or None), got {self.crop}")
+        if not self.lr > 0:
+            raise ValueError(f"train: lr must be > 0, got {self.lr}")
 
 
 class SkipSampler(Sampler[int]):
@@ -184,10 +195,12 @@ def train(config: TrainConfig) -> dict:
         raise ValueError(f"unknown lr schedule {config.lr_schedule!r}; choose one of {', '.join(SCHEDULES)}")
     if config.lr_schedule == "cosine" and not config.max_steps:
         raise ValueError("the cosine lr schedule needs max_steps (it decays to 0 there)")
-    rank, world, device = _setup_distributed(config)
-    main = rank == 0
     out = Path(config.out)
     ckpt_dir = out / "checkpoints"
+    if not config.resume and out.is_dir() and any(out.iterdir()):
+        raise ValueError(f"{out} is not empty: pass --resume to continue its training, or choose a new --out")
+    rank, world, device = _setup_distributed(config)
+    main = rank == 0
     log_lines: list[str] = []
 
     def log(msg: str) -> None:
@@ -215,7 +228,7 @@ def train(config: TrainConfig) -> dict:
     if latest:
         from safetensors.torch import load_file
 
-        state = torch.load(latest[0], map_location="cpu", weights_only=False)
+        state = torch.load(latest[0], map_location="cpu", weights_only=True)
         model.load_state_dict(load_file(str(latest[0].with_suffix(".safetensors"))))
         optimizer.load_state_dict(state["optimizer"])
         step, epoch, batch_in_epoch = state["step"], state["epoch"], state["batch_in_epoch"]
