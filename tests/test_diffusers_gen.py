@@ -144,7 +144,7 @@ def env(models, monkeypatch) -> Path:
 
 
 def _gen(**kw) -> DiffusersGenerator:
-    return DiffusersGenerator(**{"prompt": "a bright bathroom", "steps": 2, "size": 64, "device": "cpu", **kw})
+    return DiffusersGenerator.from_folders(**{"prompt": "a bright bathroom", "steps": 2, "size": 64, "device": "cpu", **kw})
 
 
 class Recorder:
@@ -287,6 +287,13 @@ class TestIPAdapter:
         assert _gen().image_encoder is not None
 
 
+def test_models_given_in_code_match_the_folders(env, views):
+    """The generator runs whatever models it is handed; from_folders only loads them first."""
+    models = diffusers_gen.load_models()
+    direct = DiffusersGenerator(models, prompt="a bright bathroom", steps=2, size=64, device="cpu").first(views[0])
+    np.testing.assert_array_equal(direct, _gen().first(views[0]))
+
+
 class TestErrors:
     def _one_line(self, e: pytest.ExceptionInfo) -> str:
         msg = str(e.value)
@@ -324,4 +331,4 @@ class TestErrors:
     def test_missing_package(self, monkeypatch):
         monkeypatch.setitem(sys.modules, "diffusers", None)
         with pytest.raises(ImportError, match=r"pip install 'mi_pipeline\[diffusion\]'"):
-            diffusers_gen.DiffusersGenerator(model_dir="/nonexistent")
+            diffusers_gen.DiffusersGenerator.from_folders(model_dir="/nonexistent")

@@ -31,6 +31,7 @@ import logging
 import os
 from collections.abc import Sequence
 from contextlib import nullcontext
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -118,30 +119,123 @@ def _resize(x: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
     return F.interpolate(x, size=size, mode="bilinear", antialias=True, align_corners=False)
 
 
+@dataclass
+class DiffusionModels:
+    """The networks the generator runs, already loaded (from folders or built in code).
+
+    Attributes:
+        unet, vae, text_encoder, tokenizer, scheduler: Stable Diffusion 1.5's components.
+        controlnet_depth, controlnet_lineart, controlnet_inpaint: the three ControlNets.
+        image_encoder: IP-Adapter's CLIP image encoder, or None; when given, the UNet must
+            already carry IP-Adapter's attention processors (:func:`load_models` installs them).
+    """
+
+    unet: Any
+    vae: Any
+    text_encoder: Any
+    tokenizer: Any
+    scheduler: Any
+    controlnet_depth: Any
+    controlnet_lineart: Any
+    controlnet_inpaint: Any
+    image_encoder: Any | None = None
+
+
+def _ip_adapter_folder(path: str | Path | None) -> Path | None:
+    """The IP-Adapter folder to load: required when given, used when the default exists, else None."""
+    if path is not None:
+        folder = Path(path)
+        if not (folder / "image_encoder" / "config.json").is_file():
+            raise _missing("ip_adapter", folder, "no image_encoder/config.json")
+        if not any((folder / w).is_file() for w in IP_ADAPTER_WEIGHTS):
+            raise _missing("ip_adapter", folder, f"no {' or '.join(IP_ADAPTER_WEIGHTS)}")
+        return folder
+    default = model_folder("ip_adapter", None)
+    if default is not None and default.is_dir():
+        return _ip_adapter_folder(default)
+    log.info("diffusers generator: no IP-Adapter folder configured (ip_adapter=DIR or $%s/ip-adapter); "
+             "conditioning on the text prompt only", MODELS_ENV)
+    return None
+
+
+def _install_ip_adapter(unet: Any, folder: Path, dtype: torch.dtype) -> Any:
+    """Install IP-Adapter's attention processors and image projection in ``unet``; return its image encoder."""
+    from transformers import CLIPVisionModelWithProjection
+
+    weights = next(folder / w for w in IP_ADAPTER_WEIGHTS if (folder / w).is_file())
+    if weights.suffix == ".safetensors":
+        from safetensors.torch import load_file
+
+        flat = load_file(str(weights))
+        # The safetensors layout flattens {"image_proj": ..., "ip_adapter": ...} into prefixed keys.
+        state = {part: {k[len(part) + 1:]: v for k, v in flat.items() if k.startswith(part + ".")}
+                 for part in ("image_proj", "ip_adapter")}
+    else:
+        state = torch.load(str(weights), map_location="cpu", weights_only=True)
+    # A private diffusers method (no public one loads IP-Adapter into a bare UNet); pinned in pyproject.
+    unet._load_ip_adapter_weights([state], low_cpu_mem_usage=False)
+    return CLIPVisionModelWithProjection.from_pretrained(str(folder / "image_encoder"), local_files_only=True,
+                                                         torch_dtype=dtype).eval()
+
+
+def load_models(
+    model_dir: str | Path | None = None,
+    controlnet_depth: str | Path | None = None,
+    controlnet_lineart: str | Path | None = None,
+    controlnet_inpaint: str | Path | None = None,
+    ip_adapter: str | Path | None = None,
+    scheduler: str = "ddim",
+    dtype: torch.dtype = torch.float32,
+) -> DiffusionModels:
+    """Load every component from local folders only (defaults under $MI_PIPELINE_MODELS, see the module docstring).
+
+    Raises ImportError naming the extra when diffusers is missing, FileNotFoundError (one line
+    saying where the weights go) when a folder is missing, ValueError for an unknown scheduler.
+    """
+    if scheduler not in SCHEDULERS:
+        raise ValueError(f"unknown scheduler '{scheduler}' (have: {', '.join(SCHEDULERS)})")
+    d = require("diffusers", "diffusion", "the diffusers generator", also=("transformers",))
+    from transformers import CLIPTextModel, CLIPTokenizer
+
+    sd = _require_folder("model_dir", model_dir, [f"{p}/" for p in SD15_PARTS] + ["unet/config.json"])
+    cn = [_require_folder(k, p) for k, p in (("controlnet_depth", controlnet_depth),
+                                             ("controlnet_lineart", controlnet_lineart),
+                                             ("controlnet_inpaint", controlnet_inpaint))]
+    ip_folder = _ip_adapter_folder(ip_adapter)
+    load = {"local_files_only": True, "torch_dtype": dtype}
+    unet = d.UNet2DConditionModel.from_pretrained(str(sd / "unet"), **load)
+    sched_cls = d.DDIMScheduler if scheduler == "ddim" else d.UniPCMultistepScheduler
+    return DiffusionModels(
+        unet=unet,
+        vae=d.AutoencoderKL.from_pretrained(str(sd / "vae"), **load),
+        text_encoder=CLIPTextModel.from_pretrained(str(sd / "text_encoder"), **load),
+        tokenizer=CLIPTokenizer.from_pretrained(str(sd / "tokenizer"), local_files_only=True),
+        scheduler=sched_cls.from_pretrained(str(sd), subfolder="scheduler", local_files_only=True),
+        controlnet_depth=d.ControlNetModel.from_pretrained(str(cn[0]), **load),
+        controlnet_lineart=d.ControlNetModel.from_pretrained(str(cn[1]), **load),
+        controlnet_inpaint=d.ControlNetModel.from_pretrained(str(cn[2]), **load),
+        image_encoder=_install_ip_adapter(unet, ip_folder, dtype) if ip_folder is not None else None,
+    )
+
+
 @GENERATORS.register("diffusers", extra="diffusion",
                      summary="Stable Diffusion 1.5 + ControlNet depth/lineart/inpaint, from local weights")
 class DiffusersGenerator:
     """Stable Diffusion 1.5 + ControlNet v1.1 view generator (see the module docstring).
 
     Args:
+        models: the loaded networks (:func:`load_models`, or :meth:`from_folders` to load and build).
         prompt: text prompt of every view.
         image_prompt: PNG path or (H, W, 3) sRGB image for IP-Adapter on view 1 (needs an IP-Adapter
-            folder; later views use the generated view 1 as their IP-Adapter image).
+            image encoder; later views use the generated view 1 as their IP-Adapter image).
         seed: view i starts from the noise of seed ``seed + i``.
-        model_dir: Stable Diffusion 1.5 folder (diffusers layout); default $MI_PIPELINE_MODELS/sd15.
-        controlnet_depth, controlnet_lineart, controlnet_inpaint: ControlNet folders; default
-            $MI_PIPELINE_MODELS/controlnet-{depth,lineart,inpaint}.
-        ip_adapter: IP-Adapter folder; default $MI_PIPELINE_MODELS/ip-adapter when it exists,
-            else none (prompt only).
         steps: denoising steps per view.
         size: generation resolution (pixels of the longer side); views are resized to it and back.
-        device: torch device; default cuda when available, else cpu.
-        dtype: torch dtype or its name; default float16 on cuda, float32 on cpu.
+        device: torch device the models are moved to; default cuda when available, else cpu.
         hyperfeatures: False, True (the UNet decoder maps at 11 timesteps spread over the
             schedule, or every step when fewer), or the scheduler timesteps (0-999) to capture
             (each mapped to the nearest step of the schedule).
         negative_prompt: the unconditional text of classifier-free guidance.
-        scheduler: ``"ddim"`` or ``"unipc"``, configured from the model's scheduler/.
         guidance_first, guidance_inpaint: classifier-free guidance of view 1 / later views.
         depth_scale, lineart_scale, inpaint_scale: ControlNet conditioning scales.
         ip_adapter_scale: weight of the IP-Adapter image tokens.
@@ -152,21 +246,15 @@ class DiffusersGenerator:
 
     def __init__(
         self,
+        models: DiffusionModels,
         prompt: str = "",
         image_prompt: str | Path | np.ndarray | None = None,
         seed: int = 0,
-        model_dir: str | Path | None = None,
-        controlnet_depth: str | Path | None = None,
-        controlnet_lineart: str | Path | None = None,
-        controlnet_inpaint: str | Path | None = None,
-        ip_adapter: str | Path | None = None,
         steps: int = 30,
         size: int = 512,
         device: str | None = None,
-        dtype: str | torch.dtype | None = None,
         hyperfeatures: bool | Sequence[int] = False,
         negative_prompt: str = "",
-        scheduler: str = "ddim",
         guidance_first: float = 7.5,
         guidance_inpaint: float = 2.5,
         depth_scale: float = 1.0,
@@ -175,47 +263,33 @@ class DiffusersGenerator:
         ip_adapter_scale: float = 1.0,
         erode_px: int = 10,
     ) -> None:
-        if scheduler not in SCHEDULERS:
-            raise ValueError(f"unknown scheduler '{scheduler}' (have: {', '.join(SCHEDULERS)})")
         d = require("diffusers", "diffusion", "the diffusers generator", also=("transformers",))
-        sd = _require_folder("model_dir", model_dir, [f"{p}/" for p in SD15_PARTS] + ["unet/config.json"])
-        cn_paths = [_require_folder(k, p) for k, p in (("controlnet_depth", controlnet_depth),
-                                                        ("controlnet_lineart", controlnet_lineart),
-                                                        ("controlnet_inpaint", controlnet_inpaint))]
-        ip_folder = self._ip_adapter_folder(ip_adapter)
-        from transformers import CLIPTextModel, CLIPTokenizer
-
         self.prompt, self.seed, self.steps, self.size = prompt, seed, steps, size
         self.device = device or ("cuda" if torch.cuda.is_available() else "cpu")
-        self.dtype = _torch_dtype(dtype, self.device)
+        self.dtype = models.unet.dtype
         self.guidance_first, self.guidance_inpaint = guidance_first, guidance_inpaint
         self.depth_scale, self.lineart_scale, self.inpaint_scale = depth_scale, lineart_scale, inpaint_scale
         self.ip_adapter_scale, self.erode_px = ip_adapter_scale, erode_px
         self.hyperfeatures = hyperfeatures
-
-        load = {"local_files_only": True, "torch_dtype": self.dtype}
-        self.unet = d.UNet2DConditionModel.from_pretrained(str(sd / "unet"), **load)
-        self.vae = d.AutoencoderKL.from_pretrained(str(sd / "vae"), **load)
-        text_encoder = CLIPTextModel.from_pretrained(str(sd / "text_encoder"), **load)
-        tokenizer = CLIPTokenizer.from_pretrained(str(sd / "tokenizer"), local_files_only=True)
-        sched_cls = d.DDIMScheduler if scheduler == "ddim" else d.UniPCMultistepScheduler
-        self.scheduler = sched_cls.from_pretrained(str(sd), subfolder="scheduler", local_files_only=True)
-        self.cn_depth, self.cn_lineart, self.cn_inpaint = (d.ControlNetModel.from_pretrained(str(p), **load)
-                                                           for p in cn_paths)
+        self.unet, self.vae, self.scheduler = models.unet, models.vae, models.scheduler
+        self.cn_depth, self.cn_lineart, self.cn_inpaint = (models.controlnet_depth, models.controlnet_lineart,
+                                                           models.controlnet_inpaint)
         self._multi_first = d.MultiControlNetModel([self.cn_depth, self.cn_lineart])
         self._multi_inpaint = d.MultiControlNetModel([self.cn_inpaint, self.cn_depth, self.cn_lineart])
-        self.image_encoder = self._load_ip_adapter(ip_folder) if ip_folder is not None else None
-        for m in (self.unet, self.vae, text_encoder, self._multi_first, self._multi_inpaint):
-            m.to(self.device).eval()
+        self.image_encoder = models.image_encoder
+        for m in (self.unet, self.vae, models.text_encoder, self._multi_first, self._multi_inpaint, self.image_encoder):
+            if m is not None:
+                m.to(self.device).eval()
 
         # Image size multiple: the VAE's downsampling times the UNet's.
         self.vae_factor = 2 ** (len(self.vae.config.block_out_channels) - 1)
         self.multiple = self.vae_factor * 2 ** (len(self.unet.config.block_out_channels) - 1)
         # Text embeddings once: [negative, prompt], (2, L, D).
+        tok = models.tokenizer
         with torch.no_grad():
-            ids = tokenizer([negative_prompt, prompt], padding="max_length", max_length=tokenizer.model_max_length,
-                            truncation=True, return_tensors="pt").input_ids
-            self._text = text_encoder(ids.to(self.device))[0].to(self.dtype)
+            ids = tok([negative_prompt, prompt], padding="max_length", max_length=tok.model_max_length,
+                      truncation=True, return_tensors="pt").input_ids
+            self._text = models.text_encoder(ids.to(self.device))[0].to(self.dtype)
         self._image_prompt = self._read_image_prompt(image_prompt)
         self._reference: np.ndarray | None = None
         self._hook = DecoderFeatureHook(self.unet) if hyperfeatures is not False else None
@@ -224,11 +298,30 @@ class DiffusersGenerator:
         self.feature_timesteps: dict[str, list[int]] = {}
 
     @classmethod
+    def from_folders(
+        cls,
+        model_dir: str | Path | None = None,
+        controlnet_depth: str | Path | None = None,
+        controlnet_lineart: str | Path | None = None,
+        controlnet_inpaint: str | Path | None = None,
+        ip_adapter: str | Path | None = None,
+        scheduler: str = "ddim",
+        dtype: str | torch.dtype | None = None,
+        device: str | None = None,
+        **settings: Any,
+    ) -> DiffusersGenerator:
+        """Load the models with :func:`load_models` (``dtype`` default: float16 on CUDA, else float32) and build."""
+        device = device or ("cuda" if torch.cuda.is_available() else "cpu")
+        models = load_models(model_dir, controlnet_depth, controlnet_lineart, controlnet_inpaint, ip_adapter, scheduler,
+                             _torch_dtype(dtype, device))
+        return cls(models, device=device, **settings)
+
+    @classmethod
     def from_config(cls, cfg: GenerateConfig, scene: Scene) -> DiffusersGenerator:
         """The generator of ``cfg`` (models loaded from the configured local folders)."""
         d = cfg.diffusers
-        return cls(prompt=cfg.prompt, image_prompt=cfg.image_prompt, seed=cfg.seed, model_dir=d.model_dir,
-                   steps=d.steps, hyperfeatures=d.hyperfeatures, device=d.device)
+        return cls.from_folders(model_dir=d.model_dir, device=d.device, prompt=cfg.prompt, image_prompt=cfg.image_prompt,
+                                seed=cfg.seed, steps=d.steps, hyperfeatures=d.hyperfeatures)
 
     def save_view(self, view: ViewConditions, folder: Path) -> None:
         """hyperfeatures.safetensors: the view's UNet decoder features, when they were kept."""
@@ -242,44 +335,7 @@ class DiffusersGenerator:
     def save_run(self, folder: Path) -> None:
         """No run-level files."""
 
-    # Loading ------------------------------------------------------------------------------
-
-    @staticmethod
-    def _ip_adapter_folder(path: str | Path | None) -> Path | None:
-        """The IP-Adapter folder to load: required when given, used when the default exists, else None."""
-        if path is not None:
-            folder = Path(path)
-            if not (folder / "image_encoder" / "config.json").is_file():
-                raise _missing("ip_adapter", folder, "no image_encoder/config.json")
-            if not any((folder / w).is_file() for w in IP_ADAPTER_WEIGHTS):
-                raise _missing("ip_adapter", folder, f"no {' or '.join(IP_ADAPTER_WEIGHTS)}")
-            return folder
-        default = model_folder("ip_adapter", None)
-        if default is not None and default.is_dir():
-            return DiffusersGenerator._ip_adapter_folder(default)
-        log.info("diffusers generator: no IP-Adapter folder configured (ip_adapter=DIR or $%s/ip-adapter); "
-                 "conditioning on the text prompt only", MODELS_ENV)
-        return None
-
-    def _load_ip_adapter(self, folder: Path) -> Any:
-        """Install IP-Adapter's attention processors and image projection in the UNet; return the image encoder."""
-        from transformers import CLIPVisionModelWithProjection
-
-        weights = next(folder / w for w in IP_ADAPTER_WEIGHTS if (folder / w).is_file())
-        if weights.suffix == ".safetensors":
-            from safetensors.torch import load_file
-
-            flat = load_file(str(weights))
-            # The safetensors layout flattens {"image_proj": ..., "ip_adapter": ...} into prefixed keys.
-            state = {part: {k[len(part) + 1:]: v for k, v in flat.items() if k.startswith(part + ".")}
-                     for part in ("image_proj", "ip_adapter")}
-        else:
-            state = torch.load(str(weights), map_location="cpu", weights_only=True)
-        # A private diffusers method (no public one loads IP-Adapter into a bare UNet); pinned in pyproject.
-        self.unet._load_ip_adapter_weights([state], low_cpu_mem_usage=False)
-        encoder = CLIPVisionModelWithProjection.from_pretrained(str(folder / "image_encoder"), local_files_only=True,
-                                                                torch_dtype=self.dtype)
-        return encoder.to(self.device).eval()
+    # Image prompt -------------------------------------------------------------------------
 
     def _read_image_prompt(self, image_prompt: str | Path | np.ndarray | None) -> np.ndarray | None:
         if image_prompt is None:
