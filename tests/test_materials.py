@@ -177,6 +177,19 @@ class TestPrompt:
         assert out["vase"].material == "gold"
         assert all(isinstance(a, Assignment) for a in out.values())
 
+    @pytest.mark.parametrize("color", ["white", "grey", "beige", "red"])
+    def test_colour_alone_comes_out_that_colour(self, color):
+        """A colour with no material word: the tinted mean basecolor has the colour's hue (no cast)."""
+        from mi_pipeline.materials.vocab import COLORS
+
+        target = np.asarray(COLORS[color])
+        for seed in range(6):
+            a = assign(f"{color} walls", PARTS, seed=seed)["wall_north"]
+            got = material_stats(LIBRARY[a.material])[0] * np.asarray(a.tint)
+            ratio = np.log(np.maximum(got, 1e-3)) - np.log(np.maximum(target, 1e-3))
+            # Channel ratios to the named colour agree within 15%: brightness may differ, hue not.
+            assert np.ptp(ratio) < np.log(1.15), (color, seed, a, got)
+
     def test_deterministic(self):
         for p in ("white marble floor, walnut furniture, golden vase", "", "rustic cabin"):
             assert assign(p, PARTS, seed=3) == assign(p, PARTS, seed=3)

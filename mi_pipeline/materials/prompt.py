@@ -145,6 +145,23 @@ def _tint(material: str, color: str | None, brightness: list[str]) -> RGB:
     return tuple(float(v) for v in np.clip(tint, 0.02, 5.0))
 
 
+def _closest(materials: tuple[str, ...], color: str, preferred: str) -> str:
+    """The material whose mean basecolor needs the least tint to become ``color`` (``preferred`` on ties).
+
+    Tinting a coloured material far from its own colour (blue paint x5 towards white) leaves
+    a cast that clipping cannot remove; a material already near the colour keeps its texture.
+    """
+    target = np.log(np.maximum(np.asarray(vocab.COLORS[color]), 1e-3))
+
+    def cost(m: str) -> float:
+        mean, _ = material_stats(LIBRARY[m])
+        shift = target - np.log(np.maximum(mean, 1e-3))
+        # Chroma change (shift minus its mean) weighs more than a plain brightness change.
+        return float(np.abs(shift - shift.mean()).max() * 2.0 + abs(shift.mean()))
+
+    return min(materials, key=lambda m: (round(cost(m), 3), m != preferred))
+
+
 def _default_style(seed: int, styles: list[str]) -> tuple[dict[str, str], tuple[str, ...]]:
     """Seeded per-category material picks and an accent palette (one draw per category, in
     a fixed order, so a part's pick never depends on which other parts exist)."""
@@ -219,7 +236,7 @@ def assign(prompt: str, parts: list[tuple[str, str]], seed: int = 0) -> dict[str
                 rng = np.random.default_rng([seed, zlib.crc32(name.encode())])
                 material = vocab.DEFAULTS["object"][int(rng.integers(len(vocab.DEFAULTS["object"])))]
             else:
-                material = picks[cat]
+                material = picks[cat] if color is None else _closest(vocab.DEFAULTS[cat], color, picks[cat])
             if cat == "soft" and color is None:
                 color = palette[soft_rank % len(palette)]
                 soft_rank += 1
