@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import shutil
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from mi_pipeline.configs import RunConfig
 from mi_pipeline.io.rundir import RunDir
@@ -17,12 +19,11 @@ def run_all(scene: str, out: str | Path, cfg: RunConfig = RunConfig(), progress:
     re-runs, and so does everything after it. The input images are checked before any stage
     runs, and a run directory this call created is removed again when a stage fails.
     """
-    from mi_pipeline.io.images import read_rgb
-
     from mi_pipeline.atlas.stage import run_bake
     from mi_pipeline.evaluate.stage import format_table, run_evaluate
     from mi_pipeline.export.stage import run_export
     from mi_pipeline.generate.stage import run_generate
+    from mi_pipeline.io.images import read_rgb
     from mi_pipeline.render.relight_stage import run_relight
     from mi_pipeline.render.stage import run_views
     from mi_pipeline.svbrdf.stage import run_predict
@@ -34,20 +35,24 @@ def run_all(scene: str, out: str | Path, cfg: RunConfig = RunConfig(), progress:
         ("bake", lambda: run_bake(out, cfg.bake)),
         ("export", lambda: run_export(out)),
         ("relight", lambda: run_relight(out, cfg.relight, cfg.generate.seed)),
-        ("evaluate", lambda: run_evaluate(out, cfg.evaluate)),
     ]
     for image in (*cfg.generate.images, *([cfg.generate.image_prompt] if cfg.generate.image_prompt else [])):
         read_rgb(image)
     created = not Path(out).exists()
     total = time.perf_counter()
+    def timed(name: str, fn: Callable[[], Any]) -> Any:
+        t0 = time.perf_counter()
+        if progress:
+            print(f"[{name:8s}] ...", end="", flush=True)
+        result = fn()
+        if progress:
+            print(f"\r[{name:8s}] {time.perf_counter() - t0:6.1f} s", flush=True)
+        return result
+
     try:
         for name, fn in steps:
-            t0 = time.perf_counter()
-            if progress:
-                print(f"[{name:8s}] ...", end="", flush=True)
-            metrics = fn()
-            if progress:
-                print(f"\r[{name:8s}] {time.perf_counter() - t0:6.1f} s", flush=True)
+            timed(name, fn)
+        metrics = timed("evaluate", lambda: run_evaluate(out, cfg.evaluate))
     except BaseException:
         if progress:
             print(flush=True)
