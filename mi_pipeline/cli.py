@@ -15,7 +15,8 @@ from typing import Annotated
 import tyro
 from tyro.conf import Positional
 
-from mi_pipeline.configs import BakeConfig, EvaluateConfig, Flat, GenerateConfig, PredictConfig, RunConfig, ViewsConfig
+from mi_pipeline.configs import (BakeConfig, EvaluateConfig, Flat, GenerateConfig, PredictConfig, RefineConfig, RunConfig,
+                                 ViewsConfig)
 from mi_pipeline.dataset.generate import generate_dataset
 from mi_pipeline.evaluate.benchmark import BenchmarkConfig
 from mi_pipeline.render.relight import RelightConfig
@@ -31,7 +32,7 @@ def _print_outputs(run: Path) -> None:
 
 
 def run(scene: Positional[str], out: Path, cfg: Annotated[RunConfig, Flat] = RunConfig()) -> None:
-    """All stages: views, generate, predict, bake, export, relight, evaluate.
+    """All stages: views, generate, predict, bake, refine (with --refine.iters N), export, relight, evaluate.
 
     Args:
         scene: A shipped scene name (`mi-pipeline scene list`) or a mesh / scene file.
@@ -98,6 +99,21 @@ def bake(run: Positional[Path], cfg: Annotated[BakeConfig, Flat] = BakeConfig(),
 
     run_bake(run, cfg, force=force)
     print(f"bake: {cfg.backend} {cfg.size}² atlas in {run / 'atlas'}")
+
+
+def refine(run: Positional[Path], cfg: Annotated[RefineConfig, Flat] = RefineConfig(), force: bool = False) -> None:
+    """Fit the baked atlas to the views' images with Mitsuba's differentiable path tracer (RUN/refine/).
+
+    Args:
+        run: Run directory.
+        force: Use the atlas and views even when they are stale.
+    """
+    from mi_pipeline.refine.stage import run_refine
+
+    s = run_refine(run, cfg, force=force)
+    print(f"refine: {s['iters']} iterations, {s['seconds_per_iter']} s each, loss {s['loss'][0]:.5f} -> {s['loss'][-1]:.5f}"
+          if s["iters"] else "refine: 0 iterations, the atlas is the baked one")
+    print(f"refine: {run / 'refine'}")
 
 
 def export(run: Positional[Path], force: bool = False) -> None:
@@ -213,7 +229,7 @@ def scene(cmd: Annotated[SceneCommand, tyro.conf.OmitSubcommandPrefixes]) -> Non
     print(cmd.out)
 
 
-COMMANDS = {"run": run, "views": views, "generate": generate, "predict": predict, "bake": bake, "export": export,
+COMMANDS = {"run": run, "views": views, "generate": generate, "predict": predict, "bake": bake, "refine": refine, "export": export,
             "relight": relight, "evaluate": evaluate, "dataset": generate_dataset, "train": train, "benchmark": benchmark,
             "scene": scene, "demo": demo}
 

@@ -136,6 +136,36 @@ class BakeConfig:
 
 
 @dataclass(frozen=True)
+class RefineConfig:
+    """Fit the baked atlas to the views' images by differentiable path tracing (Mitsuba ``prb``)."""
+
+    iters: int = 40
+    """Optimisation steps; each renders every view twice (0: no refinement, the default of `run`)."""
+    size: int = 192
+    """Longer side in pixels of the views the fit renders (their aspect kept)."""
+    spp: int = 4
+    """Samples per pixel of each render."""
+    lr: float = 0.05
+    """Adam step of the per-part corrections."""
+    prior: float = 0.05
+    """Weight of the quadratic prior that keeps the corrections small."""
+    max_depth: int = 5
+    """Longest path of the differentiable renderer."""
+    lighting: Literal["known"] = "known"
+    """known: the lights the render generator recorded (runs of other generators cannot be refined yet)."""
+    seed: int = 0
+    """Seed of the renders."""
+
+    def __post_init__(self) -> None:
+        _at_least("refine", self.iters, 0, "iters")
+        _at_least("refine", self.size, 16, "size")
+        _at_least("refine", self.spp, 1, "spp")
+        _at_least("refine", self.max_depth, 2, "max_depth")
+        if not self.lr > 0 or self.prior < 0:
+            raise ValueError("refine: lr must be > 0 and prior >= 0")
+
+
+@dataclass(frozen=True)
 class EvaluateConfig:
     """Accuracy against ground truth, atlas flicker along a fly-through, relit error, report.html."""
 
@@ -162,6 +192,7 @@ class RunConfig:
     predict: Annotated[PredictConfig, Flat] = field(default_factory=PredictConfig)
     views: ViewsConfig = field(default_factory=ViewsConfig)
     bake: BakeConfig = field(default_factory=BakeConfig)
+    refine: RefineConfig = field(default_factory=lambda: RefineConfig(iters=0))
     relight: RelightConfig = field(default_factory=RelightConfig)
     evaluate: EvaluateConfig = field(default_factory=EvaluateConfig)
 

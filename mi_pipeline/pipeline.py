@@ -13,7 +13,11 @@ from mi_pipeline.io.rundir import RunDir
 
 
 def run_all(scene: str, out: str | Path, cfg: RunConfig = RunConfig(), progress: bool = True) -> RunDir:
-    """views -> generate -> predict -> bake -> export -> relight -> evaluate (metrics and report.html).
+    """views -> generate -> predict -> bake -> [refine] -> export -> relight -> evaluate (metrics and report.html).
+
+    The refine stage runs when ``cfg.refine.iters`` > 0; otherwise an earlier refinement of
+    the run is removed, so that export and relight use the baked atlas.
+
 
     A stage whose inputs and config are unchanged is skipped; a stage whose inputs changed
     re-runs, and so does everything after it. The input images are checked before any stage
@@ -24,6 +28,7 @@ def run_all(scene: str, out: str | Path, cfg: RunConfig = RunConfig(), progress:
     from mi_pipeline.export.stage import run_export
     from mi_pipeline.generate.stage import run_generate
     from mi_pipeline.io.images import read_rgb
+    from mi_pipeline.refine.stage import run_refine
     from mi_pipeline.render.relight_stage import run_relight
     from mi_pipeline.render.stage import run_views
     from mi_pipeline.svbrdf.stage import run_predict
@@ -33,6 +38,7 @@ def run_all(scene: str, out: str | Path, cfg: RunConfig = RunConfig(), progress:
         ("generate", lambda: run_generate(out, cfg.generate, progress=False)),
         ("predict", lambda: run_predict(out, cfg.predict, progress=False)),
         ("bake", lambda: run_bake(out, cfg.bake)),
+        ("refine", lambda: run_refine(out, cfg.refine, progress=False) if cfg.refine.iters else RunDir(out).drop("refine")),
         ("export", lambda: run_export(out)),
         ("relight", lambda: run_relight(out, cfg.relight, cfg.generate.seed)),
     ]

@@ -58,7 +58,8 @@ def run_evaluate(run_root: str | Path, cfg: EvaluateConfig = EvaluateConfig(), f
 
     run = RunDir(run_root)
     inputs = {"predict": run.require("predict", force=force)}
-    for stage, needed in (("bake", "atlas/basecolor.png"), ("relight", "relit/relit.json")):
+    for stage, needed in (("bake", "atlas/basecolor.png"), ("refine", "refine/basecolor.png"),
+                          ("relight", "relit/relit.json")):
         if run.stage_info(stage):
             inputs[stage] = run.require(stage, needed, force=force)
     generate = run.stage_info("generate")["config"]
@@ -86,6 +87,8 @@ def run_evaluate(run_root: str | Path, cfg: EvaluateConfig = EvaluateConfig(), f
             atlas = load_atlas_scene(run, has_gt)
             if has_gt:
                 out["atlas"] = atlas_metrics(atlas, cfg.atlas_views)
+                if "refine" in atlas.names:
+                    out["refined_atlas"] = atlas_metrics(atlas, cfg.atlas_views, "refine")
             if cfg.flicker_frames:
                 flicker_result = atlas_flicker(atlas, cfg.flicker_frames, cfg.flicker_res)
                 out["flicker"] = {name: {k: {"mean": v["mean"], "sum": v["sum"]} for k, v in r.per_map.items()}
@@ -109,7 +112,8 @@ class AtlasScene:
         scene: the run's UV-mapped scene.
         first: the run's first camera.
         geometry: its Mitsuba scene (mesh only).
-        names: the atlases present: "atlas" (baked), then "gt" where the run has one.
+        names: the atlases present: "atlas" (baked), "refine" (refined) where the refine stage
+            ran, then "gt" where the run has one.
         lookup: a sampler of every atlas map as "NAME/MAP", plus "coverage" (baked texels some view saw).
     """
 
@@ -129,7 +133,7 @@ def load_atlas_scene(run: RunDir, with_gt: bool) -> AtlasScene:
 
     scene = read_scene(run.scene_dir)
     geometry = mitsuba_scene.scene(scene)
-    names = ["atlas"] + (["gt"] if with_gt else [])
+    names = ["atlas"] + (["refine"] if run.stage_info("refine") else []) + (["gt"] if with_gt else [])
     textures = {"coverage": (read_png(run.root / "atlas" / "coverage.png").astype(np.float32), False)}
     for name in names:
         maps = read_maps(run.root / name)
@@ -159,8 +163,8 @@ def atlas_flicker(atlas: AtlasScene, n_frames: int = 100, res: tuple[int, int] =
     return {name: acc.result() for name, acc in accumulators.items()}
 
 
-def atlas_metrics(atlas: AtlasScene, n_views: int = 4) -> dict:
-    """Baked atlas vs GT atlas, looked up from ``n_views`` novel turntable cameras.
+def atlas_metrics(atlas: AtlasScene, n_views: int = 4, name: str = "atlas") -> dict:
+    """Atlas ``name`` (baked "atlas" or refined "refine") vs the GT atlas, looked up from ``n_views`` novel turntable cameras.
 
     Only pixels whose surface some generation view saw (atlas coverage) count.
     """
@@ -172,7 +176,7 @@ def atlas_metrics(atlas: AtlasScene, n_views: int = 4) -> dict:
         s = atlas.lookup(cam)
         seen = s["coverage"] > 0.5
         if seen.sum() > 16:
-            rows.append(map_metrics({k: s[f"atlas/{k}"] for k in MAPS}, {k: s[f"gt/{k}"] for k in MAPS}, seen))
+            rows.append(map_metrics({k: s[f"{name}/{k}"] for k in MAPS}, {k: s[f"gt/{k}"] for k in MAPS}, seen))
     return {k: {m: _mean(rows, k, m) for m in ("psnr", "ssim", "lpips")} for k in MAPS}
 
 
@@ -190,9 +194,11 @@ def format_table(metrics: dict) -> str:
             lines.append(f"{k:10s} {cell(v['psnr'], 2):>8s} {cell(v['ssim'], 3):>8s} {cell(v['lpips'], 3):>8s}")
     else:
         lines.append("no ground truth: per-view and atlas accuracy not measured (the render generator has it)")
-    if "atlas" in metrics:
-        a = metrics["atlas"]
-        lines.append("atlas (novel views): " + ", ".join(f"{k} {a[k]['psnr']:.2f} dB" for k in MAPS if a[k]["psnr"] is not None))
+    for key, label in (("atlas", "atlas"), ("refined_atlas", "refined atlas")):
+        if key in metrics:
+            a = metrics[key]
+            lines.append(f"{label} (novel views): "
+                         + ", ".join(f"{k} {a[k]['psnr']:.2f} dB" for k in MAPS if a[k]["psnr"] is not None))
     for name, maps in metrics.get("flicker", {}).items():
         lines.append(f"flicker of the {name} along a fly-through (mean FLIP): "
                      + ", ".join(f"{k} {v['mean']:.4f}" for k, v in maps.items()))

@@ -16,15 +16,15 @@ from mi_pipeline.io.cameras import read_cameras_file
 
 
 def run_export(run_root: str | Path, force: bool = False) -> RunDir:
-    """Export the baked atlas on the scene mesh in three formats."""
+    """Export the atlas (refined when the refine stage ran, else baked) on the scene mesh in three formats."""
     run = RunDir(run_root)
-    inputs = {"bake": run.require("bake", "atlas/basecolor.png", force=force)}
+    folder, inputs = run.atlas_source(force)
     key = hash_inputs({"inputs": inputs})
     if run.is_current("export", key):
         return run
     with run.stage("export", key, inputs=inputs) as tmp:
         scene = read_scene(run.scene_dir)
-        maps = read_maps(run.root / "atlas")
+        maps = read_maps(folder)
         cams = read_cameras_file(run.cameras_path)
         gltf_cams = []
         for c in cams:

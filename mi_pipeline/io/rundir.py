@@ -28,7 +28,7 @@ from typing import Any
 MANIFEST = "run.json"
 NAME_RE = re.compile(r"[A-Za-z0-9_-]+")
 # Stage order of a run; a stage can only consume stages before it.
-STAGE_ORDER = ("views", "generate", "predict", "bake", "export", "relight", "evaluate")
+STAGE_ORDER = ("views", "generate", "predict", "bake", "refine", "export", "relight", "evaluate")
 
 
 class RunError(RuntimeError):
@@ -141,6 +141,24 @@ class RunDir:
     def is_current(self, stage: str, key: str) -> bool:
         """True when ``stage`` is done with the same input/config hash ``key``."""
         return self.key(stage) == key
+
+    def atlas_source(self, force: bool = False) -> tuple[Path, dict[str, str]]:
+        """The atlas later stages use: RUN/refine/ when the refine stage has run, else RUN/atlas/.
+
+        Returns the folder and {stage: key} to record as consumed; raises RunError like
+        :meth:`require` when that stage is missing or stale.
+        """
+        if self.stage_info("refine"):
+            return self.root / "refine", {"refine": self.require("refine", "refine/basecolor.png", force=force)}
+        return self.root / "atlas", {"bake": self.require("bake", "atlas/basecolor.png", force=force)}
+
+    def drop(self, stage: str) -> None:
+        """Remove ``stage``'s files and its manifest entry (nothing happens when it never ran)."""
+        m = self.manifest()
+        entry = m.get("stages", {}).pop(stage, None)
+        if entry is not None:
+            self._remove(entry.get("files", []))
+            self._write_manifest(m)
 
     def _remove(self, files: list[str]) -> None:
         """Delete run-relative ``files`` and the folders they leave empty."""

@@ -24,9 +24,12 @@ def _atlas(folder: Path) -> MaterialAtlas:
 
 
 def run_relight(run_root: str | Path, cfg: RelightConfig = RelightConfig(), seed: int = 0, force: bool = False) -> RunDir:
-    """Write RUN/relit/{light,envmap}_NNN.png, turntable videos and, with GT, gt_* frames."""
+    """Write RUN/relit/{light,envmap}_NNN.png, turntable videos and, with GT, gt_* frames.
+
+    The atlas is the refined one when the refine stage ran, else the baked one.
+    """
     run = RunDir(run_root)
-    inputs = {"bake": run.require("bake", "atlas/basecolor.png", force=force)}
+    folder, inputs = run.atlas_source(force)
     has_gt = bool(run.stage_info("generate").get("config", {}).get("has_gt"))
     if has_gt:
         inputs["generate"] = run.require("generate", "gt/basecolor.png", force=force)
@@ -38,7 +41,7 @@ def run_relight(run_root: str | Path, cfg: RelightConfig = RelightConfig(), seed
         scene = read_scene(run.scene_dir)
         first = read_cameras_file(run.cameras_path)[0]
         target = scene.target if scene.target is not None else first.origin + 3.0 * first.forward
-        variants = {"": _atlas(run.root / "atlas")}
+        variants = {"": _atlas(folder)}
         if has_gt:
             variants["gt_"] = _atlas(run.root / "gt")
         out = tmp / "relit"

@@ -1,0 +1,108 @@
+"""The ``refine`` stage: RUN/refine/ holds the baked atlas fitted to the views' images.
+
+Writes refine/basecolor.png (sRGB), roughness.png, metallic.png (texels no view saw are
+byte-identical to atlas/) and refine.json (loss per iteration, seconds, the lighting used
+and the per-part corrections). ``export``, ``relight`` and ``evaluate`` use RUN/refine/
+when it exists.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from mi_pipeline.configs import RefineConfig
+from mi_pipeline.io.cameras import read_cameras_file
+from mi_pipeline.io.images import linear_to_srgb, read_exr, read_png, to_uint8, write_png
+from mi_pipeline.io.rundir import RunDir, RunError, hash_inputs
+from mi_pipeline.io.scene_files import read_scene
+from mi_pipeline.io.views import read_maps
+from mi_pipeline.refine.optimize import FitView, fit_atlas
+from mi_pipeline.render.groundtruth import MaterialAtlas
+from mi_pipeline.scene.mesh import Scene
+
+
+def _area_resize(a: np.ndarray, h: int, w: int) -> np.ndarray:
+    """(H, W[, C]) -> (h, w[, C]) by averaging over each output pixel's footprint."""
+    import torch
+    from torch.nn import functional as F
+
+    t = torch.from_numpy(np.ascontiguousarray(a, dtype=np.float32))
+    t = t[None, None] if t.ndim == 2 else t.permute(2, 0, 1)[None]
+    out = F.interpolate(t, size=(h, w), mode="area")[0]
+    return (out[0] if a.ndim == 2 else out.permute(1, 2, 0)).numpy()
+
+
+def fit_views(run: RunDir, size: int) -> list[FitView]:
+    """The generation views at ``size`` pixels on their longer side: raw HDR targets and fully covered pixels."""
+    views = []
+    for cam in read_cameras_file(run.cameras_path):
+        d = run.view_dir(cam.name)
+        k = size / max(cam.width, cam.height)
+        w, h = max(1, round(cam.width * k)), max(1, round(cam.height * k))
+        covered = _area_resize((read_exr(d / "depth.exr") > 0).astype(np.float32), h, w) > 0.999
+        views.append(FitView(cam.with_size(w, h), _area_resize(read_exr(d / "rgb_hdr.exr"), h, w), covered))
+    return views
+
+
+def known_emitters(run: RunDir, scene: Scene) -> dict:
+    """The emitters the render generator lit the views with, rebuilt from its recorded preset."""
+    from mi_pipeline.render import lighting
+
+    materials = run.root / "gt" / "materials.json"
+    if not materials.is_file():
+        gen = run.stage_info("generate")["config"].get("generator")
+        raise RunError(f"{run.root}: the lighting of this '{gen}' generation is unknown; refine needs a render generation")
+    emitters, _ = lighting.preset(json.loads(materials.read_text())["light"], *scene.bbox)
+    return emitters
+
+
+def run_refine(run_root: str | Path, cfg: RefineConfig = RefineConfig(), progress: bool = True,
+               force: bool = False) -> dict:
+    """Fit RUN/atlas/ to the views and write RUN/refine/; returns the stage's summary (see refine.json)."""
+    from mi_pipeline.atlas.rasterize import rasterize
+
+    run = RunDir(run_root)
+    inputs = {"bake": run.require("bake", "atlas/basecolor.png", force=force),
+              "generate": run.require("generate", force=force)}
+    scene = read_scene(run.scene_dir)
+    emitters = known_emitters(run, scene)
+    config = dataclasses.asdict(cfg)
+    key = hash_inputs({**config, "inputs": inputs})
+    if run.is_current("refine", key):
+        return json.loads((run.root / "refine" / "refine.json").read_text())
+    with run.stage("refine", key, config, inputs) as tmp:
+        t0 = time.perf_counter()
+        baked = read_maps(run.root / "atlas")
+        atlas = MaterialAtlas(baked["basecolor"], baked["roughness"], baked["metallic"])
+        seen = read_png(run.root / "atlas" / "coverage.png") > 0.5
+        part = rasterize(scene, atlas.roughness.shape[0]).part
+        bar = tqdm(total=cfg.iters, desc="refine", disable=not progress, leave=False)
+
+        def tick(it: int, loss: float) -> None:
+            bar.set_postfix(loss=f"{loss:.5f}")
+            bar.update(1)
+
+        fit = fit_atlas(scene, atlas, seen, part, fit_views(run, cfg.size), emitters, cfg.iters,
+                        cfg.spp, cfg.lr, cfg.prior, cfg.max_depth, cfg.seed, tick)
+        bar.close()
+        out = tmp / "refine"
+        out.mkdir()
+        # Unseen texels keep the baked file's bytes (an sRGB decode / encode round trip could move them by one).
+        for name, value, color in (("basecolor", fit.atlas.basecolor, True), ("roughness", fit.atlas.roughness, False),
+                                   ("metallic", fit.atlas.metallic, False)):
+            old = read_png(run.root / "atlas" / f"{name}.png", as_float=False)
+            new = to_uint8(linear_to_srgb(value) if color else value)
+            keep = seen[..., None] if old.ndim == 3 else seen
+            write_png(out / f"{name}.png", np.where(keep, new, old))
+        summary = {"iters": cfg.iters, "seconds": round(time.perf_counter() - t0, 2),
+                   "seconds_per_iter": round(fit.seconds_per_iter, 3), "views": len(read_cameras_file(run.cameras_path)),
+                   "lighting": "known", "loss": [round(v, 6) for v in fit.loss],
+                   "corrections": {str(k): v for k, v in fit.corrections.items()}}
+        (out / "refine.json").write_text(json.dumps(summary, indent=1))
+    return summary
