@@ -74,15 +74,20 @@ def generate(run: Positional[Path], cfg: Annotated[GenerateConfig, Flat] = Gener
     print(f"generate: {cfg.generator} views in {run}")
 
 
-def predict(run: Positional[Path], cfg: Annotated[PredictConfig, Flat] = PredictConfig(), force: bool = False) -> None:
+def predict(run: Positional[Path], cfg: Annotated[PredictConfig, Flat] = PredictConfig(),
+            export_inputs: Path | None = None, force: bool = False) -> None:
     """Per-view basecolor / roughness / metallic maps.
 
     Args:
         run: Run directory.
+        export_inputs: Only write every view's rgb / depth / normals / mask into DIR/<view>/ for an outside tool (read back with --predictor maps --maps DIR).
         force: Use the generated views even when they are stale.
     """
-    from mi_pipeline.svbrdf.stage import run_predict
+    from mi_pipeline.svbrdf.stage import export_inputs as export, run_predict
 
+    if export_inputs is not None:
+        print(f"predict: view inputs in {export(run, export_inputs, force)}")
+        return
     r = run_predict(run, cfg, force=force)
     print(f"predict: {cfg.predictor}, {r.stage_info('predict')['ms_per_view']} ms per view")
 

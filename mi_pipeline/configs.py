@@ -102,6 +102,26 @@ class GenerateConfig:
 
 
 @dataclass(frozen=True)
+class MarigoldConfig:
+    """Options of the marigold-iid predictor (Marigold intrinsic decomposition, appearance model)."""
+
+    ensemble_size: int = 1
+    """Predictions per view, median-ensembled (Marigold's own ensembling)."""
+    steps: int | None = None
+    """Denoising steps per prediction (default: the model's own default_denoising_steps)."""
+    processing_res: int | None = None
+    """Longer image side the model runs at, a multiple of 8 (default: the model's own; 0: the view's size)."""
+    seed: int = 0
+    """Seed of the initial noise."""
+
+    def __post_init__(self) -> None:
+        _at_least("predict", self.ensemble_size, 1, "marigold.ensemble_size")
+        _at_least("predict", self.steps, 1, "marigold.steps")
+        if self.processing_res is not None and (self.processing_res < 0 or self.processing_res % 8):
+            raise ValueError(f"predict: marigold.processing-res must be 0 or a positive multiple of 8, got {self.processing_res}")
+
+
+@dataclass(frozen=True)
 class PredictConfig:
     """Per-view basecolor / roughness / metallic maps."""
 
@@ -111,9 +131,19 @@ class PredictConfig:
     """Weights file or folder (default: the predictor's shipped ones)."""
     device: str = "cpu"
     """Torch device: cpu, cuda, cuda:N."""
+    maps: Path | None = None
+    """predictor maps: folder of maps made elsewhere, DIR/<view>/{basecolor,roughness,metallic}.{png,exr}."""
+    marigold: MarigoldConfig = field(default_factory=MarigoldConfig)
+    """Options of the marigold-iid predictor."""
 
     def __post_init__(self) -> None:
         PREDICTORS.get(self.predictor)
+        if self.predictor == "maps" and self.maps is None:
+            raise ValueError("predict: --predictor maps needs --maps DIR (DIR/<view>/basecolor.png ...)")
+        if self.maps is not None and self.predictor != "maps":
+            raise ValueError(f"predict: --maps is read by --predictor maps only, not by {self.predictor}")
+        if self.maps is not None and not Path(self.maps).is_dir():
+            raise ValueError(f"predict: --maps {self.maps}: no such folder")
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ def odd_view(seed: int = 0):
     depth[~mask] = 0.0
     gt = {"basecolor": rgb, "roughness": depth / 4.0, "metallic": mask.astype(np.float32)}
     feats = [torch.randn(1, 8, 8, 8).numpy(), torch.randn(1, 8, 16, 16).numpy()]
-    return ViewInput(rgb, depth, n / np.linalg.norm(n, axis=-1, keepdims=True), mask, gt, feats)
+    return ViewInput(rgb, depth, n / np.linalg.norm(n, axis=-1, keepdims=True), mask, gt, feats, "odd")
 
 
 def weights_for(name: str, folder: Path) -> Path | None:
@@ -44,14 +44,26 @@ def weights_for(name: str, folder: Path) -> Path | None:
     return folder / entry.weights
 
 
+def options_for(name: str, folder: Path) -> dict:
+    """PredictConfig options a predictor needs beyond weights: the maps predictor reads odd_view's GT from a folder."""
+    from mi_pipeline.io.images import write_exr
+
+    if name != "maps":
+        return {}
+    for k, v in odd_view().gt.items():
+        (folder / "maps" / "odd").mkdir(parents=True, exist_ok=True)
+        write_exr(folder / "maps" / "odd" / f"{k}.exr", v)
+    return {"maps": folder / "maps"}
+
+
 @pytest.mark.parametrize("name", PREDICTORS.names())
 def test_predictor_contract(name, tmp_path):
     from mi_pipeline.svbrdf.predictors import get_predictor
 
-    weights = weights_for(name, tmp_path)
+    weights, options = weights_for(name, tmp_path), options_for(name, tmp_path)
     view = odd_view()
-    a = get_predictor(name, weights=weights).predict(view)
-    b = get_predictor(name, weights=weights).predict(view)
+    a = get_predictor(name, weights=weights, **options).predict(view)
+    b = get_predictor(name, weights=weights, **options).predict(view)
     assert set(a) == {"basecolor", "roughness", "metallic"}
     assert a["basecolor"].shape == (H, W, 3) and a["roughness"].shape == (H, W) and a["metallic"].shape == (H, W)
     for k, v in a.items():

@@ -2,20 +2,28 @@
 
 Every predictor maps one :class:`ViewInput` to basecolor (H, W, 3) linear, roughness (H, W)
 perceptual, metallic (H, W), float32 in [0, 1]. A new predictor is one class in this file
-(or in a plugin package) decorated with ``@PREDICTORS.register(NAME, inputs=...)``.
+(or in a plugin package) decorated with ``@PREDICTORS.register(NAME, inputs=...)``, built as
+``cls(name=..., weights=..., device=...)``, or by ``cls.from_config(cfg)`` when it defines
+that classmethod (it then reads its own options of :class:`~mi_pipeline.configs.PredictConfig`).
+A predictor may define ``check(cameras)``: it is called before the predict stage starts and
+raises ValueError (one line) when the views cannot be predicted.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 import torch
 from torch.nn import functional as F
 
 from mi_pipeline.registry import PREDICTORS
+
+if TYPE_CHECKING:
+    from mi_pipeline.camera import Camera
+    from mi_pipeline.configs import PredictConfig
 from mi_pipeline.svbrdf.inputs import make_input, normalize_depth, split_output
 from mi_pipeline.svbrdf.modelio import WEIGHTS_DIR, load_model
 from mi_pipeline.svbrdf.unet import decode_output
@@ -36,6 +44,7 @@ class ViewInput:
         gt: ground-truth maps (same keys and shapes as the output), for the oracle.
         hyperfeatures: diffusion decoder features, (C_i, H_i, W_i) or (1, C_i, H_i, W_i) arrays
             or tensors, for unet-hf.
+        name: the view's name (a run's camera name, a benchmark frame's ``<scene>-<frame>``).
     """
 
     rgb: np.ndarray
@@ -44,6 +53,7 @@ class ViewInput:
     mask: np.ndarray
     gt: Maps | None = None
     hyperfeatures: list[Any] | None = None
+    name: str = ""
 
     def __post_init__(self) -> None:
         h, w = np.shape(self.rgb)[:2]
@@ -167,14 +177,53 @@ class BaselinePredictor:
         return estimate(view.rgb, view.mask)
 
 
-def get_predictor(name: str, weights: str | Path | None = None, device: str = "cpu") -> Predictor:
+@PREDICTORS.register("maps", summary="maps made by any outside tool, read from --maps DIR (see io/exchange.py)")
+class MapsPredictor:
+    """maps: per-view maps made elsewhere, DIR/<view>/{basecolor,roughness,metallic}.{png,exr} (layout in io/exchange.py)."""
+
+    def __init__(self, folder: str | Path, name: str = "maps") -> None:
+        self.name, self.folder = name, Path(folder)
+
+    @classmethod
+    def from_config(cls, cfg: PredictConfig) -> MapsPredictor:
+        return cls(cfg.maps, cfg.predictor)
+
+    def check(self, cameras: list[Camera]) -> None:
+        """Raise ValueError naming every problem (missing view or map, wrong size, out of range) on one line."""
+        from mi_pipeline.io.exchange import read_view_maps
+
+        problems = [p for c in cameras for p in read_view_maps(self.folder, c.name, c.height, c.width)[1]]
+        if problems:
+            raise ValueError(f"--maps {self.folder}: {len(problems)} problem(s): " + "; ".join(problems))
+
+    def predict(self, view: ViewInput) -> Maps:
+        from mi_pipeline.io.exchange import read_view_maps
+
+        h, w = np.shape(view.rgb)[:2]
+        maps, problems = read_view_maps(self.folder, view.name, h, w)
+        if problems:
+            raise ValueError(f"--maps {self.folder}: " + "; ".join(problems))
+        return maps
+
+
+def build_predictor(cfg: PredictConfig) -> Predictor:
+    """The predictor ``cfg`` names, built with its options (ValueError for an unavailable device)."""
+    entry = PREDICTORS.get(cfg.predictor)
+    check_device(cfg.device)
+    if hasattr(entry.cls, "from_config"):
+        return entry.cls.from_config(cfg)
+    return entry.cls(name=cfg.predictor, weights=cfg.weights, device=cfg.device)
+
+
+def get_predictor(name: str, weights: str | Path | None = None, device: str = "cpu", **options: Any) -> Predictor:
     """Build the registered predictor ``name``; ``weights`` overrides its default file or folder.
 
+    ``options`` are further :class:`~mi_pipeline.configs.PredictConfig` fields (``maps=DIR``, ``marigold=...``).
     Raises ValueError for an unknown name or a torch device that is not available here.
     """
-    entry = PREDICTORS.get(name)
-    check_device(device)
-    return entry.cls(name=name, weights=weights, device=device)
+    from mi_pipeline.configs import PredictConfig
+
+    return build_predictor(PredictConfig(predictor=name, weights=weights, device=device, **options))
 
 
 def check_device(device: str) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import shutil
 import time
 from pathlib import Path
 
@@ -42,7 +43,7 @@ def read_view_input(run: RunDir, cam: Camera, inputs: tuple[str, ...]) -> ViewIn
     if "gt" in inputs and gt is None:
         raise RunError(f"{run.root}: view {cam.name} has no ground truth (the oracle needs `--generator render`)")
     feats = _hyperfeatures(d) if "hyperfeatures" in inputs else None
-    return ViewInput(read_png(d / "rgb.png"), g.depth, camera_normals(g.normal, cam.to_world), g.mask, gt, feats)
+    return ViewInput(read_png(d / "rgb.png"), g.depth, camera_normals(g.normal, cam.to_world), g.mask, gt, feats, cam.name)
 
 
 def weights_file(cfg: PredictConfig) -> Path | None:
@@ -55,10 +56,26 @@ def weights_file(cfg: PredictConfig) -> Path | None:
     return WEIGHTS_DIR / entry.weights if entry.weights else None
 
 
+def export_inputs(run_root: str | Path, out: str | Path, force: bool = False) -> Path:
+    """Write every view's rgb / depth / normals / mask into ``out``/<view>/ for an outside tool (layout in io/exchange.py).
+
+    The maps that tool writes into the same folders are read back by ``--predictor maps --maps OUT``.
+    """
+    from mi_pipeline.io.exchange import write_inputs
+
+    run = RunDir(run_root)
+    run.require("generate", "cameras.json", force=force)
+    for c in read_cameras_file(run.cameras_path):
+        v = read_view_input(run, c, ())
+        write_inputs(Path(out) / c.name, v.rgb, v.depth, v.normals, v.mask)
+    shutil.copyfile(run.cameras_path, Path(out) / "cameras.json")
+    return Path(out)
+
+
 def run_predict(run_root: str | Path, cfg: PredictConfig = PredictConfig(), progress: bool = True,
                 force: bool = False) -> RunDir:
     """Write views/NN/{basecolor,roughness,metallic}.png for every view of ``run_root``."""
-    from mi_pipeline.svbrdf.predictors import get_predictor
+    from mi_pipeline.svbrdf.predictors import build_predictor
 
     entry = PREDICTORS.get(cfg.predictor)
     run = RunDir(run_root)
@@ -66,14 +83,17 @@ def run_predict(run_root: str | Path, cfg: PredictConfig = PredictConfig(), prog
     if cfg.weights is not None and not Path(cfg.weights).exists():
         raise ValueError(f"{cfg.weights}: no such weights file or folder")
     config = dataclasses.asdict(cfg)
-    # The weights' bytes are part of the key, so new shipped weights re-run the prediction.
-    key = hash_inputs({**config, "device": None, "inputs": inputs}, weights_file(cfg))
+    # The weights' (or outside maps') bytes are part of the key, so new ones re-run the prediction.
+    key = hash_inputs({**config, "device": None, "inputs": inputs}, weights_file(cfg), cfg.maps)
     if run.is_current("predict", key):
         return run
-    model = get_predictor(cfg.predictor, weights=cfg.weights, device=cfg.device)
+    model = build_predictor(cfg)
+    cameras = read_cameras_file(run.cameras_path)
+    if hasattr(model, "check"):
+        model.check(cameras)
     timings = []
     with run.stage("predict", key, config, inputs) as tmp:
-        for c in tqdm(read_cameras_file(run.cameras_path), desc="predict", disable=not progress, leave=False):
+        for c in tqdm(cameras, desc="predict", disable=not progress, leave=False):
             view = read_view_input(run, c, entry.inputs)
             t0 = time.perf_counter()
             maps = model.predict(view)
