@@ -88,3 +88,31 @@ class TestTables:
         cfg = seen["cfg"]
         assert (cfg.scenes, cfg.predictors, cfg.res, cfg.frames, cfg.out) == (("bedroom", "kitchen"), ("baseline", "oracle"),
                                                                              32, 3, tmp_path)
+
+
+def test_outside_maps_rank_beside_ours(mi, tmp_path, capsys):
+    """--export-inputs writes the frames an outside tool sees; maps:DIR scores what it wrote (here: the exact GT, as EXR)."""
+    from mi_pipeline import cli
+    from mi_pipeline.evaluate.benchmark import scene_frames
+    from mi_pipeline.io.images import read_png, write_exr
+
+    args = ["--scenes", "bedroom", "--res", "32", "--frames", "3", "--spp", "2", "--atlas-size", "64"]
+    exchange = tmp_path / "exchange"
+    assert cli.main(["benchmark", "--out", str(tmp_path / "unused"), "--export-inputs", str(exchange), *args]) == 0
+    assert sorted(p.name for p in exchange.iterdir()) == ["bedroom-000", "bedroom-001", "bedroom-002"]
+    for _, _, view, _ in scene_frames("bedroom", 32, 3, spp=2, atlas_size=64):
+        # The exported frame is the one the benchmark scores (rendered again from the same seed).
+        assert abs(read_png(exchange / view.name / "rgb.png") - view.rgb).max() <= 0.5 / 255 + 1e-6
+        for k, v in view.gt.items():
+            write_exr(exchange / view.name / f"{k}.exr", v)
+    cfg = BenchmarkConfig(tmp_path / "out", ("bedroom",), ("oracle", f"maps:{exchange}"), res=32, frames=3, spp=2,
+                          atlas_size=64)
+    r = benchmark(cfg)
+    assert r["available"] == ["oracle", f"maps:{exchange}"]
+    oracle, maps = (r["scenes"]["bedroom"]["methods"][n] for n in r["available"])
+    assert oracle["accuracy"] == maps["accuracy"] and oracle["flicker"] == maps["flicker"]
+    (exchange / "bedroom-001" / "metallic.exr").unlink()
+    with pytest.raises(ValueError, match="view bedroom-001: no metallic.png or metallic.exr"):
+        benchmark(cfg)
+    with pytest.raises(ValueError, match="given as maps:DIR"):
+        benchmark(BenchmarkConfig(tmp_path / "out", predictors=("maps",)))

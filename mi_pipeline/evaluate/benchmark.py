@@ -7,6 +7,11 @@ is scored for accuracy (PSNR / SSIM / LPIPS per map, scale-invariant basecolor, 
 frames, :func:`~mi_pipeline.evaluate.metrics.map_metrics`) and consistency (Stop-the-Pop
 flicker with exact warping, :mod:`~mi_pipeline.evaluate.flicker`). Frames are streamed: only
 the previous frame's predictions are kept, so memory does not grow with N.
+
+An outside method is benchmarked in two passes over the same frames (they are rendered
+deterministically from the config): ``--export-inputs DIR`` writes every frame's inputs as
+``DIR/<scene>-<frame>/`` (layout in :mod:`mi_pipeline.io.exchange`); the outside tool
+writes its maps beside them; ``--predictors maps:DIR ...`` then scores them with the rest.
 """
 
 from __future__ import annotations
@@ -15,7 +20,7 @@ import dataclasses
 import json
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,7 +36,7 @@ _AVAILABLE_INPUTS = {"rgb", "depth", "normals", "gt"}
 
 
 def load_predictors(names: Sequence[str], device: str = "cpu") -> tuple[dict[str, Any], dict[str, str]]:
-    """Build the predictors that can run here.
+    """Build the predictors that can run here; ``maps:DIR`` names the maps predictor reading DIR.
 
     Returns ({name: predictor}, {name: why it is unavailable}); a predictor is unavailable
     when its weights (or an optional dependency) are missing. Unknown names raise ValueError.
@@ -39,18 +44,20 @@ def load_predictors(names: Sequence[str], device: str = "cpu") -> tuple[dict[str
     from mi_pipeline.registry import PREDICTORS
     from mi_pipeline.svbrdf.predictors import get_predictor
 
-    entries = [PREDICTORS.get(n) for n in dict.fromkeys(names)]
     ready, missing = {}, {}
-    for entry in entries:
-        name = entry.name
+    for spec in dict.fromkeys(names):
+        name, _, folder = spec.partition(":")
+        entry = PREDICTORS.get(name)
+        if (name == "maps") != bool(folder):
+            raise ValueError(f"benchmark: the maps predictor is given as maps:DIR, not {spec!r}")
         lacking = set(entry.inputs) - _AVAILABLE_INPUTS
         if lacking:
-            missing[name] = f"needs {', '.join(sorted(lacking))}, which the render generator's frames do not have"
+            missing[spec] = f"needs {', '.join(sorted(lacking))}, which the render generator's frames do not have"
             continue
         try:
-            ready[name] = get_predictor(name, device=device)
+            ready[spec] = get_predictor(name, device=device, **({"maps": Path(folder)} if folder else {}))
         except (FileNotFoundError, ImportError, OSError, ValueError) as e:
-            missing[name] = str(e).splitlines()[0]
+            missing[spec] = str(e).splitlines()[0]
     return ready, missing
 
 
@@ -65,28 +72,13 @@ def _mean_metrics(per_frame: list[dict[str, dict]]) -> dict[str, dict[str, float
     return out
 
 
-def benchmark_scene(
-    scene_name: str,
-    predictors: dict[str, Any],
-    res: int = 256,
-    n_frames: int = 100,
-    seed: int = 0,
-    prompt: str = "",
-    spp: int = 16,
-    atlas_size: int = 1024,
-    border_px: int = 8,
-    progress: bool = False,
-    gt_supersample: int = 4,
-) -> dict[str, Any]:
-    """Accuracy, consistency and runtime of ``predictors`` on one scene's fly-through.
+def scene_frames(scene_name: str, res: int = 256, n_frames: int = 100, seed: int = 0, prompt: str = "", spp: int = 16,
+                 atlas_size: int = 1024, gt_supersample: int = 4, progress: bool = False) -> Iterator[tuple[Any, Any, Any, float]]:
+    """The benchmark's frames of one scene: (camera, G-buffers, ViewInput named ``<scene>-<frame>``, seconds to render it).
 
     GT maps are anti-aliased like the path-traced frames, from ``gt_supersample`` x
     ``gt_supersample`` lookups per pixel (:func:`~mi_pipeline.render.film.gaussian_film`):
     point-sampled maps alias, and the oracle's flicker would then score that shimmer.
-
-    Returns {"prompt", "render_s", "methods": {name: {"accuracy": {map: {psnr, ssim, lpips}},
-    "consistency": {map: {"mean", "sum"}}, "flicker": {map: [N - 1 per-pair FLIP]},
-    "ms_per_view": median prediction time, "flicker_s": {"warp", "flip"}}}}.
     """
     from tqdm import tqdm
 
@@ -105,23 +97,47 @@ def benchmark_scene(
     gen = RenderGenerator(scene, prompt, seed=seed, spp=spp, atlas_size=atlas_size)
     cams = fly_through(scene.first_view.with_size(res, res), scene.target, n_frames)
     gt_lookup = groundtruth.gt_sampler(gen.geometry, gen.atlas)
-    acc = {name: FlickerAccumulator(border_px) for name in predictors}
-    metrics: dict[str, list] = {name: [] for name in predictors}
-    times: dict[str, list[float]] = {name: [] for name in predictors}
-    render_s = 0.0
     for i, cam in enumerate(tqdm(cams, desc=scene_name, disable=not progress, leave=False)):
         t0 = time.perf_counter()
         g = render_gbuffers(gen.geometry, scene, cam)
         # The same per-view seed as the render generator, so frames match its views.
         rgb = lighting.tonemap(groundtruth.path_trace(gen.mi_scene, cam, spp, seed=seed * 1000 + i), gen.exposure)
         gt = gt_lookup(cam, gt_supersample)
-        view = ViewInput(rgb, g.depth, camera_normals(g.normal, cam.to_world), g.mask, gt)
-        render_s += time.perf_counter() - t0
+        view = ViewInput(rgb, g.depth, camera_normals(g.normal, cam.to_world), g.mask, gt, name=f"{scene_name}-{cam.name}")
+        yield cam, g, view, time.perf_counter() - t0
+
+
+def benchmark_scene(
+    scene_name: str,
+    predictors: dict[str, Any],
+    res: int = 256,
+    n_frames: int = 100,
+    seed: int = 0,
+    prompt: str = "",
+    spp: int = 16,
+    atlas_size: int = 1024,
+    border_px: int = 8,
+    progress: bool = False,
+    gt_supersample: int = 4,
+) -> dict[str, Any]:
+    """Accuracy, consistency and runtime of ``predictors`` on one scene's fly-through (frames: :func:`scene_frames`).
+
+    Returns {"prompt", "render_s", "methods": {name: {"accuracy": {map: {psnr, ssim, lpips}},
+    "consistency": {map: {"mean", "sum"}}, "flicker": {map: [N - 1 per-pair FLIP]},
+    "ms_per_view": median prediction time, "flicker_s": {"warp", "flip"}}}}.
+    """
+    acc = {name: FlickerAccumulator(border_px) for name in predictors}
+    metrics: dict[str, list] = {name: [] for name in predictors}
+    times: dict[str, list[float]] = {name: [] for name in predictors}
+    render_s = 0.0
+    for cam, g, view, seconds in scene_frames(scene_name, res, n_frames, seed, prompt, spp, atlas_size, gt_supersample,
+                                              progress):
+        render_s += seconds
         for name, model in predictors.items():
             t0 = time.perf_counter()
             pred = model.predict(view)
             times[name].append(time.perf_counter() - t0)
-            metrics[name].append(map_metrics(pred, gt, g.mask))
+            metrics[name].append(map_metrics(pred, view.gt, g.mask))
             acc[name].add({k: pred[k] for k in MAP_KEYS}, cam, g.depth)
     methods = {}
     for name in predictors:
@@ -166,7 +182,7 @@ class BenchmarkConfig:
     scenes: tuple[str, ...] = ("bedroom",)
     """Shipped scene names."""
     predictors: tuple[str, ...] = ("baseline", "oracle", "unet-rgb")
-    """Predictor names; those that cannot run here are listed as unavailable."""
+    """Predictor names, maps:DIR for maps made elsewhere from --export-inputs DIR; those that cannot run here are listed as unavailable."""
     res: int = 256
     """Square frame size in pixels."""
     frames: int = 100
@@ -183,6 +199,8 @@ class BenchmarkConfig:
     """Image border excluded from the flicker."""
     device: str = "cpu"
     """Torch device of the predictors."""
+    export_inputs: Path | None = None
+    """Only write every frame's inputs into DIR/<scene>-<frame>/ for an outside tool (scored after with --predictors maps:DIR)."""
 
     def __post_init__(self) -> None:
         if not self.scenes:
@@ -242,10 +260,28 @@ def write_outputs(result: dict[str, Any], out: str | Path) -> dict[str, Path]:
     return paths
 
 
+def export_frames(cfg: BenchmarkConfig, progress: bool = False) -> Path:
+    """Write the inputs of every frame :func:`benchmark` would score into ``cfg.export_inputs``/<scene>-<frame>/."""
+    from mi_pipeline.io.exchange import write_inputs
+
+    prompts = list(cfg.prompts) or [""]
+    for i, name in enumerate(cfg.scenes):
+        for _, _, view, _ in scene_frames(name, cfg.res, cfg.frames, cfg.seed, prompts[i % len(prompts)], cfg.spp,
+                                          cfg.atlas_size, progress=progress):
+            write_inputs(cfg.export_inputs / view.name, view.rgb, view.depth, view.normals, view.mask)
+    return cfg.export_inputs
+
+
 def run_benchmark(cfg: BenchmarkConfig) -> dict[str, Path]:
-    """Run the benchmark of ``cfg``, write its outputs into ``cfg.out`` and print the tables; returns the paths."""
+    """Run the benchmark of ``cfg``, write its outputs into ``cfg.out`` and print the tables; returns the paths.
+
+    With ``cfg.export_inputs`` only the frames' inputs are written (and {"inputs": folder} returned).
+    """
     from mi_pipeline.evaluate.tables import markdown_tables
 
+    if cfg.export_inputs is not None:
+        print(f"benchmark: frame inputs in {export_frames(cfg, progress=True)}")
+        return {"inputs": cfg.export_inputs}
     paths = write_outputs(result := benchmark(cfg, progress=True), cfg.out)
     print(markdown_tables(result))
     print(f"benchmark: {paths['html']}")
