@@ -91,6 +91,6 @@ class Registry:
         return self._entries[name]
 
 
-PREDICTORS = Registry("predictor", "mi_pipeline.predictors", ("mi_pipeline.svbrdf.predictors",))
+PREDICTORS = Registry("predictor", "mi_pipeline.predictors", ("mi_pipeline.svbrdf.predictors", "mi_pipeline.svbrdf.marigold"))
 GENERATORS = Registry("generator", "mi_pipeline.generators", (
     "mi_pipeline.generate.render_gen", "mi_pipeline.generate.images_gen", "mi_pipeline.generate.diffusers_gen"))

@@ -45,9 +45,14 @@ def weights_for(name: str, folder: Path) -> Path | None:
 
 
 def options_for(name: str, folder: Path) -> dict:
-    """PredictConfig options a predictor needs beyond weights: the maps predictor reads odd_view's GT from a folder."""
+    """PredictConfig options a predictor needs: the maps predictor reads odd_view's GT from a folder, marigold-iid a tiny model."""
     from mi_pipeline.io.images import write_exr
 
+    if name == "marigold-iid":
+        pytest.importorskip("diffusers")
+        from tiny_marigold import save_tiny_marigold
+
+        return {"weights": save_tiny_marigold(folder / "marigold")}
     if name != "maps":
         return {}
     for k, v in odd_view().gt.items():
@@ -60,10 +65,10 @@ def options_for(name: str, folder: Path) -> dict:
 def test_predictor_contract(name, tmp_path):
     from mi_pipeline.svbrdf.predictors import get_predictor
 
-    weights, options = weights_for(name, tmp_path), options_for(name, tmp_path)
+    options = {"weights": weights_for(name, tmp_path), **options_for(name, tmp_path)}
     view = odd_view()
-    a = get_predictor(name, weights=weights, **options).predict(view)
-    b = get_predictor(name, weights=weights, **options).predict(view)
+    a = get_predictor(name, **options).predict(view)
+    b = get_predictor(name, **options).predict(view)
     assert set(a) == {"basecolor", "roughness", "metallic"}
     assert a["basecolor"].shape == (H, W, 3) and a["roughness"].shape == (H, W) and a["metallic"].shape == (H, W)
     for k, v in a.items():
