@@ -71,20 +71,45 @@ def test_stage_rerun_is_skipped(tiny_run):
     assert json.loads((tiny_run / "run.json").read_text())["stages"]["bake"]["finished"] == before
 
 
+def test_report_images_are_files_beside_the_page(tiny_run):
+    page = (tiny_run / "report.html").read_text()
+    assert "base64" not in page and 'src="report/model-viewer.min.js"' in page
+    for ref in re.findall(r'(?:src|href)="([^"#?]+)"', page):
+        assert (tiny_run / ref).is_file(), ref
+    # Heat maps of |pred - GT| beside each view: the oracle's are black up to 8-bit rounding.
+    from mi_pipeline.io.images import read_png
+
+    err = read_png(tiny_run / "report/full/02_err_roughness.jpg")
+    assert err.shape == (64, 64, 3) and err.mean() < 0.05
+    assert (tiny_run / "export/gt.glb").is_file()
+
+
 @pytest.mark.skipif(shutil.which("chromium") is None, reason="Debian's chromium is not installed")
 def test_report_in_headless_chromium(tiny_run, tmp_path):
-    cmd = ["chromium", "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-           "--disable-background-networking", "--disable-component-update", "--disable-sync",
-           f"--user-data-dir={tmp_path / 'profile'}", "--enable-logging=stderr", "--v=0",
-           "--virtual-time-budget=5000", "--dump-dom", (tiny_run / "report.html").as_uri()]
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stderr[-2000:]
-    body = re.search(r'<body[^>]*data-broken-images="(\d+)"[^>]*data-images="(\d+)"', r.stdout)
-    assert body is not None, "the page's load handler did not run"
-    broken, images = int(body.group(1)), int(body.group(2))
-    assert broken == 0 and images >= 5 * 8
-    console_errors = [ln for ln in r.stderr.splitlines() if "CONSOLE" in ln and ("Error" in ln or "Uncaught" in ln)]
-    assert not console_errors, console_errors
+    """Images decode, no console error, the WebGL canvas shows the model, and the switches change what it shows."""
+    from chromium_cdp import Chromium
+
+    browser = Chromium(tmp_path / "profile")
+    try:
+        browser.goto((tiny_run / "report.html").as_uri())
+        browser.wait_for("document.body && document.body.dataset.viewer === 'ready' && document.body.dataset.images")
+        assert browser.eval("document.body.dataset.brokenImages") == "0"
+        assert int(browser.eval("document.body.dataset.images")) >= 5 * 14
+        shots = {"pbr": browser.screenshot("#mv")}
+        for switch, value in (("map", "roughness"), ("map", "metallic"), ("map", "basecolor"), ("atlas", "gt")):
+            browser.eval(f"document.querySelector('[data-{switch}={value}]').click()")
+            browser.wait_for(f"document.body.dataset.viewer === 'ready' && document.body.dataset.{switch} === '{value}'")
+            shots[value] = browser.screenshot("#mv")
+        errors = browser.console_errors()
+    finally:
+        browser.close()
+    assert not errors, errors
+    for name, shot in shots.items():
+        assert shot.shape == (480, 720, 3) and shot.std() > 0.02, (name, shot.std())
+    for a, b in (("pbr", "roughness"), ("roughness", "metallic"), ("metallic", "basecolor"), ("pbr", "basecolor")):
+        assert np.abs(shots[a] - shots[b]).mean() > 0.005, (a, b)
+    # The GT atlas's basecolor against the oracle-baked one: the same materials, texels no 64² view saw differ.
+    assert np.abs(shots["gt"] - shots["basecolor"]).max() > 0.05
 
 
 def test_missing_stage_names_the_stage(tmp_path):

@@ -1,80 +1,208 @@
-"""RUN/report.html: one self-contained page (images inlined as base64 PNG / MP4)."""
+"""RUN/report.html and its images in RUN/report/: thumbnails linking to full-size files, and a 3D view.
+
+Thumbnails are JPEG files in ``report/thumbs/``; each links to the full-size image, the run's
+own PNG where there is one (``views/NN/rgb.png``, ``atlas/...``) or one made here in
+``report/full/`` (depth, GT maps, error heat maps; grey ones PNG, colour ones JPEG). The 3D view is the vendored
+``@google/model-viewer`` (copied into ``report/``) showing ``export/scene.glb`` and, where the
+run has ground truth, ``export/gt.glb``, under its built-in neutral environment light, with
+one map at a time shown flat (as emissive colour, unlit). Browsers refuse to load a glb from
+a ``file://`` page (``mi-pipeline view RUN`` serves the folder over http instead).
+"""
 
 from __future__ import annotations
 
-import base64
 import html
+import json
+import shutil
 from pathlib import Path
 
 import numpy as np
 
-from mi_pipeline.io.images import linear_to_srgb, read_exr, write_png
+from mi_pipeline.io.images import linear_to_srgb, read_exr, read_png, to_uint8, write_png
 from mi_pipeline.io.rundir import RunDir
 
+ASSETS = "report"
+THUMB_PX = 128
+# |pred - GT| at or above this shows as the heat map's brightest colour.
+HEAT_MAX = 0.5
+# Anchors of the heat map's colour ramp (black, purple, red, orange, pale yellow), evenly spaced over [0, HEAT_MAX].
+HEAT_RAMP = np.array([[0, 0, 0], [87, 16, 110], [188, 55, 84], [249, 142, 9], [252, 255, 164]], np.float32) / 255.0
+VIEWER_JS = Path(__file__).parent / "vendor" / "model-viewer.min.js"
+MAPS = ("basecolor", "roughness", "metallic")
 
-def _img(path: Path, width: int = 140) -> str:
-    if not path.is_file():
-        return "<td class=na>–</td>"
-    data = base64.b64encode(path.read_bytes()).decode()
-    return f'<td><img src="data:image/png;base64,{data}" width="{width}" alt="{html.escape(path.name)}"></td>'
+
+def heat_colours(err: np.ndarray) -> np.ndarray:
+    """(H, W) absolute error -> (H, W, 3) colours in [0, 1] along :data:`HEAT_RAMP` (0 black, ``HEAT_MAX`` pale yellow)."""
+    t = np.clip(np.asarray(err, np.float32) / HEAT_MAX, 0.0, 1.0) * (len(HEAT_RAMP) - 1)
+    xs = np.arange(len(HEAT_RAMP))
+    return np.stack([np.interp(t, xs, HEAT_RAMP[:, c]) for c in range(3)], axis=-1).astype(np.float32)
 
 
-def _png_of(array: np.ndarray, tmp: Path, name: str) -> Path:
-    p = tmp / name
-    write_png(p, array)
-    return p
+def abs_error(pred: np.ndarray, gt: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """(H, W) |pred - GT| (mean over colour channels), 0 where ``mask`` (H, W) is False."""
+    d = np.abs(np.asarray(pred, np.float32) - np.asarray(gt, np.float32))
+    return np.where(mask, d.mean(axis=-1) if d.ndim == 3 else d, 0.0).astype(np.float32)
+
+
+class _Images:
+    """Writes thumbnails (and full-size PNGs of arrays) under ``folder``/report/ and returns their table cells."""
+
+    def __init__(self, run: RunDir, folder: Path) -> None:
+        self.run, self.folder = run, folder
+        for sub in ("thumbs", "full"):
+            (folder / ASSETS / sub).mkdir(parents=True, exist_ok=True)
+
+    def _cell(self, image: np.ndarray, full: str, name: str, width: int) -> str:
+        from PIL import Image
+
+        im = Image.fromarray(to_uint8(image) if image.dtype.kind == "f" else image)
+        im.thumbnail((width, width), Image.Resampling.LANCZOS)
+        thumb = f"{ASSETS}/thumbs/{name}.jpg"
+        im.convert("RGB").save(self.folder / thumb, quality=85)
+        return (f'<td><a href="{html.escape(full)}"><img src="{html.escape(thumb)}" width="{im.width}" '
+                f'height="{im.height}" alt="{html.escape(name)}"></a></td>')
+
+    def file(self, rel: str, name: str, width: int = THUMB_PX) -> str:
+        """A cell for the run's own PNG ``rel`` (relative to RUN); a dash when it is missing."""
+        path = self.run.root / rel
+        if not path.is_file():
+            return "<td class=na>–</td>"
+        return self._cell(read_png(path, as_float=False), rel, name, width)
+
+    def array(self, image: np.ndarray, name: str, width: int = THUMB_PX) -> str:
+        """A cell for an (H, W) or (H, W, 3) image in [0, 1], written full size to report/full/: grey as PNG, colour as JPEG.
+
+        Colour images here (GT basecolor, heat maps) are for looking at; JPEG keeps them a fifth of a PNG's size.
+        """
+        from PIL import Image
+
+        a = np.asarray(image, np.float32)
+        full = f"{ASSETS}/full/{name}.{'jpg' if a.ndim == 3 else 'png'}"
+        if a.ndim == 3:
+            Image.fromarray(to_uint8(a)).save(self.folder / full, quality=90)
+        else:
+            write_png(self.folder / full, a)
+        return self._cell(a, full, name, width)
+
+
+def _viewer(run: RunDir, has_gt: bool, folder: Path) -> str:
+    """The 3D view: model-viewer with switches between atlases and maps, its state recorded on <body> for tests."""
+    shutil.copyfile(VIEWER_JS, folder / ASSETS / VIEWER_JS.name)
+    atlases = {"pred": {"glb": "export/scene.glb", **{k: f"atlas/{k}.png" for k in MAPS}}}
+    if has_gt and (run.root / "gt" / "basecolor.png").is_file():
+        atlases["gt"] = {"glb": "export/gt.glb", **{k: f"gt/{k}.png" for k in MAPS}}
+    labels = {"pred": "predicted", "gt": "ground truth"}
+    atlas_buttons = "".join(f'<button data-atlas="{a}">{labels[a]} atlas</button>' for a in atlases)
+    map_buttons = "".join(f'<button data-map="{m}">{m}</button>' for m in ("pbr", *MAPS))
+    return f"""<h2>3D</h2>
+<script type="module" src="{ASSETS}/{VIEWER_JS.name}"></script>
+<model-viewer id="mv" camera-controls environment-image="neutral" exposure="1"
+ interaction-prompt="none" style="width:720px;height:480px;background:#222"></model-viewer>
+<p class=switch>{atlas_buttons} &nbsp; {map_buttons}</p>
+<p id="viewer-note" class=na>pbr: the atlas under an environment light; one map: that map alone, unlit. Drag to turn, scroll to zoom.</p>
+<script>
+const ATLASES = {json.dumps(atlases)};
+const mv = document.getElementById('mv'), note = document.getElementById('viewer-note');
+const q = new URLSearchParams(location.search);
+const state = {{atlas: ATLASES[q.get('atlas')] ? q.get('atlas') : 'pred', map: q.get('map') || 'pbr'}};
+let original = null;
+function mark(status) {{
+  Object.assign(document.body.dataset, {{viewer: status, atlas: state.atlas, map: state.map}});
+  for (const b of document.querySelectorAll('.switch button'))
+    b.classList.toggle('on', b.dataset.atlas === state.atlas || b.dataset.map === state.map);
+}}
+async function apply() {{
+  mark('loading');
+  const glb = ATLASES[state.atlas].glb;
+  if (mv.getAttribute('src') !== glb) {{ mv.setAttribute('src', glb); return; }}
+  if (!mv.loaded) return;
+  const mat = mv.model.materials[0], pbr = mat.pbrMetallicRoughness;
+  // The glb's own textures and factors, kept to go back to the full PBR view.
+  if (!original || original.glb !== glb) original = {{glb, base: pbr.baseColorTexture.texture,
+    mr: pbr.metallicRoughnessTexture.texture, metal: pbr.metallicFactor, rough: pbr.roughnessFactor}};
+  if (state.map === 'pbr') {{
+    pbr.baseColorTexture.setTexture(original.base); pbr.setBaseColorFactor([1, 1, 1, 1]);
+    pbr.metallicRoughnessTexture.setTexture(original.mr);
+    pbr.setMetallicFactor(original.metal); pbr.setRoughnessFactor(original.rough);
+    mat.emissiveTexture.setTexture(null); mat.setEmissiveFactor([0, 0, 0]);
+  }} else {{
+    // One map alone: black, rough, non-metal surface emitting the map's image (shown as stored).
+    const tex = await mv.createTexture(ATLASES[state.atlas][state.map]);
+    pbr.baseColorTexture.setTexture(null); pbr.setBaseColorFactor([0, 0, 0, 1]);
+    pbr.metallicRoughnessTexture.setTexture(null); pbr.setMetallicFactor(0); pbr.setRoughnessFactor(1);
+    mat.emissiveTexture.setTexture(tex); mat.setEmissiveFactor([1, 1, 1]);
+  }}
+  mark('ready');
+}}
+mv.addEventListener('load', apply);
+mv.addEventListener('error', () => {{
+  mark('error');
+  note.textContent = 'The 3D view could not load ' + ATLASES[state.atlas].glb +
+    ': browsers refuse files from a file:// page; open this report with `mi-pipeline view RUN`.';
+}});
+for (const b of document.querySelectorAll('.switch button'))
+  b.addEventListener('click', () => {{ Object.assign(state, b.dataset.atlas ? {{atlas: b.dataset.atlas}} : {{map: b.dataset.map}}); apply(); }});
+apply();
+</script>"""
 
 
 def write_report(run: RunDir, mt: dict, folder: Path, evaluate_seconds: float) -> Path:
-    """Write ``folder``/report.html of ``run`` with the evaluation ``mt`` (flicker.png read from ``folder``).
+    """Write ``folder``/report.html and ``folder``/report/ of ``run`` with the evaluation ``mt`` (flicker.png read from ``folder``).
 
     The page shows what the evaluation scored: the current views, atlas and relit frames.
     """
-    import tempfile
+    from mi_pipeline.io.views import read_gbuffers, read_gt, read_maps
 
     m = run.manifest()
+    img = _Images(run, folder)
     parts = ["<!doctype html><html><head><meta charset=utf-8><title>mi_pipeline report</title><style>",
              "body{font-family:sans-serif;margin:2em;background:#fafafa}td{padding:2px;text-align:center;font-size:12px}",
-             "table.m td,table.m th{border:1px solid #ccc;padding:4px 8px}img{display:block}.na{color:#aaa}</style></head><body>",
+             "table.m td,table.m th{border:1px solid #ccc;padding:4px 8px}img{display:block}.na{color:#888}",
+             ".switch button{margin:2px;padding:4px 10px}.switch button.on{background:#335;color:#fff}</style></head><body>",
              f"<h1>mi_pipeline — {html.escape(str(run.root.name))}</h1>"]
     sc = mt["scored"]
     atlas_txt = f", atlas {sc['atlas']['backend']} {sc['atlas']['size']}²" if sc["atlas"] else ""
     parts.append(f"<p>generator <b>{html.escape(str(sc['generator']))}</b>, prompt “{html.escape(str(sc['prompt']))}”, "
                  f"predictor <b>{html.escape(str(sc['predictor']))}</b>{html.escape(atlas_txt)}</p>")
-    with tempfile.TemporaryDirectory() as td:
-        tmp = Path(td)
-        parts.append("<h2>Views</h2><table><tr><th>view</th><th>depth</th><th>lineart</th><th>generated</th><th>known</th>"
-                     "<th>basecolor</th><th>GT</th><th>roughness</th><th>GT</th><th>metallic</th><th>GT</th></tr>")
-        for name in run.view_names():
-            d = run.view_dir(name)
-            row = [f"<tr><td>{name}</td>"]
-            depth = read_exr(d / "depth.exr")
-            row.append(_img(_png_of(np.where(depth > 0, 1.0 - depth / max(depth.max(), 1e-6), 0.0), tmp, f"{name}_d.png")))
-            for f in ("contour.png", "rgb.png", "known.png", "basecolor.png"):
-                row.append(_img(d / f))
-            gt = d / "gt_basecolor.exr"
-            row.append(_img(_png_of(linear_to_srgb(read_exr(gt)), tmp, f"{name}_gb.png")) if gt.is_file() else "<td class=na>–</td>")
-            for k in ("roughness", "metallic"):
-                row.append(_img(d / f"{k}.png"))
-                g = d / f"gt_{k}.exr"
-                row.append(_img(_png_of(read_exr(g), tmp, f"{name}_g{k}.png")) if g.is_file() else "<td class=na>–</td>")
-            parts.append("".join(row) + "</tr>")
-        parts.append("</table>")
-        atlas = run.root / "atlas"
-        if sc["atlas"]:
-            parts.append("<h2>Atlas</h2><table><tr><th>basecolor</th><th>roughness</th><th>metallic</th><th>GT basecolor</th></tr><tr>")
-            parts += [_img(atlas / f, 256) for f in ("basecolor.png", "roughness.png", "metallic.png")]
-            parts.append((_img(run.root / "gt" / "basecolor.png", 256) if sc["has_gt"] else "<td class=na>–</td>")
-                         + "</tr></table>")
-        relit = run.root / "relit"
-        if run.stage_info("relight"):
-            parts.append("<h2>Relit</h2><table><tr>")
-            for f in [p for p in run.stage_info("relight")["files"] if p.startswith(("relit/light_", "relit/envmap_"))][::4]:
-                parts.append(_img(run.root / f, 192))
-            parts.append("</tr></table>")
-            for vid in sorted(relit.glob("turntable_*.mp4")):
-                data = base64.b64encode(vid.read_bytes()).decode()
-                parts.append(f'<p>{vid.stem}</p><video controls loop muted width="640" src="data:video/mp4;base64,{data}"></video>')
+    if sc["atlas"] and (run.root / "export" / "scene.glb").is_file():
+        parts.append(_viewer(run, sc["has_gt"], folder))
+    heads = ["view", "depth", "lineart", "generated", "known"] + [h for k in MAPS for h in (k, "GT")]
+    if sc["has_gt"]:
+        heads += [f"|{k} − GT|" for k in MAPS]
+    parts.append("<h2>Views</h2>" + (f"<p class=na>error heat maps: |pred − GT| of the stored values (basecolor linear, "
+                                     f"mean over RGB), black 0 to pale yellow ≥ {HEAT_MAX}</p>" if sc["has_gt"] else "")
+                 + "<table><tr>" + "".join(f"<th>{h}</th>" for h in heads) + "</tr>")
+    for name in run.view_names():
+        d, rel = run.view_dir(name), f"views/{name}"
+        depth = read_exr(d / "depth.exr")
+        row = [f"<tr><td>{name}</td>", img.array(np.where(depth > 0, 1.0 - depth / max(depth.max(), 1e-6), 0.0), f"{name}_depth")]
+        row += [img.file(f"{rel}/{f}.png", f"{name}_{f}") for f in ("contour", "rgb", "known")]
+        gt = read_gt(d)
+        for k in MAPS:
+            row.append(img.file(f"{rel}/{k}.png", f"{name}_{k}"))
+            if gt is None:
+                row.append("<td class=na>–</td>")
+            else:
+                row.append(img.array(linear_to_srgb(gt[k]) if k == "basecolor" else gt[k], f"{name}_gt_{k}"))
+        if gt is not None:
+            pred, mask = read_maps(d), read_gbuffers(d).mask
+            row += [img.array(heat_colours(abs_error(pred[k], gt[k], mask)), f"{name}_err_{k}") for k in MAPS]
+        parts.append("".join(row) + "</tr>")
+    parts.append("</table>")
+    if sc["atlas"]:
+        parts.append("<h2>Atlas</h2><table><tr>" + "".join(f"<th>{k}</th>" for k in MAPS)
+                     + "".join(f"<th>GT {k}</th>" for k in MAPS if sc["has_gt"]) + "</tr><tr>")
+        parts += [img.file(f"atlas/{k}.png", f"atlas_{k}", 256) for k in MAPS]
+        if sc["has_gt"]:
+            parts += [img.file(f"gt/{k}.png", f"gt_{k}", 256) for k in MAPS]
+        parts.append("</tr></table>")
+    if run.stage_info("relight"):
+        parts.append("<h2>Relit</h2><table><tr>")
+        for f in [p for p in run.stage_info("relight")["files"] if p.startswith(("relit/light_", "relit/envmap_"))][::4]:
+            parts.append(img.file(f, Path(f).stem, 192))
+        parts.append("</tr></table>")
+        for vid in sorted((run.root / "relit").glob("turntable_*.mp4")):
+            parts.append(f'<p>{vid.stem}</p><video controls loop muted width="640" src="relit/{vid.name}"></video>')
     if "mean" in mt:
         parts.append(f"<h2>Accuracy ({html.escape(str(sc['predictor']))})</h2><table class=m><tr><th>map</th><th>PSNR</th><th>SSIM</th><th>LPIPS</th></tr>")
         for k, v in mt["mean"].items():
@@ -96,7 +224,7 @@ def write_report(run: RunDir, mt: dict, folder: Path, evaluate_seconds: float) -
         for k in next(iter(mt["flicker"].values())):
             parts.append(f"<tr><td>{k}</td>" + "".join(f"<td>{mt['flicker'][n][k]['mean']:.4f}</td>" for n in names) + "</tr>")
         parts.append("</table><p>gt: the same path over the GT atlas, the measurement's resampling floor.</p>")
-        parts.append("<table><tr>" + _img(folder / "flicker.png", 720) + "</tr></table>")
+        parts.append('<p><img src="flicker.png" width="720" alt="flicker per frame pair"></p>')
     if "relit" in mt:
         r = mt["relit"]
         psnr_txt = "n/a" if r["psnr"] is None else f"{r['psnr']:.2f} dB"

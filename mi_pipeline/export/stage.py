@@ -1,4 +1,4 @@
-"""The ``export`` stage: RUN/export/scene.glb, scene.obj (+ .mtl, maps), scene.xml (+ mesh.ply, maps)."""
+"""The ``export`` stage: RUN/export/scene.glb, scene.obj (+ .mtl, maps), scene.xml (+ mesh.ply, maps), gt.glb (when GT exists)."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from mi_pipeline.io.cameras import read_cameras_file
 
 
 def run_export(run_root: str | Path, force: bool = False) -> RunDir:
-    """Export the baked atlas on the scene mesh in three formats."""
+    """Export the baked atlas on the scene mesh in three formats, and the GT atlas as gt.glb when the run has one."""
     run = RunDir(run_root)
     inputs = {"bake": run.require("bake", "atlas/basecolor.png", force=force)}
     key = hash_inputs({"inputs": inputs})
@@ -34,6 +34,10 @@ def run_export(run_root: str | Path, force: bool = False) -> RunDir:
         out.mkdir()
         bc, r, m = maps["basecolor"], maps["roughness"], maps["metallic"]
         write_glb(out / "scene.glb", scene.vertices, scene.faces, scene.uv, bc, r, m, scene.normals, cameras=gltf_cams)
+        if (run.root / "gt" / "basecolor.png").is_file():
+            gt = read_maps(run.root / "gt")
+            write_glb(out / "gt.glb", scene.vertices, scene.faces, scene.uv, gt["basecolor"], gt["roughness"], gt["metallic"],
+                      scene.normals, cameras=gltf_cams)
         # The OBJ writer puts basecolor/roughness/metallic.png beside it; the XML reuses them.
         write_obj(out / "scene.obj", scene.vertices, scene.faces, scene.uv, bc, r, m, scene.normals)
         write_ply(out / "mesh.ply", scene.vertices, scene.faces, scene.uv, scene.normals)
