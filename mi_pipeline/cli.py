@@ -146,6 +146,18 @@ def evaluate(run: Positional[Path], cfg: Annotated[EvaluateConfig, Flat] = Evalu
     print(f"report: {run / 'report.html'}")
 
 
+def view(run: Positional[Path], port: int = 0) -> None:
+    """Open RUN/report.html in the default browser, served from localhost (prints its path when there is no browser).
+
+    Args:
+        run: Run directory.
+        port: Local port to serve the run on (0: any free port).
+    """
+    from mi_pipeline.evaluate.view import open_report
+
+    open_report(run, port)
+
+
 def benchmark(cfg: Annotated[BenchmarkConfig, Flat]) -> None:
     """The paper's accuracy and consistency tables for SVBRDF predictors on shipped scenes."""
     from mi_pipeline.evaluate.benchmark import run_benchmark
@@ -219,8 +231,8 @@ def scene(cmd: Annotated[SceneCommand, tyro.conf.OmitSubcommandPrefixes]) -> Non
 
 
 COMMANDS = {"run": run, "views": views, "generate": generate, "predict": predict, "bake": bake, "export": export,
-            "relight": relight, "evaluate": evaluate, "dataset": generate_dataset, "train": train, "benchmark": benchmark,
-            "scene": scene, "demo": demo}
+            "relight": relight, "evaluate": evaluate, "view": view, "dataset": generate_dataset, "train": train,
+            "benchmark": benchmark, "scene": scene, "demo": demo}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -66,7 +66,7 @@ class TestSuccessPaths:
     def test_stages_write_what_they_promise(self, base):
         for rel in ("run.json", "cameras.json", "scene/mesh.ply", "views/04/depth.exr", "views/04/rgb.png",
                     "views/04/gt_basecolor.exr", "views/04/basecolor.png", "gt/basecolor.png", "atlas/basecolor.png",
-                    "export/scene.glb", "relit/light_002.png", "relit/turntable_light.mp4", "metrics.json",
+                    "export/scene.glb", "export/gt.glb", "report/model-viewer.min.js", "relit/light_002.png", "relit/turntable_light.mp4", "metrics.json",
                     "report.html"):
             assert (base / rel).is_file(), rel
         m = metrics(base)
@@ -251,3 +251,47 @@ class TestStaleness:
         stages = json.loads((base / "run.json").read_text())["stages"]
         # Rendering views and flicker frames is most of generate and evaluate: neither can take ~0 s.
         assert stages["generate"]["seconds"] > 0.2 and stages["evaluate"]["seconds"] > 0.2
+
+
+class TestView:
+    def test_without_a_browser_prints_the_path(self, base, monkeypatch, capsys):
+        import webbrowser
+
+        def none():
+            raise webbrowser.Error("could not locate runnable browser")
+
+        monkeypatch.setattr(webbrowser, "get", none)
+        assert main("view", base) == 0
+        assert capsys.readouterr().out.strip() == f"view: no browser found; the report is {(base / 'report.html').resolve()}"
+
+    def test_with_a_browser_serves_the_run(self, base, monkeypatch, capsys):
+        """The browser gets a localhost URL whose report and glb load; Ctrl-C stops the server."""
+        import os
+        import signal
+        import threading
+        import urllib.request
+        import webbrowser
+
+        fetched = {}
+
+        class Browser:
+            def open(self, url):
+                def visit():
+                    for rel in ("report.html", "export/scene.glb", "report/model-viewer.min.js"):
+                        with urllib.request.urlopen(url.replace("report.html", rel), timeout=30) as r:
+                            fetched[rel] = r.read()
+                    os.kill(os.getpid(), signal.SIGINT)
+
+                threading.Thread(target=visit, daemon=True).start()
+                return True
+
+        monkeypatch.setattr(webbrowser, "get", Browser)
+        assert main("view", base) == 0
+        out = capsys.readouterr().out
+        assert "http://127.0.0.1:" in out and "view: stopped" in out
+        assert fetched["report.html"] == (base / "report.html").read_bytes()
+        assert fetched["export/scene.glb"] == (base / "export/scene.glb").read_bytes()
+
+    def test_no_report_is_one_line(self, tmp_path, capsys):
+        assert main("view", tmp_path) == 2
+        assert "report.html is missing: run `mi-pipeline evaluate" in capsys.readouterr().err
