@@ -7,7 +7,6 @@ The model tree is built in code the way diffusers' own pipeline tests do
 
 from __future__ import annotations
 
-import json
 import logging
 import shutil
 import sys
@@ -27,24 +26,10 @@ from mi_pipeline.generate.diffusers_gen import MODELS_ENV, DiffusersGenerator  #
 from mi_pipeline.generate.hyperfeatures_hook import load_hyperfeatures, save_hyperfeatures  # noqa: E402
 from mi_pipeline.generate.progressive import run_progressive  # noqa: E402
 from mi_pipeline.generate.protocol import ViewConditions  # noqa: E402
+from tiny_models import save_letter_tokenizer  # noqa: E402
 
 W, H = 64, 48
 CROSS = 32  # text hidden size = UNet cross-attention dim = CLIP image projection dim
-
-
-def _tokenizer(folder: Path) -> None:
-    """A CLIP BPE tokenizer over single letters (no merges), saved to ``folder``."""
-    from transformers import CLIPTokenizer
-
-    letters = [chr(c) for c in range(ord("a"), ord("z") + 1)]
-    vocab = {"<|startoftext|>": 0, "!": 1, "<|endoftext|>": 2}
-    for tok in letters + [c + "</w>" for c in letters]:
-        vocab[tok] = len(vocab)
-    tmp = folder.parent / "tok_src"
-    tmp.mkdir(parents=True, exist_ok=True)
-    (tmp / "vocab.json").write_text(json.dumps(vocab))
-    (tmp / "merges.txt").write_text("#version: 0.2\n")
-    CLIPTokenizer(str(tmp / "vocab.json"), str(tmp / "merges.txt"), model_max_length=77).save_pretrained(str(folder))
 
 
 def _controlnet(unet, seed: int):
@@ -116,7 +101,7 @@ def models(tmp_path_factory) -> Path:
     text = CLIPTextConfig(bos_token_id=0, eos_token_id=2, pad_token_id=2, hidden_size=CROSS, intermediate_size=37,
                           num_attention_heads=4, num_hidden_layers=2, vocab_size=64)
     CLIPTextModel(text).save_pretrained(str(sd / "text_encoder"))
-    _tokenizer(sd / "tokenizer")
+    save_letter_tokenizer(sd / "tokenizer")
     # Stable Diffusion 1.5's own scheduler config (PNDM), which the generator turns into DDIM / UniPC.
     PNDMScheduler(beta_start=0.00085, beta_end=0.012, beta_schedule="scaled_linear", skip_prk_steps=True,
                   steps_offset=1, set_alpha_to_one=False).save_pretrained(str(sd / "scheduler"))

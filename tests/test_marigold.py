@@ -13,7 +13,7 @@ pytest.importorskip("transformers")
 
 from mi_pipeline import cli  # noqa: E402
 from mi_pipeline.svbrdf.marigold import FOLDER, MODELS_ENV, target_channels  # noqa: E402
-from tiny_marigold import APPEARANCE, save_tiny_marigold  # noqa: E402
+from tiny_models import APPEARANCE, save_tiny_marigold  # noqa: E402
 
 
 @pytest.fixture(scope="module")

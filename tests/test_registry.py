@@ -50,7 +50,7 @@ def options_for(name: str, folder: Path) -> dict:
 
     if name == "marigold-iid":
         pytest.importorskip("diffusers")
-        from tiny_marigold import save_tiny_marigold
+        from tiny_models import save_tiny_marigold
 
         return {"weights": save_tiny_marigold(folder / "marigold")}
     if name != "maps":

@@ -1,8 +1,9 @@
-"""A tiny random Marigold appearance pipeline, built in code and saved with ``save_pretrained`` (the way diffusers tests pipelines)."""
+"""Tiny random diffusers components built in code and saved with ``save_pretrained`` (the way diffusers tests pipelines)."""
 
 from __future__ import annotations
 
 import json
+import tempfile
 from pathlib import Path
 
 import torch
@@ -15,6 +16,20 @@ APPEARANCE = {
     "roughness": {"prediction_space": "linear", "up_to_scale": False},
     "metallicity": {"prediction_space": "linear", "up_to_scale": False},
 }
+
+
+def save_letter_tokenizer(folder: Path) -> None:
+    """A CLIP BPE tokenizer over single letters (no merges), saved to ``folder``."""
+    from transformers import CLIPTokenizer
+
+    vocab = {"<|startoftext|>": 0, "!": 1, "<|endoftext|>": 2}
+    letters = [chr(c) for c in range(ord("a"), ord("z") + 1)]
+    for tok in letters + [c + "</w>" for c in letters]:
+        vocab[tok] = len(vocab)
+    with tempfile.TemporaryDirectory() as src:
+        (Path(src) / "vocab.json").write_text(json.dumps(vocab))
+        (Path(src) / "merges.txt").write_text("#version: 0.2\n")
+        CLIPTokenizer(str(Path(src) / "vocab.json"), str(Path(src) / "merges.txt"), model_max_length=77).save_pretrained(str(folder))
 
 
 def save_tiny_marigold(folder: Path, target_properties: dict = APPEARANCE) -> Path:
@@ -34,16 +49,11 @@ def save_tiny_marigold(folder: Path, target_properties: dict = APPEARANCE) -> Pa
     torch.manual_seed(2)
     text = CLIPTextModel(CLIPTextConfig(bos_token_id=0, eos_token_id=2, pad_token_id=2, hidden_size=32, intermediate_size=37,
                                         num_attention_heads=4, num_hidden_layers=2, vocab_size=64))
-    # A CLIP BPE tokenizer over single letters, no merges (the pipeline only encodes the empty prompt).
-    src = folder.parent / f"{folder.name}-tokenizer-src"
-    src.mkdir(parents=True, exist_ok=True)
-    vocab = {"<|startoftext|>": 0, "!": 1, "<|endoftext|>": 2}
-    for c in "abcdefghijklmnopqrstuvwxyz":
-        vocab[c], vocab[c + "</w>"] = len(vocab), len(vocab) + 1
-    (src / "vocab.json").write_text(json.dumps(vocab))
-    (src / "merges.txt").write_text("#version: 0.2\n")
-    tokenizer = CLIPTokenizer(str(src / "vocab.json"), str(src / "merges.txt"), model_max_length=77)
     scheduler = DDIMScheduler(prediction_type="v_prediction", timestep_spacing="trailing", clip_sample=False)
+    # The pipeline only encodes the empty prompt: any CLIP tokenizer will do.
+    with tempfile.TemporaryDirectory() as tok:
+        save_letter_tokenizer(Path(tok))
+        tokenizer = CLIPTokenizer.from_pretrained(tok)
     pipe = MarigoldIntrinsicsPipeline(unet, vae, scheduler, text, tokenizer, prediction_type="intrinsics",
                                       target_properties=target_properties, default_denoising_steps=2,
                                       default_processing_resolution=32)
