@@ -100,3 +100,16 @@ def test_missing_weights_is_one_line(tmp_path, monkeypatch, capsys, mi):
     assert f"no model_index.json in {tmp_path / 'empty'}" in capsys.readouterr().err
     assert main("predict", run, "--predictor", "marigold-iid", "--marigold.processing-res", "30") == 2
     assert "multiple of 8" in capsys.readouterr().err
+
+
+def test_benchmark_ranks_it(models, monkeypatch, mi):
+    from mi_pipeline.evaluate.benchmark import BenchmarkConfig, benchmark, load_predictors
+
+    monkeypatch.setenv(MODELS_ENV, str(models))
+    r = benchmark(BenchmarkConfig(Path("unused"), ("bedroom",), ("marigold-iid", "oracle"), res=32, frames=2, spp=1,
+                                  atlas_size=64))
+    assert r["available"] == ["marigold-iid", "oracle"]
+    acc = r["summary"]["marigold-iid"]["accuracy"]
+    assert all(np.isfinite(acc[k]["psnr"]) for k in ("basecolor", "roughness", "metallic"))
+    monkeypatch.delenv(MODELS_ENV)
+    assert "marigold-iid weights not found" in load_predictors(["marigold-iid"])[1]["marigold-iid"]
