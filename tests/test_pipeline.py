@@ -84,6 +84,17 @@ def test_report_images_are_files_beside_the_page(tiny_run):
     assert (tiny_run / "export/gt.glb").is_file()
 
 
+def test_heat_map_colours_and_error():
+    from mi_pipeline.evaluate.report import HEAT_MAX, HEAT_RAMP, abs_error, heat_colours
+
+    c = heat_colours(np.array([[0.0, HEAT_MAX / 4, HEAT_MAX, 2 * HEAT_MAX]]))
+    np.testing.assert_allclose(c[0], [HEAT_RAMP[0], HEAT_RAMP[1], HEAT_RAMP[-1], HEAT_RAMP[-1]], atol=1e-6)
+    pred, gt = np.full((2, 2, 3), 0.5, np.float32), np.zeros((2, 2, 3), np.float32)
+    pred[0, 0] = (0.2, 0.5, 0.8)
+    mask = np.array([[True, True], [True, False]])
+    np.testing.assert_allclose(abs_error(pred, gt, mask), [[0.5, 0.5], [0.5, 0.0]], atol=1e-6)
+
+
 @pytest.mark.skipif(shutil.which("chromium") is None, reason="Debian's chromium is not installed")
 def test_report_in_headless_chromium(tiny_run, tmp_path):
     """Images decode, no console error, the WebGL canvas shows the model, and the switches change what it shows."""
