@@ -113,3 +113,22 @@ def test_benchmark_ranks_it(models, monkeypatch, mi):
     assert all(np.isfinite(acc[k]["psnr"]) for k in ("basecolor", "roughness", "metallic"))
     monkeypatch.delenv(MODELS_ENV)
     assert "marigold-iid weights not found" in load_predictors(["marigold-iid"])[1]["marigold-iid"]
+
+
+def test_new_weights_in_the_models_folder_rerun_predict(models, monkeypatch, tmp_path, mi):
+    import shutil
+
+    from mi_pipeline.configs import PredictConfig
+    from mi_pipeline.svbrdf.stage import run_predict
+
+    root = tmp_path / "models"
+    shutil.copytree(models, root)
+    monkeypatch.setenv(MODELS_ENV, str(root))
+    run = tmp_path / "run"
+    assert main("views", "bathroom", "--out", run, "--res", "24", "24") == 0
+    assert main("generate", run, "--spp", "1") == 0
+    cfg = PredictConfig(predictor="marigold-iid")
+    key = run_predict(run, cfg, progress=False).key("predict")
+    assert run_predict(run, cfg, progress=False).key("predict") == key
+    save_tiny_marigold(root / FOLDER, {**APPEARANCE, "albedo": {"prediction_space": "linear"}})
+    assert run_predict(run, cfg, progress=False).key("predict") != key

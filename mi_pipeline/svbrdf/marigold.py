@@ -105,6 +105,11 @@ class MarigoldIIDPredictor:
         res = self.options.processing_res
         self.res = res if res is not None else (self.pipe.default_processing_resolution or 0)
 
+    @staticmethod
+    def default_weights() -> Path:
+        """The model folder under $MI_PIPELINE_MODELS (hashed into the predict stage's key, so new weights re-run it)."""
+        return model_folder(None)
+
     @classmethod
     def from_config(cls, cfg: PredictConfig) -> MarigoldIIDPredictor:
         return cls(cfg.weights, cfg.device, cfg.marigold, cfg.predictor)
