@@ -89,7 +89,7 @@ def _viewer(run: RunDir, has_gt: bool, folder: Path) -> str:
     """The 3D view: model-viewer with switches between atlases and maps, its state recorded on <body> for tests."""
     shutil.copyfile(VIEWER_JS, folder / ASSETS / VIEWER_JS.name)
     atlases = {"pred": {"glb": "export/scene.glb", **{k: f"atlas/{k}.png" for k in MAPS}}}
-    if has_gt and (run.root / "gt" / "basecolor.png").is_file():
+    if has_gt and (run.root / "export" / "gt.glb").is_file():
         atlases["gt"] = {"glb": "export/gt.glb", **{k: f"gt/{k}.png" for k in MAPS}}
     labels = {"pred": "predicted", "gt": "ground truth"}
     atlas_buttons = "".join(f'<button data-atlas="{a}">{labels[a]} atlas</button>' for a in atlases)
