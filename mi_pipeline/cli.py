@@ -75,15 +75,20 @@ def generate(run: Positional[Path], cfg: Annotated[GenerateConfig, Flat] = Gener
     print(f"generate: {cfg.generator} views in {run}")
 
 
-def predict(run: Positional[Path], cfg: Annotated[PredictConfig, Flat] = PredictConfig(), force: bool = False) -> None:
+def predict(run: Positional[Path], cfg: Annotated[PredictConfig, Flat] = PredictConfig(),
+            export_inputs: Path | None = None, force: bool = False) -> None:
     """Per-view basecolor / roughness / metallic maps.
 
     Args:
         run: Run directory.
+        export_inputs: Only write every view's rgb / depth / normals / mask into DIR/<view>/ for an outside tool (read back with --predictor maps --maps DIR).
         force: Use the generated views even when they are stale.
     """
-    from mi_pipeline.svbrdf.stage import run_predict
+    from mi_pipeline.svbrdf.stage import export_inputs as export, run_predict
 
+    if export_inputs is not None:
+        print(f"predict: view inputs in {export(run, export_inputs, force)}")
+        return
     r = run_predict(run, cfg, force=force)
     print(f"predict: {cfg.predictor}, {r.stage_info('predict')['ms_per_view']} ms per view")
 
@@ -155,6 +160,18 @@ def evaluate(run: Positional[Path], cfg: Annotated[EvaluateConfig, Flat] = Evalu
 
     print(format_table(run_evaluate(run, cfg, force=force)))
     print(f"report: {run / 'report.html'}")
+
+
+def view(run: Positional[Path], port: int = 0) -> None:
+    """Open RUN/report.html in the default browser, served from localhost (prints its path when there is no browser).
+
+    Args:
+        run: Run directory.
+        port: Local port to serve the run on (0: any free port).
+    """
+    from mi_pipeline.evaluate.view import open_report
+
+    open_report(run, port)
 
 
 def benchmark(cfg: Annotated[BenchmarkConfig, Flat]) -> None:
@@ -229,9 +246,9 @@ def scene(cmd: Annotated[SceneCommand, tyro.conf.OmitSubcommandPrefixes]) -> Non
     print(cmd.out)
 
 
-COMMANDS = {"run": run, "views": views, "generate": generate, "predict": predict, "bake": bake, "refine": refine, "export": export,
-            "relight": relight, "evaluate": evaluate, "dataset": generate_dataset, "train": train, "benchmark": benchmark,
-            "scene": scene, "demo": demo}
+COMMANDS = {"run": run, "views": views, "generate": generate, "predict": predict, "bake": bake, "refine": refine,
+            "export": export, "relight": relight, "evaluate": evaluate, "view": view, "dataset": generate_dataset,
+            "train": train, "benchmark": benchmark, "scene": scene, "demo": demo}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -58,8 +58,9 @@ def run_evaluate(run_root: str | Path, cfg: EvaluateConfig = EvaluateConfig(), f
 
     run = RunDir(run_root)
     inputs = {"predict": run.require("predict", force=force)}
+    # The report's 3D view shows the exported glb, so a stale export is refused like the rest.
     for stage, needed in (("bake", "atlas/basecolor.png"), ("refine", "refine/basecolor.png"),
-                          ("relight", "relit/relit.json")):
+                          ("export", "export/scene.glb"), ("relight", "relit/relit.json")):
         if run.stage_info(stage):
             inputs[stage] = run.require(stage, needed, force=force)
     generate = run.stage_info("generate")["config"]

@@ -1,4 +1,4 @@
-"""The ``export`` stage: RUN/export/scene.glb, scene.obj (+ .mtl, maps), scene.xml (+ mesh.ply, maps)."""
+"""The ``export`` stage: RUN/export/scene.glb, scene.obj (+ .mtl, maps), scene.xml (+ mesh.ply, maps), gt.glb (when GT exists)."""
 
 from __future__ import annotations
 
@@ -16,9 +16,13 @@ from mi_pipeline.io.cameras import read_cameras_file
 
 
 def run_export(run_root: str | Path, force: bool = False) -> RunDir:
-    """Export the atlas (refined when the refine stage ran, else baked) on the scene mesh in three formats."""
+    """Export the atlas (refined when the refine stage ran, else baked) on the scene mesh in three formats,
+    and the GT atlas as gt.glb when the run has one."""
     run = RunDir(run_root)
     folder, inputs = run.atlas_source(force)
+    has_gt = bool(run.stage_info("generate").get("config", {}).get("has_gt"))
+    if has_gt:
+        inputs["generate"] = run.require("generate", "gt/basecolor.png", force=force)
     key = hash_inputs({"inputs": inputs})
     if run.is_current("export", key):
         return run
@@ -34,6 +38,10 @@ def run_export(run_root: str | Path, force: bool = False) -> RunDir:
         out.mkdir()
         bc, r, m = maps["basecolor"], maps["roughness"], maps["metallic"]
         write_glb(out / "scene.glb", scene.vertices, scene.faces, scene.uv, bc, r, m, scene.normals, cameras=gltf_cams)
+        if has_gt:
+            gt = read_maps(run.root / "gt")
+            write_glb(out / "gt.glb", scene.vertices, scene.faces, scene.uv, gt["basecolor"], gt["roughness"], gt["metallic"],
+                      scene.normals, cameras=gltf_cams)
         # The OBJ writer puts basecolor/roughness/metallic.png beside it; the XML reuses them.
         write_obj(out / "scene.obj", scene.vertices, scene.faces, scene.uv, bc, r, m, scene.normals)
         write_ply(out / "mesh.ply", scene.vertices, scene.faces, scene.uv, scene.normals)
