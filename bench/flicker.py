@@ -48,7 +48,7 @@ def main() -> None:
     frames, depths = [], []
     for i, cam in enumerate(cams):
         g = render_gbuffers(gen.geometry, scene, cam)
-        rgb = lighting.tonemap(groundtruth.path_trace(gen.mi_scene, cam, args.spp, seed=i), gen.exposure)
+        rgb = lighting.tonemap(gen.render(cam, i).image, gen.exposure)
         gt = gt_lookup(cam, args.gt_supersample)
         frames.append(model.predict(rgb, g.depth, camera_normals(g.normal, cam.to_world), g.mask, gt=gt))
         depths.append(g.depth)

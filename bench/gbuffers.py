@@ -1,4 +1,4 @@
-"""Seconds per view for the bedroom at 512²: geometry buffers, GT buffers, 64-spp path tracing.
+"""Seconds per view for the bedroom at 512²: geometry buffers, GT buffers, raw 64-spp and denoised path tracing.
 
 Usage: .venv/bin/python bench/gbuffers.py [--res 512] [--repeats 5]
 """
@@ -13,7 +13,7 @@ from mi_pipeline.atlas.rasterize import rasterize
 from mi_pipeline.camera import paper_schedule
 from mi_pipeline.generate.render_gen import material_functions
 from mi_pipeline.materials import assign
-from mi_pipeline.render import groundtruth, lighting, mitsuba_scene
+from mi_pipeline.render import groundtruth, lighting, mitsuba_scene, pathtrace
 from mi_pipeline.render.gbuffers import render_gbuffers
 from mi_pipeline.scene.procedural import bedroom
 from mi_pipeline.scene.unwrap import unwrap
@@ -37,7 +37,9 @@ def main() -> None:
     rows = [
         ("geometry buffers (depth, normal, position, uv, part, contour)", lambda: render_gbuffers(mis, scene, cams[next(k) % 5])),
         ("GT buffers (basecolor, roughness, metallic; textures loaded once)", lambda: gt_lookup(cams[next(k) % 5])),
-        ("path-traced RGB, 64 spp", lambda: groundtruth.path_trace(mis, cams[next(k) % 5], 64)),
+        ("path-traced RGB, 64 spp, raw", lambda: pathtrace.trace(mis, cams[next(k) % 5], 64, denoise=False)),
+        (f"path-traced RGB, {pathtrace.SPP} spp, denoised",
+         lambda: pathtrace.trace(mis, cams[next(k) % 5], pathtrace.SPP, denoise=True)),
     ]
     print(f"bedroom, {args.res}x{args.res}, {len(scene.faces)} triangles, variant {mitsuba_scene.backend.variant()}")
     print(f"{'buffer':62s} {'first call':>11s} {'per view':>10s}")

@@ -98,10 +98,13 @@ def test_torch_dataset_reads_it(dataset):
 
 
 def test_gt_matches_materials(dataset):
-    """A view's GT roughness / metallic equal the room's materials at each pixel's surface point."""
+    """A view's GT roughness / metallic equal the room's materials at its surface points, filtered
+    like the GT: 4 x 4 points per pixel through the film's Gaussian, over the covered ones."""
     from mi_pipeline.dataset.rooms import random_cameras, random_room
     from mi_pipeline.render import mitsuba_scene
+    from mi_pipeline.render.film import gaussian_film
     from mi_pipeline.render.gbuffers import render_gbuffers
+    from mi_pipeline.render.groundtruth import GT_SUPERSAMPLE as S
     from mi_pipeline.scene.unwrap import unwrap
 
     root, _ = dataset
@@ -111,18 +114,20 @@ def test_gt_matches_materials(dataset):
     scene, _ = unwrap(room.scene)
     geometry = mitsuba_scene.scene(scene)
     cam = random_cameras(geometry, scene, VIEWS, RES, RES, seed)[0]
-    gb = render_gbuffers(geometry, scene, cam)
-    assert np.array_equal(gb.mask, a["mask"][0])
+    assert np.array_equal(render_gbuffers(geometry, scene, cam).mask, a["mask"][0])
+    gb = render_gbuffers(geometry, scene, cam.with_size(S * RES, S * RES))
     fns = room.materials()
-    rough = np.zeros((RES, RES), np.float32)
-    metal = np.zeros((RES, RES), np.float32)
+    rough = np.zeros(gb.depth.shape, np.float32)
+    metal = np.zeros(gb.depth.shape, np.float32)
     for pid in np.unique(gb.part[gb.mask]):
         sel = gb.part == pid
         _, r, m = fns[int(pid)](gb.position[sel], gb.normal[sel])
         rough[sel], metal[sel] = r, m
-    m = gb.mask
-    err_r = np.abs(a["roughness"][0][m] / 255.0 - rough[m])
-    err_m = np.abs(a["metallic"][0][m] / 255.0 - metal[m])
+    hits = gaussian_film(gb.mask.astype(np.float32), S)
+    m = a["mask"][0]
+    rough, metal = gaussian_film(rough, S)[m] / hits[m], gaussian_film(metal, S)[m] / hits[m]
+    err_r = np.abs(a["roughness"][0][m] / 255.0 - rough)
+    err_m = np.abs(a["metallic"][0][m] / 255.0 - metal)
     assert np.median(err_r) < 0.02 and np.mean(err_r < 0.1) > 0.9
     assert np.mean(err_m < 0.02) > 0.95
 

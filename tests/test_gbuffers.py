@@ -7,7 +7,7 @@ import pytest
 
 from mi_pipeline.atlas.rasterize import rasterize
 from mi_pipeline.camera import look_at, paper_schedule
-from mi_pipeline.render import groundtruth, mitsuba_scene
+from mi_pipeline.render import groundtruth, mitsuba_scene, pathtrace
 from mi_pipeline.render.gbuffers import contours, inside_geometry, pixel_rays, render_gbuffers
 from mi_pipeline.scene.unwrap import unwrap
 
@@ -127,8 +127,8 @@ def test_path_trace_is_deterministic_and_lit(mi, box_room):
     em, _ = lighting.preset("room", *scene.bbox)
     mis = mitsuba_scene.scene(scene, None, em)
     cam = look_at((0.0, 1.5, 2.0), (0.0, 0.5, -3.0), fov_x_deg=50.0, width=32, height=32)
-    a = groundtruth.path_trace(mis, cam, spp=4, seed=3)
-    b = groundtruth.path_trace(mis, cam, spp=4, seed=3)
+    a = pathtrace.trace(mis, cam, spp=4, seed=3, denoise=False).raw
+    b = pathtrace.trace(mis, cam, spp=4, seed=3, denoise=False).raw
     assert np.array_equal(a, b) and np.isfinite(a).all() and a.mean() > 0
 
 

@@ -1,22 +1,28 @@
 """Ground-truth SVBRDF training data: randomized rooms rendered into dataset shards.
 
 Per scene: a random room (`rooms.random_room`), its UV atlas, the baked material atlas,
-random cameras, and per view the path-traced HDR image, its tonemapped sRGB, the GT
-basecolor / roughness / metallic buffers and the G-buffers (camera-z depth, camera-space
+random cameras, and per view the raw path-traced HDR image, the tonemapped sRGB of its
+denoised version, the anti-aliased GT basecolor / roughness / metallic buffers and the G-buffers (camera-z depth, camera-space
 normals, coverage mask). One shard per scene; see `shards.py` for the format.
 """
 
 from __future__ import annotations
 
 import sys
+from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from mi_pipeline.camera import Camera
 from mi_pipeline.dataset import shards
 from mi_pipeline.dataset.rooms import random_cameras, random_room, to_camera_space
+from mi_pipeline.render import pathtrace
+from mi_pipeline.render.groundtruth import MaterialAtlas
+from mi_pipeline.scene.mesh import Scene
 
 EXTRA = "pip install 'mi_pipeline[ray]'"
 
@@ -30,34 +36,38 @@ def scene_seed(seed: int, index: int) -> int:
     return int(np.random.default_rng([seed, index]).integers(2**31))
 
 
-def render_scene(index: int, views: int, res: int, seed: int = 0, spp: int = 32,
-                 atlas_size: int = 512) -> dict[str, np.ndarray]:
-    """Render scene ``index`` of the dataset of ``seed``: the shard arrays of its ``views`` views
-    at ``res`` x ``res`` (keys and dtypes of `shards.SHARD_DTYPES`)."""
-    from mi_pipeline.atlas.rasterize import rasterize
+def render_views(scene: Scene, atlas: MaterialAtlas, emitters: dict[str, Any], exposure: float,
+                 cams: Sequence[Camera], seeds: Sequence[int], spp: int = pathtrace.SPP,
+                 denoise: bool = True, max_depth: int = pathtrace.MAX_DEPTH) -> dict[str, np.ndarray]:
+    """The shard arrays (keys and dtypes of `shards.SHARD_DTYPES`) of ``cams`` of one textured scene.
+
+    ``hdr`` is the raw path-traced radiance (unbiased, for training targets that fit
+    radiance); ``rgb`` the tonemapped display image, denoised when ``denoise``. GT maps are
+    :func:`~mi_pipeline.render.groundtruth.view_gt`, the runs' and the benchmark's GT.
+
+    Args:
+        scene: the UV-mapped scene. atlas: its material atlas. emitters / exposure: lighting.
+        cams: views of one size (H, W). seeds: one path-tracing seed per view.
+    """
     from mi_pipeline.io.images import linear_to_srgb
     from mi_pipeline.render import mitsuba_scene
     from mi_pipeline.render.gbuffers import render_gbuffers
-    from mi_pipeline.render.groundtruth import bake_materials, gt_sampler, path_trace
+    from mi_pipeline.render.groundtruth import gt_sampler, view_gt
     from mi_pipeline.render.lighting import tonemap
-    from mi_pipeline.scene.unwrap import unwrap
 
-    room_seed = scene_seed(seed, index)
-    room = random_room(room_seed)
-    scene, _ = unwrap(room.scene)
-    atlas = bake_materials(rasterize(scene, atlas_size), room.materials())
     geometry = mitsuba_scene.scene(scene)
     lit = mitsuba_scene.scene(scene, mitsuba_scene.principled_bsdf(atlas.basecolor, atlas.roughness, atlas.metallic),
-                              room.emitters)
+                              emitters)
     gt_lookup = gt_sampler(geometry, atlas)
     out: dict[str, list[np.ndarray]] = {k: [] for k in shards.SHARD_DTYPES}
-    for v, cam in enumerate(random_cameras(geometry, scene, views, res, res, room_seed)):
-        hdr = path_trace(lit, cam, spp, seed=room_seed + v)
-        gt = gt_lookup(cam)
+    for cam, view_seed in zip(cams, seeds):
+        traced = pathtrace.trace(lit, cam, spp, view_seed, denoise, max_depth)
         gb = render_gbuffers(geometry, scene, cam)
         mask = gb.mask
-        out["hdr"].append(hdr)
-        out["rgb"].append(_u8(tonemap(hdr, room.exposure)))
+        # Every map is 0 where the pixel centre sees no surface, as the G-buffers are.
+        gt = {k: np.where(mask if v.ndim == 2 else mask[..., None], v, 0.0) for k, v in view_gt(gt_lookup, cam).items()}
+        out["hdr"].append(traced.raw)
+        out["rgb"].append(_u8(tonemap(traced.image, exposure)))
         out["basecolor"].append(_u8(linear_to_srgb(gt["basecolor"])))
         out["roughness"].append(_u8(gt["roughness"]))
         out["metallic"].append(_u8(gt["metallic"]))
@@ -67,9 +77,29 @@ def render_scene(index: int, views: int, res: int, seed: int = 0, spp: int = 32,
     return {k: np.stack(v).astype(shards.SHARD_DTYPES[k]) for k, v in out.items()}
 
 
-def _render_and_write(root: str, index: int, views: int, res: int, seed: int, spp: int, atlas_size: int) -> int:
+def render_scene(index: int, views: int, res: int, seed: int = 0, spp: int = pathtrace.SPP,
+                 atlas_size: int = 512, denoise: bool = True) -> dict[str, np.ndarray]:
+    """Render scene ``index`` of the dataset of ``seed``: the shard arrays of its ``views`` views
+    at ``res`` x ``res`` (:func:`render_views`)."""
+    from mi_pipeline.atlas.rasterize import rasterize
+    from mi_pipeline.render import mitsuba_scene
+    from mi_pipeline.render.groundtruth import bake_materials
+    from mi_pipeline.scene.unwrap import unwrap
+
+    room_seed = scene_seed(seed, index)
+    room = random_room(room_seed)
+    scene, _ = unwrap(room.scene)
+    atlas = bake_materials(rasterize(scene, atlas_size), room.materials())
+    cams = random_cameras(mitsuba_scene.scene(scene), scene, views, res, res, room_seed)
+    return render_views(scene, atlas, room.emitters, room.exposure, cams, [room_seed + v for v in range(views)], spp,
+                        denoise)
+
+
+def _render_and_write(root: str, index: int, views: int, res: int, seed: int, spp: int, atlas_size: int,
+                      denoise: bool) -> int:
     """Worker entry point: render scene ``index`` and write its shard; returns ``index``."""
-    shards.write_shard(Path(root) / shards.shard_name(index), render_scene(index, views, res, seed, spp, atlas_size))
+    shards.write_shard(Path(root) / shards.shard_name(index),
+                       render_scene(index, views, res, seed, spp, atlas_size, denoise))
     return index
 
 
@@ -87,18 +117,19 @@ def generate_dataset(
     views_per_scene: int,
     res: int = 256,
     seed: int = 0,
-    spp: int = 32,
+    spp: int = pathtrace.SPP,
     workers: int = 1,
     ray: str | None = None,
     atlas_size: int = 512,
     progress: bool = True,
+    denoise: bool = True,
 ) -> dict:
     """Render a ground-truth dataset into ``out`` and return its manifest.
 
     Resumable: scenes whose shard exists are skipped, and the manifest is rebuilt from the
     shards. Deterministic: the same arguments give the same bytes. Expected CLI:
     ``mi-pipeline dataset --out DIR --scenes N --views V --res R --seed S --spp P
-    --workers W [--ray auto|ADDRESS] --atlas-size A``.
+    --workers W [--ray auto|ADDRESS] --atlas-size A [--no-denoise]``.
 
     Args:
         out: dataset folder (created).
@@ -114,6 +145,7 @@ def generate_dataset(
             ``ray`` extra.
         atlas_size: side of the material atlas in texels.
         progress: show a tqdm bar with ETA.
+        denoise: the ``rgb`` images are denoised renders (``hdr`` stays raw either way).
     """
     from tqdm import tqdm
 
@@ -127,7 +159,7 @@ def generate_dataset(
     root = Path(out)
     root.mkdir(parents=True, exist_ok=True)
     todo = [i for i in range(scenes) if not (root / shards.shard_name(i)).is_file()]
-    args = (views_per_scene, res, seed, spp, atlas_size)
+    args = (views_per_scene, res, seed, spp, atlas_size, denoise)
     bar = tqdm(total=scenes, initial=scenes - len(todo), desc="dataset scenes", unit="scene",
                disable=not progress, file=sys.stderr)
     if rt is not None:

@@ -23,6 +23,7 @@ import numpy as np
 
 from mi_pipeline.evaluate.flicker import FlickerAccumulator, plot_curves
 from mi_pipeline.evaluate.metrics import MAP_KEYS, map_metrics
+from mi_pipeline.render import pathtrace
 
 METRICS = ("psnr", "ssim", "lpips")
 # unet-hf reads diffusion hyperfeatures, which only the diffusers generator produces.
@@ -70,17 +71,17 @@ def benchmark_scene(
     n_frames: int = 100,
     seed: int = 0,
     prompt: str = "",
-    spp: int = 16,
+    spp: int = pathtrace.SPP,
     atlas_size: int = 1024,
     border_px: int = 8,
     progress: bool = False,
-    gt_supersample: int = 4,
+    denoise: bool = True,
 ) -> dict[str, Any]:
     """Accuracy, consistency and runtime of ``predictors`` on one scene's fly-through.
 
-    GT maps are anti-aliased like the path-traced frames, from ``gt_supersample`` x
-    ``gt_supersample`` lookups per pixel (:func:`~mi_pipeline.render.film.gaussian_film`):
-    point-sampled maps alias, and the oracle's flicker would then score that shimmer.
+    Frames and GT maps are the render generator's (:meth:`RenderGenerator.render`, denoised
+    when ``denoise``, and :meth:`RenderGenerator.gt`, anti-aliased like a render): point-sampled
+    maps alias, and the oracle's flicker would then score that shimmer.
 
     Returns {"prompt", "render_s", "methods": {name: {"accuracy": {map: {psnr, ssim, lpips}},
     "consistency": {map: {"mean", "sum"}}, "flicker": {map: [N - 1 per-pair FLIP]},
@@ -89,8 +90,9 @@ def benchmark_scene(
     from tqdm import tqdm
 
     from mi_pipeline.camera import fly_through
+    from mi_pipeline.generate.protocol import ViewConditions
     from mi_pipeline.generate.render_gen import RenderGenerator
-    from mi_pipeline.render import groundtruth, lighting
+    from mi_pipeline.render import lighting
     from mi_pipeline.render.gbuffers import render_gbuffers
     from mi_pipeline.scene.procedural import SCENES
     from mi_pipeline.scene.unwrap import unwrap
@@ -99,9 +101,8 @@ def benchmark_scene(
     if scene_name not in SCENES:
         raise ValueError(f"unknown scene {scene_name!r} (have: {', '.join(SCENES)})")
     scene, _ = unwrap(SCENES[scene_name](seed))
-    gen = RenderGenerator(scene, prompt, seed=seed, spp=spp, atlas_size=atlas_size)
+    gen = RenderGenerator(scene, prompt, seed=seed, spp=spp, atlas_size=atlas_size, denoise=denoise)
     cams = fly_through(scene.first_view.with_size(res, res), scene.target, n_frames)
-    gt_lookup = groundtruth.gt_sampler(gen.geometry, gen.atlas)
     acc = {name: FlickerAccumulator(border_px) for name in predictors}
     metrics: dict[str, list] = {name: [] for name in predictors}
     times: dict[str, list[float]] = {name: [] for name in predictors}
@@ -110,8 +111,8 @@ def benchmark_scene(
         t0 = time.perf_counter()
         g = render_gbuffers(gen.geometry, scene, cam)
         # The same per-view seed as the render generator, so frames match its views.
-        rgb = lighting.tonemap(groundtruth.path_trace(gen.mi_scene, cam, spp, seed=seed * 1000 + i), gen.exposure)
-        gt = gt_lookup(cam, gt_supersample)
+        rgb = lighting.tonemap(gen.render(cam, i).image, gen.exposure)
+        gt = gen.gt(ViewConditions(cam, g, i))
         normals = camera_normals(g.normal, cam.to_world)
         render_s += time.perf_counter() - t0
         for name, model in predictors.items():
@@ -161,11 +162,12 @@ def benchmark(
     n_frames: int = 100,
     seed: int = 0,
     prompts: Sequence[str] | None = None,
-    spp: int = 16,
+    spp: int = pathtrace.SPP,
     atlas_size: int = 1024,
     border_px: int = 8,
     device: str = "cpu",
     progress: bool = False,
+    denoise: bool = True,
 ) -> dict[str, Any]:
     """Both tables of the paper for ``predictors`` on ``scenes`` (shipped scene names).
 
@@ -177,6 +179,7 @@ def benchmark(
         prompts: one material prompt per scene (cycled); None = "" (seeded materials).
         spp: path-tracing samples per pixel of the RGB frames.
         atlas_size: GT material atlas size. border_px: flicker's image border.
+        denoise: denoise the RGB frames the predictors see (OIDN).
     Returns:
         {"config", "available": [names], "unavailable": {name: reason},
         "scenes": {scene: :func:`benchmark_scene`'s dict}, "summary": :func:`summarize`'s dict}.
@@ -192,9 +195,10 @@ def benchmark(
     per_scene = {}
     for i, name in enumerate(scenes):
         per_scene[name] = benchmark_scene(name, ready, res, n_frames, seed, prompts[i % len(prompts)], spp,
-                                          atlas_size, border_px, progress)
+                                          atlas_size, border_px, progress, denoise)
     config = {"scenes": list(scenes), "predictors": list(predictors), "res": res, "n_frames": n_frames, "seed": seed,
-              "prompts": prompts, "spp": spp, "atlas_size": atlas_size, "border_px": border_px, "device": device}
+              "prompts": prompts, "spp": spp, "atlas_size": atlas_size, "border_px": border_px, "device": device,
+              "denoise": denoise}
     return {"config": config, "available": list(ready), "unavailable": missing, "scenes": per_scene,
             "summary": summarize(per_scene)}
 
@@ -235,7 +239,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--frames", type=int, default=100, help="fly-through frames per scene")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--prompts", nargs="*", default=None, help="one material prompt per scene (default: seeded materials)")
-    p.add_argument("--spp", type=int, default=16, help="path-tracing samples per pixel")
+    p.add_argument("--spp", type=int, default=pathtrace.SPP, help="path-tracing samples per pixel")
+    p.add_argument("--denoise", action=argparse.BooleanOptionalAction, default=True,
+                   help="denoise the path-traced frames (OIDN)")
     p.add_argument("--atlas-size", type=int, default=1024, help="GT material atlas size")
     p.add_argument("--device", default="cpu", help="torch device of the predictors")
     p.add_argument("--out", required=True, help="output folder")
@@ -246,7 +252,7 @@ def run_args(args: argparse.Namespace) -> None:
     from mi_pipeline.evaluate.tables import markdown_tables
 
     result = benchmark(args.scenes, args.predictors, args.res, args.frames, args.seed, args.prompts, args.spp,
-                       args.atlas_size, device=args.device, progress=True)
+                       args.atlas_size, device=args.device, progress=True, denoise=args.denoise)
     paths = write_outputs(result, args.out)
     print(markdown_tables(result))
     print(f"benchmark: {paths['html']}")

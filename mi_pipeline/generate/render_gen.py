@@ -2,7 +2,12 @@
 
 A prompt (or an example image's palette) picks a procedural PBR material per part; the
 materials are baked into the scene's UV atlas and Mitsuba path-traces each view under a
-lighting preset. Because the materials are known, every view also gets exact GT buffers.
+lighting preset. Because the materials are known, every view also gets exact GT buffers
+(anti-aliased like the benchmark's and the dataset's, :func:`groundtruth.view_gt`).
+
+Each view is path-traced once (:func:`~mi_pipeline.render.pathtrace.trace`): its rgb.png is
+the denoised image tonemapped (``denoise=True``), while ``hdr`` (written as rgb_hdr.exr)
+keeps the raw, unbiased HDR samples for stages that fit radiance.
 """
 
 from __future__ import annotations
@@ -12,9 +17,10 @@ from functools import partial
 import numpy as np
 
 from mi_pipeline.atlas.rasterize import rasterize
+from mi_pipeline.camera import Camera
 from mi_pipeline.generate.protocol import ViewConditions
 from mi_pipeline.materials import Assignment, assign, assign_from_image, get
-from mi_pipeline.render import groundtruth, lighting, mitsuba_scene
+from mi_pipeline.render import groundtruth, lighting, mitsuba_scene, pathtrace
 from mi_pipeline.scene.mesh import Scene
 
 
@@ -28,7 +34,16 @@ def material_functions(scene: Scene, assignment: dict[str, Assignment], seed: in
 
 
 class RenderGenerator:
-    """Path-traced views of the scene with prompt-chosen procedural materials."""
+    """Path-traced views of the scene with prompt-chosen procedural materials.
+
+    Args:
+        scene: the UV-mapped scene. prompt / image_prompt: material choice.
+        seed: material draw and path-tracing seed. light: lighting preset name.
+        spp: path-tracing samples per pixel.
+        atlas_size: GT material atlas side in texels.
+        denoise: denoise the displayed views with OIDN (False: the raw render, bit for bit).
+        max_depth: longest light path in bounces (Mitsuba ``path``'s ``max_depth``).
+    """
 
     name = "render"
 
@@ -39,9 +54,11 @@ class RenderGenerator:
         image_prompt: np.ndarray | None = None,
         seed: int = 0,
         light: str = "room",
-        spp: int = 64,
+        spp: int = pathtrace.SPP,
         atlas_size: int = 1024,
-    ):
+        denoise: bool = True,
+        max_depth: int = pathtrace.MAX_DEPTH,
+    ) -> None:
         parts = list(zip(scene.part_names, scene.part_categories))
         self.assignment = assign_from_image(image_prompt, parts, seed) if image_prompt is not None else assign(prompt, parts, seed)
         self.atlas = groundtruth.bake_materials(rasterize(scene, atlas_size), material_functions(scene, self.assignment, seed))
@@ -51,13 +68,18 @@ class RenderGenerator:
         # GT buffers look at the mesh alone, so no emitter shape can stand in front of it.
         self.geometry = mitsuba_scene.scene(scene, bsdf)
         self._gt = groundtruth.gt_sampler(self.geometry, self.atlas)
-        self.seed, self.spp = seed, spp
+        self.seed, self.spp, self.denoise, self.max_depth = seed, spp, denoise, max_depth
+        # Raw (not denoised) linear HDR (H, W, 3) of each rendered view, by camera name.
         self.hdr: dict[str, np.ndarray] = {}
 
+    def render(self, cam: Camera, index: int) -> pathtrace.Traced:
+        """View ``index`` of the sequence, path-traced with its own seed (raw and display HDR)."""
+        return pathtrace.trace(self.mi_scene, cam, self.spp, self.seed * 1000 + index, self.denoise, self.max_depth)
+
     def _render(self, view: ViewConditions) -> np.ndarray:
-        hdr = groundtruth.path_trace(self.mi_scene, view.camera, self.spp, seed=self.seed * 1000 + view.index)
-        self.hdr[view.camera.name] = hdr
-        return lighting.tonemap(hdr, self.exposure)
+        traced = self.render(view.camera, view.index)
+        self.hdr[view.camera.name] = traced.raw
+        return lighting.tonemap(traced.image, self.exposure)
 
     def first(self, view: ViewConditions) -> np.ndarray:
         return self._render(view)
@@ -67,5 +89,5 @@ class RenderGenerator:
         return self._render(view)
 
     def gt(self, view: ViewConditions) -> dict[str, np.ndarray]:
-        """The view's GT basecolor / roughness / metallic buffers."""
-        return self._gt(view.camera)
+        """The view's anti-aliased GT basecolor (H, W, 3) linear, roughness and metallic (H, W)."""
+        return groundtruth.view_gt(self._gt, view.camera)

@@ -14,6 +14,7 @@ from mi_pipeline.io.images import read_png, write_exr, write_png
 from mi_pipeline.io.rundir import RunDir, hash_inputs
 from mi_pipeline.io.scene_files import read_scene
 from mi_pipeline.io.views import read_gbuffers, write_gt
+from mi_pipeline.render import pathtrace
 from mi_pipeline.render.stage import read_cameras_file
 
 GENERATORS = ("render", "images", "diffusers")
@@ -38,13 +39,17 @@ def run_generate(
     images: list[str] | None = None,
     seed: int = 0,
     light: str = "room",
-    spp: int = 64,
+    spp: int = pathtrace.SPP,
     dilate_px: int = 4,
     diffusers_config: dict | None = None,
     export_conditions_to: str | Path | None = None,
     progress: bool = True,
+    denoise: bool = True,
 ) -> RunDir:
     """Generate every view's rgb.png (and, for ``render``, its GT buffers) into ``run_root``.
+
+    ``spp`` and ``denoise`` apply to the ``render`` generator: rgb.png is its denoised
+    render (``denoise=False``: the raw one), rgb_hdr.exr always the raw HDR.
 
     With ``export_conditions_to``, only the ControlNet conditions (depth, lineart, inpaint
     masks) are written there, for external tools; the ``images`` generator reads the
@@ -56,7 +61,7 @@ def run_generate(
     run.require("views", "cameras.json", "scene/mesh.ply")
     cams = read_cameras_file(run.cameras_path)
     config = {"generator": generator, "prompt": prompt, "image_prompt": image_prompt, "images": images, "seed": seed,
-              "light": light, "spp": spp, "dilate_px": dilate_px, "diffusers": diffusers_config}
+              "light": light, "spp": spp, "denoise": denoise, "dilate_px": dilate_px, "diffusers": diffusers_config}
     key = hash_inputs({**config, "views": run.manifest()["stages"]["views"]["key"]}, *(images or []), image_prompt)
     if run.is_current("generate", key):
         return run
@@ -72,7 +77,7 @@ def run_generate(
         from mi_pipeline.generate.render_gen import RenderGenerator
 
         ip = read_png(image_prompt)[..., :3] if image_prompt else None
-        gen = RenderGenerator(scene, prompt, ip, seed, light, spp)
+        gen = RenderGenerator(scene, prompt, ip, seed, light, spp, denoise=denoise)
     elif generator == "images":
         from mi_pipeline.generate.images_gen import ImagesGenerator
 

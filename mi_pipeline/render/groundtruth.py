@@ -1,9 +1,11 @@
 """Ground truth for scenes with known materials.
 
 Materials are textures over the UV atlas (basecolor linear RGB, perceptual roughness,
-metallic). This module bakes procedural materials into such an atlas, evaluates the atlas
-at each pixel centre of a view (the per-view GT buffers), and path-traces the
-atlas-textured scene with Mitsuba.
+metallic). This module bakes procedural materials into such an atlas and evaluates the
+atlas over the pixels of a view: the per-view GT buffers of runs, of the dataset and of the
+benchmark are all :func:`view_gt`, anti-aliased with ``GT_SUPERSAMPLE`` x ``GT_SUPERSAMPLE``
+lookups per pixel through the film's Gaussian filter. Path tracing is in
+:mod:`~mi_pipeline.render.pathtrace`.
 """
 
 from __future__ import annotations
@@ -20,6 +22,10 @@ from mi_pipeline.camera import Camera
 from mi_pipeline.render import mitsuba_scene
 from mi_pipeline.render.film import gaussian_film
 from mi_pipeline.render.gbuffers import pixel_rays
+
+# Sub-pixel lookups per pixel side of every per-view GT buffer (runs, dataset, benchmark):
+# point-sampled maps alias, and the aliasing moves with the camera.
+GT_SUPERSAMPLE = 4
 
 # A material: (points (N,3) world m, normals (N,3)) -> (basecolor (N,3) linear, roughness (N,), metallic (N,)).
 MaterialFn = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -78,13 +84,16 @@ class TextureSampler:
         self.textures = {name: (mi.load_dict(mitsuba_scene.bitmap_texture(data, srgb=srgb)), np.ndim(data) == 3)
                          for name, (data, srgb) in textures.items()}
 
-    def __call__(self, cam: Camera, supersample: int = 1, names: Sequence[str] | None = None) -> dict[str, np.ndarray]:
+    def __call__(self, cam: Camera, supersample: int = 1, names: Sequence[str] | None = None,
+                 normalize: bool = False) -> dict[str, np.ndarray]:
         """name -> (H, W) or (H, W, 3) float32 values of ``cam``'s pixels (0 where no surface).
 
         ``supersample`` 1: the textures (bilinear, as the renderer samples them) at the pixel
         centres. s > 1: s x s sub-pixel lookups per pixel through :func:`~mi_pipeline.render.film.gaussian_film`,
         anti-aliased like a render, for sequences that must not shimmer. ``names``: only
-        these textures (default: all).
+        these textures (default: all). ``normalize``: divide by the filtered fraction of
+        samples that hit a surface, so that a pixel on a silhouette against empty space holds
+        the mean of its surface, not a mix with 0.
         """
         mi = backend.mitsuba()
         import drjit as dr
@@ -99,11 +108,18 @@ class TextureSampler:
         # One kernel for all textures: evaluated one by one, each would trace the rays again.
         dr.eval(values)
         out = {}
+        if supersample > 1 and normalize:
+            hits = gaussian_film(np.asarray(valid, np.float32).reshape(view.height, view.width), supersample)
+            scale = np.where(hits > 0.0, 1.0 / np.maximum(hits, 1e-12), 0.0).astype(np.float32)
         for name, (_, color) in chosen.items():
             a = np.asarray(values[name])
             shape = (view.height, view.width, 3) if color else (view.height, view.width)
             a = (a.T if color else a).reshape(shape).astype(np.float32)
-            out[name] = a if supersample == 1 else gaussian_film(a, supersample)
+            if supersample > 1:
+                a = gaussian_film(a, supersample)
+                if normalize:
+                    a = a * (scale[..., None] if color else scale)
+            out[name] = a
         return out
 
 
@@ -114,17 +130,13 @@ def gt_sampler(mi_scene: Any, atlas: MaterialAtlas) -> TextureSampler:
 
 
 def gt_buffers(mi_scene: Any, cam: Camera, atlas: MaterialAtlas) -> dict[str, np.ndarray]:
-    """Per-pixel GT basecolor (H,W,3) linear, roughness (H,W) and metallic (H,W) of one view."""
+    """Point-sampled GT basecolor (H,W,3) linear, roughness (H,W) and metallic (H,W) of one view
+    (the atlas at each pixel centre, as the baker's per-view oracle inputs)."""
     return gt_sampler(mi_scene, atlas)(cam)
 
 
-def path_trace(mi_scene: Any, cam: Camera, spp: int = 64, seed: int = 0) -> np.ndarray:
-    """(H, W, 3) float32 linear HDR radiance of ``cam`` (Mitsuba path tracer).
-
-    One sensor per image size is kept and re-posed through its parameters, so that
-    Dr.Jit reuses the compiled rendering kernel across views instead of recompiling it.
-    """
-    mi = backend.mitsuba()
-    sensor = mitsuba_scene.posed_sensor(cam, spp)
-    img = mi.render(mi_scene, sensor=sensor, seed=int(seed), spp=int(spp))
-    return np.asarray(img, dtype=np.float32)[..., :3]
+def view_gt(sampler: TextureSampler, cam: Camera) -> dict[str, np.ndarray]:
+    """The GT buffers of ``cam`` that accuracy is scored against: ``sampler``'s textures
+    anti-aliased with ``GT_SUPERSAMPLE`` x ``GT_SUPERSAMPLE`` lookups per pixel and normalized
+    by the surface's share of them, (H, W[, 3]) float32."""
+    return sampler(cam, GT_SUPERSAMPLE, normalize=True)

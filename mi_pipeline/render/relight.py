@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mi_pipeline.camera import Camera, look_at
-from mi_pipeline.render import groundtruth, lighting, mitsuba_scene
+from mi_pipeline.render import lighting, mitsuba_scene, pathtrace
 from mi_pipeline.render.groundtruth import MaterialAtlas
 from mi_pipeline.scene.mesh import Scene
 
@@ -28,14 +28,18 @@ class RelightConfig:
         sweep_deg: total longitude swept by the turntable camera.
         width / height: frame size in pixels.
         spp: samples per pixel.
+        denoise: denoise every frame with OIDN (False: raw path tracing).
+        max_depth: longest light path in bounces.
     """
 
     frames: int = 16
     env_frames: int = 8
     sweep_deg: float = 60.0
-    width: int = 320
-    height: int = 320
-    spp: int = 16
+    width: int = 384
+    height: int = 384
+    spp: int = pathtrace.SPP
+    denoise: bool = True
+    max_depth: int = pathtrace.MAX_DEPTH
 
 
 def turntable(first: Camera, target: np.ndarray, n: int, sweep_deg: float, width: int, height: int) -> list[Camera]:
@@ -65,6 +69,8 @@ def relight(scene: Scene, atlas: MaterialAtlas, first: Camera, target: np.ndarra
     """Relit sRGB frames (H, W, 3) in [0, 1]: {'light': [...], 'envmap': [...]}.
 
     The point light's intensity follows the room's size so exposure 1 stays well exposed.
+    Frames are the denoised renders when ``cfg.denoise`` (raw HDR is not kept: frames are
+    only looked at and compared as pictures).
     """
     from mi_pipeline import backend
 
@@ -81,9 +87,11 @@ def relight(scene: Scene, atlas: MaterialAtlas, first: Camera, target: np.ndarra
         # Moving the light through its parameter keeps the compiled kernel (no re-tracing per frame).
         params["light.position"] = mi.Point3f(*[float(x) for x in pos])
         params.update()
-        out["light"].append(lighting.tonemap(groundtruth.path_trace(mis, cam, cfg.spp, seed + i)))
+        frame = pathtrace.trace(mis, cam, cfg.spp, seed + i, cfg.denoise, cfg.max_depth)
+        out["light"].append(lighting.tonemap(frame.image))
     em, exposure = lighting.preset("envmap", lo, hi)
     mis = mitsuba_scene.scene(scene, bsdf, em)
     for i, cam in enumerate(turntable(first, target, cfg.env_frames, cfg.sweep_deg, cfg.width, cfg.height)):
-        out["envmap"].append(lighting.tonemap(groundtruth.path_trace(mis, cam, cfg.spp, seed + 1000 + i), exposure))
+        frame = pathtrace.trace(mis, cam, cfg.spp, seed + 1000 + i, cfg.denoise, cfg.max_depth)
+        out["envmap"].append(lighting.tonemap(frame.image, exposure))
     return out
