@@ -96,9 +96,15 @@ def test_no_denoise_is_todays_raw_render_bit_for_bit(mi, box_room):
     rgb = gen.first(ViewConditions(cam, render_gbuffers(gen.geometry, scene, cam), 1))
     assert np.array_equal(gen.hdr[cam.name], today)
     assert np.array_equal(rgb, lighting.tonemap(today, gen.exposure))
-    # Denoising changes the displayed image only: the raw HDR of the same pass is the same.
+    # Denoising changes the displayed image only: the raw HDR is the same render.
     denoised = pathtrace.trace(gen.mi_scene, cam, 4, 2 * 1000 + 1, denoise=True)
     assert np.array_equal(denoised.raw, today) and not np.array_equal(denoised.image, today)
+    # The guides' own pass covers the colour's samples: it equals aov wrapped around path.
+    wrapped = np.asarray(mi.render(gen.mi_scene, sensor=mitsuba_scene.posed_sensor(cam, 4), seed=2 * 1000 + 1, spp=4,
+                                   integrator=pathtrace.integrator("wrapped", pathtrace.MAX_DEPTH)), np.float32)
+    assert np.array_equal(wrapped[..., :3], today)
+    assert np.array_equal(wrapped[..., -6:-3], denoised.albedo) and np.array_equal(wrapped[..., -3:], denoised.normal)
+    assert denoised.albedo.std() > 0.01  # textured: a real check of the sample positions
 
 
 def test_half_covered_pixel_is_the_coverage_weighted_mean(mi):

@@ -1,10 +1,13 @@
 """Denoised path tracing: the one renderer of every path-traced picture.
 
-Mitsuba's ``aov`` integrator wraps the path tracer, so one pass gives the colour and, from
-the same camera samples, the first hit's albedo and shading normal. Intel Open Image
-Denoise (``pyoidn``) then filters the HDR colour, guided by those two buffers. The raw
-colour of that pass is kept beside the denoised one: it is the unbiased Monte Carlo
-estimate, bit for bit the plain path tracer's (the wrapper draws no random numbers).
+Mitsuba's ``path`` integrator renders the colour; with denoising, a second pass of the
+``aov`` integrator alone, through the same sensor with the same seed, gives the first hit's
+albedo and shading normal from the same camera samples. Intel Open Image Denoise
+(``pyoidn``) then filters the HDR colour, guided by those two buffers. Two passes, because
+wrapping ``path`` in ``aov`` gave bit-identical guides but more than doubled the colour
+pass's time, while the guide pass alone costs a tenth of it (bench/pathtime.py). The raw
+colour is kept beside the denoised one: it is the unbiased Monte Carlo estimate, bit for
+bit what rendering without denoising gives.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ MAX_DEPTH = 6
 # corner): it denoises a mirror-padded image, cropped after (0.01 off with 8 px).
 _PAD_PX = 8
 
-_INTEGRATORS: dict[tuple[int, bool], Any] = {}
+_INTEGRATORS: dict[tuple[str, int], Any] = {}
 
 
 @dataclass
@@ -52,13 +55,15 @@ class Traced:
     normal: np.ndarray | None = None
 
 
-def integrator(max_depth: int, aovs: bool) -> Any:
-    """A cached Mitsuba ``path`` integrator of ``max_depth``, wrapped by ``aov`` when ``aovs``."""
-    key = (int(max_depth), bool(aovs))
+def integrator(kind: str = "path", max_depth: int = MAX_DEPTH) -> Any:
+    """A cached Mitsuba integrator: ``path`` of ``max_depth``, ``guides`` (the albedo and
+    normal AOVs alone) or ``wrapped`` (``aov`` around ``path``: colour and guides in one pass)."""
+    key = (kind, int(max_depth))
     if key not in _INTEGRATORS:
         path = {"type": "path", "max_depth": int(max_depth)}
-        spec = {"type": "aov", "aovs": _AOVS, "integrator": path} if aovs else path
-        _INTEGRATORS[key] = backend.mitsuba().load_dict(spec)
+        specs = {"path": path, "guides": {"type": "aov", "aovs": _AOVS},
+                 "wrapped": {"type": "aov", "aovs": _AOVS, "integrator": path}}
+        _INTEGRATORS[key] = backend.mitsuba().load_dict(specs[kind])
     return _INTEGRATORS[key]
 
 
@@ -95,17 +100,19 @@ def trace(mi_scene: Any, cam: Camera, spp: int = SPP, seed: int = 0, denoise: bo
           max_depth: int = MAX_DEPTH) -> Traced:
     """Path-trace ``cam`` at ``spp`` samples per pixel (Mitsuba ``path``, ``max_depth``), denoised or not.
 
-    With ``denoise`` False the colour alone is rendered, exactly as a plain ``path``
-    integrator of ``max_depth`` would; with it, albedo and normals come from the same pass and
-    guide OIDN. One sensor per image size is kept and re-posed, so Dr.Jit reuses its kernel.
+    One sensor per image size is kept and re-posed, so Dr.Jit reuses its kernels.
     """
     mi = backend.mitsuba()
     sensor = mitsuba_scene.posed_sensor(cam, spp)
-    img = np.asarray(mi.render(mi_scene, sensor=sensor, integrator=integrator(max_depth, denoise),
-                               seed=int(seed), spp=int(spp)), dtype=np.float32)
-    raw = np.ascontiguousarray(img[..., :3])
+
+    def render(kind: str) -> np.ndarray:
+        return np.asarray(mi.render(mi_scene, sensor=sensor, integrator=integrator(kind, max_depth), seed=int(seed),
+                                    spp=int(spp)), dtype=np.float32)
+
+    raw = np.ascontiguousarray(render("path")[..., :3])
     if not denoise:
         return Traced(raw, raw)
-    # Channels: the path tracer's RGB, then albedo RGB, then the normal XYZ.
-    albedo, normal = np.ascontiguousarray(img[..., -6:-3]), np.ascontiguousarray(img[..., -3:])
+    # The same seed draws the same pixel positions, so the guides cover the colour's samples.
+    guides = render("guides")
+    albedo, normal = np.ascontiguousarray(guides[..., -6:-3]), np.ascontiguousarray(guides[..., -3:])
     return Traced(raw, denoise_hdr(raw, albedo, normal), albedo, normal)

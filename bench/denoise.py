@@ -1,0 +1,111 @@
+"""Quality per second of path tracing: raw 64 spp against OIDN-denoised N spp.
+
+For two shipped rooms (seeded materials, ``room`` lighting, their first view), mean FLIP
+(LDR, of the tonemapped sRGB frames) against a high-spp raw reference, with the seconds of
+each setting (median of warm runs: rendering + denoising). The reference is accumulated in
+passes of 64 spp with distinct seeds and cached under .cache/bench_denoise/ (it takes
+minutes on 2 cores); ``--ref-res`` renders it (and every setting) at a lower resolution.
+
+Usage: PYTHONPATH=. .venv/bin/python bench/denoise.py [--res 512] [--ref-spp 1024]
+           [--scenes bedroom kitchen] [--spp 2 4 8 16 32] [--raw-spp 64] [--repeats 2] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from timing import timed
+
+from mi_pipeline.generate.render_gen import RenderGenerator
+from mi_pipeline.render import lighting, pathtrace
+from mi_pipeline.scene.procedural import SCENES
+from mi_pipeline.scene.unwrap import unwrap
+
+_PASS_SPP = 64
+_CACHE = Path(__file__).resolve().parents[1] / ".cache" / "bench_denoise"
+
+
+def reference(gen: RenderGenerator, cam, spp: int, key: str) -> np.ndarray:
+    """(H, W, 3) raw HDR at ``spp`` samples per pixel: the mean of passes of 64 spp (cached)."""
+    path = _CACHE / f"{key}.npy"
+    if path.is_file():
+        return np.load(path)
+    passes = max(1, spp // _PASS_SPP)
+    acc = np.zeros((cam.height, cam.width, 3), np.float64)
+    for p in range(passes):
+        # Seeds far from the settings' own (0): the reference shares no noise with them.
+        acc += pathtrace.trace(gen.mi_scene, cam, _PASS_SPP, 10_000 + p, denoise=False).raw
+    ref = (acc / passes).astype(np.float32)
+    _CACHE.mkdir(parents=True, exist_ok=True)
+    np.save(path, ref)
+    return ref
+
+
+def mean_flip(ref_srgb: np.ndarray, test_srgb: np.ndarray) -> float:
+    """Mean LDR FLIP of two (H, W, 3) sRGB images in [0, 1]."""
+    import flip_evaluator as flip
+
+    _, mean, _ = flip.evaluate(ref_srgb, test_srgb, "LDR", inputsRGB=True, applyMagma=False, computeMeanError=True,
+                               parameters={"ppd": 67})
+    return float(mean)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenes", nargs="+", default=["bedroom", "kitchen"])
+    ap.add_argument("--res", type=int, default=512)
+    ap.add_argument("--ref-spp", type=int, default=1024)
+    ap.add_argument("--spp", type=int, nargs="+", default=[2, 4, 8, 16, 32], help="denoised settings")
+    ap.add_argument("--raw-spp", type=int, default=64, help="the raw setting to beat")
+    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--out", default=None, help="write denoise.json and the frames (PNG) here")
+    args = ap.parse_args()
+    from mi_pipeline import backend
+    from mi_pipeline.io.images import write_png
+
+    out = Path(args.out) if args.out else None
+    if out:
+        out.mkdir(parents=True, exist_ok=True)
+    settings = [("raw", args.raw_spp)] + [("denoised", n) for n in args.spp]
+    rows: dict[str, dict] = {f"{kind} {n} spp": {"flip": [], "s": []} for kind, n in settings}
+    print(f"{len(args.scenes)} rooms at {args.res}², reference {args.ref_spp} spp, variant {backend.variant()}, "
+          f"{os.cpu_count()} cores")
+    for name in args.scenes:
+        scene, _ = unwrap(SCENES[name](0))
+        gen = RenderGenerator(scene, "", seed=0)
+        cam = scene.first_view.with_size(args.res, args.res)
+        ref = lighting.tonemap(reference(gen, cam, args.ref_spp, f"{name}_{args.res}_{args.ref_spp}_{backend.variant()}"),
+                               gen.exposure)
+        if out:
+            write_png(out / f"{name}_reference.png", ref)
+        for kind, n in settings:
+            denoise = kind == "denoised"
+            traced = pathtrace.trace(gen.mi_scene, cam, n, 0, denoise)
+            _, seconds = timed(lambda: pathtrace.trace(gen.mi_scene, cam, n, 0, denoise), args.repeats)
+            img = lighting.tonemap(traced.image, gen.exposure)
+            row = rows[f"{kind} {n} spp"]
+            row["flip"].append(mean_flip(ref, img))
+            row["s"].append(seconds)
+            if out:
+                write_png(out / f"{name}_{kind}_{n:03d}spp.png", img)
+            print(f"  {name:10s} {kind:8s} {n:3d} spp: FLIP {row['flip'][-1]:.4f}  {seconds:6.2f} s", flush=True)
+    base = rows[f"raw {args.raw_spp} spp"]
+    base_flip, base_s = float(np.mean(base["flip"])), float(np.mean(base["s"]))
+    print(f"\n| setting | mean FLIP ({', '.join(args.scenes)}) | s per view | time vs raw {args.raw_spp} spp |")
+    print("|---|---|---|---|")
+    for label, row in rows.items():
+        f, s = float(np.mean(row["flip"])), float(np.mean(row["s"]))
+        mark = " (beats raw)" if label.startswith("denoised") and f <= base_flip else ""
+        print(f"| {label} | {f:.4f}{mark} | {s:.2f} | 1/{base_s / s:.1f} |")
+    if out:
+        (out / "denoise.json").write_text(json.dumps({"res": args.res, "ref_spp": args.ref_spp, "scenes": args.scenes,
+                                                      "variant": backend.variant(), "rows": rows}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
