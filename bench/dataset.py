@@ -1,6 +1,6 @@
 """Dataset generation throughput: images per second at 256^2 on this machine.
 
-Usage: PYTHONPATH=. python bench/dataset.py [--scenes 2] [--views 4] [--res 256] [--spp 16]
+Usage: PYTHONPATH=. python bench/dataset.py [--scenes 2] [--views 4] [--res 256] [--spp 4]
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ import tempfile
 import time
 
 from mi_pipeline.dataset.generate import generate_dataset
+from mi_pipeline.render import pathtrace
 
 
 def main() -> None:
@@ -18,7 +19,7 @@ def main() -> None:
     ap.add_argument("--scenes", type=int, default=2)
     ap.add_argument("--views", type=int, default=4)
     ap.add_argument("--res", type=int, default=256)
-    ap.add_argument("--spp", type=int, default=16)
+    ap.add_argument("--spp", type=int, default=pathtrace.FRAME_SPP)
     ap.add_argument("--atlas-size", type=int, default=512)
     a = ap.parse_args()
     from mi_pipeline import backend

@@ -7,7 +7,8 @@ passes of 64 spp with distinct seeds and cached under .cache/bench_denoise/ (it 
 minutes on 2 cores); ``--ref-res`` renders it (and every setting) at a lower resolution.
 
 Usage: PYTHONPATH=. .venv/bin/python bench/denoise.py [--res 512] [--ref-spp 1024]
-           [--scenes bedroom kitchen] [--spp 2 4 8 16 32] [--raw-spp 64] [--repeats 2] [--out DIR]
+           [--scenes bedroom kitchen] [--spp 2 4 8 16 32] [--raw-spp 64] [--depths 6] [--repeats 2]
+           [--out DIR]
 """
 
 from __future__ import annotations
@@ -62,6 +63,8 @@ def main() -> None:
     ap.add_argument("--ref-spp", type=int, default=1024)
     ap.add_argument("--spp", type=int, nargs="+", default=[2, 4, 8, 16, 32], help="denoised settings")
     ap.add_argument("--raw-spp", type=int, default=64, help="the raw setting to beat")
+    ap.add_argument("--depths", type=int, nargs="+", default=[pathtrace.MAX_DEPTH],
+                    help="max_depth of the denoised settings (the reference and raw keep the default)")
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--out", default=None, help="write denoise.json and the frames (PNG) here")
     args = ap.parse_args()
@@ -71,8 +74,13 @@ def main() -> None:
     out = Path(args.out) if args.out else None
     if out:
         out.mkdir(parents=True, exist_ok=True)
-    settings = [("raw", args.raw_spp)] + [("denoised", n) for n in args.spp]
-    rows: dict[str, dict] = {f"{kind} {n} spp": {"flip": [], "s": []} for kind, n in settings}
+    full = pathtrace.MAX_DEPTH
+    settings = [("raw", args.raw_spp, full)] + [("denoised", n, d) for d in args.depths for n in args.spp]
+
+    def label(kind: str, n: int, depth: int) -> str:
+        return f"{kind} {n} spp" + ("" if depth == full else f", max_depth {depth}")
+
+    rows: dict[str, dict] = {label(*s): {"flip": [], "s": []} for s in settings}
     print(f"{len(args.scenes)} rooms at {args.res}², reference {args.ref_spp} spp, variant {backend.variant()}, "
           f"{os.cpu_count()} cores")
     for name in args.scenes:
@@ -83,17 +91,17 @@ def main() -> None:
                                gen.exposure)
         if out:
             write_png(out / f"{name}_reference.png", ref)
-        for kind, n in settings:
+        for kind, n, depth in settings:
             denoise = kind == "denoised"
-            traced = pathtrace.trace(gen.mi_scene, cam, n, 0, denoise)
-            _, seconds = timed(lambda: pathtrace.trace(gen.mi_scene, cam, n, 0, denoise), args.repeats)
+            traced = pathtrace.trace(gen.mi_scene, cam, n, 0, denoise, depth)
+            _, seconds = timed(lambda: pathtrace.trace(gen.mi_scene, cam, n, 0, denoise, depth), args.repeats)
             img = lighting.tonemap(traced.image, gen.exposure)
-            row = rows[f"{kind} {n} spp"]
+            row = rows[label(kind, n, depth)]
             row["flip"].append(mean_flip(ref, img))
             row["s"].append(seconds)
             if out:
-                write_png(out / f"{name}_{kind}_{n:03d}spp.png", img)
-            print(f"  {name:10s} {kind:8s} {n:3d} spp: FLIP {row['flip'][-1]:.4f}  {seconds:6.2f} s", flush=True)
+                write_png(out / f"{name}_{kind}_{n:03d}spp_depth{depth}.png", img)
+            print(f"  {name:10s} {label(kind, n, depth):30s} FLIP {row['flip'][-1]:.4f}  {seconds:6.2f} s", flush=True)
     base = rows[f"raw {args.raw_spp} spp"]
     base_flip, base_s = float(np.mean(base["flip"])), float(np.mean(base["s"]))
     print(f"\n| setting | mean FLIP ({', '.join(args.scenes)}) | s per view | time vs raw {args.raw_spp} spp |")

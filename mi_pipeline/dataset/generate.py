@@ -37,7 +37,7 @@ def scene_seed(seed: int, index: int) -> int:
 
 
 def render_views(scene: Scene, atlas: MaterialAtlas, emitters: dict[str, Any], exposure: float,
-                 cams: Sequence[Camera], seeds: Sequence[int], spp: int = pathtrace.SPP,
+                 cams: Sequence[Camera], seeds: Sequence[int], spp: int = pathtrace.FRAME_SPP,
                  denoise: bool = True, max_depth: int = pathtrace.MAX_DEPTH) -> dict[str, np.ndarray]:
     """The shard arrays (keys and dtypes of `shards.SHARD_DTYPES`) of ``cams`` of one textured scene.
 
@@ -77,7 +77,7 @@ def render_views(scene: Scene, atlas: MaterialAtlas, emitters: dict[str, Any], e
     return {k: np.stack(v).astype(shards.SHARD_DTYPES[k]) for k, v in out.items()}
 
 
-def render_scene(index: int, views: int, res: int, seed: int = 0, spp: int = pathtrace.SPP,
+def render_scene(index: int, views: int, res: int, seed: int = 0, spp: int = pathtrace.FRAME_SPP,
                  atlas_size: int = 512, denoise: bool = True) -> dict[str, np.ndarray]:
     """Render scene ``index`` of the dataset of ``seed``: the shard arrays of its ``views`` views
     at ``res`` x ``res`` (:func:`render_views`)."""
@@ -117,7 +117,7 @@ def generate_dataset(
     views_per_scene: int,
     res: int = 256,
     seed: int = 0,
-    spp: int = pathtrace.SPP,
+    spp: int = pathtrace.FRAME_SPP,
     workers: int = 1,
     ray: str | None = None,
     atlas_size: int = 512,

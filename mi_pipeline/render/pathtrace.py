@@ -25,8 +25,12 @@ from mi_pipeline.render import mitsuba_scene
 _AOVS = "albedo:albedo,nn:sh_normal"
 
 # Defaults of every path-traced picture, chosen from bench/denoise.py and bench/pathtime.py
-# (README, "Rendering"): samples per pixel when denoised, and the longest path in bounces.
+# (README, "Rendering"). Samples per pixel when denoised: SPP for the views that predictors
+# and the benchmark read (it beats raw 64 spp in each room measured), FRAME_SPP for many-frame
+# outputs, the relit turntables and the dataset (it matches raw 64 spp on average at 1/8 of its
+# time). MAX_DEPTH: the longest path in bounces (fewer cost more quality than they save time).
 SPP = 8
+FRAME_SPP = 4
 MAX_DEPTH = 6
 
 # OIDN filters the outermost pixels poorly (a clean ramp came back up to 0.9 off at a

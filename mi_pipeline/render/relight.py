@@ -37,7 +37,7 @@ class RelightConfig:
     sweep_deg: float = 60.0
     width: int = 384
     height: int = 384
-    spp: int = pathtrace.SPP
+    spp: int = pathtrace.FRAME_SPP
     denoise: bool = True
     max_depth: int = pathtrace.MAX_DEPTH
 
