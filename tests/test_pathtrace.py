@@ -154,9 +154,9 @@ def test_runs_dataset_and_benchmark_share_one_ground_truth(mi, bedroom_uv):
 
         seen: list[dict] = []
 
-        def predict(self, rgb, depth, normals, mask, gt=None):
-            self.seen.append(gt)
-            return gt
+        def predict(self, view):
+            self.seen.append(view.gt)
+            return view.gt
 
     benchmark_scene("bedroom", {"rec": Recorder()}, res=res, n_frames=2, spp=1, atlas_size=atlas_size)
     bench_gt = Recorder.seen[0]

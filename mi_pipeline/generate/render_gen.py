@@ -12,7 +12,10 @@ keeps the raw, unbiased HDR samples for stages that fit radiance.
 
 from __future__ import annotations
 
+import json
 from functools import partial
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,8 +23,12 @@ from mi_pipeline.atlas.rasterize import rasterize
 from mi_pipeline.camera import Camera
 from mi_pipeline.generate.protocol import ViewConditions
 from mi_pipeline.materials import Assignment, assign, assign_from_image, get
+from mi_pipeline.registry import GENERATORS
 from mi_pipeline.render import groundtruth, lighting, mitsuba_scene, pathtrace
 from mi_pipeline.scene.mesh import Scene
+
+if TYPE_CHECKING:
+    from mi_pipeline.configs import GenerateConfig
 
 
 def material_functions(scene: Scene, assignment: dict[str, Assignment], seed: int) -> dict[int, groundtruth.MaterialFn]:
@@ -33,6 +40,8 @@ def material_functions(scene: Scene, assignment: dict[str, Assignment], seed: in
     return fns
 
 
+@GENERATORS.register("render", provides_gt=True,
+                     summary="offline default: prompt-chosen procedural materials, path-traced, with ground truth")
 class RenderGenerator:
     """Path-traced views of the scene with prompt-chosen procedural materials.
 
@@ -68,9 +77,17 @@ class RenderGenerator:
         # GT buffers look at the mesh alone, so no emitter shape can stand in front of it.
         self.geometry = mitsuba_scene.scene(scene, bsdf)
         self._gt = groundtruth.gt_sampler(self.geometry, self.atlas)
-        self.seed, self.spp, self.denoise, self.max_depth = seed, spp, denoise, max_depth
+        self.seed, self.spp, self.light, self.denoise, self.max_depth = seed, spp, light, denoise, max_depth
         # Raw (not denoised) linear HDR (H, W, 3) of each rendered view, by camera name.
         self.hdr: dict[str, np.ndarray] = {}
+
+    @classmethod
+    def from_config(cls, cfg: GenerateConfig, scene: Scene) -> RenderGenerator:
+        """The generator of ``cfg`` (its image prompt read here)."""
+        from mi_pipeline.io.images import read_rgb
+
+        ip = read_rgb(cfg.image_prompt) if cfg.image_prompt is not None else None
+        return cls(scene, cfg.prompt, ip, cfg.seed, cfg.light, cfg.spp, denoise=cfg.denoise)
 
     def render(self, cam: Camera, index: int) -> pathtrace.Traced:
         """View ``index`` of the sequence, path-traced with its own seed (raw and display HDR)."""
@@ -91,3 +108,22 @@ class RenderGenerator:
     def gt(self, view: ViewConditions) -> dict[str, np.ndarray]:
         """The view's anti-aliased GT basecolor (H, W, 3) linear, roughness and metallic (H, W)."""
         return groundtruth.view_gt(self._gt, view.camera)
+
+    def save_view(self, view: ViewConditions, folder: Path) -> None:
+        """gt_basecolor / gt_roughness / gt_metallic.exr and the raw path-traced rgb_hdr.exr (linear)."""
+        from mi_pipeline.io.images import write_exr
+        from mi_pipeline.io.views import write_gt
+
+        write_gt(folder, self.gt(view))
+        write_exr(folder / "rgb_hdr.exr", self.hdr[view.camera.name])
+
+    def save_run(self, folder: Path) -> None:
+        """gt/: the GT atlas maps and materials.json (lighting preset, exposure, material per part)."""
+        from mi_pipeline.io.views import write_maps
+
+        gt = folder / "gt"
+        a = self.atlas
+        write_maps(gt, {"basecolor": a.basecolor, "roughness": a.roughness, "metallic": a.metallic})
+        parts = {k: {"material": v.material, "tint": list(v.tint), "scale": v.scale} for k, v in self.assignment.items()}
+        (gt / "materials.json").write_text(json.dumps({"light": self.light, "exposure": self.exposure, "parts": parts},
+                                                      indent=2))

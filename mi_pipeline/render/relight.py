@@ -18,28 +18,31 @@ from mi_pipeline.render.groundtruth import MaterialAtlas
 from mi_pipeline.scene.mesh import Scene
 
 
-@dataclass
+@dataclass(frozen=True)
 class RelightConfig:
-    """Relighting settings.
-
-    Attributes:
-        frames: frames of the moving-light turntable.
-        env_frames: frames of the environment-map turntable.
-        sweep_deg: total longitude swept by the turntable camera.
-        width / height: frame size in pixels.
-        spp: samples per pixel.
-        denoise: denoise every frame with OIDN (False: raw path tracing).
-        max_depth: longest light path in bounces.
-    """
+    """Relit turntables of the atlas (and of the GT) under a moving light and an environment map."""
 
     frames: int = 16
+    """Frames of the moving-light turntable."""
     env_frames: int = 8
+    """Frames of the environment-map turntable."""
     sweep_deg: float = 60.0
-    width: int = 384
-    height: int = 384
+    """Total longitude swept by the turntable camera (degrees)."""
+    res: tuple[int, int] = (384, 384)
+    """Frame size W H."""
     spp: int = pathtrace.FRAME_SPP
+    """Path-tracing samples per pixel."""
     denoise: bool = True
+    """Denoise every frame with OIDN (False: the raw path-traced frames)."""
     max_depth: int = pathtrace.MAX_DEPTH
+    """Longest light path in bounces."""
+
+    def __post_init__(self) -> None:
+        for name in ("frames", "env_frames", "spp", "max_depth"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"relight: {name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        if len(self.res) != 2 or min(self.res) < 1:
+            raise ValueError(f"relight: res must be two sizes W H >= 1, got {self.res}")
 
 
 def turntable(first: Camera, target: np.ndarray, n: int, sweep_deg: float, width: int, height: int) -> list[Camera]:
@@ -77,7 +80,7 @@ def relight(scene: Scene, atlas: MaterialAtlas, first: Camera, target: np.ndarra
     mi = backend.mitsuba()
     bsdf = mitsuba_scene.principled_bsdf(atlas.basecolor, atlas.roughness, atlas.metallic)
     out: dict[str, list[np.ndarray]] = {"light": [], "envmap": []}
-    cams = turntable(first, target, cfg.frames, cfg.sweep_deg, cfg.width, cfg.height)
+    cams = turntable(first, target, cfg.frames, cfg.sweep_deg, *cfg.res)
     lo, hi = scene.bbox
     intensity = 1.2 * float(np.linalg.norm(hi - lo)) ** 2 / 4.0
     path = light_path(scene, cfg.frames)
@@ -91,7 +94,7 @@ def relight(scene: Scene, atlas: MaterialAtlas, first: Camera, target: np.ndarra
         out["light"].append(lighting.tonemap(frame.image))
     em, exposure = lighting.preset("envmap", lo, hi)
     mis = mitsuba_scene.scene(scene, bsdf, em)
-    for i, cam in enumerate(turntable(first, target, cfg.env_frames, cfg.sweep_deg, cfg.width, cfg.height)):
+    for i, cam in enumerate(turntable(first, target, cfg.env_frames, cfg.sweep_deg, *cfg.res)):
         frame = pathtrace.trace(mis, cam, cfg.spp, seed + 1000 + i, cfg.denoise, cfg.max_depth)
         out["envmap"].append(lighting.tonemap(frame.image, exposure))
     return out
