@@ -2,8 +2,9 @@
 
 Per scene: a random room (`rooms.random_room`), its UV atlas, the baked material atlas,
 random cameras, and per view the raw path-traced HDR image, the tonemapped sRGB of its
-denoised version, the anti-aliased GT basecolor / roughness / metallic buffers and the G-buffers (camera-z depth, camera-space
-normals, coverage mask). One shard per scene; see `shards.py` for the format.
+denoised version, the anti-aliased GT basecolor / roughness / metallic buffers and the
+G-buffers (camera-z depth, camera-space normals, coverage mask). One shard per scene; see
+`shards.py` for the format.
 """
 
 from __future__ import annotations
@@ -48,6 +49,7 @@ def render_views(scene: Scene, atlas: MaterialAtlas, emitters: dict[str, Any], e
     Args:
         scene: the UV-mapped scene. atlas: its material atlas. emitters / exposure: lighting.
         cams: views of one size (H, W). seeds: one path-tracing seed per view.
+        spp / denoise / max_depth: path tracing (:func:`~mi_pipeline.render.pathtrace.trace`).
     """
     from mi_pipeline.io.images import linear_to_srgb
     from mi_pipeline.render import mitsuba_scene

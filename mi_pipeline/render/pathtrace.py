@@ -62,7 +62,8 @@ class Traced:
 def integrator(kind: str = "path", max_depth: int = MAX_DEPTH) -> Any:
     """A cached Mitsuba integrator: ``path`` of ``max_depth``, ``guides`` (the albedo and
     normal AOVs alone) or ``wrapped`` (``aov`` around ``path``: colour and guides in one pass)."""
-    key = (kind, int(max_depth))
+    # The guides do not depend on the path length: one of them serves every max_depth.
+    key = (kind, 0 if kind == "guides" else int(max_depth))
     if key not in _INTEGRATORS:
         path = {"type": "path", "max_depth": int(max_depth)}
         specs = {"path": path, "guides": {"type": "aov", "aovs": _AOVS},
@@ -72,11 +73,12 @@ def integrator(kind: str = "path", max_depth: int = MAX_DEPTH) -> Any:
 
 
 def denoise_hdr(color: np.ndarray, albedo: np.ndarray | None = None, normal: np.ndarray | None = None,
-            clean_aux: bool = False) -> np.ndarray:
+                clean_aux: bool = False) -> np.ndarray:
     """(H, W, 3) float32 denoised linear HDR radiance (finite, >= 0).
 
     Args:
-        color: (H, W, 3) linear HDR radiance (NaN / Inf / negative samples are zeroed first).
+        color: (H, W, 3) linear HDR radiance (NaN and negative samples are zeroed first, +Inf
+            clipped to the largest float32).
         albedo: (H, W, 3) first-hit albedo in [0, 1], or None.
         normal: (H, W, 3) first-hit normals in [-1, 1] (world or camera frame), or None;
             needs ``albedo``.
