@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # The GPU path in one go, on a bare CUDA machine: install the project, run the test suite on
 # Mitsuba's cuda_ad_rgb variant, then the benchmarks (views, reprojection, bake, denoise,
-# predict, refine when present), all output into one folder. Tests and benchmarks have time
+# predict, path time, refine when present), all output into one folder. Tests and benchmarks have time
 # limits that add up to under 10 minutes; the install before them depends on the network.
 #
 # Usage: bash bench/gpu_check.sh [OUT_DIR]     (default: runs/gpu_check; run from anywhere)
 # Env:   GPU_CHECK_VENV  the virtual environment to create or reuse (default: .venv-gpu)
 #        PYTHON          the interpreter that creates it (default: python3)
+#        GPU_CHECK_SKIP_INSTALL=1  use GPU_CHECK_VENV as it is (no venv creation, no pip)
 # Exits non-zero with one line on stderr when there is no NVIDIA GPU, before installing anything.
 set -uo pipefail
 
@@ -50,24 +51,27 @@ step() {
 } | tee -a "$summary"
 
 # Install: a venv with the project and its test extras (Mitsuba's CUDA variant needs no libLLVM).
-if [[ ! -x "$py" ]]; then
-  step venv 120 "${PYTHON:-python3}" -m venv "$venv"
+if [[ "${GPU_CHECK_SKIP_INSTALL:-0}" != 1 ]]; then
+  if [[ ! -x "$py" ]]; then
+    step venv 120 "${PYTHON:-python3}" -m venv "$venv"
+  fi
+  step install 300 bash -c "'$py' -m pip install -q --upgrade pip && '$py' -m pip install -q torch==2.13.0 && '$py' -m pip install -q -e '.[dev]'"
 fi
-step install 300 bash -c "'$py' -m pip install -q --upgrade pip && '$py' -m pip install -q torch==2.13.0 && '$py' -m pip install -q -e '.[dev]'"
 if ! "$py" -c "import drjit as dr, sys; sys.exit(0 if dr.has_backend(dr.JitBackend.CUDA) else 1)" 2>>"$out/install.log"; then
   echo "gpu_check: Dr.Jit finds no CUDA backend (driver or libcuda missing, see $out/install.log)" >&2
   exit 3
 fi
 "$py" -c "from mi_pipeline import backend; print('variant:', backend.variant())" | tee -a "$summary"
 
-step tests 270 "$py" -m pytest -q -p no:cacheprovider
-step bench_views 60 "$py" bench/gbuffers.py --repeats 3
+step tests 240 "$py" -m pytest -q -p no:cacheprovider
+step bench_views 45 "$py" bench/gbuffers.py --repeats 3
 step bench_reproject 45 "$py" bench/reproject.py --runs 5
 step bench_bake 60 "$py" bench/bake.py --no-meshlab
 step bench_denoise 90 "$py" bench/denoise.py --out "$out/denoise"
 step bench_predict 45 "$py" bench/predict.py --device cuda --repeats 3
+step bench_pathtime 30 "$py" bench/pathtime.py
 if [[ -f bench/refine.py ]]; then
-  step bench_refine 60 "$py" bench/refine.py
+  step bench_refine 45 "$py" bench/refine.py
 fi
 
 echo "all output in $out" | tee -a "$summary"
