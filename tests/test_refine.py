@@ -43,7 +43,7 @@ def per_part(part: np.ndarray, values: dict[int, float]) -> np.ndarray:
 
 def test_recovers_roughness_and_metallic_of_each_part(two_parts):
     from mi_pipeline.refine.optimize import FitView, fit_atlas
-    from mi_pipeline.render import groundtruth, mitsuba_scene
+    from mi_pipeline.render import mitsuba_scene, pathtrace
 
     scene, part, light, cams = two_parts
     grey = np.full((S, S, 3), 0.6, np.float32)
@@ -51,7 +51,7 @@ def test_recovers_roughness_and_metallic_of_each_part(two_parts):
     start = MaterialAtlas(grey, per_part(part, {1: 0.45, 2: 0.45}), per_part(part, {1: 0.5, 2: 0.5}))
     bsdf = mitsuba_scene.principled_bsdf(truth.basecolor, truth.roughness, truth.metallic)
     mis = mitsuba_scene.scene(scene, bsdf, light, {"type": "path", "max_depth": 5})
-    targets = [groundtruth.path_trace(mis, c, 256, seed=i) for i, c in enumerate(cams)]
+    targets = [pathtrace.trace(mis, c, 256, seed=i, denoise=False, max_depth=5).raw for i, c in enumerate(cams)]
     views = [FitView(c, t, t.sum(-1) > 0) for c, t in zip(cams, targets)]
     seen = part > 0
     fit = fit_atlas(scene, start, seen, part, views, light, iters=60, spp=4, lr=0.05, prior=0.0)
