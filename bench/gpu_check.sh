@@ -64,14 +64,14 @@ fi
 "$py" -c "from mi_pipeline import backend; print('variant:', backend.variant())" | tee -a "$summary"
 
 step tests 240 "$py" -m pytest -q -p no:cacheprovider
-step bench_views 45 "$py" bench/gbuffers.py --repeats 3
-step bench_reproject 45 "$py" bench/reproject.py --runs 5
-step bench_bake 60 "$py" bench/bake.py --no-meshlab
-step bench_denoise 90 "$py" bench/denoise.py --out "$out/denoise"
-step bench_predict 45 "$py" bench/predict.py --device cuda --repeats 3
+step bench_views 40 "$py" bench/gbuffers.py --repeats 3
+step bench_reproject 40 "$py" bench/reproject.py --runs 5
+step bench_bake 50 "$py" bench/bake.py --no-meshlab
+step bench_denoise 80 "$py" bench/denoise.py --out "$out/denoise"
+step bench_predict 40 "$py" bench/predict.py --device cuda --repeats 3
 step bench_pathtime 30 "$py" bench/pathtime.py
 if [[ -f bench/refine.py ]]; then
-  step bench_refine 45 "$py" bench/refine.py
+  step bench_refine 80 "$py" bench/refine.py
 fi
 
 echo "all output in $out" | tee -a "$summary"
