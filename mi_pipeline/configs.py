@@ -15,6 +15,7 @@ import tyro
 
 from mi_pipeline.atlas.bake import BlendConfig
 from mi_pipeline.registry import GENERATORS, PREDICTORS, Registry
+from mi_pipeline.render import pathtrace
 from mi_pipeline.render.relight import RelightConfig
 
 Flat = tyro.conf.arg(name="")
@@ -88,8 +89,10 @@ class GenerateConfig:
     """Seed of materials, path-tracing noise and diffusion."""
     light: Literal["room", "envmap"] = "room"
     """Lighting preset of the render generator."""
-    spp: int = 32
+    spp: int = pathtrace.SPP
     """Path-tracing samples per pixel of the render generator."""
+    denoise: bool = True
+    """Denoise the render generator's views with OIDN (rgb.png; rgb_hdr.exr stays raw). False: the raw render."""
     dilate_px: int = 4
     """Pixels by which the holes left by reprojection are grown before inpainting."""
     diffusers: DiffusersConfig = field(default_factory=DiffusersConfig)

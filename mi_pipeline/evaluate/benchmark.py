@@ -29,6 +29,7 @@ import numpy as np
 
 from mi_pipeline.evaluate.flicker import FlickerAccumulator, plot_curves
 from mi_pipeline.evaluate.metrics import MAP_KEYS, map_metrics
+from mi_pipeline.render import pathtrace
 
 METRICS = ("psnr", "ssim", "lpips")
 # What the benchmark's frames can give a predictor: the render generator makes no diffusion hyperfeatures.
@@ -72,19 +73,21 @@ def _mean_metrics(per_frame: list[dict[str, dict]]) -> dict[str, dict[str, float
     return out
 
 
-def scene_frames(scene_name: str, res: int = 256, n_frames: int = 100, seed: int = 0, prompt: str = "", spp: int = 16,
-                 atlas_size: int = 1024, gt_supersample: int = 4, progress: bool = False) -> Iterator[tuple[Any, Any, Any, float]]:
+def scene_frames(scene_name: str, res: int = 256, n_frames: int = 100, seed: int = 0, prompt: str = "",
+                 spp: int = pathtrace.SPP, atlas_size: int = 1024, denoise: bool = True,
+                 progress: bool = False) -> Iterator[tuple[Any, Any, Any, float]]:
     """The benchmark's frames of one scene: (camera, G-buffers, ViewInput named ``<scene>-<frame>``, seconds to render it).
 
-    GT maps are anti-aliased like the path-traced frames, from ``gt_supersample`` x
-    ``gt_supersample`` lookups per pixel (:func:`~mi_pipeline.render.film.gaussian_film`):
-    point-sampled maps alias, and the oracle's flicker would then score that shimmer.
+    Frames and GT maps are the render generator's (:meth:`RenderGenerator.render`, denoised
+    when ``denoise``, and :meth:`RenderGenerator.gt`, anti-aliased like a render): point-sampled
+    maps alias, and the oracle's flicker would then score that shimmer.
     """
     from tqdm import tqdm
 
     from mi_pipeline.camera import fly_through
+    from mi_pipeline.generate.protocol import ViewConditions
     from mi_pipeline.generate.render_gen import RenderGenerator
-    from mi_pipeline.render import groundtruth, lighting
+    from mi_pipeline.render import lighting
     from mi_pipeline.render.gbuffers import render_gbuffers
     from mi_pipeline.scene.procedural import SCENES
     from mi_pipeline.scene.unwrap import unwrap
@@ -94,15 +97,14 @@ def scene_frames(scene_name: str, res: int = 256, n_frames: int = 100, seed: int
     if scene_name not in SCENES:
         raise ValueError(f"unknown scene {scene_name!r} (have: {', '.join(SCENES)})")
     scene, _ = unwrap(SCENES[scene_name](seed))
-    gen = RenderGenerator(scene, prompt, seed=seed, spp=spp, atlas_size=atlas_size)
+    gen = RenderGenerator(scene, prompt, seed=seed, spp=spp, atlas_size=atlas_size, denoise=denoise)
     cams = fly_through(scene.first_view.with_size(res, res), scene.target, n_frames)
-    gt_lookup = groundtruth.gt_sampler(gen.geometry, gen.atlas)
     for i, cam in enumerate(tqdm(cams, desc=scene_name, disable=not progress, leave=False)):
         t0 = time.perf_counter()
         g = render_gbuffers(gen.geometry, scene, cam)
         # The same per-view seed as the render generator, so frames match its views.
-        rgb = lighting.tonemap(groundtruth.path_trace(gen.mi_scene, cam, spp, seed=seed * 1000 + i), gen.exposure)
-        gt = gt_lookup(cam, gt_supersample)
+        rgb = lighting.tonemap(gen.render(cam, i).image, gen.exposure)
+        gt = gen.gt(ViewConditions(cam, g, i))
         view = ViewInput(rgb, g.depth, camera_normals(g.normal, cam.to_world), g.mask, gt, name=f"{scene_name}-{cam.name}")
         yield cam, g, view, time.perf_counter() - t0
 
@@ -114,11 +116,11 @@ def benchmark_scene(
     n_frames: int = 100,
     seed: int = 0,
     prompt: str = "",
-    spp: int = 16,
+    spp: int = pathtrace.SPP,
     atlas_size: int = 1024,
     border_px: int = 8,
     progress: bool = False,
-    gt_supersample: int = 4,
+    denoise: bool = True,
 ) -> dict[str, Any]:
     """Accuracy, consistency and runtime of ``predictors`` on one scene's fly-through (frames: :func:`scene_frames`).
 
@@ -130,8 +132,7 @@ def benchmark_scene(
     metrics: dict[str, list] = {name: [] for name in predictors}
     times: dict[str, list[float]] = {name: [] for name in predictors}
     render_s = 0.0
-    for cam, g, view, seconds in scene_frames(scene_name, res, n_frames, seed, prompt, spp, atlas_size, gt_supersample,
-                                              progress):
+    for cam, g, view, seconds in scene_frames(scene_name, res, n_frames, seed, prompt, spp, atlas_size, denoise, progress):
         render_s += seconds
         for name, model in predictors.items():
             t0 = time.perf_counter()
@@ -191,8 +192,10 @@ class BenchmarkConfig:
     """Scene jitter, material draw and path-tracing seed."""
     prompts: tuple[str, ...] = ()
     """One material prompt per scene, cycled (default: seeded materials)."""
-    spp: int = 16
+    spp: int = pathtrace.SPP
     """Path-tracing samples per pixel of the RGB frames."""
+    denoise: bool = True
+    """Denoise the RGB frames the predictors see (OIDN)."""
     atlas_size: int = 1024
     """GT material atlas size in texels."""
     border_px: int = 8
@@ -226,7 +229,7 @@ def benchmark(cfg: BenchmarkConfig, progress: bool = False) -> dict[str, Any]:
     per_scene = {}
     for i, name in enumerate(cfg.scenes):
         per_scene[name] = benchmark_scene(name, ready, cfg.res, cfg.frames, cfg.seed, prompts[i % len(prompts)], cfg.spp,
-                                          cfg.atlas_size, cfg.border_px, progress)
+                                          cfg.atlas_size, cfg.border_px, progress, cfg.denoise)
     config = {**dataclasses.asdict(cfg), "prompts": prompts}
     return {"config": config, "available": list(ready), "unavailable": missing, "scenes": per_scene,
             "summary": summarize(per_scene)}
@@ -267,7 +270,7 @@ def export_frames(cfg: BenchmarkConfig, progress: bool = False) -> Path:
     prompts = list(cfg.prompts) or [""]
     for i, name in enumerate(cfg.scenes):
         for _, _, view, _ in scene_frames(name, cfg.res, cfg.frames, cfg.seed, prompts[i % len(prompts)], cfg.spp,
-                                          cfg.atlas_size, progress=progress):
+                                          cfg.atlas_size, cfg.denoise, progress):
             write_inputs(cfg.export_inputs / view.name, view.rgb, view.depth, view.normals, view.mask)
     return cfg.export_inputs
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mi_pipeline.camera import Camera, look_at
-from mi_pipeline.render import groundtruth, lighting, mitsuba_scene
+from mi_pipeline.render import lighting, mitsuba_scene, pathtrace
 from mi_pipeline.render.groundtruth import MaterialAtlas
 from mi_pipeline.scene.mesh import Scene
 
@@ -28,13 +28,17 @@ class RelightConfig:
     """Frames of the environment-map turntable."""
     sweep_deg: float = 60.0
     """Total longitude swept by the turntable camera (degrees)."""
-    res: tuple[int, int] = (320, 320)
+    res: tuple[int, int] = (384, 384)
     """Frame size W H."""
-    spp: int = 16
+    spp: int = pathtrace.FRAME_SPP
     """Path-tracing samples per pixel."""
+    denoise: bool = True
+    """Denoise every frame with OIDN (False: the raw path-traced frames)."""
+    max_depth: int = pathtrace.MAX_DEPTH
+    """Longest light path in bounces."""
 
     def __post_init__(self) -> None:
-        for name in ("frames", "env_frames", "spp"):
+        for name in ("frames", "env_frames", "spp", "max_depth"):
             if getattr(self, name) < 1:
                 raise ValueError(f"relight: {name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
         if len(self.res) != 2 or min(self.res) < 1:
@@ -68,6 +72,8 @@ def relight(scene: Scene, atlas: MaterialAtlas, first: Camera, target: np.ndarra
     """Relit sRGB frames (H, W, 3) in [0, 1]: {'light': [...], 'envmap': [...]}.
 
     The point light's intensity follows the room's size so exposure 1 stays well exposed.
+    Frames are the denoised renders when ``cfg.denoise`` (raw HDR is not kept: frames are
+    only looked at and compared as pictures).
     """
     from mi_pipeline import backend
 
@@ -84,9 +90,11 @@ def relight(scene: Scene, atlas: MaterialAtlas, first: Camera, target: np.ndarra
         # Moving the light through its parameter keeps the compiled kernel (no re-tracing per frame).
         params["light.position"] = mi.Point3f(*[float(x) for x in pos])
         params.update()
-        out["light"].append(lighting.tonemap(groundtruth.path_trace(mis, cam, cfg.spp, seed + i)))
+        frame = pathtrace.trace(mis, cam, cfg.spp, seed + i, cfg.denoise, cfg.max_depth)
+        out["light"].append(lighting.tonemap(frame.image))
     em, exposure = lighting.preset("envmap", lo, hi)
     mis = mitsuba_scene.scene(scene, bsdf, em)
     for i, cam in enumerate(turntable(first, target, cfg.env_frames, cfg.sweep_deg, *cfg.res)):
-        out["envmap"].append(lighting.tonemap(groundtruth.path_trace(mis, cam, cfg.spp, seed + 1000 + i), exposure))
+        frame = pathtrace.trace(mis, cam, cfg.spp, seed + 1000 + i, cfg.denoise, cfg.max_depth)
+        out["envmap"].append(lighting.tonemap(frame.image, exposure))
     return out
