@@ -11,6 +11,7 @@ which is camera +x (so u grows towards camera -x). Every conversion to another c
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -175,22 +176,41 @@ def _orbit(cam: Camera, target: np.ndarray, d_lon_deg: float, d_lat_deg: float, 
     return look_at(new, target, (0.0, 1.0, 0.0), cam.fov_x_deg, cam.width, cam.height, name)
 
 
+FreeTest = Callable[[np.ndarray], np.ndarray]
+"""Maps (N, 3) world points to (N,) bool: True where a camera may stand (free space)."""
+
+
 def paper_schedule(
     first: Camera,
     target: np.ndarray,
     d_lon_deg: float = 25.0,
     d_lat_deg: float = 25.0,
+    free: FreeTest | None = None,
 ) -> list[Camera]:
     """The paper's five-view schedule: ``first``, then four views orbiting ``target``.
 
     Views 01-04 are offset from view 00 by (+lon, 0), (-lon, 0), (0, +lat), (0, -lat)
-    degrees of longitude (about world Y through ``target``) and latitude.
+    degrees of longitude (about world Y through ``target``) and latitude. With ``free``,
+    a view whose centre is not free moves closer to the target (shorter orbit radius),
+    then to a smaller offset, until it is; with no free place it keeps view 00's centre.
     """
     first = replace(first, name="00")
+    target = np.asarray(target, dtype=np.float64)
     offsets = [(d_lon_deg, 0.0), (-d_lon_deg, 0.0), (0.0, d_lat_deg), (0.0, -d_lat_deg)]
     cams = [first]
     for i, (dlon, dlat) in enumerate(offsets, start=1):
-        cams.append(_orbit(first, np.asarray(target, dtype=np.float64), dlon, dlat, f"{i:02d}"))
+        name = f"{i:02d}"
+        if free is None:
+            cams.append(_orbit(first, target, dlon, dlat, name))
+            continue
+        # Candidates in order of preference: full offset at shrinking radius, then smaller offsets.
+        tries = [(a, r) for a in (1.0, 0.5, 0.25) for r in (1.0, 0.85, 0.7, 0.55, 0.4)]
+        orbits = [_orbit(first, target, a * dlon, a * dlat, name) for a, _ in tries]
+        origins = np.stack([target + r * (c.origin - target) for c, (_, r) in zip(orbits, tries)])
+        ok = np.flatnonzero(free(origins))
+        k = int(ok[0]) if len(ok) else None
+        origin = origins[k] if k is not None else first.origin
+        cams.append(look_at(origin, target, (0.0, 1.0, 0.0), first.fov_x_deg, first.width, first.height, name))
     return cams
 
 
@@ -201,17 +221,30 @@ def fly_through(
     sweep_lon_deg: float = 30.0,
     sweep_lat_deg: float = 10.0,
     dolly: float = 0.15,
+    free: FreeTest | None = None,
 ) -> list[Camera]:
     """A smooth camera path of ``n_frames`` around ``first`` for consistency evaluation.
 
     The camera swings in longitude by +-``sweep_lon_deg``/2 (one sine period), bobs in
     latitude by +-``sweep_lat_deg``/2 and dollies towards the target by up to ``dolly``
     of the distance, always looking at ``target``. Consecutive frames move by a small,
-    smoothly varying step, as a hand-held fly-through would.
+    smoothly varying step, as a hand-held fly-through would. With ``free``, the whole
+    path's amplitudes shrink together until every frame's centre is free, so the path
+    stays smooth.
     """
     if n_frames < 2:
         raise ValueError("fly_through needs at least 2 frames")
     target = np.asarray(target, dtype=np.float64)
+    path: list[Camera] = []
+    for amp in (1.0, 0.75, 0.5, 0.35, 0.25, 0.15, 0.1, 0.05, 0.0):
+        path = _sweep(first, target, n_frames, amp * sweep_lon_deg, amp * sweep_lat_deg, amp * dolly)
+        if free is None or bool(np.all(free(np.stack([c.origin for c in path])))):
+            break
+    return path
+
+
+def _sweep(first: Camera, target: np.ndarray, n_frames: int, sweep_lon_deg: float, sweep_lat_deg: float, dolly: float) -> list[Camera]:
+    """The frames of :func:`fly_through` for given amplitudes."""
     cams = []
     for i in range(n_frames):
         s = i / (n_frames - 1)

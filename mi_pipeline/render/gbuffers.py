@@ -159,19 +159,18 @@ def contours(
     return lines.astype(np.float32)
 
 
-def inside_geometry(mi_scene: Any, point: np.ndarray, n_dirs: int = 64) -> bool:
-    """True when ``point`` (3,) lies inside closed geometry.
+def inside_geometry(mi_scene: Any, point: np.ndarray, scene: Scene | None = None) -> bool:
+    """True when ``point`` (3,) lies inside a solid object of the scene (whatever its faces' winding).
 
-    Rays in ``n_dirs`` directions: when most of the ones that hit something hit a back
-    face (geometric normal along the ray), the point is enclosed by a surface.
+    Decided by crossing parity (:class:`~mi_pipeline.render.freespace.FreeSpace`); the
+    enclosing shell of a room does not count as a solid. ``scene`` is the mesh behind
+    ``mi_scene``; when None it is read back from the Mitsuba mesh.
     """
-    k = np.arange(n_dirs) + 0.5
-    phi = np.arccos(1.0 - 2.0 * k / n_dirs)
-    theta = np.pi * (1.0 + 5.0**0.5) * k
-    dirs = np.stack([np.cos(theta) * np.sin(phi), np.cos(phi), np.sin(theta) * np.sin(phi)], axis=1)
-    si = intersect(mi_scene, np.asarray(point, float), dirs)
-    valid = _np(si.is_valid(), 1).astype(bool)
-    if not valid.any():
-        return False
-    back = np.sum(_np(si.n, 3) * dirs, axis=1) > 0
-    return bool(back[valid].mean() > 0.5)
+    from mi_pipeline.render.freespace import FreeSpace
+
+    if scene is None:
+        params = backend.mitsuba().traverse(mi_scene.shapes()[0])
+        faces = np.asarray(params["faces"]).reshape(-1, 3)
+        scene = Scene(np.asarray(params["vertex_positions"]).reshape(-1, 3), faces, np.zeros(len(faces), np.int32),
+                      ["mesh"], ["object"])
+    return FreeSpace(scene, mi_scene).inside_solid(point)

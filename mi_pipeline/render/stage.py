@@ -12,7 +12,8 @@ from mi_pipeline.io.rundir import RunDir, hash_inputs
 from mi_pipeline.io.scene_files import write_scene
 from mi_pipeline.io.views import write_gbuffers
 from mi_pipeline.render import mitsuba_scene
-from mi_pipeline.render.gbuffers import inside_geometry, render_gbuffers
+from mi_pipeline.render.freespace import FreeSpace
+from mi_pipeline.render.gbuffers import render_gbuffers
 from mi_pipeline.scene.loaders import load
 from mi_pipeline.scene.mesh import SceneError
 from mi_pipeline.scene.unwrap import unwrap
@@ -46,7 +47,8 @@ def run_views(
     """Load/build the scene, unwrap it, set up cameras and write every view's G-buffers.
 
     Without ``cameras_file`` the paper's 5-view schedule is built from the scene's first
-    view. ``res`` (W, H) resizes every camera, keeping its horizontal field of view.
+    view, every camera kept in free space. ``res`` (W, H) resizes every camera, keeping its
+    horizontal field of view.
     Raises SceneError / ValueError before anything is written when the input is bad.
     """
     run = RunDir(out)
@@ -56,7 +58,7 @@ def run_views(
     else:
         if scene.first_view is None:
             raise SceneError(f"{scene_spec}: the scene has no first view; pass --cameras")
-        cams = paper_schedule(scene.first_view, scene.target, d_lon_deg, d_lat_deg)
+        cams = paper_schedule(scene.first_view, scene.target, d_lon_deg, d_lat_deg, free=FreeSpace(scene).free)
     if res is not None:
         cams = [c.with_size(*res) for c in cams]
     config = {"scene": scene_spec, "seed": seed, "res": res, "d_lon": d_lon_deg, "d_lat": d_lat_deg}
@@ -65,8 +67,9 @@ def run_views(
         return run
     scene, uv_method = unwrap(scene)
     mi_scene = mitsuba_scene.scene(scene)
+    space = FreeSpace(scene, mi_scene)
     for c in cams:
-        if inside_geometry(mi_scene, c.origin):
+        if space.inside_solid(c.origin):
             raise SceneError(f"camera '{c.name}' at {c.origin.round(3).tolist()} is inside the scene's geometry")
     with run.stage("views", key, {**config, "uv_method": uv_method}) as tmp:
         write_scene(tmp / "scene", scene)

@@ -127,9 +127,8 @@ def load_mitsuba_xml(path: Path) -> Scene:
 
 
 def _with_auto_view(scene: Scene) -> Scene:
-    """Give a loaded scene an automatic first view that frames it from outside."""
-    from mi_pipeline.camera import frame_bounds
+    """Give a loaded scene an automatic first view: inside a room's free space, or framing an object from outside."""
+    from mi_pipeline.render.freespace import auto_first_view
 
-    lo, hi = scene.bbox
-    scene.first_view, scene.target = frame_bounds(lo, hi)
+    scene.first_view, scene.target, _ = auto_first_view(scene)
     return scene

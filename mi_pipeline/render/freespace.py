@@ -1,0 +1,291 @@
+"""Free space of a scene and automatic cameras, decided by ray casts only.
+
+Nothing here looks at which side a face's normal points to: a room whose faces point out
+(a scaled modelling-tool cube) and the same room with faces pointing in give the same
+answers. "Inside a solid" is decided by crossing parity: a point lies inside a connected
+surface when most rays from it cross that surface an odd number of times. The enclosing
+shell of a room (a component spanning the whole scene) is the one surface whose inside is
+free space; in an object scene, inside any surface is inside geometry.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mi_pipeline import backend
+from mi_pipeline.camera import Camera, frame_bounds, look_at
+from mi_pipeline.scene.mesh import Scene
+
+# A point is enclosed when at least this fraction of its rays hits geometry.
+ENCLOSED_HITS = 0.9
+# A room is at least this tall and this wide in both horizontal directions (meters).
+ROOM_MIN_HEIGHT, ROOM_MIN_WIDTH = 1.8, 1.5
+
+
+def sphere_directions(n: int) -> np.ndarray:
+    """(n, 3) unit directions spread evenly over the sphere (Fibonacci lattice)."""
+    k = np.arange(n) + 0.5
+    phi = np.arccos(1.0 - 2.0 * k / n)
+    theta = np.pi * (1.0 + 5.0**0.5) * k
+    return np.stack([np.cos(theta) * np.sin(phi), np.cos(phi), np.sin(theta) * np.sin(phi)], axis=1)
+
+
+def surface_components(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(F,) connected-surface label per face, vertices welded by position.
+
+    Loaders split vertices at UV or normal seams; welding at 1e-6 of the bounding-box
+    diagonal makes a closed box one component again.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    v = np.asarray(vertices, np.float64)
+    tol = 1e-6 * max(float(np.linalg.norm(v.max(axis=0) - v.min(axis=0))), 1e-12)
+    _, weld = np.unique(np.round(v / tol).astype(np.int64), axis=0, return_inverse=True)
+    f = weld.reshape(-1)[np.asarray(faces)]
+    n_f = len(f)
+    # Faces sharing a welded vertex are connected: a face-vertex incidence graph.
+    rows = np.repeat(np.arange(n_f), 3)
+    graph = coo_matrix((np.ones(3 * n_f), (rows, n_f + f.reshape(-1))), shape=(n_f + weld.max() + 1,) * 2)
+    _, labels = connected_components(graph, directed=False)
+    _, out = np.unique(labels[:n_f], return_inverse=True)
+    return out.astype(np.int64)
+
+
+@dataclass
+class Probe:
+    """What rays from P points in D directions found.
+
+    Attributes:
+        t: (P, D) distance to the first hit, meters; inf on a miss.
+        odd: (P, C) fraction of each point's rays crossing component c an odd number of times.
+    """
+
+    t: np.ndarray
+    odd: np.ndarray
+
+    @property
+    def hit_fraction(self) -> np.ndarray:
+        """(P,) fraction of rays that hit something."""
+        return np.isfinite(self.t).mean(axis=1)
+
+    @property
+    def clearance(self) -> np.ndarray:
+        """(P,) distance to the nearest hit in any probed direction, meters."""
+        return self.t.min(axis=1)
+
+
+class FreeSpace:
+    """Ray-cast queries on a scene: inside a solid, clearance, enclosure, room or object.
+
+    Args:
+        scene: the scene (its faces index the Mitsuba mesh's primitives).
+        mi_scene: a Mitsuba scene of ``scene`` as one mesh (built when None).
+        margin: clearance a free camera keeps from any surface, meters.
+        n_dirs: rays per probed point.
+    """
+
+    def __init__(self, scene: Scene, mi_scene: Any | None = None, margin: float = 0.3, n_dirs: int = 64):
+        from mi_pipeline.render import mitsuba_scene
+
+        self.scene = scene
+        self.mi_scene = mi_scene if mi_scene is not None else mitsuba_scene.scene(scene)
+        self.margin = float(margin)
+        self.dirs = sphere_directions(n_dirs)
+        self.labels = surface_components(scene.vertices, scene.faces)
+        self.n_comp = int(self.labels.max()) + 1
+        lo, hi = scene.bbox
+        self.lo, self.hi = lo.astype(np.float64), hi.astype(np.float64)
+        self.diag = float(np.linalg.norm(self.hi - self.lo))
+        # Components spanning (almost) the whole scene on every axis are enclosing shells.
+        c_lo = np.full((self.n_comp, 3), np.inf)
+        c_hi = np.full((self.n_comp, 3), -np.inf)
+        fv = scene.vertices[scene.faces].astype(np.float64)
+        np.minimum.at(c_lo, self.labels, fv.min(axis=1))
+        np.maximum.at(c_hi, self.labels, fv.max(axis=1))
+        span = (c_hi - c_lo) / np.maximum(self.hi - self.lo, 1e-12)
+        self.shell = np.all(span >= 0.9, axis=1)
+        self.is_room = self._classify()
+
+    def probe(self, points: np.ndarray, dirs: np.ndarray | None = None, max_crossings: int = 48) -> Probe:
+        """Cast rays from (P, 3) points in ``dirs`` (D, 3) (default: the sphere set), following each through every surface."""
+        mi = backend.mitsuba()
+        pts = np.asarray(points, np.float64).reshape(-1, 3)
+        d = self.dirs if dirs is None else np.asarray(dirs, np.float64)
+        n_p, n_d = len(pts), len(d)
+        o = np.repeat(pts, n_d, axis=0)
+        dd = np.tile(d, (n_p, 1))
+        ray_id = np.arange(n_p * n_d)
+        first_t = np.full(n_p * n_d, np.inf)
+        travelled = np.zeros(n_p * n_d)
+        hits = []
+        eps = 1e-5 * self.diag
+        for k in range(max_crossings):
+            if len(ray_id) == 0:
+                break
+            ray = mi.Ray3f(mi.Point3f(*[mi.Float(np.ascontiguousarray(o[:, i], np.float32)) for i in range(3)]),
+                           mi.Vector3f(*[mi.Float(np.ascontiguousarray(dd[:, i], np.float32)) for i in range(3)]))
+            si = self.mi_scene.ray_intersect(ray, mi.RayFlags.Minimal, False)
+            valid = np.asarray(si.is_valid()).astype(bool)
+            t = np.asarray(si.t, np.float64)
+            prim = np.asarray(si.prim_index).astype(np.int64)
+            if k == 0:
+                first_t[ray_id[valid]] = t[valid]
+            hits.append(ray_id[valid] * self.n_comp + self.labels[prim[valid]])
+            # Continue each hit ray just past its hit point (coincident duplicates are skipped).
+            keep = valid
+            travelled = travelled[keep] + t[keep] + eps
+            o = o[keep] + dd[keep] * (t[keep] + eps)[:, None]
+            dd, ray_id = dd[keep], ray_id[keep]
+        keys, counts = np.unique(np.concatenate(hits), return_counts=True) if hits else (np.zeros(0, np.int64), np.zeros(0))
+        odd_keys = keys[counts % 2 == 1]
+        # Odd crossings per (point, component), averaged over the point's directions.
+        odd = np.zeros((n_p, self.n_comp))
+        np.add.at(odd, ((odd_keys // self.n_comp) // n_d, odd_keys % self.n_comp), 1.0 / n_d)
+        return Probe(first_t.reshape(n_p, n_d), odd)
+
+    def solid(self, probe: Probe) -> np.ndarray:
+        """(P,) True where a probed point lies inside a solid (a room's enclosing shell excepted)."""
+        inside = probe.odd > 0.5
+        if self.is_room:
+            inside = inside & ~self.shell[None, :]
+        return inside.any(axis=1)
+
+    def free(self, points: np.ndarray, margin: float | None = None) -> np.ndarray:
+        """(P,) True where a camera may stand: outside solids, ``margin`` from surfaces, inside a room's enclosure."""
+        pts = np.asarray(points, np.float64).reshape(-1, 3)
+        p = self.probe(pts)
+        ok = ~self.solid(p) & (p.clearance >= (self.margin if margin is None else margin))
+        if self.is_room:
+            ok &= p.hit_fraction >= ENCLOSED_HITS
+        return ok
+
+    def is_free(self, point: np.ndarray) -> bool:
+        """:meth:`free` for one (3,) point."""
+        return bool(self.free(point)[0])
+
+    def inside_solid(self, point: np.ndarray) -> bool:
+        """True when the (3,) point lies inside a solid object (not free space)."""
+        return bool(self.solid(self.probe(np.asarray(point, np.float64)[None]))[0])
+
+    def _classify(self) -> bool:
+        """A room: room-sized, and most interior grid points outside solids have almost all their rays hit geometry."""
+        size = self.hi - self.lo
+        if size[1] < ROOM_MIN_HEIGHT or min(size[0], size[2]) < ROOM_MIN_WIDTH:
+            return False
+        p = self.probe(_grid(self.lo, self.hi, (5, 4, 5), inset=0.15))
+        enclosed = p.hit_fraction >= ENCLOSED_HITS
+        out = ~((p.odd > 0.5) & ~self.shell[None, :]).any(axis=1)
+        # Most of the space outside solids is enclosed (not just a cavity under a table).
+        return bool(out.any() and enclosed[out].mean() >= 0.5)
+
+
+def _grid(lo: np.ndarray, hi: np.ndarray, counts: tuple[int, int, int], inset: float) -> np.ndarray:
+    """(N, 3) points on a regular grid inside the box, ``inset`` of each extent away from its faces."""
+    axes = [np.linspace(lo[i] + inset * (hi[i] - lo[i]), hi[i] - inset * (hi[i] - lo[i]), counts[i]) for i in range(3)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
+def _cast(space: FreeSpace, origins: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """First hits of rays (N, 3) origins, (N, 3) unit directions: (valid (N,), t (N,), prim (N,), |normal . y| (N,))."""
+    mi = backend.mitsuba()
+    o = np.broadcast_to(np.asarray(origins, np.float64), dirs.shape)
+    ray = mi.Ray3f(mi.Point3f(*[mi.Float(np.ascontiguousarray(o[:, i], np.float32)) for i in range(3)]),
+                   mi.Vector3f(*[mi.Float(np.ascontiguousarray(dirs[:, i], np.float32)) for i in range(3)]))
+    si = space.mi_scene.ray_intersect(ray)
+    valid = np.asarray(si.is_valid()).astype(bool)
+    return valid, np.asarray(si.t, np.float64), np.asarray(si.prim_index).astype(np.int64), np.abs(np.asarray(si.n)[1])
+
+
+def _floor_height(space: FreeSpace, points: np.ndarray, sign: float) -> np.ndarray:
+    """(N,) height of the horizontal surface straight below (sign -1) or above (+1) each point; NaN where none."""
+    valid, t, _, ny = _cast(space, points, np.tile([0.0, sign, 0.0], (len(points), 1)))
+    # Horizontal surfaces only, whichever side faces up (winding ignored).
+    flat = valid & (ny > 0.9)
+    return np.where(flat, points[:, 1] + sign * np.where(flat, t, 0.0), np.nan)
+
+
+def _view_scores(space: FreeSpace, origins: np.ndarray, forwards: np.ndarray, fov_x_deg: float, n: int = 24) -> tuple[np.ndarray, np.ndarray]:
+    """Score and median hit distance of low-resolution (n x n) views from (K, 3) origins along (K, 3) forwards.
+
+    The score counts the distinct parts covering at least 1% of the pixels, plus the hit fraction.
+    """
+    k = len(origins)
+    pix = look_at(np.zeros(3), np.array([0.0, 0.0, 1.0]), fov_x_deg=fov_x_deg, width=n, height=n)
+    d = pix.ray_directions_camera(pix.pixel_centers()).reshape(-1, 3)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    frames = np.stack([look_at(o, o + f, fov_x_deg=fov_x_deg).to_world[:3, :3] for o, f in zip(origins, forwards)])
+    world = np.einsum("kij,pj->kpi", frames, d).reshape(-1, 3)
+    valid, t, prim, _ = _cast(space, np.repeat(origins, n * n, axis=0), world)
+    view = np.repeat(np.arange(k), n * n)
+    n_parts = len(space.scene.part_names)
+    part = space.scene.face_part[np.where(valid, prim, 0)]
+    counts = np.bincount(view[valid] * n_parts + part[valid], minlength=k * n_parts).reshape(k, n_parts)
+    hit = valid.reshape(k, n * n)
+    dist = np.where(hit, t.reshape(k, n * n), np.nan)
+    with np.errstate(all="ignore"):
+        median = np.nan_to_num(np.nanmedian(dist, axis=1))
+    return (counts >= 0.01 * n * n).sum(axis=1) + hit.mean(axis=1), median
+
+
+def room_first_view(
+    space: FreeSpace, fov_x_deg: float = 65.0, width: int = 512, height: int = 512, eye_height: float = 1.6, n_yaw: int = 16
+) -> tuple[Camera, np.ndarray] | None:
+    """A first view standing in the room's free space at eye height, facing the most content.
+
+    The floor (and ceiling) heights are found by vertical rays. Candidates on a grid at eye
+    height must stand on the floor (nothing but floor straight below) and be free
+    (:meth:`FreeSpace.free`) at eye and knee height; each is scored over ``n_yaw``
+    headings pitched 10 degrees down (:func:`_view_scores`). Returns (camera, target on
+    the view's axis at the median hit distance), or None when no candidate is free.
+    """
+    lo, hi = space.lo, space.hi
+    mid = 0.5 * (lo[1] + hi[1])
+    probe = _grid(np.array([lo[0], mid, lo[2]]), np.array([hi[0], mid, hi[2]]), (9, 1, 9), inset=0.05)
+    below, above = _floor_height(space, probe, -1.0), _floor_height(space, probe, 1.0)
+    floor = float(np.nanpercentile(below, 10)) if np.isfinite(below).mean() >= 0.3 else None
+    top = float(np.nanpercentile(above, 90)) if np.isfinite(above).mean() >= 0.3 else hi[1]
+    y = floor + min(eye_height, 0.6 * (top - floor)) if floor is not None else mid
+    cand = _grid(np.array([lo[0], y, lo[2]]), np.array([hi[0], y, hi[2]]), (9, 1, 9), inset=0.08)
+    stand = np.ones(len(cand), bool)
+    if floor is not None:
+        # Standing on the floor: the first surface below is at floor height, not on furniture.
+        stand = np.abs(_floor_height(space, cand, -1.0) - floor) < 0.05 * (top - floor)
+    # Clear of furniture at eye height and at knee height (as a person standing there would be).
+    waist = cand - np.array([0.0, 0.7 * (y - (floor if floor is not None else lo[1])), 0.0])
+    margin = space.margin
+    for _ in range(3):
+        ok = stand & space.free(cand, margin) & space.free(waist, margin)
+        if ok.any():
+            break
+        margin *= 0.5
+    if not ok.any():
+        return None
+    cand = cand[ok]
+    pitch = math.radians(-10.0)
+    yaw = 2.0 * math.pi * np.arange(n_yaw) / n_yaw
+    fwd = np.stack([math.cos(pitch) * np.sin(yaw), np.full(n_yaw, math.sin(pitch)), math.cos(pitch) * np.cos(yaw)], axis=1)
+    origins, forwards = np.repeat(cand, n_yaw, axis=0), np.tile(fwd, (len(cand), 1))
+    score, dist = _view_scores(space, origins, forwards, fov_x_deg)
+    best = int(np.argmax(score))
+    target = origins[best] + forwards[best] * max(float(dist[best]), 1e-3)
+    return look_at(origins[best], target, fov_x_deg=fov_x_deg, width=width, height=height, name="00"), target
+
+
+def auto_first_view(scene: Scene, mi_scene: Any | None = None) -> tuple[Camera, np.ndarray, str]:
+    """The automatic first view and target of a scene without cameras, and its kind ('room' or 'object').
+
+    A room (see :class:`FreeSpace`) gets a view from inside its free space; an object (or a
+    room without free space) is framed from outside by :func:`~mi_pipeline.camera.frame_bounds`.
+    """
+    space = FreeSpace(scene, mi_scene)
+    if space.is_room:
+        found = room_first_view(space)
+        if found is not None:
+            return found[0], found[1], "room"
+    cam, target = frame_bounds(space.lo, space.hi)
+    return cam, target, "object"

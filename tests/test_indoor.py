@@ -1,0 +1,107 @@
+"""A user's own closed room: automatic cameras inside it, in either face winding."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mi_pipeline.scene import primitives as P
+from mi_pipeline.scene.mesh import Scene, merge_parts
+
+ROOM = ((0.0, 1.35, 0.0), (5.0, 2.7, 4.0))
+FURNITURE = {
+    "bed": ((-1.2, 0.25, -1.0), (1.6, 0.5, 2.0)),
+    "table": ((1.5, 0.4, 0.8), (1.0, 0.8, 0.7)),
+    "wardrobe": ((2.1, 1.0, -1.5), (0.6, 2.0, 1.0)),
+}
+
+
+def closed_room(inward: bool) -> Scene:
+    """A closed 5 x 2.7 x 4 m box room (one surface) with three pieces of furniture.
+
+    ``inward`` turns the room's faces (and normals) towards its inside; otherwise they
+    point out, as a scaled cube from a modelling tool does.
+    """
+    v, f, n = P.box(*ROOM)
+    if inward:
+        f, n = f[:, ::-1], -n
+    pieces = [("room", "wall", v, f, n)] + [(k, "furniture", *P.box(c, s)) for k, (c, s) in FURNITURE.items()]
+    return merge_parts(pieces, name="closed_room")
+
+
+def write_obj(scene: Scene, path: Path) -> Path:
+    """``scene`` as an OBJ with one ``o`` object and ``usemtl`` per part."""
+    lines = [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in scene.vertices]
+    for k, name in enumerate(scene.part_names):
+        lines += [f"o {name}", f"usemtl {name}"]
+        lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in scene.faces[scene.face_part == k]]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def inside_box(p: np.ndarray, box: tuple, pad: float = 0.0) -> bool:
+    c, s = np.asarray(box[0]), np.asarray(box[1]) / 2 + pad
+    return bool(np.all(np.abs(np.asarray(p) - c) < s))
+
+
+@pytest.mark.parametrize("inward", [True, False])
+def test_free_space_ignores_winding(mi, inward):
+    from mi_pipeline.render.freespace import FreeSpace
+
+    space = FreeSpace(closed_room(inward))
+    assert space.is_room
+    assert space.inside_solid(np.array([-1.2, 0.2, -1.0]))  # inside the bed
+    assert not space.inside_solid(np.array([0.0, 1.5, 0.0]))  # the room's air
+    assert not space.free(np.array([[0.0, 1.5, 9.0]]))[0]  # outside the room is not free
+
+
+def test_object_is_framed_from_outside(mi):
+    from mi_pipeline.render.freespace import auto_first_view
+
+    cube = merge_parts([("cube", "object", *P.box((0.0, 0.0, 0.0), (1.0, 1.0, 1.0)))])
+    cam, target, kind = auto_first_view(cube)
+    assert kind == "object" and not inside_box(cam.origin, ((0, 0, 0), (1, 1, 1)), 0.5)
+    px, z = cam.project(cube.vertices)
+    assert (z > 0).all() and (px >= 0).all() and (px <= cam.width).all()
+
+
+@pytest.fixture(scope="module")
+def room_runs(tmp_path_factory):
+    from mi_pipeline.render.stage import run_views
+
+    root = tmp_path_factory.mktemp("rooms")
+    runs = {}
+    for inward in (True, False):
+        obj = write_obj(closed_room(inward), root / f"room_{'in' if inward else 'out'}.obj")
+        runs[inward] = run_views(str(obj), root / f"run_{inward}", res=(96, 96), progress=False)
+    return runs
+
+
+def test_auto_cameras_stand_inside_the_room(room_runs):
+    from mi_pipeline.io.views import read_gbuffers
+    from mi_pipeline.render.stage import read_cameras_file
+
+    for run in room_runs.values():
+        cams = read_cameras_file(run.cameras_path)
+        assert len(cams) == 5
+        for c in cams:
+            assert inside_box(c.origin, ROOM, -0.2), c.origin
+            assert not any(inside_box(c.origin, box, 0.2) for box in FURNITURE.values()), (c.name, c.origin)
+            g = read_gbuffers(run.root / "views" / c.name)
+            assert g.mask.mean() >= 0.98
+        # View 00 stands at eye height above the floor.
+        assert abs(cams[0].origin[1] - 1.6) < 0.05
+
+
+def test_windings_give_the_same_views(room_runs):
+    from mi_pipeline.io.views import read_gbuffers
+    from mi_pipeline.render.stage import read_cameras_file
+
+    a, b = room_runs[True], room_runs[False]
+    for ca, cb in zip(read_cameras_file(a.cameras_path), read_cameras_file(b.cameras_path)):
+        np.testing.assert_allclose(ca.to_world, cb.to_world, atol=1e-6)
+        ga, gb = read_gbuffers(a.root / "views" / ca.name), read_gbuffers(b.root / "views" / cb.name)
+        np.testing.assert_allclose(ga.depth, gb.depth, atol=1e-4)
+        assert np.array_equal(ga.part, gb.part)
