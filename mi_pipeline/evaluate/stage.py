@@ -25,6 +25,12 @@ def _mean(rows: list[dict], key: str, metric: str) -> float | None:
     return float(np.mean(vals)) if vals else None
 
 
+def _finite_mean(values: list[float]) -> float | None:
+    """Mean of the finite values (a PSNR of identical frames is inf), None when there are none."""
+    vals = [float(v) for v in values if np.isfinite(v)]
+    return float(np.mean(vals)) if vals else None
+
+
 def run_evaluate(run_root: str | Path, flicker_frames: int = 100, flicker_res: int = 256) -> dict:
     """Compute and write RUN/metrics.json (and RUN/flicker.png once the atlas exists); returns it.
 
@@ -60,7 +66,7 @@ def run_evaluate(run_root: str | Path, flicker_frames: int = 100, flicker_res: i
         for f in sorted(relit.glob("light_*.png")) + sorted(relit.glob("envmap_*.png")):
             a, b = read_png(f), read_png(relit / f"gt_{f.name}")
             scores.append((psnr(a, b), flip(b, a)[1]))
-        out["relit"] = {"psnr": float(np.mean([s[0] for s in scores])), "flip": float(np.mean([s[1] for s in scores]))}
+        out["relit"] = {"psnr": _finite_mean([s[0] for s in scores]), "flip": _finite_mean([s[1] for s in scores])}
     with run.stage("evaluate", "") as tmp:
         (tmp / "metrics.json").write_text(json.dumps(out, indent=2, default=float))
         if flicker_result is not None:
@@ -106,7 +112,7 @@ def load_atlas_scene(run: RunDir) -> AtlasScene:
 
 
 def atlas_flicker(atlas: AtlasScene, n_frames: int = 100, res: int = 256, supersample: int = 4) -> dict[str, FlickerResult]:
-    """Flicker of the baked atlas re-rendered along a fly-through from the run's first view.
+    """Flicker of the baked atlas re-rendered along a fly-through (kept in free space) from the run's first view.
 
     Returns {"atlas": result} plus {"gt": result} where the run has a GT atlas: the same
     path over the GT maps, i.e. what the measurement itself scores on a consistent asset
@@ -114,11 +120,13 @@ def atlas_flicker(atlas: AtlasScene, n_frames: int = 100, res: int = 256, supers
     ``supersample`` x ``supersample`` samples per pixel (:func:`~mi_pipeline.render.film.gaussian_film`).
     """
     from mi_pipeline.camera import fly_through
+    from mi_pipeline.render.freespace import FreeSpace
     from mi_pipeline.render.gbuffers import render_gbuffers
 
     accumulators = {name: FlickerAccumulator() for name in atlas.names}
     maps = [f"{name}/{k}" for name in atlas.names for k in MAPS]
-    for cam in fly_through(atlas.first.with_size(res, res), atlas.scene.target, n_frames):
+    free = FreeSpace(atlas.scene, atlas.geometry).free
+    for cam in fly_through(atlas.first.with_size(res, res), atlas.scene.target, n_frames, free=free):
         depth = render_gbuffers(atlas.geometry, atlas.scene, cam).depth
         frame = atlas.lookup(cam, supersample, maps)
         for name, acc in accumulators.items():
@@ -158,5 +166,5 @@ def format_table(metrics: dict) -> str:
         lines.append(f"flicker of the {name} along a fly-through (mean FLIP): "
                      + ", ".join(f"{k} {v['mean']:.4f}" for k, v in maps.items()))
     if "relit" in metrics:
-        lines.append(f"relit: PSNR {metrics['relit']['psnr']:.2f} dB, FLIP {metrics['relit']['flip']:.4f}")
+        lines.append(f"relit: PSNR {cell(metrics['relit']['psnr'], 2)} dB, FLIP {cell(metrics['relit']['flip'], 4)}")
     return "\n".join(lines)
