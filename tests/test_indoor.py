@@ -69,13 +69,19 @@ def test_object_is_framed_from_outside(mi):
 
 @pytest.fixture(scope="module")
 def room_runs(tmp_path_factory):
+    from mi_pipeline.atlas.stage import run_bake
+    from mi_pipeline.generate.stage import run_generate
     from mi_pipeline.render.stage import run_views
+    from mi_pipeline.svbrdf.stage import run_predict
 
     root = tmp_path_factory.mktemp("rooms")
     runs = {}
     for inward in (True, False):
         obj = write_obj(closed_room(inward), root / f"room_{'in' if inward else 'out'}.obj")
-        runs[inward] = run_views(str(obj), root / f"run_{inward}", res=(96, 96), progress=False)
+        runs[inward] = run = run_views(str(obj), root / f"run_{inward}", res=(96, 96), progress=False)
+        run_generate(run.root, "render", "oak floor, white plaster walls", spp=4, progress=False)
+        run_predict(run.root, "oracle", progress=False)
+        run_bake(run.root, "drjit", 256)
     return runs
 
 
@@ -105,3 +111,24 @@ def test_windings_give_the_same_views(room_runs):
         ga, gb = read_gbuffers(a.root / "views" / ca.name), read_gbuffers(b.root / "views" / cb.name)
         np.testing.assert_allclose(ga.depth, gb.depth, atol=1e-4)
         assert np.array_equal(ga.part, gb.part)
+
+
+def test_windings_give_the_same_atlas(room_runs):
+    from mi_pipeline.io.images import read_png
+    from mi_pipeline.io.views import read_gbuffers
+
+    # The two unwraps may lay charts out differently: compare the atlases where the views look.
+    seen = {}
+    for inward, run in room_runs.items():
+        atlas = read_png(run.root / "atlas" / "basecolor.png").astype(np.float64)
+        rows = []
+        for name in run.view_names():
+            g = read_gbuffers(run.root / "views" / name)
+            texel = np.clip((g.uv[g.mask] * atlas.shape[0]).astype(int), 0, atlas.shape[0] - 1)
+            rows.append(atlas[texel[:, 1], texel[:, 0]])
+        seen[inward] = np.concatenate(rows)
+    diff = np.abs(seen[True] - seen[False])
+    assert diff.mean() < 0.005 and np.percentile(diff, 98) < 0.02
+    # Two-sided shading: the outward room is lit like the inward one, not black.
+    for run in room_runs.values():
+        assert read_png(run.root / "views" / "00" / "rgb.png").mean() > 0.1

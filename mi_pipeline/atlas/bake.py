@@ -245,9 +245,10 @@ def bake(
             visible = in_frame & (inv_z > 0) & ~mi_scene.ray_test(ray, in_frame)
         c0 = n_ch
         if "normal" in guides:
-            # The pixel must show the same surface orientation (no sampling across creases).
+            # The pixel must show the same surface orientation (no sampling across creases),
+            # on either side: view normals face the camera, texel normals follow the winding.
             nv = mi.Vector3f(*val[c0:c0 + 3])
-            visible &= dr.dot(nv, n) >= config.normal_cos * dr.norm(nv)
+            visible &= dr.abs(dr.dot(nv, n)) >= config.normal_cos * dr.norm(nv)
             c0 += 3
         if "part" in guides:
             visible &= dr.abs(val[c0] - part) < 0.5

@@ -24,7 +24,7 @@ class GBuffers:
 
     Attributes:
         depth: (H, W) float32 camera-space z, meters; 0 where no surface.
-        normal: (H, W, 3) float32 world shading normals (unit; 0 where no surface).
+        normal: (H, W, 3) float32 world shading normals, turned towards the camera (unit; 0 where no surface).
         position: (H, W, 3) float32 world positions, meters.
         uv: (H, W, 2) float32 atlas coordinates (v = 0 is the atlas' top row).
         part: (H, W) int32 part id (index into Scene.part_names + 1; 0 = no surface).
@@ -97,7 +97,11 @@ def render_gbuffers(mi_scene: Any, scene: Scene, cam: Camera) -> GBuffers:
     si = mi_scene.ray_intersect(ray, flags, True)
     valid = si.is_valid()
     depth = dr.select(valid, si.t * z_per_t, 0.0)
-    normal = dr.select(valid, si.sh_frame.n, 0.0)
+    # Normals face the viewer whatever the winding: the geometric normal is turned against
+    # the ray, then the shading normal onto the geometric normal's side.
+    facing = dr.select(dr.dot(si.n, ray.d) > 0, -si.n, si.n)
+    shading = dr.select(dr.dot(si.sh_frame.n, facing) < 0, -si.sh_frame.n, si.sh_frame.n)
+    normal = dr.select(valid, shading, 0.0)
     position = dr.select(valid, si.p, 0.0)
     uv = dr.select(valid, si.uv, 0.0)
     prim = dr.select(valid, si.prim_index, 0)

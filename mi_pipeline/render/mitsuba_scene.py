@@ -107,12 +107,18 @@ def bitmap_texture(data: np.ndarray, srgb: bool) -> dict:
 
 
 def principled_bsdf(basecolor: np.ndarray, roughness: np.ndarray, metallic: np.ndarray) -> dict:
-    """A principled BSDF dict with atlas textures: basecolor (S,S,3) linear, roughness and metallic (S,S)."""
+    """A two-sided principled BSDF dict with atlas textures: basecolor (S,S,3) linear, roughness and metallic (S,S).
+
+    Two-sided, so that a surface lights the same whichever way its faces are wound.
+    """
     return {
-        "type": "principled",
-        "base_color": bitmap_texture(basecolor, srgb=True),
-        "roughness": bitmap_texture(roughness, srgb=False),
-        "metallic": bitmap_texture(metallic, srgb=False),
+        "type": "twosided",
+        "bsdf": {
+            "type": "principled",
+            "base_color": bitmap_texture(basecolor, srgb=True),
+            "roughness": bitmap_texture(roughness, srgb=False),
+            "metallic": bitmap_texture(metallic, srgb=False),
+        },
     }
 
 
