@@ -7,6 +7,7 @@ Part names come from object / node / material names. Geometry stays in the file'
 
 from __future__ import annotations
 
+import json
 import logging
 from pathlib import Path
 
@@ -29,6 +30,8 @@ def load(spec: str, seed: int = 0) -> Scene:
     suffix = path.suffix.lower()
     if suffix == ".xml":
         return load_mitsuba_xml(path)
+    if suffix == ".obj":
+        return load_obj(path)
     if suffix in MESH_SUFFIXES:
         return load_mesh_file(path)
     raise SceneError(f"{spec}: unknown scene format '{suffix}' (use one of {', '.join(MESH_SUFFIXES + ('.xml',))})")
@@ -43,8 +46,30 @@ def _sanitize(name: str, taken: set[str]) -> str:
     return out
 
 
+def load_obj(path: Path) -> Scene:
+    """Load an OBJ file, one part per ``o`` object / ``g`` group (per ``usemtl`` material within one group)."""
+    from mi_pipeline.scene.obj import read_obj
+
+    try:
+        mesh = read_obj(path)
+    except (OSError, ValueError) as e:
+        raise SceneError(f"{path}: cannot read .obj file: {e}") from None
+    if len(mesh.faces) == 0:
+        raise SceneError(f"{path}: the file holds no triangles")
+    taken: set[str] = set()
+    names = []
+    for label in mesh.labels:
+        names.append(_sanitize(label, taken))
+        taken.add(names[-1])
+    try:
+        scene = Scene(mesh.vertices, mesh.faces, mesh.face_label, names, [category_for(n) for n in names], name=path.stem)
+    except SceneError as e:
+        raise SceneError(f"{path}: {e}") from None
+    return _with_auto_view(scene)
+
+
 def load_mesh_file(path: Path) -> Scene:
-    """Load an OBJ / PLY / glTF / GLB file with trimesh, one part per node or object."""
+    """Load a PLY / glTF / GLB / OFF / STL file with trimesh, one part per node or object."""
     import trimesh
 
     logging.getLogger("trimesh").setLevel(logging.ERROR)
@@ -74,9 +99,16 @@ def load_mesh_file(path: Path) -> Scene:
             n = None
             if "vertex_normals" in geom._cache or getattr(geom, "_vertex_normals", None) is not None:
                 n = np.asarray(geom.vertex_normals, np.float64) @ transform[:3, :3].T
-            name = _sanitize(label, taken)
-            taken.add(name)
-            pieces.append((name, category_for(name), v, f, n))
+            groups = _face_groups(path, geom, label)
+            for sub, fs in groups:
+                name = _sanitize(sub, taken)
+                taken.add(name)
+                if len(groups) == 1:
+                    pieces.append((name, category_for(name), v, fs, n))
+                    continue
+                # Each labelled piece keeps only its own vertices.
+                used, local = np.unique(fs, return_inverse=True)
+                pieces.append((name, category_for(name), v[used], local.reshape(-1, 3), None if n is None else n[used]))
     except Exception as e:
         raise SceneError(f"{path}: malformed mesh data: {_reason(e)}") from None
     if not pieces:
@@ -88,6 +120,28 @@ def load_mesh_file(path: Path) -> Scene:
     except SceneError as e:
         raise SceneError(f"{path}: {e}") from None
     return _with_auto_view(scene)
+
+
+# Integer per-face PLY properties that label parts, in order of preference.
+PLY_FACE_LABELS = ("part", "part_id", "label", "object_id", "object", "segment", "instance", "material_index")
+
+
+def _face_groups(path: Path, geom: object, label: str) -> list[tuple[str, np.ndarray]]:
+    """(name, faces (F', 3)) per part of one trimesh geometry: split by a PLY per-face label when present.
+
+    Label values name parts through a ``parts.json`` beside the file (the run directory's
+    format: value k is entry k) when there is one, else as "PROPERTY_VALUE".
+    """
+    faces = np.asarray(geom.faces, np.int64)
+    raw = getattr(geom, "metadata", {}).get("_ply_raw", {}).get("face", {}).get("data")
+    names = getattr(getattr(raw, "dtype", None), "names", None) or ()
+    prop = next((k for k in PLY_FACE_LABELS if k in names and np.issubdtype(raw[k].dtype, np.integer)), None)
+    if prop is None or len(raw[prop]) != len(faces):
+        return [(label, faces)]
+    values = np.asarray(raw[prop]).reshape(-1)
+    table = path.with_name("parts.json")
+    known = [p["name"] for p in json.loads(table.read_text())["parts"]] if table.is_file() else []
+    return [(known[v] if 0 <= v < len(known) else f"{prop}_{v}", faces[values == v]) for v in np.unique(values).tolist()]
 
 
 def _reason(e: Exception) -> str:
@@ -109,7 +163,8 @@ def load_mitsuba_xml(path: Path) -> Scene:
         raise SceneError(f"{path}: cannot load Mitsuba scene: {str(e).splitlines()[0]}") from None
     pieces = []
     taken: set[str] = set()
-    for shape in mscene.shapes():
+    # Mitsuba's shape order is not the file's: order by id so that part ids are stable.
+    for shape in sorted(mscene.shapes(), key=lambda sh: sh.id()):
         if not shape.is_mesh():
             continue
         params = mi.traverse(shape)

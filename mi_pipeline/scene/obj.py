@@ -1,0 +1,114 @@
+"""A Wavefront OBJ reader that keeps the file's structure: objects, groups, materials, UVs.
+
+trimesh merges an OBJ's ``o`` objects and ``g`` groups into one mesh; this reader gives
+every face the part its ``o`` / ``g`` / ``usemtl`` statements put it in. Polygons are
+fanned into triangles; a vertex is split where faces give it different texture
+coordinates.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass
+class ObjMesh:
+    """The triangles of an OBJ file.
+
+    Attributes:
+        vertices: (V, 3) float64 positions in the file's units.
+        faces: (F, 3) int64 vertex indices, in the file's winding.
+        uv: (V, 2) float64 texture coordinates in the OBJ convention (v = 0 at the image
+            bottom), or None when some face has none.
+        face_label: (F,) int64 index into ``labels``.
+        labels: part names: the group / object name, or the material where one group holds several.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    uv: np.ndarray | None
+    face_label: np.ndarray
+    labels: list[str]
+
+
+def _index(token: str, count: int) -> int:
+    """A 0-based index from an OBJ 1-based (or negative, relative) index."""
+    i = int(token)
+    return i - 1 if i > 0 else count + i
+
+
+def read_obj(path: str | Path) -> ObjMesh:
+    """Parse ``path``; raises ValueError with one line naming the bad line."""
+    data = Path(path).read_bytes()
+    # UTF-16 files (with a byte-order mark) exist in the wild.
+    text = data.decode("utf-16") if data[:2] in (b"\xff\xfe", b"\xfe\xff") else data.decode("utf-8", "replace")
+    pos: list[list[float]] = []
+    tex: list[list[float]] = []
+    corners: list[tuple[int, int]] = []
+    keys: list[tuple[str, str]] = []
+    group, material = "", ""
+    lines = text.replace("\\\r\n", " ").replace("\\\n", " ").splitlines()
+    for no, line in enumerate(lines, start=1):
+        parts = line.split()
+        if not parts or parts[0].startswith("#"):
+            continue
+        tag = parts[0]
+        try:
+            if tag == "v":
+                pos.append([float(x) for x in parts[1:4]])
+                if len(pos[-1]) != 3:
+                    raise ValueError("a vertex needs three coordinates")
+            elif tag == "vt":
+                tex.append([float(x) for x in (parts[1:3] + ["0"])[:2]])
+            elif tag in ("o", "g"):
+                group = " ".join(parts[1:]) or group
+            elif tag == "usemtl":
+                material = " ".join(parts[1:])
+            elif tag == "f":
+                refs = [p.split("/") for p in parts[1:]]
+                if len(refs) < 3:
+                    raise ValueError("a face needs three vertices")
+                poly = [(_index(r[0], len(pos)), _index(r[1], len(tex)) if len(r) > 1 and r[1] else -1) for r in refs]
+                for k in range(1, len(poly) - 1):
+                    corners += [poly[0], poly[k], poly[k + 1]]
+                    keys.append((group, material))
+        except ValueError as e:
+            raise ValueError(f"line {no} ({tag}): {e}") from None
+    if not corners:
+        return ObjMesh(np.zeros((0, 3)), np.zeros((0, 3), np.int64), None, np.zeros(0, np.int64), [])
+    c = np.asarray(corners, np.int64)
+    if c[:, 0].min() < 0 or c[:, 0].max() >= len(pos) or c[:, 1].max() >= len(tex):
+        raise ValueError("a face refers to a vertex or texture coordinate that does not exist")
+    has_uv = bool(c[:, 1].min() >= 0)
+    # One output vertex per distinct (position, texture coordinate) pair.
+    pairs, inverse = np.unique(c if has_uv else c[:, :1], axis=0, return_inverse=True)
+    vertices = np.asarray(pos, np.float64)[pairs[:, 0]]
+    uv = np.asarray(tex, np.float64)[pairs[:, 1]] if has_uv else None
+    faces = inverse.reshape(-1, 3)
+    return ObjMesh(vertices, faces, uv, *_labels(keys))
+
+
+def _labels(keys: list[tuple[str, str]]) -> tuple[np.ndarray, list[str]]:
+    """Per-face part index and names from (group, material) per face.
+
+    A group with one material is named after the group; when there is only one group (or
+    none), its materials name the parts; otherwise "group_material".
+    """
+    uniq = list(dict.fromkeys(keys))
+    groups = list(dict.fromkeys(g for g, _ in uniq))
+    mats_of = {g: {m for gg, m in uniq if gg == g} for g in groups}
+
+    def name(g: str, m: str) -> str:
+        if len(mats_of[g]) == 1 and g:
+            return g
+        if len(groups) == 1 or not g:
+            return m or g or "mesh"
+        return f"{g}_{m}" if m else g
+
+    names = [name(g, m) for g, m in uniq]
+    labels = list(dict.fromkeys(names))
+    lookup = {k: labels.index(n) for k, n in zip(uniq, names)}
+    return np.asarray([lookup[k] for k in keys], np.int64), labels
