@@ -16,7 +16,6 @@ from typing import Any
 
 import numpy as np
 
-from mi_pipeline import backend
 from mi_pipeline.camera import Camera, frame_bounds, look_at
 from mi_pipeline.scene.mesh import Scene
 
@@ -113,7 +112,6 @@ class FreeSpace:
 
     def probe(self, points: np.ndarray, dirs: np.ndarray | None = None, max_crossings: int = 48) -> Probe:
         """Cast rays from (P, 3) points in ``dirs`` (D, 3) (default: the sphere set), following each through every surface."""
-        mi = backend.mitsuba()
         pts = np.asarray(points, np.float64).reshape(-1, 3)
         d = self.dirs if dirs is None else np.asarray(dirs, np.float64)
         n_p, n_d = len(pts), len(d)
@@ -121,27 +119,19 @@ class FreeSpace:
         dd = np.tile(d, (n_p, 1))
         ray_id = np.arange(n_p * n_d)
         first_t = np.full(n_p * n_d, np.inf)
-        travelled = np.zeros(n_p * n_d)
-        hits = []
+        hits = [np.zeros(0, np.int64)]
         eps = 1e-5 * self.diag
         for k in range(max_crossings):
             if len(ray_id) == 0:
                 break
-            ray = mi.Ray3f(mi.Point3f(*[mi.Float(np.ascontiguousarray(o[:, i], np.float32)) for i in range(3)]),
-                           mi.Vector3f(*[mi.Float(np.ascontiguousarray(dd[:, i], np.float32)) for i in range(3)]))
-            si = self.mi_scene.ray_intersect(ray, mi.RayFlags.Minimal, False)
-            valid = np.asarray(si.is_valid()).astype(bool)
-            t = np.asarray(si.t, np.float64)
-            prim = np.asarray(si.prim_index).astype(np.int64)
+            valid, t, prim, _ = _cast(self.mi_scene, o, dd)
             if k == 0:
                 first_t[ray_id[valid]] = t[valid]
             hits.append(ray_id[valid] * self.n_comp + self.labels[prim[valid]])
             # Continue each hit ray just past its hit point (coincident duplicates are skipped).
-            keep = valid
-            travelled = travelled[keep] + t[keep] + eps
-            o = o[keep] + dd[keep] * (t[keep] + eps)[:, None]
-            dd, ray_id = dd[keep], ray_id[keep]
-        keys, counts = np.unique(np.concatenate(hits), return_counts=True) if hits else (np.zeros(0, np.int64), np.zeros(0))
+            o = o[valid] + dd[valid] * (t[valid] + eps)[:, None]
+            dd, ray_id = dd[valid], ray_id[valid]
+        keys, counts = np.unique(np.concatenate(hits), return_counts=True)
         odd_keys = keys[counts % 2 == 1]
         # Odd crossings per (point, component), averaged over the point's directions.
         odd = np.zeros((n_p, self.n_comp))
@@ -190,20 +180,18 @@ def _grid(lo: np.ndarray, hi: np.ndarray, counts: tuple[int, int, int], inset: f
     return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
 
 
-def _cast(space: FreeSpace, origins: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """First hits of rays (N, 3) origins, (N, 3) unit directions: (valid (N,), t (N,), prim (N,), |normal . y| (N,))."""
-    mi = backend.mitsuba()
-    o = np.broadcast_to(np.asarray(origins, np.float64), dirs.shape)
-    ray = mi.Ray3f(mi.Point3f(*[mi.Float(np.ascontiguousarray(o[:, i], np.float32)) for i in range(3)]),
-                   mi.Vector3f(*[mi.Float(np.ascontiguousarray(dirs[:, i], np.float32)) for i in range(3)]))
-    si = space.mi_scene.ray_intersect(ray)
+def _cast(mi_scene: Any, origins: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """First hits of rays (N, 3) or (3,) origins, (N, 3) unit directions: (valid (N,), t (N,), prim (N,), |normal . y| (N,))."""
+    from mi_pipeline.render.gbuffers import intersect
+
+    si = intersect(mi_scene, origins, np.asarray(dirs, np.float64))
     valid = np.asarray(si.is_valid()).astype(bool)
     return valid, np.asarray(si.t, np.float64), np.asarray(si.prim_index).astype(np.int64), np.abs(np.asarray(si.n)[1])
 
 
 def _floor_height(space: FreeSpace, points: np.ndarray, sign: float) -> np.ndarray:
     """(N,) height of the horizontal surface straight below (sign -1) or above (+1) each point; NaN where none."""
-    valid, t, _, ny = _cast(space, points, np.tile([0.0, sign, 0.0], (len(points), 1)))
+    valid, t, _, ny = _cast(space.mi_scene, points, np.tile([0.0, sign, 0.0], (len(points), 1)))
     # Horizontal surfaces only, whichever side faces up (winding ignored).
     flat = valid & (ny > 0.9)
     return np.where(flat, points[:, 1] + sign * np.where(flat, t, 0.0), np.nan)
@@ -220,7 +208,7 @@ def _view_scores(space: FreeSpace, origins: np.ndarray, forwards: np.ndarray, fo
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     frames = np.stack([look_at(o, o + f, fov_x_deg=fov_x_deg).to_world[:3, :3] for o, f in zip(origins, forwards)])
     world = np.einsum("kij,pj->kpi", frames, d).reshape(-1, 3)
-    valid, t, prim, _ = _cast(space, np.repeat(origins, n * n, axis=0), world)
+    valid, t, prim, _ = _cast(space.mi_scene, np.repeat(origins, n * n, axis=0), world)
     view = np.repeat(np.arange(k), n * n)
     n_parts = len(space.scene.part_names)
     part = space.scene.face_part[np.where(valid, prim, 0)]
@@ -274,6 +262,14 @@ def room_first_view(
     best = int(np.argmax(score))
     target = origins[best] + forwards[best] * max(float(dist[best]), 1e-3)
     return look_at(origins[best], target, fov_x_deg=fov_x_deg, width=width, height=height, name="00"), target
+
+
+def axis_target(mi_scene: Any, cam: Camera, fallback: np.ndarray) -> np.ndarray:
+    """(3,) the first surface on ``cam``'s viewing axis, or the point of the axis nearest ``fallback`` (3,) when it hits nothing."""
+    valid, t, _, _ = _cast(mi_scene, cam.origin[None], cam.forward[None])
+    if valid[0]:
+        return cam.origin + cam.forward * float(t[0])
+    return cam.origin + cam.forward * max(float(np.dot(np.asarray(fallback) - cam.origin, cam.forward)), 1e-3)
 
 
 def auto_first_view(scene: Scene, mi_scene: Any | None = None) -> tuple[Camera, np.ndarray, str]:

@@ -46,8 +46,9 @@ def run_views(
 ) -> RunDir:
     """Load/build the scene, unwrap it, set up cameras and write every view's G-buffers.
 
-    Without ``cameras_file`` the paper's 5-view schedule is built from the scene's first
-    view, every camera kept in free space. ``res`` (W, H) resizes every camera, keeping its
+    Without ``cameras_file``, a scene file with 5 or more cameras gives the views as they
+    are; otherwise the paper's 5-view schedule is built from the scene's first view (the
+    file's first camera, or an automatic one), every camera kept in free space. ``res`` (W, H) resizes every camera, keeping its
     horizontal field of view.
     Raises SceneError / ValueError before anything is written when the input is bad.
     """
@@ -55,6 +56,8 @@ def run_views(
     scene = load(scene_spec, seed=seed)
     if cameras_file is not None:
         cams = read_cameras_file(cameras_file)
+    elif len(scene.cameras) >= 5:
+        cams = scene.cameras
     else:
         if scene.first_view is None:
             raise SceneError(f"{scene_spec}: the scene has no first view; pass --cameras")

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mi_pipeline.camera import Camera
+from mi_pipeline.scene.file_cameras import gltf_cameras, mitsuba_cameras
 from mi_pipeline.scene.mesh import Scene, SceneError, category_for, merge_parts
 
 MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
@@ -117,9 +119,12 @@ def load_mesh_file(path: Path) -> Scene:
         pieces = [(a, b, v, f, None) for a, b, v, f, _ in pieces]
     try:
         scene = merge_parts(pieces, name=path.stem)
+        cameras = gltf_cameras(path) if path.suffix.lower() in (".glb", ".gltf") else []
     except SceneError as e:
         raise SceneError(f"{path}: {e}") from None
-    return _with_auto_view(scene)
+    except (ValueError, KeyError, IndexError, TypeError) as e:
+        raise SceneError(f"{path}: malformed camera: {_reason(e)}") from None
+    return _with_auto_view(scene, cameras)
 
 
 # Integer per-face PLY properties that label parts, in order of preference.
@@ -153,7 +158,7 @@ def _reason(e: Exception) -> str:
 
 
 def load_mitsuba_xml(path: Path) -> Scene:
-    """Load the meshes of a Mitsuba XML scene; part names are the shapes' ids."""
+    """Load the meshes and perspective sensors of a Mitsuba XML scene; part names are the shapes' ids."""
     from mi_pipeline import backend
 
     mi = backend.mitsuba()
@@ -176,14 +181,22 @@ def load_mitsuba_xml(path: Path) -> Scene:
     if not pieces:
         raise SceneError(f"{path}: the Mitsuba scene holds no meshes")
     try:
-        return _with_auto_view(merge_parts(pieces, name=path.stem))
+        return _with_auto_view(merge_parts(pieces, name=path.stem), mitsuba_cameras(mscene))
     except SceneError as e:
         raise SceneError(f"{path}: {e}") from None
 
 
-def _with_auto_view(scene: Scene) -> Scene:
-    """Give a loaded scene an automatic first view: inside a room's free space, or framing an object from outside."""
-    from mi_pipeline.render.freespace import auto_first_view
+def _with_auto_view(scene: Scene, cameras: list[Camera] | None = None) -> Scene:
+    """Give a loaded scene its first view: the file's first camera when it has cameras, else
+    an automatic one (inside a room's free space, or framing an object from outside)."""
+    from mi_pipeline.render import mitsuba_scene
+    from mi_pipeline.render.freespace import auto_first_view, axis_target
 
-    scene.first_view, scene.target, _ = auto_first_view(scene)
+    mis = mitsuba_scene.scene(scene)
+    if cameras:
+        scene.cameras = list(cameras)
+        scene.first_view = cameras[0]
+        scene.target = axis_target(mis, cameras[0], 0.5 * (scene.bbox[0] + scene.bbox[1]))
+        return scene
+    scene.first_view, scene.target, _ = auto_first_view(scene, mis)
     return scene

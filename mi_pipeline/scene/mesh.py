@@ -32,6 +32,7 @@ class Scene:
         first_view: the scene's default first camera, or None.
         target: (3,) point the first view looks at, or None.
         name: the scene's name.
+        cameras: the cameras stored in the scene file (glTF camera nodes, Mitsuba sensors), in file order.
     """
 
     vertices: np.ndarray
@@ -45,6 +46,7 @@ class Scene:
     target: np.ndarray | None = None
     name: str = "scene"
     lights: list[dict] = field(default_factory=list)
+    cameras: list[Camera] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self.vertices = np.ascontiguousarray(self.vertices, dtype=np.float32)

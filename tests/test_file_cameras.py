@@ -1,0 +1,108 @@
+"""Cameras stored in scene files: glTF camera nodes and Mitsuba XML sensors become the views."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from mi_pipeline.camera import look_at, to_gltf
+from mi_pipeline.io.ply import write_ply
+from mi_pipeline.scene import primitives as P
+from mi_pipeline.scene.loaders import load
+
+ROOM = ((0.0, 1.35, 0.0), (5.0, 2.7, 4.0))
+
+
+def room_mesh() -> tuple[np.ndarray, np.ndarray]:
+    """A closed box room (faces pointing out) and a table in it."""
+    parts = [P.box(*ROOM), P.box((1.0, 0.4, 0.5), (1.0, 0.8, 0.7))]
+    v = np.concatenate([p[0] for p in parts])
+    f = np.concatenate([parts[0][1], parts[1][1] + len(parts[0][0])])
+    return v, f
+
+
+def _gltf_with_camera(tmp_path, v, f, nodes: list[dict], cameras: list[dict], roots: list[int]) -> str:
+    """A .gltf of mesh (v, f) as the last node, plus the given camera ``nodes`` and ``cameras``."""
+    import trimesh
+
+    trimesh.Scene(trimesh.Trimesh(v, f, process=False)).export(tmp_path / "mesh.gltf")
+    doc = json.loads((tmp_path / "mesh.gltf").read_text())
+    doc.update({"scene": 0, "scenes": [{"nodes": roots + [len(nodes)]}], "nodes": nodes + [{"mesh": 0}], "cameras": cameras})
+    path = tmp_path / "cam.gltf"
+    path.write_text(json.dumps(doc))
+    return str(path)
+
+
+def test_gltf_camera_node_is_the_first_view(mi, tmp_path):
+    v, f = room_mesh()
+    cam = look_at((-1.5, 1.6, 1.2), (1.0, 0.9, -1.0), fov_x_deg=70.0, width=640, height=480)
+    node, persp = to_gltf(cam)
+    path = _gltf_with_camera(tmp_path, v, f, [{"camera": 0, "matrix": node.T.ravel().tolist()}],
+                             [{"type": "perspective", "perspective": persp}], [0])
+    s = load(path)
+    assert len(s.cameras) == 1
+    first = s.first_view
+    np.testing.assert_allclose(first.origin, cam.origin, atol=1e-5)
+    np.testing.assert_allclose(first.forward, cam.forward, atol=1e-5)
+    np.testing.assert_allclose(first.up, cam.up, atol=1e-5)
+    assert first.fov_y_deg == pytest.approx(cam.fov_y_deg, abs=1e-4)
+    assert first.width / first.height == pytest.approx(640 / 480, abs=1e-2)
+    # The target is the surface the camera looks at (on its axis, inside the room).
+    assert np.allclose(np.cross(s.target - first.origin, first.forward), 0.0, atol=1e-4)
+    assert np.all(np.abs(s.target - ROOM[0]) <= np.asarray(ROOM[1]) / 2 + 1e-4)
+
+
+def test_gltf_nested_nodes_compose(mi, tmp_path):
+    # A camera node under a translated, rotated parent: world = parent @ child, -Z forward.
+    v, f = P.box((0.0, 0.0, -5.0), (1.0, 1.0, 1.0))[:2]
+    half = math.sqrt(0.5)
+    nodes = [{"translation": [1.0, 2.0, 0.0], "rotation": [0.0, half, 0.0, half], "children": [1]},
+             {"camera": 0, "translation": [0.0, 0.0, 3.0]}]
+    cameras = [{"type": "perspective", "perspective": {"yfov": 0.8, "aspectRatio": 2.0, "znear": 0.1}}]
+    cam = load(_gltf_with_camera(tmp_path, v, f, nodes, cameras, [0])).first_view
+    # +90 degrees about Y maps local +Z to world +X, so the camera sits at x = 1 + 3 looking down -X.
+    np.testing.assert_allclose(cam.origin, [4.0, 2.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(cam.forward, [-1.0, 0.0, 0.0], atol=1e-6)
+    assert cam.fov_y_deg == pytest.approx(math.degrees(0.8), abs=1e-4) and cam.width == 2 * cam.height
+
+
+def _xml_with_sensors(tmp_path, cams) -> str:
+    v, f = room_mesh()
+    write_ply(tmp_path / "room.ply", v, f, np.zeros((len(v), 2)))
+    sensors = []
+    for c in cams:
+        rows = " ".join(f"{x:.9g}" for x in c.to_world.ravel())
+        sensors.append(
+            f'<sensor type="perspective"><float name="fov" value="{c.fov_y_deg:.9g}"/><string name="fov_axis" value="y"/>'
+            f'<transform name="to_world"><matrix value="{rows}"/></transform>'
+            f'<film type="hdrfilm"><integer name="width" value="{c.width}"/><integer name="height" value="{c.height}"/></film>'
+            "</sensor>")
+    path = tmp_path / "scene.xml"
+    path.write_text('<scene version="3.0.0">' + "".join(sensors)
+                    + '<shape type="ply" id="room"><string name="filename" value="room.ply"/></shape></scene>')
+    return str(path)
+
+
+def test_mitsuba_five_sensors_are_the_views(mi, tmp_path):
+    from mi_pipeline.render.stage import read_cameras_file, run_views
+
+    cams = [look_at((-1.8 + 0.6 * k, 1.5, 1.5), (0.0, 1.0, -1.5), fov_x_deg=60.0, width=48, height=32) for k in range(5)]
+    run = run_views(_xml_with_sensors(tmp_path, cams), tmp_path / "run", progress=False)
+    got = read_cameras_file(run.cameras_path)
+    assert [c.name for c in got] == ["00", "01", "02", "03", "04"]
+    for a, b in zip(got, cams):
+        np.testing.assert_allclose(a.to_world, b.to_world, atol=1e-5)
+        assert a.fov_x_deg == pytest.approx(b.fov_x_deg, abs=1e-3) and (a.width, a.height) == (48, 32)
+
+
+def test_one_sensor_starts_the_schedule(mi, tmp_path):
+    from mi_pipeline.render.stage import read_cameras_file, run_views
+
+    cam = look_at((-1.5, 1.5, 1.5), (0.5, 1.0, -1.5), fov_x_deg=60.0, width=48, height=32)
+    run = run_views(_xml_with_sensors(tmp_path, [cam]), tmp_path / "run", progress=False)
+    got = read_cameras_file(run.cameras_path)
+    assert len(got) == 5
+    np.testing.assert_allclose(got[0].to_world, cam.to_world, atol=1e-5)
