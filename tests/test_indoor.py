@@ -19,7 +19,7 @@ FURNITURE = {
 
 
 def closed_room(inward: bool) -> Scene:
-    """A closed 5 x 2.7 x 4 m box room (one surface) with three pieces of furniture.
+    """A closed 5 x 2.7 x 4 m box room (one surface: walls, floor, ceiling) with three pieces of furniture.
 
     ``inward`` turns the room's faces (and normals) towards its inside; otherwise they
     point out, as a scaled cube from a modelling tool does.
@@ -27,7 +27,10 @@ def closed_room(inward: bool) -> Scene:
     v, f, n = P.box(*ROOM)
     if inward:
         f, n = f[:, ::-1], -n
-    pieces = [("room", "wall", v, f, n)] + [(k, "furniture", *P.box(c, s)) for k, (c, s) in FURNITURE.items()]
+    # P.box's triangles come in pairs per side: -x, +x, -y (floor), +y (ceiling), -z, +z.
+    side = {"floor": [4, 5], "ceiling": [6, 7], "walls": [0, 1, 2, 3, 8, 9, 10, 11]}
+    pieces = [(k, k.rstrip("s"), v, f[rows], n) for k, rows in side.items()]
+    pieces += [(k, "furniture", *P.box(c, s)) for k, (c, s) in FURNITURE.items()]
     return merge_parts(pieces, name="closed_room")
 
 
@@ -81,7 +84,7 @@ def room_runs(tmp_path_factory):
         runs[inward] = run = run_views(str(obj), root / f"run_{inward}", res=(96, 96), progress=False)
         run_generate(run.root, "render", "oak floor, white plaster walls", spp=4, progress=False)
         run_predict(run.root, "oracle", progress=False)
-        run_bake(run.root, "drjit", 256)
+        run_bake(run.root, "drjit", 512)
     return runs
 
 
@@ -114,22 +117,62 @@ def test_windings_give_the_same_views(room_runs):
 
 
 def test_windings_give_the_same_atlas(room_runs):
-    from mi_pipeline.io.images import read_png
-    from mi_pipeline.io.views import read_gbuffers
+    from mi_pipeline.io.images import linear_to_srgb, read_png
+    from mi_pipeline.io.views import read_gbuffers, read_gt
 
-    # The two unwraps may lay charts out differently: compare the atlases where the views look.
-    seen = {}
+    # The two unwraps lay charts out differently: compare the atlases where the views look,
+    # and measure the noise floor as the same comparison of the exact GT view buffers
+    # (sampled from each run's GT atlas through its own layout).
+    seen, truth = {}, {}
     for inward, run in room_runs.items():
         atlas = read_png(run.root / "atlas" / "basecolor.png").astype(np.float64)
-        rows = []
+        rows, gts = [], []
         for name in run.view_names():
             g = read_gbuffers(run.root / "views" / name)
             texel = np.clip((g.uv[g.mask] * atlas.shape[0]).astype(int), 0, atlas.shape[0] - 1)
             rows.append(atlas[texel[:, 1], texel[:, 0]])
-        seen[inward] = np.concatenate(rows)
-    # Within the resampling noise of the textured materials through two different layouts.
-    diff = np.abs(seen[True] - seen[False])
-    assert diff.mean() < 0.01 and np.median(diff) <= 2 / 255 and np.percentile(diff, 90) < 0.04
+            gts.append(linear_to_srgb(read_gt(run.root / "views" / name)["basecolor"][g.mask]))
+        seen[inward], truth[inward] = np.concatenate(rows), np.concatenate(gts)
+        assert np.abs(seen[inward] - truth[inward]).mean() < 0.015
+    floor = np.abs(truth[True] - truth[False]).mean()
+    assert np.abs(seen[True] - seen[False]).mean() <= 1.2 * floor + 0.002
     # Two-sided shading: the outward room is lit like the inward one, not black.
     for run in room_runs.values():
         assert read_png(run.root / "views" / "00" / "rgb.png").mean() > 0.1
+
+
+def _luma(img: np.ndarray) -> np.ndarray:
+    return img[..., :3] @ np.array([0.2126, 0.7152, 0.0722])
+
+
+@pytest.mark.parametrize("preset", ["room", "envmap"])
+def test_closed_room_lighting_is_exposed(mi, preset):
+    from mi_pipeline.render import groundtruth, lighting, mitsuba_scene
+    from mi_pipeline.render.freespace import auto_first_view
+
+    scene = closed_room(False)
+    em, exposure = lighting.scene_preset(preset, scene)
+    assert exposure is None and "ceiling" in em and not any(e.get("type") == "envmap" for e in em.values())
+    cam = auto_first_view(scene)[0].with_size(64, 64)
+    exposure = lighting.auto_exposure(scene, em, cam)
+    grey = {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.6}}}
+    frame = lighting.tonemap(groundtruth.path_trace(mitsuba_scene.scene(scene, grey, em), cam, 16), exposure)
+    assert 0.25 < _luma(frame).mean() < 0.85 and (frame >= 254 / 255).all(axis=-1).mean() < 0.05
+
+
+def test_closed_room_relit_frames_and_finite_psnr(room_runs):
+    from mi_pipeline.evaluate.stage import run_evaluate
+    from mi_pipeline.io.images import read_png
+    from mi_pipeline.render.relight import RelightConfig
+    from mi_pipeline.render.relight_stage import run_relight
+
+    run = room_runs[False]
+    run_relight(run.root, RelightConfig(frames=2, env_frames=2, width=48, height=48, spp=8))
+    frames = sorted((run.root / "relit").glob("*.png"))
+    assert len(frames) == 8
+    for f in frames:
+        img = read_png(f)
+        assert 0.12 < _luma(img).mean() < 0.85, f.name
+        assert (img >= 254 / 255).all(axis=-1).mean() < 0.1, f.name
+    metrics = run_evaluate(run.root, flicker_frames=3, flicker_res=32)
+    assert np.isfinite(metrics["relit"]["psnr"]) and np.isfinite(metrics["relit"]["flip"])

@@ -139,11 +139,14 @@ def atlas_metrics(atlas: AtlasScene, n_views: int = 4) -> dict:
 
     Only pixels whose surface some generation view saw (atlas coverage) count.
     """
+    from mi_pipeline.render.freespace import FreeSpace
     from mi_pipeline.render.relight import turntable
 
     first = atlas.first
     rows = []
-    for cam in turntable(first, atlas.scene.target, n_views, 60.0, first.width, first.height):
+    space = FreeSpace(atlas.scene, atlas.geometry)
+    free = space.free if space.is_room else None
+    for cam in turntable(first, atlas.scene.target, n_views, 60.0, first.width, first.height, free):
         s = atlas.lookup(cam)
         seen = s["coverage"] > 0.5
         if seen.sum() > 16:

@@ -2,7 +2,7 @@
 
 A prompt (or an example image's palette) picks a procedural PBR material per part; the
 materials are baked into the scene's UV atlas and Mitsuba path-traces each view under a
-lighting preset. Because the materials are known, every view also gets exact GT buffers.
+lighting preset (lights inside a closed room, :func:`~mi_pipeline.render.lighting.scene_preset`). Because the materials are known, every view also gets exact GT buffers.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from mi_pipeline.atlas.rasterize import rasterize
 from mi_pipeline.generate.protocol import ViewConditions
 from mi_pipeline.materials import Assignment, assign, assign_from_image, get
 from mi_pipeline.render import groundtruth, lighting, mitsuba_scene
+from mi_pipeline.render.freespace import FreeSpace
 from mi_pipeline.scene.mesh import Scene
 
 
@@ -45,16 +46,20 @@ class RenderGenerator:
         parts = list(zip(scene.part_names, scene.part_categories))
         self.assignment = assign_from_image(image_prompt, parts, seed) if image_prompt is not None else assign(prompt, parts, seed)
         self.atlas = groundtruth.bake_materials(rasterize(scene, atlas_size), material_functions(scene, self.assignment, seed))
-        emitters, self.exposure = lighting.preset(light, *scene.bbox)
         bsdf = mitsuba_scene.principled_bsdf(self.atlas.basecolor, self.atlas.roughness, self.atlas.metallic)
-        self.mi_scene = mitsuba_scene.scene(scene, bsdf, emitters)
         # GT buffers look at the mesh alone, so no emitter shape can stand in front of it.
         self.geometry = mitsuba_scene.scene(scene, bsdf)
+        self.scene = scene
+        self.emitters, self.exposure = lighting.scene_preset(light, scene, FreeSpace(scene, self.geometry))
+        self.mi_scene = mitsuba_scene.scene(scene, bsdf, self.emitters)
         self._gt = groundtruth.gt_sampler(self.geometry, self.atlas)
         self.seed, self.spp = seed, spp
         self.hdr: dict[str, np.ndarray] = {}
 
     def _render(self, view: ViewConditions) -> np.ndarray:
+        if self.exposure is None:
+            # A closed room: one exposure for every view, chosen from the first one.
+            self.exposure = lighting.auto_exposure(self.scene, self.emitters, view.camera)
         hdr = groundtruth.path_trace(self.mi_scene, view.camera, self.spp, seed=self.seed * 1000 + view.index)
         self.hdr[view.camera.name] = hdr
         return lighting.tonemap(hdr, self.exposure)

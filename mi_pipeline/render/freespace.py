@@ -197,6 +197,39 @@ def _floor_height(space: FreeSpace, points: np.ndarray, sign: float) -> np.ndarr
     return np.where(flat, points[:, 1] + sign * np.where(flat, t, 0.0), np.nan)
 
 
+def room_levels(space: FreeSpace) -> tuple[float | None, float]:
+    """(floor height or None when no floor is found, ceiling height or the top of the bounds), meters.
+
+    Vertical rays from a 9 x 9 grid at mid height: the floor is the low 10th percentile of
+    the horizontal surfaces below, the ceiling the high 90th percentile of those above.
+    """
+    lo, hi = space.lo, space.hi
+    mid = 0.5 * (lo[1] + hi[1])
+    probe = _grid(np.array([lo[0], mid, lo[2]]), np.array([hi[0], mid, hi[2]]), (9, 1, 9), inset=0.05)
+    below, above = _floor_height(space, probe, -1.0), _floor_height(space, probe, 1.0)
+    floor = float(np.nanpercentile(below, 10)) if np.isfinite(below).mean() >= 0.3 else None
+    top = float(np.nanpercentile(above, 90)) if np.isfinite(above).mean() >= 0.3 else float(hi[1])
+    return floor, top
+
+
+def lamp_positions(space: FreeSpace, n: int = 2, height: float = 0.7) -> np.ndarray:
+    """(k <= n, 3) free points at ``height`` of the way from floor to ceiling, spread apart (farthest-point order)."""
+    floor, top = room_levels(space)
+    base = floor if floor is not None else space.lo[1]
+    y = base + height * (top - base)
+    cand = _grid(np.array([space.lo[0], y, space.lo[2]]), np.array([space.hi[0], y, space.hi[2]]), (7, 1, 7), inset=0.1)
+    cand = cand[space.free(cand)]
+    if len(cand) == 0:
+        return cand
+    # Start at the candidate nearest the room's centre, then add the farthest from those chosen.
+    centre = 0.5 * (space.lo + space.hi)
+    chosen = [int(np.argmin(np.linalg.norm(cand - centre, axis=1)))]
+    while len(chosen) < min(n, len(cand)):
+        d = np.min(np.linalg.norm(cand[:, None] - cand[chosen][None], axis=2), axis=1)
+        chosen.append(int(np.argmax(d)))
+    return cand[chosen]
+
+
 def _view_scores(space: FreeSpace, origins: np.ndarray, forwards: np.ndarray, fov_x_deg: float, n: int = 24) -> tuple[np.ndarray, np.ndarray]:
     """Score and median hit distance of low-resolution (n x n) views from (K, 3) origins along (K, 3) forwards.
 
@@ -233,10 +266,7 @@ def room_first_view(
     """
     lo, hi = space.lo, space.hi
     mid = 0.5 * (lo[1] + hi[1])
-    probe = _grid(np.array([lo[0], mid, lo[2]]), np.array([hi[0], mid, hi[2]]), (9, 1, 9), inset=0.05)
-    below, above = _floor_height(space, probe, -1.0), _floor_height(space, probe, 1.0)
-    floor = float(np.nanpercentile(below, 10)) if np.isfinite(below).mean() >= 0.3 else None
-    top = float(np.nanpercentile(above, 90)) if np.isfinite(above).mean() >= 0.3 else hi[1]
+    floor, top = room_levels(space)
     y = floor + min(eye_height, 0.6 * (top - floor)) if floor is not None else mid
     cand = _grid(np.array([lo[0], y, lo[2]]), np.array([hi[0], y, hi[2]]), (9, 1, 9), inset=0.08)
     stand = np.ones(len(cand), bool)

@@ -6,7 +6,9 @@ Presets are Mitsuba emitter dicts built from the scene's bounds:
 - ``envmap``: a procedural sky (latitude-longitude, +Y up) with a sun, lighting the room
   through its open top and front.
 Every preset comes with a fixed exposure so that all views of a scene share one tonemap
-(a per-view exposure would make consistent materials flicker).
+(a per-view exposure would make consistent materials flicker). A closed room lets no
+outside light in: :func:`scene_preset` lights it from inside (:func:`interior`) and its one
+exposure is chosen from a preview render (:func:`auto_exposure`).
 """
 
 from __future__ import annotations
@@ -17,7 +19,10 @@ from typing import Any
 import numpy as np
 
 from mi_pipeline import backend
+from mi_pipeline.camera import Camera
 from mi_pipeline.io.images import linear_to_srgb
+from mi_pipeline.render.freespace import FreeSpace, lamp_positions, room_levels
+from mi_pipeline.scene.mesh import Scene
 
 PRESETS = ("room", "envmap")
 
@@ -65,6 +70,61 @@ def preset(name: str, bbox_min: np.ndarray, bbox_max: np.ndarray) -> tuple[dict[
     if name == "envmap":
         return {"sky": {"type": "envmap", "bitmap": mi.Bitmap(sky()), "scale": 1.0}}, 1.0
     raise ValueError(f"unknown lighting preset '{name}' (have: {', '.join(PRESETS)})")
+
+
+def scene_preset(name: str, scene: Scene, space: FreeSpace | None = None) -> tuple[dict[str, Any], float | None]:
+    """Emitters and exposure of preset ``name`` suited to ``scene``.
+
+    In a closed room (:attr:`FreeSpace.is_room`) no outside light reaches in, so every
+    preset becomes :func:`interior` lights and the exposure is None: choose it from a
+    render with :func:`auto_exposure`. Elsewhere it is :func:`preset` over the bounds.
+    """
+    if name not in PRESETS:
+        raise ValueError(f"unknown lighting preset '{name}' (have: {', '.join(PRESETS)})")
+    space = space if space is not None else FreeSpace(scene)
+    if space.is_room:
+        return interior(space), None
+    return preset(name, *scene.bbox)
+
+
+def interior(space: FreeSpace) -> dict[str, Any]:
+    """Emitters inside a closed room: a ceiling panel facing down just below the ceiling and lamps in free space.
+
+    The panel covers the middle quarter of the room's width and depth; the lamps stand at
+    :func:`~mi_pipeline.render.freespace.lamp_positions` with an intensity growing with
+    the room's size (exposure is chosen afterwards).
+    """
+    mi = backend.mitsuba()
+    floor, top = room_levels(space)
+    base = floor if floor is not None else space.lo[1]
+    c, ext = 0.5 * (space.lo + space.hi), space.hi - space.lo
+    # Rotating the rectangle's +Z normal by 90 degrees about X points it down (-Y).
+    to_world = (mi.ScalarTransform4f().translate([c[0], top - 0.02 * (top - base), c[2]]).rotate([1, 0, 0], 90)
+                .scale([0.25 * ext[0], 0.25 * ext[2], 1.0]))
+    em: dict[str, Any] = {"ceiling": {"type": "rectangle", "to_world": to_world,
+                                      "emitter": {"type": "area", "radiance": {"type": "rgb", "value": [8.0, 7.3, 6.2]}}}}
+    power = 0.3 * float(np.linalg.norm(ext)) ** 2
+    for k, p in enumerate(lamp_positions(space)):
+        em[f"lamp_{k}"] = {"type": "point", "position": [float(x) for x in p],
+                           "intensity": {"type": "rgb", "value": [power, 0.9 * power, 0.75 * power]}}
+    return em
+
+
+def auto_exposure(scene: Scene, emitters: dict[str, Any], cam: Camera, level: float = 0.45, percentile: float = 90.0,
+                  res: int = 64, spp: int = 16) -> float:
+    """Exposure putting the ``percentile`` luminance of a preview render at ``level`` (linear, before :func:`tonemap`).
+
+    The preview is ``cam`` at ``res`` pixels wide over a grey (albedo 0.5) two-sided
+    diffuse scene under ``emitters``: it does not depend on the textures, so renders of
+    two atlases of one scene (baked and GT) share the exposure.
+    """
+    from mi_pipeline.render import groundtruth, mitsuba_scene
+
+    grey = {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.5}}}
+    preview = cam.with_size(res, max(1, round(res * cam.height / cam.width)))
+    hdr = groundtruth.path_trace(mitsuba_scene.scene(scene, grey, emitters), preview, spp)
+    y = hdr @ np.array([0.2126, 0.7152, 0.0722], np.float32)
+    return level / max(float(np.percentile(y, percentile)), 1e-6)
 
 
 def point_light(position: np.ndarray, intensity: float = 3.0) -> dict[str, Any]:

@@ -12,8 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mi_pipeline.camera import Camera, look_at
+from mi_pipeline.camera import Camera, FreeTest, look_at
 from mi_pipeline.render import groundtruth, lighting, mitsuba_scene
+from mi_pipeline.render.freespace import FreeSpace
 from mi_pipeline.render.groundtruth import MaterialAtlas
 from mi_pipeline.scene.mesh import Scene
 
@@ -38,26 +39,36 @@ class RelightConfig:
     spp: int = 16
 
 
-def turntable(first: Camera, target: np.ndarray, n: int, sweep_deg: float, width: int, height: int) -> list[Camera]:
+def turntable(first: Camera, target: np.ndarray, n: int, sweep_deg: float, width: int, height: int,
+              free: FreeTest | None = None) -> list[Camera]:
     """``n`` cameras orbiting ``target`` about +Y through +-sweep/2 from ``first``, offset by 7 degrees
-    so that no frame coincides with a generation view."""
+    so that no frame coincides with a generation view. With ``free``, the orbit radius shrinks
+    until every camera centre is free (a turntable inside a room stays inside it)."""
     off = first.origin - target
-    r_xz = math.hypot(off[0], off[2])
     lon0 = math.atan2(off[0], off[2])
-    cams = []
-    for i in range(n):
-        a = lon0 + math.radians(-0.5 * sweep_deg + sweep_deg * (i + 0.5) / n + 7.0)
-        o = np.array([target[0] + r_xz * math.sin(a), first.origin[1], target[2] + r_xz * math.cos(a)])
-        cams.append(look_at(o, target, fov_x_deg=first.fov_x_deg, width=width, height=height, name=f"{i:03d}"))
+    for scale in (1.0, 0.8, 0.6, 0.45, 0.3, 0.2):
+        r_xz = scale * math.hypot(off[0], off[2])
+        cams = []
+        for i in range(n):
+            a = lon0 + math.radians(-0.5 * sweep_deg + sweep_deg * (i + 0.5) / n + 7.0)
+            o = np.array([target[0] + r_xz * math.sin(a), first.origin[1], target[2] + r_xz * math.cos(a)])
+            cams.append(look_at(o, target, fov_x_deg=first.fov_x_deg, width=width, height=height, name=f"{i:03d}"))
+        if free is None or bool(np.all(free(np.stack([c.origin for c in cams])))):
+            break
     return cams
 
 
-def light_path(scene: Scene, n: int) -> list[np.ndarray]:
-    """``n`` point-light positions circling the room at 75% of its height."""
+def light_path(scene: Scene, n: int, free: FreeTest | None = None) -> list[np.ndarray]:
+    """``n`` point-light positions circling the room at 75% of its height; with ``free`` the
+    circle shrinks until every position is free."""
     lo, hi = scene.bbox
     c, ext = 0.5 * (lo + hi), hi - lo
-    return [np.array([c[0] + 0.3 * ext[0] * math.cos(2 * math.pi * i / n), lo[1] + 0.75 * ext[1],
-                      c[2] + 0.3 * ext[2] * math.sin(2 * math.pi * i / n)]) for i in range(n)]
+    for scale in (1.0, 0.7, 0.4, 0.2, 0.0):
+        path = [np.array([c[0] + scale * 0.3 * ext[0] * math.cos(2 * math.pi * i / n), lo[1] + 0.75 * ext[1],
+                          c[2] + scale * 0.3 * ext[2] * math.sin(2 * math.pi * i / n)]) for i in range(n)]
+        if free is None or bool(np.all(free(np.stack(path)))):
+            break
+    return path
 
 
 def relight(scene: Scene, atlas: MaterialAtlas, first: Camera, target: np.ndarray, cfg: RelightConfig,
@@ -65,25 +76,36 @@ def relight(scene: Scene, atlas: MaterialAtlas, first: Camera, target: np.ndarra
     """Relit sRGB frames (H, W, 3) in [0, 1]: {'light': [...], 'envmap': [...]}.
 
     The point light's intensity follows the room's size so exposure 1 stays well exposed.
+    In a closed room (no outside light reaches in) cameras and the light stay in its free
+    space, the 'envmap' frames are lit by :func:`~mi_pipeline.render.lighting.interior`
+    lights instead, and each sequence's exposure comes from a preview render of its first
+    frame (:func:`~mi_pipeline.render.lighting.auto_exposure`, the same for any atlas).
     """
     from mi_pipeline import backend
 
     mi = backend.mitsuba()
+    space = FreeSpace(scene)
+    free = space.free if space.is_room else None
     bsdf = mitsuba_scene.principled_bsdf(atlas.basecolor, atlas.roughness, atlas.metallic)
     out: dict[str, list[np.ndarray]] = {"light": [], "envmap": []}
-    cams = turntable(first, target, cfg.frames, cfg.sweep_deg, cfg.width, cfg.height)
+    cams = turntable(first, target, cfg.frames, cfg.sweep_deg, cfg.width, cfg.height, free)
     lo, hi = scene.bbox
     intensity = 1.2 * float(np.linalg.norm(hi - lo)) ** 2 / 4.0
-    path = light_path(scene, cfg.frames)
-    mis = mitsuba_scene.scene(scene, bsdf, lighting.point_light(path[0], intensity))
+    path = light_path(scene, cfg.frames, free)
+    emitters = lighting.point_light(path[0], intensity)
+    exposure = lighting.auto_exposure(scene, emitters, cams[0]) if space.is_room else 1.0
+    mis = mitsuba_scene.scene(scene, bsdf, emitters)
     params = mi.traverse(mis)
     for i, (cam, pos) in enumerate(zip(cams, path)):
         # Moving the light through its parameter keeps the compiled kernel (no re-tracing per frame).
         params["light.position"] = mi.Point3f(*[float(x) for x in pos])
         params.update()
-        out["light"].append(lighting.tonemap(groundtruth.path_trace(mis, cam, cfg.spp, seed + i)))
-    em, exposure = lighting.preset("envmap", lo, hi)
+        out["light"].append(lighting.tonemap(groundtruth.path_trace(mis, cam, cfg.spp, seed + i), exposure))
+    cams = turntable(first, target, cfg.env_frames, cfg.sweep_deg, cfg.width, cfg.height, free)
+    em, exposure = lighting.scene_preset("envmap", scene, space)
+    if exposure is None:
+        exposure = lighting.auto_exposure(scene, em, cams[0])
     mis = mitsuba_scene.scene(scene, bsdf, em)
-    for i, cam in enumerate(turntable(first, target, cfg.env_frames, cfg.sweep_deg, cfg.width, cfg.height)):
+    for i, cam in enumerate(cams):
         out["envmap"].append(lighting.tonemap(groundtruth.path_trace(mis, cam, cfg.spp, seed + 1000 + i), exposure))
     return out
