@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 from tqdm import tqdm
@@ -17,6 +18,7 @@ from mi_pipeline.render.gbuffers import render_gbuffers
 from mi_pipeline.scene.loaders import load
 from mi_pipeline.scene.mesh import SceneError
 from mi_pipeline.scene.unwrap import unwrap
+from mi_pipeline.scene.uvlayout import texel_efficiency
 
 
 def read_cameras_file(path: str | Path) -> list[Camera]:
@@ -43,13 +45,17 @@ def run_views(
     d_lon_deg: float = 25.0,
     d_lat_deg: float = 25.0,
     progress: bool = True,
+    uv: str = "keep",
 ) -> RunDir:
     """Load/build the scene, unwrap it, set up cameras and write every view's G-buffers.
 
     Without ``cameras_file``, a scene file with 5 or more cameras gives the views as they
     are; otherwise the paper's 5-view schedule is built from the scene's first view (the
-    file's first camera, or an automatic one), every camera kept in free space. ``res`` (W, H) resizes every camera, keeping its
-    horizontal field of view.
+    file's first camera, or an automatic one), every camera kept in free space. ``res``
+    (W, H) resizes every camera, keeping its horizontal field of view. ``uv``: "keep" a
+    file's valid UV layout (see :func:`~mi_pipeline.scene.unwrap.unwrap`) or always
+    unwrap with "xatlas"; one line on stderr (with ``progress``) says which was used and
+    its texel efficiency.
     Raises SceneError / ValueError before anything is written when the input is bad.
     """
     run = RunDir(out)
@@ -64,17 +70,20 @@ def run_views(
         cams = paper_schedule(scene.first_view, scene.target, d_lon_deg, d_lat_deg, free=FreeSpace(scene).free)
     if res is not None:
         cams = [c.with_size(*res) for c in cams]
-    config = {"scene": scene_spec, "seed": seed, "res": res, "d_lon": d_lon_deg, "d_lat": d_lat_deg}
+    config = {"scene": scene_spec, "seed": seed, "res": res, "d_lon": d_lon_deg, "d_lat": d_lat_deg, "uv": uv}
     key = hash_inputs({**config, "cameras": cameras_to_json(cams)}, scene_spec if Path(scene_spec).is_file() else None)
     if run.is_current("views", key):
         return run
-    scene, uv_method = unwrap(scene)
+    scene, uv_method = unwrap(scene, uv=uv)
     mi_scene = mitsuba_scene.scene(scene)
     space = FreeSpace(scene, mi_scene)
     for c in cams:
         if space.inside_solid(c.origin):
             raise SceneError(f"camera '{c.name}' at {c.origin.round(3).tolist()} is inside the scene's geometry")
-    with run.stage("views", key, {**config, "uv_method": uv_method}) as tmp:
+    efficiency = texel_efficiency(scene.uv, scene.faces)
+    if progress:
+        print(f"uv: {uv_method}, texel efficiency {100 * efficiency:.0f}%", file=sys.stderr)
+    with run.stage("views", key, {**config, "uv_method": uv_method, "uv_efficiency": efficiency}) as tmp:
         write_scene(tmp / "scene", scene)
         (tmp / "cameras.json").write_text(json.dumps(cameras_to_json(cams), indent=2))
         for c in tqdm(cams, desc="views", disable=not progress, leave=False):

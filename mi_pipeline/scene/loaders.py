@@ -64,7 +64,10 @@ def load_obj(path: Path) -> Scene:
         names.append(_sanitize(label, taken))
         taken.add(names[-1])
     try:
-        scene = Scene(mesh.vertices, mesh.faces, mesh.face_label, names, [category_for(n) for n in names], name=path.stem)
+        # OBJ texture coordinates have v up; the project's v = 0 is the top image row.
+        uv = None if mesh.uv is None else np.column_stack([mesh.uv[:, 0], 1.0 - mesh.uv[:, 1]])
+        scene = Scene(mesh.vertices, mesh.faces, mesh.face_label, names, [category_for(n) for n in names], uv=uv,
+                      name=path.stem)
     except SceneError as e:
         raise SceneError(f"{path}: {e}") from None
     return _with_auto_view(scene)
@@ -80,7 +83,7 @@ def load_mesh_file(path: Path) -> Scene:
             loaded = trimesh.load(str(path), force="scene", process=False)
     except Exception as e:  # trimesh raises many types on malformed files
         raise SceneError(f"{path}: cannot read {path.suffix} file: {_reason(e)}") from None
-    pieces = []
+    pieces, uvs = [], []
     taken: set[str] = set()
     try:
         items = []
@@ -101,16 +104,21 @@ def load_mesh_file(path: Path) -> Scene:
             n = None
             if "vertex_normals" in geom._cache or getattr(geom, "_vertex_normals", None) is not None:
                 n = np.asarray(geom.vertex_normals, np.float64) @ transform[:3, :3].T
+            t = getattr(geom.visual, "uv", None)
+            # trimesh gives v up; the project's v = 0 is the top image row.
+            t = None if t is None or len(t) != len(v) else np.column_stack([t[:, 0], 1.0 - t[:, 1]]).astype(np.float64)
             groups = _face_groups(path, geom, label)
             for sub, fs in groups:
                 name = _sanitize(sub, taken)
                 taken.add(name)
                 if len(groups) == 1:
                     pieces.append((name, category_for(name), v, fs, n))
+                    uvs.append(t)
                     continue
                 # Each labelled piece keeps only its own vertices.
                 used, local = np.unique(fs, return_inverse=True)
                 pieces.append((name, category_for(name), v[used], local.reshape(-1, 3), None if n is None else n[used]))
+                uvs.append(None if t is None else t[used])
     except Exception as e:
         raise SceneError(f"{path}: malformed mesh data: {_reason(e)}") from None
     if not pieces:
@@ -118,7 +126,7 @@ def load_mesh_file(path: Path) -> Scene:
     if any(p[4] is None for p in pieces):
         pieces = [(a, b, v, f, None) for a, b, v, f, _ in pieces]
     try:
-        scene = merge_parts(pieces, name=path.stem)
+        scene = merge_parts(pieces, name=path.stem, uvs=uvs)
         cameras = gltf_cameras(path) if path.suffix.lower() in (".glb", ".gltf") else []
     except SceneError as e:
         raise SceneError(f"{path}: {e}") from None
@@ -166,7 +174,7 @@ def load_mitsuba_xml(path: Path) -> Scene:
         mscene = mi.load_file(str(path))
     except Exception as e:
         raise SceneError(f"{path}: cannot load Mitsuba scene: {str(e).splitlines()[0]}") from None
-    pieces = []
+    pieces, uvs = [], []
     taken: set[str] = set()
     # Mitsuba's shape order is not the file's: order by id so that part ids are stable.
     for shape in sorted(mscene.shapes(), key=lambda sh: sh.id()):
@@ -178,10 +186,12 @@ def load_mitsuba_xml(path: Path) -> Scene:
         name = _sanitize(shape.id() or "shape", taken)
         taken.add(name)
         pieces.append((name, category_for(name), v, f, None))
+        # Mitsuba's texture coordinates already have v = 0 at the top image row.
+        uvs.append(np.asarray(params["vertex_texcoords"]).reshape(-1, 2) if shape.has_vertex_texcoords() else None)
     if not pieces:
         raise SceneError(f"{path}: the Mitsuba scene holds no meshes")
     try:
-        return _with_auto_view(merge_parts(pieces, name=path.stem), mitsuba_cameras(mscene))
+        return _with_auto_view(merge_parts(pieces, name=path.stem, uvs=uvs), mitsuba_cameras(mscene))
     except SceneError as e:
         raise SceneError(f"{path}: {e}") from None
 

@@ -28,7 +28,8 @@ class Scene:
         part_names: unique part names; part id in G-buffers is index + 1 (0 = no surface).
         part_categories: one of :data:`CATEGORIES` per part.
         normals: (V, 3) float32 unit shading normals, or None (flat shading).
-        uv: (V, 2) float32 atlas coordinates in [0, 1] (v = 0 is the top image row), or None.
+        uv: (V, 2) float32 atlas coordinates in [0, 1] (v = 0 is the top image row), or None;
+            before unwrapping, a loaded file's own texture coordinates (see scene.unwrap).
         first_view: the scene's default first camera, or None.
         target: (3,) point the first view looks at, or None.
         name: the scene's name.
@@ -120,10 +121,13 @@ class Scene:
         }
 
 
-def merge_parts(parts: list[tuple[str, str, np.ndarray, np.ndarray, np.ndarray | None]], name: str = "scene") -> Scene:
+def merge_parts(parts: list[tuple[str, str, np.ndarray, np.ndarray, np.ndarray | None]], name: str = "scene",
+                uvs: list[np.ndarray | None] | None = None) -> Scene:
     """Concatenate (part_name, category, vertices, faces, normals) pieces into a Scene.
 
-    Pieces that share a part name are merged into one part.
+    Pieces that share a part name are merged into one part. ``uvs``: per piece (V_i, 2)
+    texture coordinates (v = 0 at the top image row) or None; the scene keeps them only
+    when every piece has them.
     """
     names: list[str] = []
     cats: list[str] = []
@@ -140,6 +144,7 @@ def merge_parts(parts: list[tuple[str, str, np.ndarray, np.ndarray, np.ndarray |
         if have_normals:
             norms.append(np.asarray(n, np.float32))
         offset += len(v)
+    have_uv = uvs is not None and all(t is not None for t in uvs)
     return Scene(
         vertices=np.concatenate(verts),
         faces=np.concatenate(faces).astype(np.int32),
@@ -147,6 +152,7 @@ def merge_parts(parts: list[tuple[str, str, np.ndarray, np.ndarray, np.ndarray |
         part_names=names,
         part_categories=cats,
         normals=np.concatenate(norms) if have_normals else None,
+        uv=np.concatenate(uvs) if have_uv else None,
         name=name,
     )
 

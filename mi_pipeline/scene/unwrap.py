@@ -132,8 +132,41 @@ def _shelf_pack(sizes_pts: list[np.ndarray], pad: float) -> list[np.ndarray] | N
     return offsets
 
 
-def unwrap(scene: Scene, resolution: int = 1024, timeout_s: float = 120.0, use_cache: bool = True) -> tuple[Scene, str]:
-    """``scene`` with one UV atlas; returns (scene, method) with method 'xatlas', 'planar' or 'cache:...'."""
+UV_CHOICES = ("keep", "xatlas")
+
+
+def unwrap(scene: Scene, resolution: int = 1024, timeout_s: float = 120.0, use_cache: bool = True,
+           uv: str = "keep") -> tuple[Scene, str]:
+    """``scene`` with one UV atlas, and how it was made.
+
+    ``uv="keep"`` keeps a loaded file's texture coordinates when they form one valid
+    layout (method 'file'), or, when only each part's own layout is valid (one [0, 1]²
+    layout per material), repacks the parts side by side ('file-repacked'); otherwise,
+    and with ``uv="xatlas"``, the scene is unwrapped: 'xatlas', 'planar' (its fallback)
+    or 'cache:...'. A rejected file layout adds "(file UVs not used: REASON)".
+    """
+    from mi_pipeline.scene.uvlayout import layout_problem, repack_parts
+
+    if uv not in UV_CHOICES:
+        raise ValueError(f"unknown uv choice {uv!r} (use one of {', '.join(UV_CHOICES)})")
+    note = ""
+    if scene.uv is not None and uv == "keep":
+        areas = scene.face_areas()
+        problem = layout_problem(scene.uv, scene.faces, areas)
+        if problem is None:
+            return scene, "file"
+        per_part = [layout_problem(scene.uv, scene.faces[scene.face_part == p], areas[scene.face_part == p])
+                    for p in np.unique(scene.face_part)]
+        if len(per_part) > 1 and all(q is None for q in per_part):
+            vmap, faces, new_uv = repack_parts(scene.uv, scene.faces, scene.face_part, areas, resolution=resolution)
+            return scene.with_uv(scene.vertices[vmap], faces, new_uv, vmap), "file-repacked"
+        note = f" (file UVs not used: {problem})"
+    unwrapped, method = _atlas_unwrap(scene, resolution, timeout_s, use_cache)
+    return unwrapped, method + note
+
+
+def _atlas_unwrap(scene: Scene, resolution: int, timeout_s: float, use_cache: bool) -> tuple[Scene, str]:
+    """xatlas in its child process, else the planar fallback, cached on disk by geometry hash."""
     key = f"v{CACHE_VERSION}-{scene.geometry_hash()}-{resolution}"
     path = cache_dir() / "uv" / f"{key}.npz"
     if use_cache and path.is_file():
