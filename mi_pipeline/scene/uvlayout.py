@@ -84,7 +84,7 @@ def repack_parts(uv: np.ndarray, faces: np.ndarray, face_part: np.ndarray, areas
     ``padding_px`` texels between them. Vertices shared by two parts are split.
     Returns (vmap (V',) old vertex per new vertex, faces (F, 3), uv (V', 2)).
     """
-    from mi_pipeline.scene.unwrap import _shelf_pack
+    from mi_pipeline.scene.unwrap import _shelf_pack_sizes
 
     faces = np.asarray(faces)
     tiles = []
@@ -100,7 +100,8 @@ def repack_parts(uv: np.ndarray, faces: np.ndarray, face_part: np.ndarray, areas
     total = sum(max(t[:, 0].max(), 1e-6) * max(t[:, 1].max(), 1e-6) for *_, t in tiles)
     scale = math.sqrt(0.6 / max(total, 1e-12))
     order = sorted(range(len(tiles)), key=lambda i: -tiles[i][3][:, 1].max())
-    while (placed := _shelf_pack([tiles[i][3] * scale for i in order], padding_px / resolution)) is None:
+    sizes = np.array([tiles[i][3].max(axis=0) for i in order])
+    while (placed := _shelf_pack_sizes(sizes * scale, padding_px / resolution)) is None:
         scale *= 0.9
     vmap, new_uv, new_faces, offset = [], [], np.zeros_like(faces), 0
     for k, i in enumerate(order):
