@@ -176,3 +176,31 @@ def test_closed_room_relit_frames_and_finite_psnr(room_runs):
         assert (img >= 254 / 255).all(axis=-1).mean() < 0.1, f.name
     metrics = run_evaluate(run.root, flicker_frames=3, flicker_res=32)
     assert np.isfinite(metrics["relit"]["psnr"]) and np.isfinite(metrics["relit"]["flip"])
+
+
+def test_z_up_centimetre_and_messy_files_match_the_original(mi, tmp_path, caplog):
+    from dataclasses import replace
+
+    from mi_pipeline.io.views import read_gbuffers
+    from mi_pipeline.render.stage import read_cameras_file, run_views
+
+    room = closed_room(False)
+    # Z up (x, y, z) -> (x, -z, y); centimetres; a copy with duplicate (re-wound) and degenerate faces.
+    z_up = replace(room, vertices=room.vertices[:, [0, 2, 1]] * np.array([1.0, -1.0, 1.0]))
+    cm = replace(room, vertices=room.vertices * 100.0)
+    extra = np.array([[0, 0, 1]])
+    messy = replace(room, faces=np.concatenate([room.faces, room.faces[:6, ::-1], extra]),
+                    face_part=np.concatenate([room.face_part, room.face_part[:6], [0]]))
+    variants = {"orig": (room, {}), "zup": (z_up, {"up": "z"}), "cm": (cm, {}), "messy": (messy, {})}
+    runs = {}
+    for name, (scene, kwargs) in variants.items():
+        obj = write_obj(scene, tmp_path / f"{name}.obj")
+        runs[name] = run_views(str(obj), tmp_path / f"run_{name}", res=(48, 48), progress=False, **kwargs)
+    assert "taken as centimetres" in caplog.text and "dropped 1 degenerate and 6 duplicate faces" in caplog.text
+    ref = read_cameras_file(runs["orig"].cameras_path)
+    for name in ("zup", "cm", "messy"):
+        for a, b in zip(ref, read_cameras_file(runs[name].cameras_path)):
+            np.testing.assert_allclose(a.to_world, b.to_world, atol=1e-4, err_msg=name)
+            da = read_gbuffers(runs["orig"].root / "views" / a.name).depth
+            db = read_gbuffers(runs[name].root / "views" / b.name).depth
+            np.testing.assert_allclose(da, db, atol=1e-3, err_msg=name)

@@ -46,6 +46,8 @@ def run_views(
     d_lat_deg: float = 25.0,
     progress: bool = True,
     uv: str = "keep",
+    up: str = "y",
+    scale: float | None = None,
 ) -> RunDir:
     """Load/build the scene, unwrap it, set up cameras and write every view's G-buffers.
 
@@ -55,11 +57,12 @@ def run_views(
     (W, H) resizes every camera, keeping its horizontal field of view. ``uv``: "keep" a
     file's valid UV layout (see :func:`~mi_pipeline.scene.unwrap.unwrap`) or always
     unwrap with "xatlas"; one line on stderr (with ``progress``) says which was used and
-    its texel efficiency.
+    its texel efficiency. ``up`` ('y' or 'z') and ``scale`` (None: detect centimetres /
+    millimetres) bring a file to Y up and meters (:func:`~mi_pipeline.scene.loaders.load`).
     Raises SceneError / ValueError before anything is written when the input is bad.
     """
     run = RunDir(out)
-    scene = load(scene_spec, seed=seed)
+    scene = load(scene_spec, seed=seed, up=up, scale=scale)
     if cameras_file is not None:
         cams = read_cameras_file(cameras_file)
     elif len(scene.cameras) >= 5:
@@ -70,7 +73,8 @@ def run_views(
         cams = paper_schedule(scene.first_view, scene.target, d_lon_deg, d_lat_deg, free=FreeSpace(scene).free)
     if res is not None:
         cams = [c.with_size(*res) for c in cams]
-    config = {"scene": scene_spec, "seed": seed, "res": res, "d_lon": d_lon_deg, "d_lat": d_lat_deg, "uv": uv}
+    config = {"scene": scene_spec, "seed": seed, "res": res, "d_lon": d_lon_deg, "d_lat": d_lat_deg, "uv": uv, "up": up,
+              "scale": scale}
     key = hash_inputs({**config, "cameras": cameras_to_json(cams)}, scene_spec if Path(scene_spec).is_file() else None)
     if run.is_current("views", key):
         return run

@@ -1,7 +1,8 @@
 """Load scenes from files (OBJ, PLY, GLB/glTF, Mitsuba XML) or shipped names.
 
-Part names come from object / node / material names. Geometry stays in the file's units
-(meters are assumed, Y up, as in glTF) without rescaling. Any reader failure becomes a
+Part names come from object / group / node / material names, PLY face labels or Mitsuba
+shape ids; cameras from glTF camera nodes and Mitsuba sensors. :func:`load` brings a file
+to Y up and meters (see :mod:`mi_pipeline.scene.conform`). Any reader failure becomes a
 :class:`SceneError` with one line naming the file and the problem.
 """
 
@@ -14,14 +15,22 @@ from pathlib import Path
 import numpy as np
 
 from mi_pipeline.camera import Camera
+from mi_pipeline.scene.conform import clean_faces, orient, rescale
 from mi_pipeline.scene.file_cameras import gltf_cameras, mitsuba_cameras
 from mi_pipeline.scene.mesh import Scene, SceneError, category_for, merge_parts
 
 MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
 
 
-def load(spec: str, seed: int = 0) -> Scene:
-    """A shipped scene name (see ``mi-pipeline scene list``) or a scene file path."""
+def load(spec: str, seed: int = 0, up: str = "y", scale: float | None = None) -> Scene:
+    """A shipped scene name (see ``mi-pipeline scene list``) or a scene file path.
+
+    A file is brought to the project's frame: ``up`` names its up axis ('y' or 'z';
+    Z-up files are rotated to Y up), ``scale`` multiplies its units into meters (None:
+    a room-scale file of hundreds or thousands of units is taken as centimetres or
+    millimetres), and zero-area and duplicate faces are dropped; each change is logged
+    as one warning line. Shipped scenes ignore ``up`` and ``scale``.
+    """
     from mi_pipeline.scene.procedural import SCENES
 
     if spec in SCENES:
@@ -31,12 +40,20 @@ def load(spec: str, seed: int = 0) -> Scene:
         raise SceneError(f"{spec}: no such file, and not a shipped scene ({', '.join(SCENES)})")
     suffix = path.suffix.lower()
     if suffix == ".xml":
-        return load_mitsuba_xml(path)
-    if suffix == ".obj":
-        return load_obj(path)
-    if suffix in MESH_SUFFIXES:
-        return load_mesh_file(path)
-    raise SceneError(f"{spec}: unknown scene format '{suffix}' (use one of {', '.join(MESH_SUFFIXES + ('.xml',))})")
+        scene, cameras = load_mitsuba_xml(path)
+    elif suffix == ".obj":
+        scene, cameras = load_obj(path), []
+    elif suffix in MESH_SUFFIXES:
+        scene, cameras = load_mesh_file(path)
+    else:
+        raise SceneError(f"{spec}: unknown scene format '{suffix}' (use one of {', '.join(MESH_SUFFIXES + ('.xml',))})")
+    scene, cameras = orient(scene, cameras, up)
+    scene, cameras, note = rescale(scene, cameras, scale)
+    scene, cleaned = clean_faces(scene)
+    for line in (note, cleaned):
+        if line:
+            logging.getLogger("mi_pipeline").warning(f"{path.name}: {line}")
+    return _with_auto_view(scene, cameras)
 
 
 def _sanitize(name: str, taken: set[str]) -> str:
@@ -70,11 +87,11 @@ def load_obj(path: Path) -> Scene:
                       name=path.stem)
     except SceneError as e:
         raise SceneError(f"{path}: {e}") from None
-    return _with_auto_view(scene)
+    return scene
 
 
-def load_mesh_file(path: Path) -> Scene:
-    """Load a PLY / glTF / GLB / OFF / STL file with trimesh, one part per node or object."""
+def load_mesh_file(path: Path) -> tuple[Scene, list[Camera]]:
+    """Load a PLY / glTF / GLB / OFF / STL file with trimesh, one part per node or object, and its cameras."""
     import trimesh
 
     logging.getLogger("trimesh").setLevel(logging.ERROR)
@@ -132,7 +149,7 @@ def load_mesh_file(path: Path) -> Scene:
         raise SceneError(f"{path}: {e}") from None
     except (ValueError, KeyError, IndexError, TypeError) as e:
         raise SceneError(f"{path}: malformed camera: {_reason(e)}") from None
-    return _with_auto_view(scene, cameras)
+    return scene, cameras
 
 
 # Integer per-face PLY properties that label parts, in order of preference.
@@ -165,7 +182,7 @@ def _reason(e: Exception) -> str:
     return text[0] if text else f"inconsistent data ({type(e).__name__})"
 
 
-def load_mitsuba_xml(path: Path) -> Scene:
+def load_mitsuba_xml(path: Path) -> tuple[Scene, list[Camera]]:
     """Load the meshes and perspective sensors of a Mitsuba XML scene; part names are the shapes' ids."""
     from mi_pipeline import backend
 
@@ -191,7 +208,7 @@ def load_mitsuba_xml(path: Path) -> Scene:
     if not pieces:
         raise SceneError(f"{path}: the Mitsuba scene holds no meshes")
     try:
-        return _with_auto_view(merge_parts(pieces, name=path.stem, uvs=uvs), mitsuba_cameras(mscene))
+        return merge_parts(pieces, name=path.stem, uvs=uvs), mitsuba_cameras(mscene)
     except SceneError as e:
         raise SceneError(f"{path}: {e}") from None
 
