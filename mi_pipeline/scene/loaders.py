@@ -188,7 +188,8 @@ def load_mitsuba_xml(path: Path) -> tuple[Scene, list[Camera]]:
 
     mi = backend.mitsuba()
     try:
-        mscene = mi.load_file(str(path))
+        # optimize=False: Mitsuba would merge shapes that share a BSDF, losing their ids (the parts).
+        mscene = mi.load_file(str(path), optimize=False)
     except Exception as e:
         raise SceneError(f"{path}: cannot load Mitsuba scene: {str(e).splitlines()[0]}") from None
     pieces, uvs = [], []
@@ -202,11 +203,24 @@ def load_mitsuba_xml(path: Path) -> tuple[Scene, list[Camera]]:
         f = np.asarray(params["faces"]).reshape(-1, 3).astype(np.int64)
         name = _sanitize(shape.id() or "shape", taken)
         taken.add(name)
-        pieces.append((name, category_for(name), v, f, None))
+        n = np.asarray(params["vertex_normals"]).reshape(-1, 3) if shape.has_vertex_normals() else None
+        pieces.append((name, category_for(name), v, f, n))
         # Mitsuba's texture coordinates already have v = 0 at the top image row.
         uvs.append(np.asarray(params["vertex_texcoords"]).reshape(-1, 2) if shape.has_vertex_texcoords() else None)
     if not pieces:
         raise SceneError(f"{path}: the Mitsuba scene holds no meshes")
+    # A parts.json beside the file (as scenes/ ships) gives the part order and categories.
+    table = path.with_name("parts.json")
+    if table.is_file():
+        try:
+            known = {p["name"]: (i, p["category"]) for i, p in enumerate(json.loads(table.read_text())["parts"])}
+        except (ValueError, KeyError, TypeError) as e:
+            raise SceneError(f"{path.with_name('parts.json')}: malformed parts table: {_reason(e)}") from None
+        order = sorted(range(len(pieces)), key=lambda i: known.get(pieces[i][0], (len(known), ""))[0])
+        pieces = [(p[0], known.get(p[0], (0, p[1]))[1], *p[2:]) for p in (pieces[i] for i in order)]
+        uvs = [uvs[i] for i in order]
+    if any(p[4] is None for p in pieces):
+        pieces = [(a, b, v, f, None) for a, b, v, f, _ in pieces]
     try:
         return merge_parts(pieces, name=path.stem, uvs=uvs), mitsuba_cameras(mscene)
     except SceneError as e:
