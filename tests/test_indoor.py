@@ -73,6 +73,7 @@ def test_object_is_framed_from_outside(mi):
 @pytest.fixture(scope="module")
 def room_runs(tmp_path_factory):
     from mi_pipeline.atlas.stage import run_bake
+    from mi_pipeline.configs import BakeConfig, GenerateConfig, PredictConfig, ViewsConfig
     from mi_pipeline.generate.stage import run_generate
     from mi_pipeline.render.stage import run_views
     from mi_pipeline.svbrdf.stage import run_predict
@@ -81,10 +82,10 @@ def room_runs(tmp_path_factory):
     runs = {}
     for inward in (True, False):
         obj = write_obj(closed_room(inward), root / f"room_{'in' if inward else 'out'}.obj")
-        runs[inward] = run = run_views(str(obj), root / f"run_{inward}", res=(96, 96), progress=False)
-        run_generate(run.root, "render", "oak floor, white plaster walls", spp=4, progress=False)
-        run_predict(run.root, "oracle", progress=False)
-        run_bake(run.root, "drjit", 512)
+        runs[inward] = run = run_views(str(obj), root / f"run_{inward}", ViewsConfig(res=(96, 96)), progress=False)
+        run_generate(run.root, GenerateConfig(prompt="oak floor, white plaster walls", spp=4), progress=False)
+        run_predict(run.root, PredictConfig(predictor="oracle"), progress=False)
+        run_bake(run.root, BakeConfig(size=512))
     return runs
 
 
@@ -161,26 +162,28 @@ def test_closed_room_lighting_is_exposed(mi, preset):
 
 
 def test_closed_room_relit_frames_and_finite_psnr(room_runs):
+    from mi_pipeline.configs import EvaluateConfig
     from mi_pipeline.evaluate.stage import run_evaluate
     from mi_pipeline.io.images import read_png
     from mi_pipeline.render.relight import RelightConfig
     from mi_pipeline.render.relight_stage import run_relight
 
     run = room_runs[False]
-    run_relight(run.root, RelightConfig(frames=2, env_frames=2, width=48, height=48, spp=8))
+    run_relight(run.root, RelightConfig(frames=2, env_frames=2, res=(48, 48), spp=8))
     frames = sorted((run.root / "relit").glob("*.png"))
     assert len(frames) == 8
     for f in frames:
         img = read_png(f)
         assert 0.12 < _luma(img).mean() < 0.85, f.name
         assert (img >= 254 / 255).all(axis=-1).mean() < 0.1, f.name
-    metrics = run_evaluate(run.root, flicker_frames=3, flicker_res=32)
+    metrics = run_evaluate(run.root, EvaluateConfig(flicker_frames=3, flicker_res=(32, 32)))
     assert np.isfinite(metrics["relit"]["psnr"]) and np.isfinite(metrics["relit"]["flip"])
 
 
 def test_z_up_centimetre_and_messy_files_match_the_original(mi, tmp_path, caplog):
     from dataclasses import replace
 
+    from mi_pipeline.configs import ViewsConfig
     from mi_pipeline.io.views import read_gbuffers
     from mi_pipeline.render.stage import read_cameras_file, run_views
 
@@ -195,7 +198,7 @@ def test_z_up_centimetre_and_messy_files_match_the_original(mi, tmp_path, caplog
     runs = {}
     for name, (scene, kwargs) in variants.items():
         obj = write_obj(scene, tmp_path / f"{name}.obj")
-        runs[name] = run_views(str(obj), tmp_path / f"run_{name}", res=(48, 48), progress=False, **kwargs)
+        runs[name] = run_views(str(obj), tmp_path / f"run_{name}", ViewsConfig(res=(48, 48)), progress=False, **kwargs)
     assert "taken as centimetres" in caplog.text and "dropped 1 degenerate and 6 duplicate faces" in caplog.text
     ref = read_cameras_file(runs["orig"].cameras_path)
     for name in ("zup", "cm", "messy"):

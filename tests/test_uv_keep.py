@@ -86,6 +86,7 @@ def test_glb_uvs_survive_to_the_export(mi, tmp_path):
     import trimesh
 
     from mi_pipeline.atlas.stage import run_bake
+    from mi_pipeline.configs import BakeConfig, GenerateConfig, PredictConfig, ViewsConfig
     from mi_pipeline.export.stage import run_export
     from mi_pipeline.generate.stage import run_generate
     from mi_pipeline.render.stage import run_views
@@ -95,11 +96,11 @@ def test_glb_uvs_survive_to_the_export(mi, tmp_path):
     # trimesh's uv has v up; the project's v = 0 is the top row.
     visual = trimesh.visual.TextureVisuals(uv=np.column_stack([s.uv[:, 0], 1.0 - s.uv[:, 1]]))
     trimesh.Trimesh(s.vertices, s.faces, visual=visual, process=False).export(tmp_path / "room.glb")
-    run = run_views(str(tmp_path / "room.glb"), tmp_path / "run", res=(48, 48), progress=False)
-    assert run.manifest()["stages"]["views"]["config"]["uv_method"] == "file"
-    run_generate(run.root, "render", "plaster walls", spp=2, progress=False)
-    run_predict(run.root, "oracle", progress=False)
-    run_bake(run.root, "drjit", 128)
+    run = run_views(str(tmp_path / "room.glb"), tmp_path / "run", ViewsConfig(res=(48, 48)), progress=False)
+    assert run.manifest()["stages"]["views"]["uv_method"] == "file"
+    run_generate(run.root, GenerateConfig(prompt="plaster walls", spp=2), progress=False)
+    run_predict(run.root, PredictConfig(predictor="oracle"), progress=False)
+    run_bake(run.root, BakeConfig(size=128))
     run_export(run.root)
     out = trimesh.load(run.root / "export" / "scene.glb", force="mesh", process=False)
     got = {tuple(np.round(out.vertices[f], 4).ravel()): np.column_stack([out.visual.uv[f, 0], 1.0 - out.visual.uv[f, 1]])
