@@ -30,16 +30,17 @@ from mi_pipeline.scene.uvlayout import texel_efficiency
 
 
 def subdivided_bedroom(target: int) -> Scene:
-    """The bedroom with every triangle split in four (edge midpoints) until it has at least half of ``target`` triangles."""
+    """The bedroom with every triangle split in four (at shared edge midpoints) until it has at least half of ``target`` triangles."""
     s = bedroom(0)
     v, f, part = s.vertices.astype(np.float64), s.faces.astype(np.int64), s.face_part
     while 2 * len(f) < target:
+        # One midpoint per edge, shared by the two faces on it, so the mesh stays connected.
+        edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+        uniq, inv = np.unique(edges, axis=0, return_inverse=True)
+        mid = len(v) + inv.reshape(3, -1)
+        v = np.concatenate([v, 0.5 * (v[uniq[:, 0]] + v[uniq[:, 1]])])
+        ab, bc, ca = mid
         a, b, c = f[:, 0], f[:, 1], f[:, 2]
-        n, k = len(v), len(f)
-        # Midpoints per face (not shared between faces: the mesh gets cracks-free duplicates, as loaders produce).
-        mids = np.concatenate([(v[a] + v[b]) / 2, (v[b] + v[c]) / 2, (v[c] + v[a]) / 2])
-        ab, bc, ca = n + np.arange(k), n + k + np.arange(k), n + 2 * k + np.arange(k)
-        v = np.concatenate([v, mids])
         f = np.concatenate([np.stack([a, ab, ca], 1), np.stack([ab, b, bc], 1), np.stack([ca, bc, c], 1), np.stack([ab, bc, ca], 1)])
         part = np.tile(part, 4)
     out = Scene(v, f, part, s.part_names, s.part_categories, name=f"bedroom_{len(f)}")

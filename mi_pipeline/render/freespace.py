@@ -110,10 +110,10 @@ class FreeSpace:
         self.shell = np.all(span >= 0.9, axis=1)
         self.is_room = self._classify()
 
-    def probe(self, points: np.ndarray, dirs: np.ndarray | None = None, max_crossings: int = 48) -> Probe:
-        """Cast rays from (P, 3) points in ``dirs`` (D, 3) (default: the sphere set), following each through every surface."""
+    def probe(self, points: np.ndarray, max_crossings: int = 48) -> Probe:
+        """Cast rays from (P, 3) points in the ``n_dirs`` sphere directions, following each through every surface."""
         pts = np.asarray(points, np.float64).reshape(-1, 3)
-        d = self.dirs if dirs is None else np.asarray(dirs, np.float64)
+        d = self.dirs
         n_p, n_d = len(pts), len(d)
         o = np.repeat(pts, n_d, axis=0)
         dd = np.tile(d, (n_p, 1))
@@ -153,10 +153,6 @@ class FreeSpace:
         if self.is_room:
             ok &= p.hit_fraction >= ENCLOSED_HITS
         return ok
-
-    def is_free(self, point: np.ndarray) -> bool:
-        """:meth:`free` for one (3,) point."""
-        return bool(self.free(point)[0])
 
     def inside_solid(self, point: np.ndarray) -> bool:
         """True when the (3,) point lies inside a solid object (not free space)."""
