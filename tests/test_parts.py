@@ -99,3 +99,13 @@ def test_mitsuba_shape_ids(mi, tmp_path):
     (tmp_path / "scene.xml").write_text(f'<scene version="3.0.0">{"".join(shapes)}</scene>')
     s = load(str(tmp_path / "scene.xml"))
     assert s.part_names == sorted(NAMES) and len(s.faces) == 36
+
+
+def test_obj_normals_are_kept(mi, tmp_path):
+    text = "v 0 0 0\nv 1 0 0\nv 1 0 1\nvn 0 2 0\nvn 0 1 0\nf 1//1 2//1 3//2\n"
+    (tmp_path / "n.obj").write_text(text)
+    s = load(str(tmp_path / "n.obj"))
+    np.testing.assert_allclose(s.normals, [[0.0, 1.0, 0.0]] * 3)
+    # A face without normals: the mesh is flat shaded.
+    (tmp_path / "m.obj").write_text(text + "v 0 0 1\nf 1 3 4\n")
+    assert load(str(tmp_path / "m.obj")).normals is None

@@ -66,7 +66,8 @@ def _sanitize(name: str, taken: set[str]) -> str:
 
 
 def load_obj(path: Path) -> Scene:
-    """Load an OBJ file, one part per ``o`` object / ``g`` group (per ``usemtl`` material within one group)."""
+    """Load an OBJ file with its ``vt`` / ``vn``: one part per ``o`` object / ``g`` group
+    (per ``usemtl`` material within one group)."""
     from mi_pipeline.scene.obj import read_obj
 
     try:
@@ -83,8 +84,8 @@ def load_obj(path: Path) -> Scene:
     try:
         # OBJ texture coordinates have v up; the project's v = 0 is the top image row.
         uv = None if mesh.uv is None else np.column_stack([mesh.uv[:, 0], 1.0 - mesh.uv[:, 1]])
-        scene = Scene(mesh.vertices, mesh.faces, mesh.face_label, names, [category_for(n) for n in names], uv=uv,
-                      name=path.stem)
+        scene = Scene(mesh.vertices, mesh.faces, mesh.face_label, names, [category_for(n) for n in names],
+                      normals=mesh.normals, uv=uv, name=path.stem)
     except SceneError as e:
         raise SceneError(f"{path}: {e}") from None
     return scene

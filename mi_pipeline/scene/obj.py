@@ -3,7 +3,7 @@
 trimesh merges an OBJ's ``o`` objects and ``g`` groups into one mesh; this reader gives
 every face the part its ``o`` / ``g`` / ``usemtl`` statements put it in. Polygons are
 fanned into triangles; a vertex is split where faces give it different texture
-coordinates.
+coordinates or normals.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ class ObjMesh:
         faces: (F, 3) int64 vertex indices, in the file's winding.
         uv: (V, 2) float64 texture coordinates in the OBJ convention (v = 0 at the image
             bottom), or None when some face has none.
+        normals: (V, 3) float64 unit vertex normals (``vn``), or None when some face has none.
         face_label: (F,) int64 index into ``labels``.
         labels: part names: the group / object name, or the material where one group holds several.
     """
@@ -30,6 +31,7 @@ class ObjMesh:
     vertices: np.ndarray
     faces: np.ndarray
     uv: np.ndarray | None
+    normals: np.ndarray | None
     face_label: np.ndarray
     labels: list[str]
 
@@ -47,7 +49,8 @@ def read_obj(path: str | Path) -> ObjMesh:
     text = data.decode("utf-16") if data[:2] in (b"\xff\xfe", b"\xfe\xff") else data.decode("utf-8", "replace")
     pos: list[list[float]] = []
     tex: list[list[float]] = []
-    corners: list[tuple[int, int]] = []
+    nrm: list[list[float]] = []
+    corners: list[tuple[int, int, int]] = []
     keys: list[tuple[str, str]] = []
     group, material = "", ""
     lines = text.replace("\\\r\n", " ").replace("\\\n", " ").splitlines()
@@ -63,6 +66,8 @@ def read_obj(path: str | Path) -> ObjMesh:
                     raise ValueError("a vertex needs three coordinates")
             elif tag == "vt":
                 tex.append([float(x) for x in (parts[1:3] + ["0"])[:2]])
+            elif tag == "vn":
+                nrm.append([float(x) for x in parts[1:4]])
             elif tag in ("o", "g"):
                 group = " ".join(parts[1:]) or group
             elif tag == "usemtl":
@@ -71,24 +76,30 @@ def read_obj(path: str | Path) -> ObjMesh:
                 refs = [p.split("/") for p in parts[1:]]
                 if len(refs) < 3:
                     raise ValueError("a face needs three vertices")
-                poly = [(_index(r[0], len(pos)), _index(r[1], len(tex)) if len(r) > 1 and r[1] else -1) for r in refs]
+                poly = [(_index(r[0], len(pos)), _index(r[1], len(tex)) if len(r) > 1 and r[1] else -1,
+                         _index(r[2], len(nrm)) if len(r) > 2 and r[2] else -1) for r in refs]
                 for k in range(1, len(poly) - 1):
                     corners += [poly[0], poly[k], poly[k + 1]]
                     keys.append((group, material))
         except ValueError as e:
             raise ValueError(f"line {no} ({tag}): {e}") from None
     if not corners:
-        return ObjMesh(np.zeros((0, 3)), np.zeros((0, 3), np.int64), None, np.zeros(0, np.int64), [])
+        return ObjMesh(np.zeros((0, 3)), np.zeros((0, 3), np.int64), None, None, np.zeros(0, np.int64), [])
     c = np.asarray(corners, np.int64)
-    if c[:, 0].min() < 0 or c[:, 0].max() >= len(pos) or c[:, 1].max() >= len(tex):
-        raise ValueError("a face refers to a vertex or texture coordinate that does not exist")
-    has_uv = bool(c[:, 1].min() >= 0)
-    # One output vertex per distinct (position, texture coordinate) pair.
-    pairs, inverse = np.unique(c if has_uv else c[:, :1], axis=0, return_inverse=True)
-    vertices = np.asarray(pos, np.float64)[pairs[:, 0]]
-    uv = np.asarray(tex, np.float64)[pairs[:, 1]] if has_uv else None
-    faces = inverse.reshape(-1, 3)
-    return ObjMesh(vertices, faces, uv, *_labels(keys))
+    if c[:, 0].min() < 0 or c[:, 0].max() >= len(pos) or c[:, 1].max() >= len(tex) or c[:, 2].max() >= len(nrm):
+        raise ValueError("a face refers to a vertex, texture coordinate or normal that does not exist")
+    has_uv, has_n = bool(c[:, 1].min() >= 0), bool(c[:, 2].min() >= 0)
+    # One output vertex per distinct (position, texture coordinate, normal) triple.
+    keep = [0] + ([1] if has_uv else []) + ([2] if has_n else [])
+    triples, inverse = np.unique(c[:, keep], axis=0, return_inverse=True)
+    vertices = np.asarray(pos, np.float64)[triples[:, 0]]
+    uv = np.asarray(tex, np.float64)[triples[:, keep.index(1)]] if has_uv else None
+    normals = None
+    if has_n:
+        n = np.asarray(nrm, np.float64)[triples[:, keep.index(2)]]
+        length = np.linalg.norm(n, axis=1, keepdims=True)
+        normals = None if np.any(length < 1e-12) else n / length
+    return ObjMesh(vertices, inverse.reshape(-1, 3), uv, normals, *_labels(keys))
 
 
 def _labels(keys: list[tuple[str, str]]) -> tuple[np.ndarray, list[str]]:
