@@ -144,7 +144,7 @@ def load_atlas_scene(run: RunDir, with_gt: bool) -> AtlasScene:
 
 def atlas_flicker(atlas: AtlasScene, n_frames: int = 100, res: tuple[int, int] = (256, 256),
                   supersample: int = 4) -> dict[str, FlickerResult]:
-    """Flicker of the baked atlas re-rendered along a fly-through from the run's first view.
+    """Flicker of the baked atlas re-rendered along a fly-through (kept in free space) from the run's first view.
 
     Returns {"atlas": result} plus {"gt": result} where the run has a GT atlas: the same
     path over the GT maps, i.e. what the measurement itself scores on a consistent asset
@@ -152,11 +152,13 @@ def atlas_flicker(atlas: AtlasScene, n_frames: int = 100, res: tuple[int, int] =
     ``supersample`` x ``supersample`` samples per pixel (:func:`~mi_pipeline.render.film.gaussian_film`).
     """
     from mi_pipeline.camera import fly_through
+    from mi_pipeline.render.freespace import FreeSpace
     from mi_pipeline.render.gbuffers import render_gbuffers
 
     accumulators = {name: FlickerAccumulator() for name in atlas.names}
     maps = [f"{name}/{k}" for name in atlas.names for k in MAPS]
-    for cam in fly_through(atlas.first.with_size(*res), atlas.scene.target, n_frames):
+    free = FreeSpace(atlas.scene, atlas.geometry).free
+    for cam in fly_through(atlas.first.with_size(*res), atlas.scene.target, n_frames, free=free):
         depth = render_gbuffers(atlas.geometry, atlas.scene, cam).depth
         frame = atlas.lookup(cam, supersample, maps)
         for name, acc in accumulators.items():
@@ -169,11 +171,14 @@ def atlas_metrics(atlas: AtlasScene, n_views: int = 4, name: str = "atlas") -> d
 
     Only pixels whose surface some generation view saw (atlas coverage) count.
     """
+    from mi_pipeline.render.freespace import FreeSpace
     from mi_pipeline.render.relight import turntable
 
     first = atlas.first
     rows = []
-    for cam in turntable(first, atlas.scene.target, n_views, 60.0, first.width, first.height):
+    space = FreeSpace(atlas.scene, atlas.geometry)
+    free = space.free if space.is_room else None
+    for cam in turntable(first, atlas.scene.target, n_views, 60.0, first.width, first.height, free):
         s = atlas.lookup(cam)
         seen = s["coverage"] > 0.5
         if seen.sum() > 16:

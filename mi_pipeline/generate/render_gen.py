@@ -2,8 +2,9 @@
 
 A prompt (or an example image's palette) picks a procedural PBR material per part; the
 materials are baked into the scene's UV atlas and Mitsuba path-traces each view under a
-lighting preset. Because the materials are known, every view also gets exact GT buffers
-(anti-aliased like the benchmark's and the dataset's, :func:`groundtruth.view_gt`).
+lighting preset (lights inside a closed room, :func:`~mi_pipeline.render.lighting.scene_preset`).
+Because the materials are known, every view also gets exact GT buffers (anti-aliased like
+the benchmark's and the dataset's, :func:`groundtruth.view_gt`).
 
 Each view is path-traced once (:func:`~mi_pipeline.render.pathtrace.trace`): its rgb.png is
 the denoised image tonemapped (``denoise=True``), while ``hdr`` (written as rgb_hdr.exr)
@@ -25,6 +26,7 @@ from mi_pipeline.generate.protocol import ViewConditions
 from mi_pipeline.materials import Assignment, assign, assign_from_image, get
 from mi_pipeline.registry import GENERATORS
 from mi_pipeline.render import groundtruth, lighting, mitsuba_scene, pathtrace
+from mi_pipeline.render.freespace import FreeSpace
 from mi_pipeline.scene.mesh import Scene
 
 if TYPE_CHECKING:
@@ -71,11 +73,12 @@ class RenderGenerator:
         parts = list(zip(scene.part_names, scene.part_categories))
         self.assignment = assign_from_image(image_prompt, parts, seed) if image_prompt is not None else assign(prompt, parts, seed)
         self.atlas = groundtruth.bake_materials(rasterize(scene, atlas_size), material_functions(scene, self.assignment, seed))
-        emitters, self.exposure = lighting.preset(light, *scene.bbox)
         bsdf = mitsuba_scene.principled_bsdf(self.atlas.basecolor, self.atlas.roughness, self.atlas.metallic)
-        self.mi_scene = mitsuba_scene.scene(scene, bsdf, emitters)
         # GT buffers look at the mesh alone, so no emitter shape can stand in front of it.
         self.geometry = mitsuba_scene.scene(scene, bsdf)
+        self.scene = scene
+        self.emitters, self.exposure = lighting.scene_preset(light, scene, FreeSpace(scene, self.geometry))
+        self.mi_scene = mitsuba_scene.scene(scene, bsdf, self.emitters)
         self._gt = groundtruth.gt_sampler(self.geometry, self.atlas)
         self.seed, self.spp, self.light, self.denoise, self.max_depth = seed, spp, light, denoise, max_depth
         # Raw (not denoised) linear HDR (H, W, 3) of each rendered view, by camera name.
@@ -90,7 +93,12 @@ class RenderGenerator:
         return cls(scene, cfg.prompt, ip, cfg.seed, cfg.light, cfg.spp, denoise=cfg.denoise)
 
     def render(self, cam: Camera, index: int) -> pathtrace.Traced:
-        """View ``index`` of the sequence, path-traced with its own seed (raw and display HDR)."""
+        """View ``index`` of the sequence, path-traced with its own seed (raw and display HDR).
+
+        In a closed room the first call also fixes ``exposure`` for every later view.
+        """
+        if self.exposure is None:
+            self.exposure = lighting.auto_exposure(self.scene, self.emitters, cam)
         return pathtrace.trace(self.mi_scene, cam, self.spp, self.seed * 1000 + index, self.denoise, self.max_depth)
 
     def _render(self, view: ViewConditions) -> np.ndarray:

@@ -24,7 +24,7 @@ class GBuffers:
 
     Attributes:
         depth: (H, W) float32 camera-space z, meters; 0 where no surface.
-        normal: (H, W, 3) float32 world shading normals (unit; 0 where no surface).
+        normal: (H, W, 3) float32 world shading normals, turned towards the camera (unit; 0 where no surface).
         position: (H, W, 3) float32 world positions, meters.
         uv: (H, W, 2) float32 atlas coordinates (v = 0 is the atlas' top row).
         part: (H, W) int32 part id (index into Scene.part_names + 1; 0 = no surface).
@@ -97,7 +97,11 @@ def render_gbuffers(mi_scene: Any, scene: Scene, cam: Camera) -> GBuffers:
     si = mi_scene.ray_intersect(ray, flags, True)
     valid = si.is_valid()
     depth = dr.select(valid, si.t * z_per_t, 0.0)
-    normal = dr.select(valid, si.sh_frame.n, 0.0)
+    # Normals face the viewer whatever the winding: the geometric normal is turned against
+    # the ray, then the shading normal onto the geometric normal's side.
+    facing = dr.select(dr.dot(si.n, ray.d) > 0, -si.n, si.n)
+    shading = dr.select(dr.dot(si.sh_frame.n, facing) < 0, -si.sh_frame.n, si.sh_frame.n)
+    normal = dr.select(valid, shading, 0.0)
     position = dr.select(valid, si.p, 0.0)
     uv = dr.select(valid, si.uv, 0.0)
     prim = dr.select(valid, si.prim_index, 0)
@@ -159,19 +163,16 @@ def contours(
     return lines.astype(np.float32)
 
 
-def inside_geometry(mi_scene: Any, point: np.ndarray, n_dirs: int = 64) -> bool:
-    """True when ``point`` (3,) lies inside closed geometry.
+def inside_geometry(mi_scene: Any, point: np.ndarray) -> bool:
+    """True when ``point`` (3,) lies inside a solid object of ``mi_scene``'s mesh (whatever its faces' winding).
 
-    Rays in ``n_dirs`` directions: when most of the ones that hit something hit a back
-    face (geometric normal along the ray), the point is enclosed by a surface.
+    Decided by crossing parity (:class:`~mi_pipeline.render.freespace.FreeSpace`, over the
+    mesh read back from Mitsuba); the enclosing shell of a room does not count as a solid.
     """
-    k = np.arange(n_dirs) + 0.5
-    phi = np.arccos(1.0 - 2.0 * k / n_dirs)
-    theta = np.pi * (1.0 + 5.0**0.5) * k
-    dirs = np.stack([np.cos(theta) * np.sin(phi), np.cos(phi), np.sin(theta) * np.sin(phi)], axis=1)
-    si = intersect(mi_scene, np.asarray(point, float), dirs)
-    valid = _np(si.is_valid(), 1).astype(bool)
-    if not valid.any():
-        return False
-    back = np.sum(_np(si.n, 3) * dirs, axis=1) > 0
-    return bool(back[valid].mean() > 0.5)
+    from mi_pipeline.render.freespace import FreeSpace
+
+    params = backend.mitsuba().traverse(mi_scene.shapes()[0])
+    faces = np.asarray(params["faces"]).reshape(-1, 3)
+    scene = Scene(np.asarray(params["vertex_positions"]).reshape(-1, 3), faces, np.zeros(len(faces), np.int32),
+                  ["mesh"], ["object"])
+    return FreeSpace(scene, mi_scene).inside_solid(point)

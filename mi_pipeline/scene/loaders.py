@@ -1,24 +1,36 @@
 """Load scenes from files (OBJ, PLY, GLB/glTF, Mitsuba XML) or shipped names.
 
-Part names come from object / node / material names. Geometry stays in the file's units
-(meters are assumed, Y up, as in glTF) without rescaling. Any reader failure becomes a
+Part names come from object / group / node / material names, PLY face labels or Mitsuba
+shape ids; cameras from glTF camera nodes and Mitsuba sensors. :func:`load` brings a file
+to Y up and meters (see :mod:`mi_pipeline.scene.conform`). Any reader failure becomes a
 :class:`SceneError` with one line naming the file and the problem.
 """
 
 from __future__ import annotations
 
+import json
 import logging
 from pathlib import Path
 
 import numpy as np
 
+from mi_pipeline.camera import Camera
+from mi_pipeline.scene.conform import clean_faces, orient, rescale
+from mi_pipeline.scene.file_cameras import gltf_cameras, mitsuba_cameras
 from mi_pipeline.scene.mesh import Scene, SceneError, category_for, merge_parts
 
 MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
 
 
-def load(spec: str, seed: int = 0) -> Scene:
-    """A shipped scene name (see ``mi-pipeline scene list``) or a scene file path."""
+def load(spec: str, seed: int = 0, up: str = "y", scale: float | None = None) -> Scene:
+    """A shipped scene name (see ``mi-pipeline scene list``) or a scene file path.
+
+    A file is brought to the project's frame: ``up`` names its up axis ('y' or 'z';
+    Z-up files are rotated to Y up), ``scale`` multiplies its units into meters (None:
+    a room-scale file of hundreds or thousands of units is taken as centimetres or
+    millimetres), and zero-area and duplicate faces are dropped; each change is logged
+    as one warning line. Shipped scenes ignore ``up`` and ``scale``.
+    """
     from mi_pipeline.scene.procedural import SCENES
 
     if spec in SCENES:
@@ -28,10 +40,20 @@ def load(spec: str, seed: int = 0) -> Scene:
         raise SceneError(f"{spec}: no such file, and not a shipped scene ({', '.join(SCENES)})")
     suffix = path.suffix.lower()
     if suffix == ".xml":
-        return load_mitsuba_xml(path)
-    if suffix in MESH_SUFFIXES:
-        return load_mesh_file(path)
-    raise SceneError(f"{spec}: unknown scene format '{suffix}' (use one of {', '.join(MESH_SUFFIXES + ('.xml',))})")
+        scene, cameras = load_mitsuba_xml(path)
+    elif suffix == ".obj":
+        scene, cameras = load_obj(path), []
+    elif suffix in MESH_SUFFIXES:
+        scene, cameras = load_mesh_file(path)
+    else:
+        raise SceneError(f"{spec}: unknown scene format '{suffix}' (use one of {', '.join(MESH_SUFFIXES + ('.xml',))})")
+    scene, cameras = orient(scene, cameras, up)
+    scene, cameras, note = rescale(scene, cameras, scale)
+    scene, cleaned = clean_faces(scene)
+    for line in (note, cleaned):
+        if line:
+            logging.getLogger("mi_pipeline").warning(f"{path.name}: {line}")
+    return _with_auto_view(scene, cameras)
 
 
 def _sanitize(name: str, taken: set[str]) -> str:
@@ -43,8 +65,34 @@ def _sanitize(name: str, taken: set[str]) -> str:
     return out
 
 
-def load_mesh_file(path: Path) -> Scene:
-    """Load an OBJ / PLY / glTF / GLB file with trimesh, one part per node or object."""
+def load_obj(path: Path) -> Scene:
+    """Load an OBJ file with its ``vt`` / ``vn``: one part per ``o`` object / ``g`` group
+    (per ``usemtl`` material within one group)."""
+    from mi_pipeline.scene.obj import read_obj
+
+    try:
+        mesh = read_obj(path)
+    except (OSError, ValueError) as e:
+        raise SceneError(f"{path}: cannot read .obj file: {e}") from None
+    if len(mesh.faces) == 0:
+        raise SceneError(f"{path}: the file holds no triangles")
+    taken: set[str] = set()
+    names = []
+    for label in mesh.labels:
+        names.append(_sanitize(label, taken))
+        taken.add(names[-1])
+    try:
+        # OBJ texture coordinates have v up; the project's v = 0 is the top image row.
+        uv = None if mesh.uv is None else np.column_stack([mesh.uv[:, 0], 1.0 - mesh.uv[:, 1]])
+        scene = Scene(mesh.vertices, mesh.faces, mesh.face_label, names, [category_for(n) for n in names],
+                      normals=mesh.normals, uv=uv, name=path.stem)
+    except SceneError as e:
+        raise SceneError(f"{path}: {e}") from None
+    return scene
+
+
+def load_mesh_file(path: Path) -> tuple[Scene, list[Camera]]:
+    """Load a PLY / glTF / GLB / OFF / STL file with trimesh, one part per node or object, and its cameras."""
     import trimesh
 
     logging.getLogger("trimesh").setLevel(logging.ERROR)
@@ -53,7 +101,7 @@ def load_mesh_file(path: Path) -> Scene:
             loaded = trimesh.load(str(path), force="scene", process=False)
     except Exception as e:  # trimesh raises many types on malformed files
         raise SceneError(f"{path}: cannot read {path.suffix} file: {_reason(e)}") from None
-    pieces = []
+    pieces, uvs = [], []
     taken: set[str] = set()
     try:
         items = []
@@ -74,9 +122,21 @@ def load_mesh_file(path: Path) -> Scene:
             n = None
             if "vertex_normals" in geom._cache or getattr(geom, "_vertex_normals", None) is not None:
                 n = np.asarray(geom.vertex_normals, np.float64) @ transform[:3, :3].T
-            name = _sanitize(label, taken)
-            taken.add(name)
-            pieces.append((name, category_for(name), v, f, n))
+            t = getattr(geom.visual, "uv", None)
+            # trimesh gives v up; the project's v = 0 is the top image row.
+            t = None if t is None or len(t) != len(v) else np.column_stack([t[:, 0], 1.0 - t[:, 1]]).astype(np.float64)
+            groups = _face_groups(path, geom, label)
+            for sub, fs in groups:
+                name = _sanitize(sub, taken)
+                taken.add(name)
+                if len(groups) == 1:
+                    pieces.append((name, category_for(name), v, fs, n))
+                    uvs.append(t)
+                    continue
+                # Each labelled piece keeps only its own vertices.
+                used, local = np.unique(fs, return_inverse=True)
+                pieces.append((name, category_for(name), v[used], local.reshape(-1, 3), None if n is None else n[used]))
+                uvs.append(None if t is None else t[used])
     except Exception as e:
         raise SceneError(f"{path}: malformed mesh data: {_reason(e)}") from None
     if not pieces:
@@ -84,10 +144,35 @@ def load_mesh_file(path: Path) -> Scene:
     if any(p[4] is None for p in pieces):
         pieces = [(a, b, v, f, None) for a, b, v, f, _ in pieces]
     try:
-        scene = merge_parts(pieces, name=path.stem)
+        scene = merge_parts(pieces, name=path.stem, uvs=uvs)
+        cameras = gltf_cameras(path) if path.suffix.lower() in (".glb", ".gltf") else []
     except SceneError as e:
         raise SceneError(f"{path}: {e}") from None
-    return _with_auto_view(scene)
+    except (ValueError, KeyError, IndexError, TypeError) as e:
+        raise SceneError(f"{path}: malformed camera: {_reason(e)}") from None
+    return scene, cameras
+
+
+# Integer per-face PLY properties that label parts, in order of preference.
+PLY_FACE_LABELS = ("part", "part_id", "label", "object_id", "object", "segment", "instance", "material_index")
+
+
+def _face_groups(path: Path, geom: object, label: str) -> list[tuple[str, np.ndarray]]:
+    """(name, faces (F', 3)) per part of one trimesh geometry: split by a PLY per-face label when present.
+
+    Label values name parts through a ``parts.json`` beside the file (the run directory's
+    format: value k is entry k) when there is one, else as "PROPERTY_VALUE".
+    """
+    faces = np.asarray(geom.faces, np.int64)
+    raw = getattr(geom, "metadata", {}).get("_ply_raw", {}).get("face", {}).get("data")
+    names = getattr(getattr(raw, "dtype", None), "names", None) or ()
+    prop = next((k for k in PLY_FACE_LABELS if k in names and np.issubdtype(raw[k].dtype, np.integer)), None)
+    if prop is None or len(raw[prop]) != len(faces):
+        return [(label, faces)]
+    values = np.asarray(raw[prop]).reshape(-1)
+    table = path.with_name("parts.json")
+    known = [p["name"] for p in json.loads(table.read_text())["parts"]] if table.is_file() else []
+    return [(known[v] if 0 <= v < len(known) else f"{prop}_{v}", faces[values == v]) for v in np.unique(values).tolist()]
 
 
 def _reason(e: Exception) -> str:
@@ -98,18 +183,20 @@ def _reason(e: Exception) -> str:
     return text[0] if text else f"inconsistent data ({type(e).__name__})"
 
 
-def load_mitsuba_xml(path: Path) -> Scene:
-    """Load the meshes of a Mitsuba XML scene; part names are the shapes' ids."""
+def load_mitsuba_xml(path: Path) -> tuple[Scene, list[Camera]]:
+    """Load the meshes and perspective sensors of a Mitsuba XML scene; part names are the shapes' ids."""
     from mi_pipeline import backend
 
     mi = backend.mitsuba()
     try:
-        mscene = mi.load_file(str(path))
+        # optimize=False: Mitsuba would merge shapes that share a BSDF, losing their ids (the parts).
+        mscene = mi.load_file(str(path), optimize=False)
     except Exception as e:
         raise SceneError(f"{path}: cannot load Mitsuba scene: {str(e).splitlines()[0]}") from None
-    pieces = []
+    pieces, uvs = [], []
     taken: set[str] = set()
-    for shape in mscene.shapes():
+    # Mitsuba's shape order is not the file's: order by id so that part ids are stable.
+    for shape in sorted(mscene.shapes(), key=lambda sh: sh.id()):
         if not shape.is_mesh():
             continue
         params = mi.traverse(shape)
@@ -117,19 +204,41 @@ def load_mitsuba_xml(path: Path) -> Scene:
         f = np.asarray(params["faces"]).reshape(-1, 3).astype(np.int64)
         name = _sanitize(shape.id() or "shape", taken)
         taken.add(name)
-        pieces.append((name, category_for(name), v, f, None))
+        n = np.asarray(params["vertex_normals"]).reshape(-1, 3) if shape.has_vertex_normals() else None
+        pieces.append((name, category_for(name), v, f, n))
+        # Mitsuba's texture coordinates already have v = 0 at the top image row.
+        uvs.append(np.asarray(params["vertex_texcoords"]).reshape(-1, 2) if shape.has_vertex_texcoords() else None)
     if not pieces:
         raise SceneError(f"{path}: the Mitsuba scene holds no meshes")
+    # A parts.json beside the file (as scenes/ ships) gives the part order and categories.
+    table = path.with_name("parts.json")
+    if table.is_file():
+        try:
+            known = {p["name"]: (i, p["category"]) for i, p in enumerate(json.loads(table.read_text())["parts"])}
+        except (ValueError, KeyError, TypeError) as e:
+            raise SceneError(f"{path.with_name('parts.json')}: malformed parts table: {_reason(e)}") from None
+        order = sorted(range(len(pieces)), key=lambda i: known.get(pieces[i][0], (len(known), ""))[0])
+        pieces = [(p[0], known.get(p[0], (0, p[1]))[1], *p[2:]) for p in (pieces[i] for i in order)]
+        uvs = [uvs[i] for i in order]
+    if any(p[4] is None for p in pieces):
+        pieces = [(a, b, v, f, None) for a, b, v, f, _ in pieces]
     try:
-        return _with_auto_view(merge_parts(pieces, name=path.stem))
+        return merge_parts(pieces, name=path.stem, uvs=uvs), mitsuba_cameras(mscene)
     except SceneError as e:
         raise SceneError(f"{path}: {e}") from None
 
 
-def _with_auto_view(scene: Scene) -> Scene:
-    """Give a loaded scene an automatic first view that frames it from outside."""
-    from mi_pipeline.camera import frame_bounds
+def _with_auto_view(scene: Scene, cameras: list[Camera] | None = None) -> Scene:
+    """Give a loaded scene its first view: the file's first camera when it has cameras, else
+    an automatic one (inside a room's free space, or framing an object from outside)."""
+    from mi_pipeline.render import mitsuba_scene
+    from mi_pipeline.render.freespace import auto_first_view, axis_target
 
-    lo, hi = scene.bbox
-    scene.first_view, scene.target = frame_bounds(lo, hi)
+    mis = mitsuba_scene.scene(scene)
+    if cameras:
+        scene.cameras = list(cameras)
+        scene.first_view = cameras[0]
+        scene.target = axis_target(mis, cameras[0], 0.5 * (scene.bbox[0] + scene.bbox[1]))
+        return scene
+    scene.first_view, scene.target, _ = auto_first_view(scene, mis)
     return scene

@@ -1,0 +1,209 @@
+"""A user's own closed room: automatic cameras inside it, in either face winding."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mi_pipeline.scene import primitives as P
+from mi_pipeline.scene.mesh import Scene, merge_parts
+
+ROOM = ((0.0, 1.35, 0.0), (5.0, 2.7, 4.0))
+FURNITURE = {
+    "bed": ((-1.2, 0.25, -1.0), (1.6, 0.5, 2.0)),
+    "table": ((1.5, 0.4, 0.8), (1.0, 0.8, 0.7)),
+    "wardrobe": ((2.1, 1.0, -1.5), (0.6, 2.0, 1.0)),
+}
+
+
+def closed_room(inward: bool) -> Scene:
+    """A closed 5 x 2.7 x 4 m box room (one surface: walls, floor, ceiling) with three pieces of furniture.
+
+    ``inward`` turns the room's faces (and normals) towards its inside; otherwise they
+    point out, as a scaled cube from a modelling tool does.
+    """
+    v, f, n = P.box(*ROOM)
+    if inward:
+        f, n = f[:, ::-1], -n
+    # P.box's triangles come in pairs per side: -x, +x, -y (floor), +y (ceiling), -z, +z.
+    side = {"floor": [4, 5], "ceiling": [6, 7], "walls": [0, 1, 2, 3, 8, 9, 10, 11]}
+    pieces = [(k, k.rstrip("s"), v, f[rows], n) for k, rows in side.items()]
+    pieces += [(k, "furniture", *P.box(c, s)) for k, (c, s) in FURNITURE.items()]
+    return merge_parts(pieces, name="closed_room")
+
+
+def write_obj(scene: Scene, path: Path) -> Path:
+    """``scene`` as an OBJ with one ``o`` object and ``usemtl`` per part."""
+    lines = [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in scene.vertices]
+    for k, name in enumerate(scene.part_names):
+        lines += [f"o {name}", f"usemtl {name}"]
+        lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in scene.faces[scene.face_part == k]]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def inside_box(p: np.ndarray, box: tuple, pad: float = 0.0) -> bool:
+    c, s = np.asarray(box[0]), np.asarray(box[1]) / 2 + pad
+    return bool(np.all(np.abs(np.asarray(p) - c) < s))
+
+
+@pytest.mark.parametrize("inward", [True, False])
+def test_free_space_ignores_winding(mi, inward):
+    from mi_pipeline.render.freespace import FreeSpace
+
+    space = FreeSpace(closed_room(inward))
+    assert space.is_room
+    assert space.inside_solid(np.array([-1.2, 0.2, -1.0]))  # inside the bed
+    assert not space.inside_solid(np.array([0.0, 1.5, 0.0]))  # the room's air
+    assert not space.free(np.array([[0.0, 1.5, 9.0]]))[0]  # outside the room is not free
+
+
+def test_object_is_framed_from_outside(mi):
+    from mi_pipeline.render.freespace import auto_first_view
+
+    cube = merge_parts([("cube", "object", *P.box((0.0, 0.0, 0.0), (1.0, 1.0, 1.0)))])
+    cam, target, kind = auto_first_view(cube)
+    assert kind == "object" and not inside_box(cam.origin, ((0, 0, 0), (1, 1, 1)), 0.5)
+    px, z = cam.project(cube.vertices)
+    assert (z > 0).all() and (px >= 0).all() and (px <= cam.width).all()
+
+
+@pytest.fixture(scope="module")
+def room_runs(tmp_path_factory):
+    from mi_pipeline.atlas.stage import run_bake
+    from mi_pipeline.configs import BakeConfig, GenerateConfig, PredictConfig, ViewsConfig
+    from mi_pipeline.generate.stage import run_generate
+    from mi_pipeline.render.stage import run_views
+    from mi_pipeline.svbrdf.stage import run_predict
+
+    root = tmp_path_factory.mktemp("rooms")
+    runs = {}
+    for inward in (True, False):
+        obj = write_obj(closed_room(inward), root / f"room_{'in' if inward else 'out'}.obj")
+        runs[inward] = run = run_views(str(obj), root / f"run_{inward}", ViewsConfig(res=(96, 96)), progress=False)
+        run_generate(run.root, GenerateConfig(prompt="oak floor, white plaster walls", spp=4), progress=False)
+        run_predict(run.root, PredictConfig(predictor="oracle"), progress=False)
+        run_bake(run.root, BakeConfig(size=512))
+    return runs
+
+
+def test_auto_cameras_stand_inside_the_room(room_runs):
+    from mi_pipeline.io.views import read_gbuffers
+    from mi_pipeline.render.stage import read_cameras_file
+
+    for run in room_runs.values():
+        cams = read_cameras_file(run.cameras_path)
+        assert len(cams) == 5
+        for c in cams:
+            assert inside_box(c.origin, ROOM, -0.2), c.origin
+            assert not any(inside_box(c.origin, box, 0.2) for box in FURNITURE.values()), (c.name, c.origin)
+            g = read_gbuffers(run.root / "views" / c.name)
+            assert g.mask.mean() >= 0.98
+        # View 00 stands at eye height above the floor.
+        assert abs(cams[0].origin[1] - 1.6) < 0.05
+
+
+def test_windings_give_the_same_views(room_runs):
+    from mi_pipeline.io.views import read_gbuffers
+    from mi_pipeline.render.stage import read_cameras_file
+
+    a, b = room_runs[True], room_runs[False]
+    for ca, cb in zip(read_cameras_file(a.cameras_path), read_cameras_file(b.cameras_path)):
+        np.testing.assert_allclose(ca.to_world, cb.to_world, atol=1e-6)
+        ga, gb = read_gbuffers(a.root / "views" / ca.name), read_gbuffers(b.root / "views" / cb.name)
+        np.testing.assert_allclose(ga.depth, gb.depth, atol=1e-4)
+        assert np.array_equal(ga.part, gb.part)
+
+
+def test_windings_give_the_same_atlas(room_runs):
+    from mi_pipeline.io.images import linear_to_srgb, read_png
+    from mi_pipeline.io.views import read_gbuffers, read_gt
+
+    # The two unwraps lay charts out differently: compare the atlases where the views look,
+    # and measure the noise floor as the same comparison of the exact GT view buffers
+    # (sampled from each run's GT atlas through its own layout).
+    seen, truth = {}, {}
+    for inward, run in room_runs.items():
+        atlas = read_png(run.root / "atlas" / "basecolor.png").astype(np.float64)
+        rows, gts = [], []
+        for name in run.view_names():
+            g = read_gbuffers(run.root / "views" / name)
+            texel = np.clip((g.uv[g.mask] * atlas.shape[0]).astype(int), 0, atlas.shape[0] - 1)
+            rows.append(atlas[texel[:, 1], texel[:, 0]])
+            gts.append(linear_to_srgb(read_gt(run.root / "views" / name)["basecolor"][g.mask]))
+        seen[inward], truth[inward] = np.concatenate(rows), np.concatenate(gts)
+        assert np.abs(seen[inward] - truth[inward]).mean() < 0.015
+    floor = np.abs(truth[True] - truth[False]).mean()
+    assert np.abs(seen[True] - seen[False]).mean() <= 1.2 * floor + 0.002
+    # Two-sided shading: the outward room is lit like the inward one, not black.
+    for run in room_runs.values():
+        assert read_png(run.root / "views" / "00" / "rgb.png").mean() > 0.1
+
+
+def _luma(img: np.ndarray) -> np.ndarray:
+    return img[..., :3] @ np.array([0.2126, 0.7152, 0.0722])
+
+
+@pytest.mark.parametrize("preset", ["room", "envmap"])
+def test_closed_room_lighting_is_exposed(mi, preset):
+    from mi_pipeline.render import lighting, mitsuba_scene, pathtrace
+    from mi_pipeline.render.freespace import auto_first_view
+
+    scene = closed_room(False)
+    em, exposure = lighting.scene_preset(preset, scene)
+    assert exposure is None and "ceiling" in em and not any(e.get("type") == "envmap" for e in em.values())
+    cam = auto_first_view(scene)[0].with_size(64, 64)
+    exposure = lighting.auto_exposure(scene, em, cam)
+    grey = {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.6}}}
+    frame = lighting.tonemap(pathtrace.trace(mitsuba_scene.scene(scene, grey, em), cam, 16).image, exposure)
+    assert 0.25 < _luma(frame).mean() < 0.85 and (frame >= 254 / 255).all(axis=-1).mean() < 0.05
+
+
+def test_closed_room_relit_frames_and_finite_psnr(room_runs):
+    from mi_pipeline.configs import EvaluateConfig
+    from mi_pipeline.evaluate.stage import run_evaluate
+    from mi_pipeline.io.images import read_png
+    from mi_pipeline.render.relight import RelightConfig
+    from mi_pipeline.render.relight_stage import run_relight
+
+    run = room_runs[False]
+    run_relight(run.root, RelightConfig(frames=2, env_frames=2, res=(48, 48), spp=8))
+    frames = sorted((run.root / "relit").glob("*.png"))
+    assert len(frames) == 8
+    for f in frames:
+        img = read_png(f)
+        assert 0.12 < _luma(img).mean() < 0.85, f.name
+        assert (img >= 254 / 255).all(axis=-1).mean() < 0.1, f.name
+    metrics = run_evaluate(run.root, EvaluateConfig(flicker_frames=3, flicker_res=(32, 32)))
+    assert np.isfinite(metrics["relit"]["psnr"]) and np.isfinite(metrics["relit"]["flip"])
+
+
+def test_z_up_centimetre_and_messy_files_match_the_original(mi, tmp_path, caplog):
+    from dataclasses import replace
+
+    from mi_pipeline.configs import ViewsConfig
+    from mi_pipeline.io.views import read_gbuffers
+    from mi_pipeline.render.stage import read_cameras_file, run_views
+
+    room = closed_room(False)
+    # Z up (x, y, z) -> (x, -z, y); centimetres; a copy with duplicate (re-wound) and degenerate faces.
+    z_up = replace(room, vertices=room.vertices[:, [0, 2, 1]] * np.array([1.0, -1.0, 1.0]))
+    cm = replace(room, vertices=room.vertices * 100.0)
+    extra = np.array([[0, 0, 1]])
+    messy = replace(room, faces=np.concatenate([room.faces, room.faces[:6, ::-1], extra]),
+                    face_part=np.concatenate([room.face_part, room.face_part[:6], [0]]))
+    variants = {"orig": (room, {}), "zup": (z_up, {"up": "z"}), "cm": (cm, {}), "messy": (messy, {})}
+    runs = {}
+    for name, (scene, kwargs) in variants.items():
+        obj = write_obj(scene, tmp_path / f"{name}.obj")
+        runs[name] = run_views(str(obj), tmp_path / f"run_{name}", ViewsConfig(res=(48, 48)), progress=False, **kwargs)
+    assert "taken as centimetres" in caplog.text and "dropped 1 degenerate and 6 duplicate faces" in caplog.text
+    ref = read_cameras_file(runs["orig"].cameras_path)
+    for name in ("zup", "cm", "messy"):
+        for a, b in zip(ref, read_cameras_file(runs[name].cameras_path)):
+            np.testing.assert_allclose(a.to_world, b.to_world, atol=1e-4, err_msg=name)
+            da = read_gbuffers(runs["orig"].root / "views" / a.name).depth
+            db = read_gbuffers(runs[name].root / "views" / b.name).depth
+            np.testing.assert_allclose(da, db, atol=1e-3, err_msg=name)
