@@ -51,7 +51,7 @@ def views(scene: Positional[str], out: Path, cfg: Annotated[ViewsConfig, Flat] =
         scene: A shipped scene name or a mesh / scene file.
         out: Run directory.
     """
-    from mi_pipeline.render.stage import run_views
+    from mi_pipeline.render.views_stage import run_views
 
     r = run_views(scene, out, cfg)
     print(f"views: {len(r.view_names())} views in {r.root}")
@@ -201,10 +201,11 @@ def demo(out: Path = Path("runs/demo")) -> None:
     if not weights_file(predict_cfg).is_file():
         print("demo: no trained unet-rgb weights shipped; predicting with the baseline")
         predict_cfg = PredictConfig(predictor="baseline")
-    # Shorter than a full run's turntable and flicker fly-through, so the demo takes about a minute.
+    # Shorter than a full run's turntables and flicker fly-through (the atlas lookups of 100
+    # anti-aliased frames are most of evaluate), so the demo takes about a minute.
     cfg = RunConfig(generate=GenerateConfig(prompt=DEMO_PROMPT), predict=predict_cfg, views=ViewsConfig(res=(320, 320)),
-                    bake=BakeConfig(size=1024), relight=RelightConfig(frames=12, env_frames=6, res=(256, 256)),
-                    evaluate=EvaluateConfig(flicker_frames=40))
+                    bake=BakeConfig(size=1024), relight=RelightConfig(frames=12, env_frames=6),
+                    evaluate=EvaluateConfig(flicker_frames=16))
     run_all("bedroom", out, cfg)
     _print_outputs(out)
 

@@ -51,9 +51,17 @@ class ViewsConfig:
     """Longitude offset of the schedule's views around the first view's target (degrees)."""
     d_lat_deg: float = 25.0
     """Latitude offset of the schedule's views (degrees)."""
+    uv: Literal["keep", "xatlas"] = "keep"
+    """keep: a file's UV layout when its charts form one non-overlapping layout in [0, 1]² (per-part layouts are repacked); xatlas: always unwrap."""
+    up: Literal["y", "z"] = "y"
+    """The file's up axis (z: Blender / 3ds Max exports, turned to Y up)."""
+    scale: float | None = None
+    """Meters per file unit (default: detect centimetres or millimetres from a room-scale extent; 1 keeps the file's units)."""
 
     def __post_init__(self) -> None:
         _res("views", self.res)
+        if self.scale is not None and not self.scale > 0:
+            raise ValueError(f"views: scale must be > 0, got {self.scale}")
 
 
 @dataclass(frozen=True)
@@ -184,6 +192,8 @@ class RefineConfig:
     """Weight of the quadratic prior that keeps the corrections small."""
     max_depth: int = 5
     """Longest path of the differentiable renderer."""
+    metallic_step: float = 1.0
+    """Step of the metallic logit relative to lr (larger: metal found in fewer iterations, dielectrics drift more)."""
     lighting: Literal["known"] = "known"
     """known: the lights the render generator recorded (runs of other generators cannot be refined yet)."""
     seed: int = 0
@@ -194,8 +204,8 @@ class RefineConfig:
         _at_least("refine", self.size, 16, "size")
         _at_least("refine", self.spp, 1, "spp")
         _at_least("refine", self.max_depth, 2, "max_depth")
-        if not self.lr > 0 or self.prior < 0:
-            raise ValueError("refine: lr must be > 0 and prior >= 0")
+        if not self.lr > 0 or self.prior < 0 or not self.metallic_step > 0:
+            raise ValueError("refine: lr and metallic-step must be > 0 and prior >= 0")
 
 
 @dataclass(frozen=True)

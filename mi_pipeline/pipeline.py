@@ -30,7 +30,7 @@ def run_all(scene: str, out: str | Path, cfg: RunConfig = RunConfig(), progress:
     from mi_pipeline.io.images import read_rgb
     from mi_pipeline.refine.stage import run_refine
     from mi_pipeline.render.relight_stage import run_relight
-    from mi_pipeline.render.stage import run_views
+    from mi_pipeline.render.views_stage import run_views
     from mi_pipeline.svbrdf.stage import run_predict
 
     steps = [

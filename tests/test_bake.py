@@ -145,7 +145,7 @@ def test_stage_writes_atlas_and_refuses(tmp_path, mi):
     from mi_pipeline.io.images import read_png
     from mi_pipeline.io.rundir import RunDir, RunError
     from mi_pipeline.io.views import write_maps
-    from mi_pipeline.render.stage import run_views
+    from mi_pipeline.render.views_stage import run_views
 
     run = run_views("bedroom", tmp_path / "run", ViewsConfig(res=(96, 96)), progress=False)
     with pytest.raises(RunError, match="mi-pipeline predict"):

@@ -12,7 +12,7 @@ from mi_pipeline.generate.protocol import ViewConditions
 from mi_pipeline.io.images import read_png
 from mi_pipeline.io.views import read_gbuffers
 from mi_pipeline.io.cameras import read_cameras_file
-from mi_pipeline.render.stage import run_views
+from mi_pipeline.render.views_stage import run_views
 
 
 @pytest.fixture(scope="module")

@@ -87,7 +87,7 @@ def _xml_with_sensors(tmp_path, cams) -> str:
 
 
 def test_mitsuba_five_sensors_are_the_views(mi, tmp_path):
-    from mi_pipeline.render.stage import read_cameras_file, run_views
+    from mi_pipeline.render.views_stage import read_cameras_file, run_views
 
     cams = [look_at((-1.8 + 0.6 * k, 1.5, 1.5), (0.0, 1.0, -1.5), fov_x_deg=60.0, width=48, height=32) for k in range(5)]
     run = run_views(_xml_with_sensors(tmp_path, cams), tmp_path / "run", progress=False)
@@ -99,7 +99,7 @@ def test_mitsuba_five_sensors_are_the_views(mi, tmp_path):
 
 
 def test_one_sensor_starts_the_schedule(mi, tmp_path):
-    from mi_pipeline.render.stage import read_cameras_file, run_views
+    from mi_pipeline.render.views_stage import read_cameras_file, run_views
 
     cam = look_at((-1.5, 1.5, 1.5), (0.5, 1.0, -1.5), fov_x_deg=60.0, width=48, height=32)
     run = run_views(_xml_with_sensors(tmp_path, [cam]), tmp_path / "run", progress=False)

@@ -75,7 +75,7 @@ def room_runs(tmp_path_factory):
     from mi_pipeline.atlas.stage import run_bake
     from mi_pipeline.configs import BakeConfig, GenerateConfig, PredictConfig, ViewsConfig
     from mi_pipeline.generate.stage import run_generate
-    from mi_pipeline.render.stage import run_views
+    from mi_pipeline.render.views_stage import run_views
     from mi_pipeline.svbrdf.stage import run_predict
 
     root = tmp_path_factory.mktemp("rooms")
@@ -91,7 +91,7 @@ def room_runs(tmp_path_factory):
 
 def test_auto_cameras_stand_inside_the_room(room_runs):
     from mi_pipeline.io.views import read_gbuffers
-    from mi_pipeline.render.stage import read_cameras_file
+    from mi_pipeline.render.views_stage import read_cameras_file
 
     for run in room_runs.values():
         cams = read_cameras_file(run.cameras_path)
@@ -107,7 +107,7 @@ def test_auto_cameras_stand_inside_the_room(room_runs):
 
 def test_windings_give_the_same_views(room_runs):
     from mi_pipeline.io.views import read_gbuffers
-    from mi_pipeline.render.stage import read_cameras_file
+    from mi_pipeline.render.views_stage import read_cameras_file
 
     a, b = room_runs[True], room_runs[False]
     for ca, cb in zip(read_cameras_file(a.cameras_path), read_cameras_file(b.cameras_path)):
@@ -185,7 +185,7 @@ def test_z_up_centimetre_and_messy_files_match_the_original(mi, tmp_path, caplog
 
     from mi_pipeline.configs import ViewsConfig
     from mi_pipeline.io.views import read_gbuffers
-    from mi_pipeline.render.stage import read_cameras_file, run_views
+    from mi_pipeline.render.views_stage import read_cameras_file, run_views
 
     room = closed_room(False)
     # Z up (x, y, z) -> (x, -z, y); centimetres; a copy with duplicate (re-wound) and degenerate faces.
@@ -198,7 +198,7 @@ def test_z_up_centimetre_and_messy_files_match_the_original(mi, tmp_path, caplog
     runs = {}
     for name, (scene, kwargs) in variants.items():
         obj = write_obj(scene, tmp_path / f"{name}.obj")
-        runs[name] = run_views(str(obj), tmp_path / f"run_{name}", ViewsConfig(res=(48, 48)), progress=False, **kwargs)
+        runs[name] = run_views(str(obj), tmp_path / f"run_{name}", ViewsConfig(res=(48, 48), **kwargs), progress=False)
     assert "taken as centimetres" in caplog.text and "dropped 1 degenerate and 6 duplicate faces" in caplog.text
     ref = read_cameras_file(runs["orig"].cameras_path)
     for name in ("zup", "cm", "messy"):

@@ -148,7 +148,7 @@ def test_unknown_predictor_and_generator(tiny_run):
 def test_images_generator_reads_user_images_back(tmp_path):
     from mi_pipeline.generate.stage import run_generate
     from mi_pipeline.io.images import read_png, write_png
-    from mi_pipeline.render.stage import run_views
+    from mi_pipeline.render.views_stage import run_views
 
     run = tmp_path / "run"
     run_views("bathroom", run, ViewsConfig(res=(48, 40)), progress=False)

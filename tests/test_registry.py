@@ -89,7 +89,7 @@ def tiny_views(mi, tmp_path_factory):
     from mi_pipeline.io.cameras import read_cameras_file
     from mi_pipeline.io.scene_files import read_scene
     from mi_pipeline.io.views import read_gbuffers
-    from mi_pipeline.render.stage import run_views
+    from mi_pipeline.render.views_stage import run_views
 
     run = run_views("bathroom", tmp_path_factory.mktemp("gen") / "run", ViewsConfig(res=(40, 32)), progress=False)
     cams = read_cameras_file(run.cameras_path)[:2]

@@ -160,7 +160,7 @@ def test_scene_export_glb(tmp_path):
 
 def test_stage_keys_ignore_the_working_directory(tmp_path, monkeypatch):
     from mi_pipeline.io.rundir import RunDir
-    from mi_pipeline.render.stage import run_views
+    from mi_pipeline.render.views_stage import run_views
 
     work = tmp_path / "cwd"
     work.mkdir()

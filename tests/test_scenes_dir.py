@@ -60,7 +60,7 @@ def test_rewriting_gives_the_same_files(mi, tmp_path):
 def test_views_from_the_file_equal_views_by_name(mi, tmp_path):
     from mi_pipeline.configs import ViewsConfig
     from mi_pipeline.io.views import read_gbuffers
-    from mi_pipeline.render.stage import run_views
+    from mi_pipeline.render.views_stage import run_views
 
     a = run_views("bathroom", tmp_path / "name", ViewsConfig(res=(40, 30)), progress=False)
     b = run_views(str(ROOT / "scenes" / "bathroom" / "scene.xml"), tmp_path / "file", ViewsConfig(res=(40, 30)),

@@ -89,7 +89,7 @@ def test_glb_uvs_survive_to_the_export(mi, tmp_path):
     from mi_pipeline.configs import BakeConfig, GenerateConfig, PredictConfig, ViewsConfig
     from mi_pipeline.export.stage import run_export
     from mi_pipeline.generate.stage import run_generate
-    from mi_pipeline.render.stage import run_views
+    from mi_pipeline.render.views_stage import run_views
     from mi_pipeline.svbrdf.stage import run_predict
 
     s = room_with_uv()

@@ -88,6 +88,7 @@ def scene_frames(scene_name: str, res: int = 256, n_frames: int = 100, seed: int
     from mi_pipeline.generate.protocol import ViewConditions
     from mi_pipeline.generate.render_gen import RenderGenerator
     from mi_pipeline.render import lighting
+    from mi_pipeline.render.freespace import FreeSpace
     from mi_pipeline.render.gbuffers import render_gbuffers
     from mi_pipeline.scene.procedural import SCENES
     from mi_pipeline.scene.unwrap import unwrap
@@ -98,7 +99,7 @@ def scene_frames(scene_name: str, res: int = 256, n_frames: int = 100, seed: int
         raise ValueError(f"unknown scene {scene_name!r} (have: {', '.join(SCENES)})")
     scene, _ = unwrap(SCENES[scene_name](seed))
     gen = RenderGenerator(scene, prompt, seed=seed, spp=spp, atlas_size=atlas_size, denoise=denoise)
-    cams = fly_through(scene.first_view.with_size(res, res), scene.target, n_frames)
+    cams = fly_through(scene.first_view.with_size(res, res), scene.target, n_frames, free=FreeSpace(scene, gen.geometry).free)
     for i, cam in enumerate(tqdm(cams, desc=scene_name, disable=not progress, leave=False)):
         t0 = time.perf_counter()
         g = render_gbuffers(gen.geometry, scene, cam)

@@ -10,9 +10,9 @@ What is optimised, per part of the scene (the predictor's spatial detail inside 
 kept, its level is corrected; every unseen texel keeps its baked value):
 
 - roughness ``r = clip(r0 + dr[part], 0.03, 1)``;
-- metallic ``m = m0 + sigmoid(logit(m0) + 4 dm[part]) - sigmoid(logit(m0))`` (``m0`` clamped
-  to [0.02, 0.98] inside the logit): near 0 or 1 a part only moves when many pixels agree,
-  so noise does not turn dielectrics slightly metallic;
+- metallic ``m = m0 + sigmoid(logit(m0) + k dm[part]) - sigmoid(logit(m0))`` (``m0`` clamped
+  to [0.02, 0.98] inside the logit, ``k`` = ``metallic_step``): near 0 or 1 a part only moves
+  when many pixels agree, so noise does not turn dielectrics slightly metallic;
 - basecolor ``b = clip(b0 * exp(g[part]), 0, 1)`` per channel.
 
 Loss: squared error of the compressed radiance ``x / (1 + x)`` on the views' covered
@@ -40,9 +40,6 @@ from mi_pipeline.scene.mesh import Scene
 
 R_MIN = 0.03
 _EPS_M = 0.02  # metallic is kept in [eps, 1 - eps] before its logit
-# Adam moves every parameter by about ``lr`` per step: the metallic logit needs steps about
-# this much longer than roughness to cross from one side to the other in tens of iterations.
-_LOGIT_STEP = 4.0
 
 
 @dataclass(frozen=True)
@@ -86,7 +83,8 @@ def _key(params: Any, suffix: str) -> str:
 
 def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.ndarray, views: list[FitView],
               emitters: dict, iters: int = 40, spp: int = 4, lr: float = 0.05, prior: float = 0.05,
-              max_depth: int = 5, seed: int = 0, on_iter: Callable[[int, float], None] | None = None) -> FitResult:
+              max_depth: int = 5, metallic_step: float = 1.0, seed: int = 0,
+              on_iter: Callable[[int, float], None] | None = None) -> FitResult:
     """Fit ``atlas`` to ``views`` lit by ``emitters`` (see the module docstring).
 
     Args:
@@ -96,7 +94,9 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
         views: the images to fit. emitters: Mitsuba emitter dicts of their lighting.
         iters: optimisation steps (each renders every view twice). spp: samples per render.
         lr: Adam step (in the parameters' units). prior: weight of the quadratic prior.
-        max_depth: longest path of the differentiable renderer. seed: render seeds.
+        max_depth: longest path of the differentiable renderer.
+        metallic_step: Adam moves each parameter by about ``lr`` per step; the metallic logit
+            moves ``metallic_step`` times that. seed: render seeds.
         on_iter: called with (iteration, loss) after every step.
     """
     mi = backend.mitsuba()
@@ -125,7 +125,7 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
 
     def apply() -> None:
         r = dr.select(seen1, dr.clip(r0 + dr.gather(mi.Float, opt["dr"], idx), R_MIN, 1.0), r0)
-        moved = 1.0 / (1.0 + dr.exp(-(logit_m0 + _LOGIT_STEP * dr.gather(mi.Float, opt["dm"], idx)))) - sig_m0
+        moved = 1.0 / (1.0 + dr.exp(-(logit_m0 + metallic_step * dr.gather(mi.Float, opt["dm"], idx)))) - sig_m0
         m = dr.select(seen1, dr.clip(m0 + moved, 0.0, 1.0), m0)
         b = dr.select(seen3, dr.clip(b0 * dr.exp(dr.gather(mi.Float, opt["g"], idx3)), 0.0, 1.0), b0)
         params[kr], params[km], params[kb] = mi.TensorXf(r, (s, s, 1)), mi.TensorXf(m, (s, s, 1)), mi.TensorXf(b, (s, s, 3))
@@ -160,6 +160,6 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
     out = MaterialAtlas(np.asarray(params[kb], np.float32).reshape(s, s, 3), np.asarray(params[kr], np.float32).reshape(s, s),
                         np.asarray(params[km], np.float32).reshape(s, s))
     d_r, d_m, g = (np.asarray(opt[k]) for k in ("dr", "dm", "g"))
-    corrections = {p: {"roughness": float(d_r[p]), "metallic_logit": _LOGIT_STEP * float(d_m[p]), "basecolor_gain": np.exp(g[3 * p:3 * p + 3]).tolist()}
-                   for p in np.unique(part[seen]).tolist()}
+    corrections = {p: {"roughness": float(d_r[p]), "metallic_logit": metallic_step * float(d_m[p]),
+                       "basecolor_gain": np.exp(g[3 * p:3 * p + 3]).tolist()} for p in np.unique(part[seen]).tolist()}
     return FitResult(out, losses, seconds, corrections)

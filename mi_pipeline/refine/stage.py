@@ -89,7 +89,7 @@ def run_refine(run_root: str | Path, cfg: RefineConfig = RefineConfig(), progres
             bar.update(1)
 
         fit = fit_atlas(scene, atlas, seen, part, fit_views(run, cfg.size), emitters, cfg.iters,
-                        cfg.spp, cfg.lr, cfg.prior, cfg.max_depth, cfg.seed, tick)
+                        cfg.spp, cfg.lr, cfg.prior, cfg.max_depth, cfg.metallic_step, cfg.seed, tick)
         bar.close()
         out = tmp / "refine"
         out.mkdir()

@@ -27,8 +27,7 @@ AUTO_RES = (384, 384)
 """Image size W H of the automatic 5-view schedule when none is given."""
 
 
-def run_views(scene_spec: str, out: str | Path, cfg: ViewsConfig = ViewsConfig(), progress: bool = True,
-              uv: str = "keep", up: str = "y", scale: float | None = None) -> RunDir:
+def run_views(scene_spec: str, out: str | Path, cfg: ViewsConfig = ViewsConfig(), progress: bool = True) -> RunDir:
     """Load/build the scene, unwrap it, set up cameras and write every view's G-buffers.
 
     Without ``cfg.cameras``, a scene file with 5 or more cameras gives the views as they
@@ -36,15 +35,14 @@ def run_views(scene_spec: str, out: str | Path, cfg: ViewsConfig = ViewsConfig()
     file's first camera, or an automatic one), every camera kept in free space.
     ``cfg.res`` (W, H) resizes every camera, keeping its horizontal field of view (the
     automatic schedule defaults to :data:`AUTO_RES`; file cameras keep their size).
-    ``uv``: "keep" a file's valid UV layout (see :func:`~mi_pipeline.scene.unwrap.unwrap`)
-    or always unwrap with "xatlas"; one line on stderr (with ``progress``) says which was
-    used and its texel efficiency. ``up`` ('y' or 'z') and ``scale`` (None: detect
-    centimetres / millimetres) bring a file to Y up and meters
+    ``cfg.uv``: "keep" a file's valid UV layout (see :func:`~mi_pipeline.scene.unwrap.unwrap`)
+    or always unwrap with "xatlas"; one line on stderr says which was used and its texel
+    efficiency. ``cfg.up`` and ``cfg.scale`` bring a file to Y up and meters
     (:func:`~mi_pipeline.scene.loaders.load`).
     Raises SceneError / ValueError before anything is written when the input is bad.
     """
     run = RunDir(out)
-    scene = load(scene_spec, seed=cfg.seed, up=up, scale=scale)
+    scene = load(scene_spec, seed=cfg.seed, up=cfg.up, scale=cfg.scale)
     res = cfg.res
     if cfg.cameras is not None:
         cams = read_cameras_file(cfg.cameras)
@@ -59,12 +57,12 @@ def run_views(scene_spec: str, out: str | Path, cfg: ViewsConfig = ViewsConfig()
         cams = [c.with_size(*res) for c in cams]
     check_camera_names(cams)
     config = {"scene": scene_spec, "seed": cfg.seed, "res": res, "d_lon": cfg.d_lon_deg, "d_lat": cfg.d_lat_deg,
-              "uv": uv, "up": up, "scale": scale}
+              "uv": cfg.uv, "up": cfg.up, "scale": cfg.scale}
     key = hash_inputs({**config, "cameras": cameras_to_json(cams)}, scene_spec if Path(scene_spec).is_file() else None)
     if run.is_current("views", key):
         return run
     with run.stage("views", key, config) as tmp:
-        scene, uv_method = unwrap(scene, uv=uv)
+        scene, uv_method = unwrap(scene, uv=cfg.uv)
         mi_scene = mitsuba_scene.scene(scene)
         space = FreeSpace(scene, mi_scene)
         for c in cams:
