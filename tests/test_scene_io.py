@@ -171,3 +171,24 @@ def test_stage_keys_ignore_the_working_directory(tmp_path, monkeypatch):
     (work / "unrelated.bin").write_bytes(b"x" * 1000)
     run_views("bathroom", run, ViewsConfig(res=(32, 24)), progress=False)
     assert RunDir(run).manifest()["stages"]["views"]["key"] == key
+
+
+def test_a_one_object_room_shell_is_split_into_floor_walls_and_ceiling(tmp_path):
+    """A modelling tool's room: one scaled cube (faces outward) for the shell, another object inside."""
+    import trimesh
+
+    lines, offset = [], 1
+    for name, centre, size in (("Room", (0, 1.35, 0), (5, 2.7, 4)), ("Table", (0.5, 0.4, 0.3), (1.2, 0.8, 0.7))):
+        m = trimesh.creation.box(extents=size)
+        m.apply_translation(centre)
+        lines += [f"o {name}"] + ["v %.4f %.4f %.4f" % tuple(v) for v in m.vertices]
+        lines += ["f %d %d %d" % tuple(f + offset) for f in m.faces]
+        offset += len(m.vertices)
+    (tmp_path / "room.obj").write_text("\n".join(lines) + "\n")
+    scene = load(str(tmp_path / "room.obj"))
+    assert scene.part_names == ["Room_walls", "Table", "Room_floor", "Room_ceiling"]
+    assert scene.part_categories == ["wall", "furniture", "floor", "ceiling"]
+    centres = scene.vertices[scene.faces].mean(axis=1)
+    np.testing.assert_allclose(centres[scene.face_part == 2, 1], 0.0, atol=1e-6)
+    np.testing.assert_allclose(centres[scene.face_part == 3, 1], 2.7, atol=1e-6)
+    assert (scene.face_part == 0).sum() == 8 and (scene.face_part == 1).sum() == 12

@@ -235,6 +235,7 @@ def assign(prompt: str, parts: list[tuple[str, str]], seed: int = 0) -> dict[str
                 # Objects vary per part, seeded by the part's name.
                 rng = np.random.default_rng([seed, zlib.crc32(name.encode())])
                 material = vocab.DEFAULTS["object"][int(rng.integers(len(vocab.DEFAULTS["object"])))]
+                material = material if color is None else _closest(vocab.DEFAULTS["object"], color, material)
             else:
                 material = picks[cat] if color is None else _closest(vocab.DEFAULTS[cat], color, picks[cat])
             if cat == "soft" and color is None:

@@ -1,4 +1,4 @@
-"""Bring a loaded file into the project's frame: Y up, meters, no degenerate or duplicate faces.
+"""Bring a loaded file into the project's frame: Y up, meters, no degenerate or duplicate faces, a room's shell in parts.
 
 Each step returns what it changed as a one-line note for the user.
 """
@@ -58,7 +58,7 @@ def rescale(scene: Scene, cameras: list[Camera], scale: float | None) -> tuple[S
     if scale is None:
         factor, unit = unit_scale(extent)
         note = None if unit is None else (f"the scene is {extent:.0f} units across: taken as {unit}, "
-                                          f"scaled by {factor:g} to meters (pass scale=1 to keep the file's units)")
+                                          f"scaled by {factor:g} to meters (pass --scale 1 to keep the file's units)")
     else:
         if not (np.isfinite(scale) and scale > 0):
             raise ValueError(f"scale must be a positive number, got {scale}")
@@ -86,3 +86,54 @@ def clean_faces(scene: Scene) -> tuple[Scene, str | None]:
     keep = ~drop
     note = f"dropped {int(degenerate.sum())} degenerate and {int(duplicate.sum())} duplicate faces"
     return replace(scene, faces=scene.faces[keep], face_part=scene.face_part[keep]), note
+
+
+def _inside(scene: Scene, part: int, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """Whether ``part``'s vertices lie within [lo, hi] horizontally (x and z)."""
+    verts = scene.vertices[np.unique(scene.faces[scene.face_part == part])]
+    return len(verts) > 0 and bool(np.all(verts[:, [0, 2]] > lo[[0, 2]]) and np.all(verts[:, [0, 2]] < hi[[0, 2]]))
+
+
+def split_shell(scene: Scene, cover: float = 0.95, band: float = 0.05) -> tuple[Scene, str | None]:
+    """Split a part that encloses the whole scene (one "Room" object) into floor, walls and ceiling parts.
+
+    A modelling tool's room is often a single scaled cube: as one part, the prompt could
+    not give its floor and its walls different materials. A part is the shell when its
+    bounds cover ``cover`` of the scene's along every axis, another part's bounds lie inside
+    it, and its horizontal faces in the lowest ``band`` of the height cover half the
+    footprint; those become ``<name>_floor``,
+    the horizontal faces in the highest band ``<name>_ceiling``, the rest ``<name>_walls``. Face orientation is taken without its sign (winding does
+    not matter). Returns the scene (unchanged when no part is a shell) and a note.
+    """
+    lo, hi = scene.bbox
+    extent = np.maximum(hi - lo, 1e-9)
+    normals_y = np.abs(scene.face_normals()[:, 1])
+    centre_y = scene.vertices[scene.faces].mean(axis=1)[:, 1]
+    face_part = scene.face_part.copy()
+    names, cats = list(scene.part_names), list(scene.part_categories)
+    split = []
+    for p, name in enumerate(scene.part_names):
+        faces = face_part == p
+        verts = scene.vertices[np.unique(scene.faces[faces])]
+        if not faces.any() or np.any((verts.max(axis=0) - verts.min(axis=0)) < cover * extent):
+            continue
+        flat = normals_y > 0.9
+        floor = faces & flat & (centre_y < lo[1] + band * extent[1])
+        ceiling = faces & flat & (centre_y > hi[1] - band * extent[1])
+        # A floor spans most of the footprint (a wall slab's bottom strip does not), and a room
+        # holds something: another part whose bounds lie inside it (a box's faces sit on its bounds).
+        if (scene.face_areas()[floor].sum() < 0.5 * extent[0] * extent[2] or not (faces & ~floor & ~ceiling).any()
+                or not any(_inside(scene, q, lo + band * extent, hi - band * extent)
+                           for q in range(len(scene.part_names)) if q != p)):
+            continue
+        names[p], cats[p] = f"{name}_walls", "wall"
+        for mask, suffix, cat in ((floor, "floor", "floor"), (ceiling, "ceiling", "ceiling")):
+            if mask.any():
+                face_part[mask] = len(names)
+                names.append(f"{name}_{suffix}")
+                cats.append(cat)
+        split.append(name)
+    if not split:
+        return scene, None
+    note = f"the enclosing part {', '.join(split)} split into floor, walls and ceiling parts"
+    return replace(scene, face_part=face_part, part_names=names, part_categories=cats), note

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from mi_pipeline.camera import Camera
-from mi_pipeline.scene.conform import clean_faces, orient, rescale
+from mi_pipeline.scene.conform import clean_faces, orient, rescale, split_shell
 from mi_pipeline.scene.file_cameras import gltf_cameras, mitsuba_cameras
 from mi_pipeline.scene.mesh import Scene, SceneError, category_for, merge_parts
 
@@ -28,8 +28,9 @@ def load(spec: str, seed: int = 0, up: str = "y", scale: float | None = None) ->
     A file is brought to the project's frame: ``up`` names its up axis ('y' or 'z';
     Z-up files are rotated to Y up), ``scale`` multiplies its units into meters (None:
     a room-scale file of hundreds or thousands of units is taken as centimetres or
-    millimetres), and zero-area and duplicate faces are dropped; each change is logged
-    as one warning line. Shipped scenes ignore ``up`` and ``scale``.
+    millimetres), zero-area and duplicate faces are dropped, and a single part enclosing
+    the whole room is split into floor, walls and ceiling; each change is logged as one
+    warning line. Shipped scenes ignore ``up`` and ``scale``.
     """
     from mi_pipeline.scene.procedural import SCENES
 
@@ -50,7 +51,8 @@ def load(spec: str, seed: int = 0, up: str = "y", scale: float | None = None) ->
     scene, cameras = orient(scene, cameras, up)
     scene, cameras, note = rescale(scene, cameras, scale)
     scene, cleaned = clean_faces(scene)
-    for line in (note, cleaned):
+    scene, shell = split_shell(scene)
+    for line in (note, cleaned, shell):
         if line:
             logging.getLogger("mi_pipeline").warning(f"{path.name}: {line}")
     return _with_auto_view(scene, cameras)
