@@ -38,7 +38,7 @@ test-slow: setup
 	$(PY) -m pytest -q -m slow
 
 # bench/test_split.py needs a dataset (--data DIR); the rest run on shipped scenes.
-BENCHES := gbuffers reproject bake predict flicker dataset
+BENCHES := gbuffers pathtime denoise reproject bake predict flicker dataset refine
 bench: setup
 	for b in $(BENCHES); do $(PY) bench/$$b.py || exit 1; done
 
