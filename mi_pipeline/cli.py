@@ -22,6 +22,9 @@ from mi_pipeline.evaluate.benchmark import BenchmarkConfig
 from mi_pipeline.render.relight import RelightConfig
 from mi_pipeline.svbrdf.train import TrainConfig
 
+RunArg = Annotated[Path, Positional, tyro.conf.arg(metavar="RUN")]
+SceneArg = Annotated[str, Positional, tyro.conf.arg(metavar="SCENE")]
+
 DEMO_PROMPT = "white marble floor, walnut furniture, blue linen bed, golden vase, sage walls"
 
 
@@ -31,7 +34,7 @@ def _print_outputs(run: Path) -> None:
     print(f"report:    {run / 'report.html'}")
 
 
-def run(scene: Positional[str], out: Path, cfg: Annotated[RunConfig, Flat] = RunConfig()) -> None:
+def run(scene: SceneArg, out: Path, cfg: Annotated[RunConfig, Flat] = RunConfig()) -> None:
     """All stages: views, generate, predict, bake, refine (with --refine.iters N), export, relight, evaluate.
 
     Args:
@@ -44,7 +47,7 @@ def run(scene: Positional[str], out: Path, cfg: Annotated[RunConfig, Flat] = Run
     _print_outputs(out)
 
 
-def views(scene: Positional[str], out: Path, cfg: Annotated[ViewsConfig, Flat] = ViewsConfig()) -> None:
+def views(scene: SceneArg, out: Path, cfg: Annotated[ViewsConfig, Flat] = ViewsConfig()) -> None:
     """Scene, cameras and G-buffers into a run directory.
 
     Args:
@@ -57,7 +60,7 @@ def views(scene: Positional[str], out: Path, cfg: Annotated[ViewsConfig, Flat] =
     print(f"views: {len(r.view_names())} views in {r.root}")
 
 
-def generate(run: Positional[Path], cfg: Annotated[GenerateConfig, Flat] = GenerateConfig(),
+def generate(run: RunArg, cfg: Annotated[GenerateConfig, Flat] = GenerateConfig(),
              export_conditions: Path | None = None, force: bool = False) -> None:
     """Every view's image, in order: reproject earlier views, inpaint the rest.
 
@@ -75,7 +78,7 @@ def generate(run: Positional[Path], cfg: Annotated[GenerateConfig, Flat] = Gener
     print(f"generate: {cfg.generator} views in {run}")
 
 
-def predict(run: Positional[Path], cfg: Annotated[PredictConfig, Flat] = PredictConfig(),
+def predict(run: RunArg, cfg: Annotated[PredictConfig, Flat] = PredictConfig(),
             export_inputs: Path | None = None, force: bool = False) -> None:
     """Per-view basecolor / roughness / metallic maps.
 
@@ -93,7 +96,7 @@ def predict(run: Positional[Path], cfg: Annotated[PredictConfig, Flat] = Predict
     print(f"predict: {cfg.predictor}, {r.stage_info('predict')['ms_per_view']} ms per view")
 
 
-def bake(run: Positional[Path], cfg: Annotated[BakeConfig, Flat] = BakeConfig(), force: bool = False) -> None:
+def bake(run: RunArg, cfg: Annotated[BakeConfig, Flat] = BakeConfig(), force: bool = False) -> None:
     """Merge the per-view maps into one texture atlas.
 
     Args:
@@ -106,7 +109,7 @@ def bake(run: Positional[Path], cfg: Annotated[BakeConfig, Flat] = BakeConfig(),
     print(f"bake: {cfg.backend} {cfg.size}² atlas in {run / 'atlas'}")
 
 
-def refine(run: Positional[Path], cfg: Annotated[RefineConfig, Flat] = RefineConfig(), force: bool = False) -> None:
+def refine(run: RunArg, cfg: Annotated[RefineConfig, Flat] = RefineConfig(), force: bool = False) -> None:
     """Fit the baked atlas to the views' images with Mitsuba's differentiable path tracer (RUN/refine/).
 
     Args:
@@ -121,7 +124,7 @@ def refine(run: Positional[Path], cfg: Annotated[RefineConfig, Flat] = RefineCon
     print(f"refine: {run / 'refine'}")
 
 
-def export(run: Positional[Path], force: bool = False) -> None:
+def export(run: RunArg, force: bool = False) -> None:
     """The baked atlas as glb, OBJ + MTL and Mitsuba XML in RUN/export/.
 
     Args:
@@ -134,7 +137,7 @@ def export(run: Positional[Path], force: bool = False) -> None:
     print(f"export: {run / 'export' / 'scene.glb'}")
 
 
-def relight(run: Positional[Path], cfg: Annotated[RelightConfig, Flat] = RelightConfig(), seed: int = 0,
+def relight(run: RunArg, cfg: Annotated[RelightConfig, Flat] = RelightConfig(), seed: int = 0,
             force: bool = False) -> None:
     """Relit turntables of the baked atlas (and of the GT atlas when there is one).
 
@@ -149,7 +152,7 @@ def relight(run: Positional[Path], cfg: Annotated[RelightConfig, Flat] = Relight
     print(f"relight: {run / 'relit'}")
 
 
-def evaluate(run: Positional[Path], cfg: Annotated[EvaluateConfig, Flat] = EvaluateConfig(), force: bool = False) -> None:
+def evaluate(run: RunArg, cfg: Annotated[EvaluateConfig, Flat] = EvaluateConfig(), force: bool = False) -> None:
     """Accuracy against ground truth, atlas flicker, relit error; RUN/metrics.json and report.html.
 
     Args:
@@ -162,7 +165,7 @@ def evaluate(run: Positional[Path], cfg: Annotated[EvaluateConfig, Flat] = Evalu
     print(f"report: {run / 'report.html'}")
 
 
-def view(run: Positional[Path], port: int = 0) -> None:
+def view(run: RunArg, port: int = 0) -> None:
     """Open RUN/report.html in the default browser, served from localhost (prints its path when there is no browser).
 
     Args:
