@@ -77,6 +77,15 @@ def _texture(a: np.ndarray) -> dict:
             "wrap_mode": "clamp"}
 
 
+def _clamp(dr: Any, x: Any, lo: float, hi: float) -> Any:
+    """``x`` limited to [lo, hi], with the gradient of ``x`` kept where it sits exactly on a bound.
+
+    ``dr.clip`` passes no gradient at a bound, so a baked metallic of exactly 0 (most
+    dielectrics) could never move, whatever the images said.
+    """
+    return dr.select(x < lo, lo, dr.select(x > hi, hi, x))
+
+
 def _key(params: Any, suffix: str) -> str:
     return next(k for k in params.keys() if k.endswith(suffix))
 
@@ -124,10 +133,10 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
     opt["dr"], opt["dm"], opt["g"] = dr.zeros(mi.Float, n_parts), dr.zeros(mi.Float, n_parts), dr.zeros(mi.Float, 3 * n_parts)
 
     def apply() -> None:
-        r = dr.select(seen1, dr.clip(r0 + dr.gather(mi.Float, opt["dr"], idx), R_MIN, 1.0), r0)
+        r = dr.select(seen1, _clamp(dr, r0 + dr.gather(mi.Float, opt["dr"], idx), R_MIN, 1.0), r0)
         moved = 1.0 / (1.0 + dr.exp(-(logit_m0 + metallic_step * dr.gather(mi.Float, opt["dm"], idx)))) - sig_m0
-        m = dr.select(seen1, dr.clip(m0 + moved, 0.0, 1.0), m0)
-        b = dr.select(seen3, dr.clip(b0 * dr.exp(dr.gather(mi.Float, opt["g"], idx3)), 0.0, 1.0), b0)
+        m = dr.select(seen1, _clamp(dr, m0 + moved, 0.0, 1.0), m0)
+        b = dr.select(seen3, _clamp(dr, b0 * dr.exp(dr.gather(mi.Float, opt["g"], idx3)), 0.0, 1.0), b0)
         params[kr], params[km], params[kb] = mi.TensorXf(r, (s, s, 1)), mi.TensorXf(m, (s, s, 1)), mi.TensorXf(b, (s, s, 3))
         params.update()
 
