@@ -19,11 +19,6 @@ from mi_pipeline.svbrdf.unet import PRESETS, UNet
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 
 
-def default_weights_path(arch: str, preset: str = "lite") -> Path:
-    """Shipped weights file of ``arch``: mi_pipeline/svbrdf/weights/{arch}-{preset}.safetensors."""
-    return WEIGHTS_DIR / f"{arch}-{preset}.safetensors"
-
-
 def build_model(
     arch: str, preset: str = "lite", feature_channels: Sequence[int] | None = None, hf_width: int = 64
 ) -> nn.Module:

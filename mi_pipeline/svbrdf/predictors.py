@@ -100,7 +100,7 @@ class UNetPredictor:
     def __init__(self, name: str = "unet-rgb", weights: str | Path | None = None, device: str = "cpu") -> None:
         self.name = name
         self.device = torch.device(device)
-        self.weights = Path(weights) if weights is not None else WEIGHTS_DIR / PREDICTORS.get(name).weights
+        self.weights = Path(weights) if weights is not None else default_weights(name)
         self.model, self.metadata = load_model(self.weights, name)
         self.model.to(self.device)
         if self.device.type == "cpu":
@@ -133,7 +133,7 @@ class GenPerceptPredictor:
 
         self.name = name
         self.device = torch.device(device)
-        self.model = load_genpercept(weights if weights is not None else WEIGHTS_DIR / PREDICTORS.get(name).weights, device)
+        self.model = load_genpercept(weights if weights is not None else default_weights(name), device)
 
     @torch.inference_mode()
     def predict(self, view: ViewInput) -> Maps:
@@ -213,6 +213,18 @@ def build_predictor(cfg: PredictConfig) -> Predictor:
     if hasattr(entry.cls, "from_config"):
         return entry.cls.from_config(cfg)
     return entry.cls(name=cfg.predictor, weights=cfg.weights, device=cfg.device)
+
+
+def default_weights(name: str) -> Path | None:
+    """The weights file or folder predictor ``name`` reads when none is given (None: it needs none).
+
+    It is ``svbrdf/weights/<entry.weights>``, unless the class names another place with a
+    ``default_weights()`` static method.
+    """
+    entry = PREDICTORS.get(name)
+    if hasattr(entry.cls, "default_weights"):
+        return entry.cls.default_weights()
+    return WEIGHTS_DIR / entry.weights if entry.weights else None
 
 
 def get_predictor(name: str, weights: str | Path | None = None, device: str = "cpu", **options: Any) -> Predictor:

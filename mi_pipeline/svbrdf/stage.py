@@ -47,19 +47,10 @@ def read_view_input(run: RunDir, cam: Camera, inputs: tuple[str, ...]) -> ViewIn
 
 
 def weights_file(cfg: PredictConfig) -> Path | None:
-    """The weights file or folder the predictor of ``cfg`` will read (None when it needs none).
+    """The weights file or folder the predictor of ``cfg`` will read (None when it needs none)."""
+    from mi_pipeline.svbrdf.predictors import default_weights
 
-    A predictor whose default weights lie elsewhere than ``svbrdf/weights/`` names them with
-    a ``default_weights()`` static method.
-    """
-    from mi_pipeline.svbrdf.modelio import WEIGHTS_DIR
-
-    if cfg.weights is not None:
-        return Path(cfg.weights)
-    entry = PREDICTORS.get(cfg.predictor)
-    if hasattr(entry.cls, "default_weights"):
-        return entry.cls.default_weights()
-    return WEIGHTS_DIR / entry.weights if entry.weights else None
+    return Path(cfg.weights) if cfg.weights is not None else default_weights(cfg.predictor)
 
 
 def export_inputs(run_root: str | Path, out: str | Path, force: bool = False) -> Path:
