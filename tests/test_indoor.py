@@ -207,3 +207,19 @@ def test_z_up_centimetre_and_messy_files_match_the_original(mi, tmp_path, caplog
             da = read_gbuffers(runs["orig"].root / "views" / a.name).depth
             db = read_gbuffers(runs[name].root / "views" / b.name).depth
             np.testing.assert_allclose(da, db, atol=1e-3, err_msg=name)
+
+
+def test_refine_rebuilds_the_lights_the_closed_room_was_rendered_with(room_runs):
+    """A closed room's views are lit from inside; refine must fit them under those lights, not the open-room preset."""
+    from mi_pipeline.generate.render_gen import RenderGenerator
+    from mi_pipeline.io.scene_files import read_scene
+    from mi_pipeline.refine.stage import known_emitters
+
+    run = room_runs[True]
+    scene = read_scene(run.scene_dir)
+    rebuilt = known_emitters(run, scene)
+    used = RenderGenerator(scene, "oak floor, white plaster walls", atlas_size=64).emitters
+    assert set(rebuilt) == set(used) and "ceiling" in rebuilt
+    for k, v in used.items():
+        if "position" in v:
+            np.testing.assert_allclose(rebuilt[k]["position"], v["position"])

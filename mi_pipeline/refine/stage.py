@@ -51,14 +51,12 @@ def fit_views(run: RunDir, size: int) -> list[FitView]:
 
 
 def known_emitters(run: RunDir, scene: Scene) -> dict:
-    """The emitters the render generator lit the views with, rebuilt from its recorded preset."""
+    """The emitters the render generator lit the views with, rebuilt from the preset it recorded in gt/materials.json."""
     from mi_pipeline.render import lighting
 
     materials = run.root / "gt" / "materials.json"
-    if not materials.is_file():
-        gen = run.stage_info("generate")["config"].get("generator")
-        raise RunError(f"{run.root}: the lighting of this '{gen}' generation is unknown; refine needs a render generation")
-    emitters, _ = lighting.preset(json.loads(materials.read_text())["light"], *scene.bbox)
+    # The same function the render generator lit the views with (inside lights in a closed room).
+    emitters, _ = lighting.scene_preset(json.loads(materials.read_text())["light"], scene)
     return emitters
 
 
@@ -70,14 +68,17 @@ def run_refine(run_root: str | Path, cfg: RefineConfig = RefineConfig(), progres
     run = RunDir(run_root)
     inputs = {"bake": run.require("bake", "atlas/basecolor.png", force=force),
               "generate": run.require("generate", force=force)}
-    scene = read_scene(run.scene_dir)
-    emitters = known_emitters(run, scene)
+    if not (run.root / "gt" / "materials.json").is_file():
+        gen = run.stage_info("generate")["config"].get("generator")
+        raise RunError(f"{run.root}: the lighting of this '{gen}' generation is unknown; refine needs a render generation")
     config = dataclasses.asdict(cfg)
     key = hash_inputs({**config, "inputs": inputs})
     if run.is_current("refine", key):
         return json.loads((run.root / "refine" / "refine.json").read_text())
     with run.stage("refine", key, config, inputs) as tmp:
         t0 = time.perf_counter()
+        scene = read_scene(run.scene_dir)
+        emitters = known_emitters(run, scene)
         baked = read_maps(run.root / "atlas")
         atlas = MaterialAtlas(baked["basecolor"], baked["roughness"], baked["metallic"])
         seen = read_png(run.root / "atlas" / "coverage.png") > 0.5
