@@ -116,6 +116,7 @@ class AtlasScene:
         names: the atlases present: "atlas" (baked), "refine" (refined) where the refine stage
             ran, then "gt" where the run has one.
         lookup: a sampler of every atlas map as "NAME/MAP", plus "coverage" (baked texels some view saw).
+        space: the scene's free space (its ray casts are made once, for every camera path).
     """
 
     scene: Any
@@ -123,14 +124,16 @@ class AtlasScene:
     geometry: Any
     names: list[str]
     lookup: TextureSampler
+    space: Any
 
 
 def load_atlas_scene(run: RunDir, with_gt: bool) -> AtlasScene:
     """The run's scene, first camera, geometry and atlas textures (baked, and GT when ``with_gt``)."""
     from mi_pipeline.io.scene_files import read_scene
     from mi_pipeline.render import mitsuba_scene
-    from mi_pipeline.render.groundtruth import TextureSampler
     from mi_pipeline.io.cameras import read_cameras_file
+    from mi_pipeline.render.freespace import FreeSpace
+    from mi_pipeline.render.groundtruth import TextureSampler
 
     scene = read_scene(run.scene_dir)
     geometry = mitsuba_scene.scene(scene)
@@ -139,7 +142,8 @@ def load_atlas_scene(run: RunDir, with_gt: bool) -> AtlasScene:
     for name in names:
         maps = read_maps(run.root / name)
         textures.update({f"{name}/{k}": (maps[k], k == "basecolor") for k in MAPS})
-    return AtlasScene(scene, read_cameras_file(run.cameras_path)[0], geometry, names, TextureSampler(geometry, textures))
+    return AtlasScene(scene, read_cameras_file(run.cameras_path)[0], geometry, names, TextureSampler(geometry, textures),
+                      FreeSpace(scene, geometry))
 
 
 def atlas_flicker(atlas: AtlasScene, n_frames: int = 100, res: tuple[int, int] = (256, 256),
@@ -152,13 +156,11 @@ def atlas_flicker(atlas: AtlasScene, n_frames: int = 100, res: tuple[int, int] =
     ``supersample`` x ``supersample`` samples per pixel (:func:`~mi_pipeline.render.film.gaussian_film`).
     """
     from mi_pipeline.camera import fly_through
-    from mi_pipeline.render.freespace import FreeSpace
     from mi_pipeline.render.gbuffers import render_gbuffers
 
     accumulators = {name: FlickerAccumulator() for name in atlas.names}
     maps = [f"{name}/{k}" for name in atlas.names for k in MAPS]
-    free = FreeSpace(atlas.scene, atlas.geometry).free
-    for cam in fly_through(atlas.first.with_size(*res), atlas.scene.target, n_frames, free=free):
+    for cam in fly_through(atlas.first.with_size(*res), atlas.scene.target, n_frames, free=atlas.space.free):
         depth = render_gbuffers(atlas.geometry, atlas.scene, cam).depth
         frame = atlas.lookup(cam, supersample, maps)
         for name, acc in accumulators.items():
@@ -171,13 +173,11 @@ def atlas_metrics(atlas: AtlasScene, n_views: int = 4, name: str = "atlas") -> d
 
     Only pixels whose surface some generation view saw (atlas coverage) count.
     """
-    from mi_pipeline.render.freespace import FreeSpace
     from mi_pipeline.render.relight import turntable
 
     first = atlas.first
     rows = []
-    space = FreeSpace(atlas.scene, atlas.geometry)
-    free = space.free if space.is_room else None
+    free = atlas.space.free if atlas.space.is_room else None
     for cam in turntable(first, atlas.scene.target, n_views, 60.0, first.width, first.height, free):
         s = atlas.lookup(cam)
         seen = s["coverage"] > 0.5

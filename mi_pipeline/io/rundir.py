@@ -130,13 +130,14 @@ class RunDir:
         ``force`` accepts a stale stage (its files are used as they are).
         """
         missing = [p for p in paths if not (self.root / p).exists()]
-        if not self.stage_info(stage) or missing:
+        info = self.stage_info(stage)
+        if not info or missing:
             what = f" (missing {missing[0]})" if missing else ""
             raise RunError(f"{self.root} has no '{stage}' stage output{what}: run `mi-pipeline {stage}` first")
         why = None if force else self.stale_reason(stage)
         if why is not None:
             raise RunError(f"{self.root}: the '{stage}' output is stale ({why} first, or pass --force)")
-        return self.stage_info(stage)["key"]
+        return info["key"]
 
     def is_current(self, stage: str, key: str) -> bool:
         """True when ``stage`` is done with the same input/config hash ``key``."""
