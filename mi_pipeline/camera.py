@@ -346,10 +346,45 @@ def from_opencv(k: np.ndarray, r: np.ndarray, t: np.ndarray, width: int, height:
     return Camera(m, fov, int(width), int(height), name)
 
 
+def to_opengl(cam: Camera) -> np.ndarray:
+    """(4, 4) camera-to-world matrix in the OpenGL camera axes (+x right, +y up, +z backward),
+    as glTF camera nodes and nerfstudio's ``transform_matrix`` take it."""
+    m = cam.to_world.copy()
+    m[:3, :3] = cam.to_world[:3, :3] @ _MI_TO_GL
+    return m
+
+
+def to_nerfstudio(cam: Camera) -> dict:
+    """The nerfstudio ``transforms.json`` fields of ``cam``: ``transform_matrix`` (:func:`to_opengl`,
+    row major) and the pinhole intrinsics ``fl_x fl_y cx cy w h`` in pixels, with pixel centres
+    at half-integers (so a centred principal point is ``cx = w / 2``)."""
+    f = cam.focal_px
+    return {"transform_matrix": [[float(x) for x in row] for row in to_opengl(cam)], "fl_x": f, "fl_y": f,
+            "cx": 0.5 * cam.width, "cy": 0.5 * cam.height, "w": int(cam.width), "h": int(cam.height)}
+
+
+def from_nerfstudio(frame: dict, name: str = "00") -> Camera:
+    """Inverse of :func:`to_nerfstudio`; raises ValueError for intrinsics this camera model lacks
+    (non-square pixels or an off-centre principal point)."""
+    try:
+        w, h, fx, fy = int(frame["w"]), int(frame["h"]), float(frame["fl_x"]), float(frame["fl_y"])
+        cx, cy = float(frame.get("cx", 0.5 * w)), float(frame.get("cy", 0.5 * h))
+        m = np.asarray(frame["transform_matrix"], dtype=np.float64)
+    except (KeyError, TypeError, ValueError) as e:
+        raise ValueError(f"camera {name}: malformed nerfstudio frame ({e.__class__.__name__}: {e})") from None
+    if not (math.isclose(fx, fy, rel_tol=1e-6) and math.isclose(cx, 0.5 * w, abs_tol=1e-6)
+            and math.isclose(cy, 0.5 * h, abs_tol=1e-6)):
+        raise ValueError(f"camera {name}: only square pixels and a centred principal point are supported")
+    if m.shape != (4, 4):
+        raise ValueError(f"camera {name}: transform_matrix must be 4x4")
+    m = m.copy()
+    m[:3, :3] = m[:3, :3] @ _MI_TO_GL
+    return Camera(m, math.degrees(2.0 * math.atan(0.5 * w / fx)), w, h, name)
+
+
 def to_gltf(cam: Camera) -> tuple[np.ndarray, dict]:
     """glTF node matrix (4,4) and perspective camera dict (yfov radians, aspectRatio)."""
-    node = cam.to_world.copy()
-    node[:3, :3] = cam.to_world[:3, :3] @ _MI_TO_GL
+    node = to_opengl(cam)
     persp = {
         "yfov": math.radians(cam.fov_y_deg),
         "aspectRatio": cam.width / cam.height,

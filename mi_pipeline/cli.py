@@ -17,7 +17,7 @@ from tyro.conf import Positional
 
 from mi_pipeline.configs import (BakeConfig, EvaluateConfig, Flat, GenerateConfig, PredictConfig, RefineConfig, RunConfig,
                                  ViewsConfig)
-from mi_pipeline.dataset.generate import generate_dataset
+from mi_pipeline.dataset.generate import DatasetConfig
 from mi_pipeline.evaluate.benchmark import BenchmarkConfig
 from mi_pipeline.render.relight import RelightConfig
 from mi_pipeline.svbrdf.train import TrainConfig
@@ -184,6 +184,14 @@ def benchmark(cfg: Annotated[BenchmarkConfig, Flat]) -> None:
     run_benchmark(cfg)
 
 
+def dataset(cfg: Annotated[DatasetConfig, Flat]) -> None:
+    """Render a ground-truth multiview dataset of randomized rooms in the standard layout (nerfstudio cameras)."""
+    from mi_pipeline.dataset.generate import generate_dataset
+
+    index = generate_dataset(cfg)
+    print(f"{cfg.out}: {len(index['scenes'])} scenes, {sum(s['frames'] for s in index['scenes'])} frames")
+
+
 def train(cfg: Annotated[TrainConfig, Flat]) -> None:
     """Train an SVBRDF predictor on a dataset written by `mi-pipeline dataset`."""
     from mi_pipeline.svbrdf.train import train as train_model
@@ -251,7 +259,7 @@ def scene(cmd: Annotated[SceneCommand, tyro.conf.OmitSubcommandPrefixes]) -> Non
 
 
 COMMANDS = {"run": run, "views": views, "generate": generate, "predict": predict, "bake": bake, "refine": refine,
-            "export": export, "relight": relight, "evaluate": evaluate, "view": view, "dataset": generate_dataset,
+            "export": export, "relight": relight, "evaluate": evaluate, "view": view, "dataset": dataset,
             "train": train, "benchmark": benchmark, "scene": scene, "demo": demo}
 
 

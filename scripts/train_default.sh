@@ -23,8 +23,8 @@ train(TrainConfig(data='$2', out='$3', arch='$4', preset='lite', epochs=100000, 
 
 # 1. Ground-truth datasets of randomized rooms at 128², 16 spp: ds1 64 rooms x 6 views (seed 0,
 #    12 min), ds2 320 rooms x 8 views (seed 1, 22 min).
-"$PY" -m mi_pipeline.cli dataset --out "$DS1" --scenes 64 --views-per-scene 6 --res 128 --seed 0 --spp 16
-"$PY" -m mi_pipeline.cli dataset --out "$DS2" --scenes 320 --views-per-scene 8 --res 128 --seed 1 --spp 16
+"$PY" -m mi_pipeline.cli dataset --out "$DS1" --scenes 64 --views-per-scene 6 --res 128 128 --seed 0 --spp 16
+"$PY" -m mi_pipeline.cli dataset --out "$DS2" --scenes 320 --views-per-scene 8 --res 128 128 --seed 1 --spp 16
 # 2. The paper's loss: unet-rgb on ds1 (1554 steps, constant lr, 28 min) and unet-rgb-nogeom on ds2
 #    (3600 steps, cosine, 61 min), side by side.
 train 1 "$DS1" "$RUNS/unet-rgb-ds1" unet-rgb 1554 5e-4 constant 0 0 &

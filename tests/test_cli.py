@@ -95,9 +95,9 @@ class TestSuccessPaths:
     def test_dataset_and_train(self, tmp_path, mi, monkeypatch):
         monkeypatch.setenv("MI_PIPELINE_LPIPS_WEIGHTS", str(tmp_path / "none.pth"))
         data = tmp_path / "data"
-        assert main("dataset", "--out", data, "--scenes", "2", "--views-per-scene", "2", "--res", "32", "--spp", "2",
+        assert main("dataset", "--out", data, "--scenes", "2", "--views-per-scene", "2", "--res", "32", "32", "--spp", "2",
                     "--atlas-size", "64", "--no-progress") == 0
-        assert len(json.loads((data / "manifest.json").read_text())["samples"]) == 4
+        assert [s["frames"] for s in json.loads((data / "dataset.json").read_text())["scenes"]] == [2, 2]
         out = tmp_path / "train"
         base = ["train", "--data", data, "--out", out, "--max-steps", "1", "--batch-size", "2", "--crop", "32"]
         assert main(*base) == 0

@@ -1,106 +1,254 @@
-"""Dataset generation: shard format, splits, resumability, determinism, GT agreement."""
+"""Dataset generation: the standard layout, its cameras, splits, resume, determinism, readers."""
 
 from __future__ import annotations
 
 import json
 import sys
-import zipfile
 
 import numpy as np
 import pytest
 
-from mi_pipeline.dataset import shards
-from mi_pipeline.dataset.generate import generate_dataset, scene_seed
+from mi_pipeline.dataset.generate import DatasetConfig, generate_dataset, scene_id, scene_seed, split_of
+from mi_pipeline.dataset.layout import FRAME_FILES, TRANSFORMS
 
-RES, VIEWS, SPP = 32, 2, 4
+RES, VIEWS, SPP, ATLAS = (32, 24), 2, 2, 512
+
+
+def config(out, **kw) -> DatasetConfig:
+    base = {"scenes": 2, "views_per_scene": VIEWS, "res": RES, "seed": 0, "spp": SPP, "atlas_size": ATLAS,
+            "progress": False}
+    return DatasetConfig(out, **{**base, **kw})
 
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory, mi):
     root = tmp_path_factory.mktemp("ds")
-    manifest = generate_dataset(root, scenes=2, views_per_scene=VIEWS, res=RES, seed=0, spp=SPP, progress=False)
-    return root, manifest
+    return root, generate_dataset(config(root))
 
 
-def _load(path):
-    with np.load(path) as z:
-        return {k: z[k] for k in z.files}
+@pytest.fixture(scope="module")
+def sequence(tmp_path_factory, mi):
+    root = tmp_path_factory.mktemp("seq")
+    generate_dataset(config(root, scenes=1, sequence=6, res=(48, 36)))
+    return root / scene_id(0)
 
 
-def test_shard_contents(dataset):
-    root, _ = dataset
-    a = _load(root / "shard_0000.npz")
-    shapes = {"rgb": (VIEWS, RES, RES, 3), "basecolor": (VIEWS, RES, RES, 3), "roughness": (VIEWS, RES, RES),
-              "metallic": (VIEWS, RES, RES), "depth": (VIEWS, RES, RES), "normal": (VIEWS, RES, RES, 3),
-              "mask": (VIEWS, RES, RES), "hdr": (VIEWS, RES, RES, 3)}
-    for k, shape in shapes.items():
-        assert a[k].shape == shape and a[k].dtype == shards.SHARD_DTYPES[k], k
-    m = a["mask"]
-    assert m.mean() > 0.6
-    assert np.all(a["depth"][m] > 0) and np.all(a["depth"][~m] == 0)
-    n = a["normal"][m].astype(np.float32)
-    assert np.allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-2)
-    # Camera space: visible surfaces face the camera (n_z < 0 along +z forward).
-    assert np.mean(n[:, 2] < 0.05) > 0.95
-    assert a["rgb"].std() > 5 and np.all(np.isfinite(a["hdr"].astype(np.float32)))
-    assert np.all(a["basecolor"][~m] == 0) and np.all(a["roughness"][~m] == 0)
+def files(root) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
 
 
-def test_manifest_and_splits(dataset):
-    root, manifest = dataset
-    assert json.loads((root / "manifest.json").read_text()) == manifest
-    assert manifest["version"] == 1 and manifest["res"] == RES
-    assert [(s["shard"], s["index"], s["scene"]) for s in manifest["samples"]] == [
-        (shards.shard_name(i), k, shards.scene_name(i)) for i in range(2) for k in range(VIEWS)]
-    assert all(s["split"] == shards.split_of(int(s["scene"][1:])) for s in manifest["samples"])
-    splits = [shards.split_of(i) for i in range(2000)]
+def gl_unproject(doc: dict, frame: dict, depth: np.ndarray) -> np.ndarray:
+    """(H, W, 3) world points of every pixel centre from transforms.json alone (OpenGL camera axes)."""
+    h, w = depth.shape
+    u, v = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+    p = np.stack([(u - doc["cx"]) / doc["fl_x"] * depth, -(v - doc["cy"]) / doc["fl_y"] * depth, -depth], -1)
+    m = np.asarray(frame["transform_matrix"])
+    return p @ m[:3, :3].T + m[:3, 3]
+
+
+def gl_project(doc: dict, frame: dict, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pixel (u, v) and camera z (> 0 in front) of world points in a frame, from transforms.json alone."""
+    m = np.linalg.inv(np.asarray(frame["transform_matrix"]))
+    p = points @ m[:3, :3].T + m[:3, 3]
+    z = -p[..., 2]
+    return doc["cx"] + doc["fl_x"] * p[..., 0] / z, doc["cy"] - doc["fl_y"] * p[..., 1] / z, z
+
+
+def test_layout_is_complete_and_consistent(dataset):
+    from mi_pipeline.io.images import read_exr, read_png
+
+    root, index = dataset
+    w, h = RES
+    for s in index["scenes"]:
+        folder = root / s["id"]
+        for name in ("scene.glb", "scene.xml", "mesh.ply", "parts.json", "lighting.json", "textures/basecolor.png"):
+            assert (folder / name).is_file(), name
+        doc = json.loads((folder / TRANSFORMS).read_text())
+        assert (doc["w"], doc["h"], doc["cx"], doc["cy"]) == (w, h, w / 2, h / 2) and len(doc["frames"]) == VIEWS
+        parts = {p["id"] for p in json.loads((folder / "parts.json").read_text())["parts"]}
+        for frame in doc["frames"]:
+            for key in FRAME_FILES:
+                assert (folder / frame[key]).is_file(), frame[key]
+            mask = read_png(folder / frame["mask_file_path"], as_float=False) > 0
+            depth = read_exr(folder / frame["depth_file_path"])
+            normal = read_exr(folder / frame["normal_file_path"])
+            part = read_png(folder / frame["part_file_path"], as_float=False)
+            rough = read_png(folder / frame["roughness_file_path"])
+            assert depth.shape == (h, w) and depth.dtype == np.float32 and mask.mean() > 0.6
+            assert np.all(depth[mask] > 0) and np.all(depth[~mask] == 0) and np.all(part[~mask] == 0)
+            assert set(np.unique(part[mask])) <= parts and np.all(rough[~mask] == 0)
+            assert np.allclose(np.linalg.norm(normal[mask], axis=-1), 1.0, atol=2e-3)
+            # World normals face the camera: against the viewing direction (OpenGL -z is forward).
+            forward = -np.asarray(frame["transform_matrix"])[:3, 2]
+            assert np.mean(normal[mask] @ forward < 0.05) > 0.95
+            assert read_png(folder / frame["file_path"]).std() > 0.02
+            assert np.all(np.isfinite(read_exr(folder / frame["hdr_file_path"])))
+
+
+def test_index_card_and_splits(dataset):
+    root, index = dataset
+    assert json.loads((root / "dataset.json").read_text()) == index
+    assert index["version"] == 2 and index["res"] == list(RES) and index["mode"] == "random"
+    assert [(s["id"], s["split"], s["frames"]) for s in index["scenes"]] == [
+        (scene_id(i), split_of(i), VIEWS) for i in range(2)]
+    card = (root / "README.md").read_text()
+    assert "mi-pipeline dataset --out" in card and "--views-per-scene 2" in card and "Licence" in card
+    splits = [split_of(i) for i in range(2000)]
     for name, frac in (("train", 0.8), ("val", 0.1), ("test", 0.1)):
         assert abs(splits.count(name) / 2000 - frac) < 0.03
 
 
+def test_depth_reprojects_into_the_neighbour(sequence):
+    """Each frame's depth, unprojected with its stored camera and projected into the next frame,
+    lands on that frame's depth where the surface is visible in both (closed form, files only)."""
+    from mi_pipeline.io.images import read_exr
+
+    doc = json.loads((sequence / TRANSFORMS).read_text())
+    frames = doc["frames"]
+    assert len(frames) == 6
+    for a, b in zip(frames, frames[1:]):
+        da, db = read_exr(sequence / a["depth_file_path"]), read_exr(sequence / b["depth_file_path"])
+        pts = gl_unproject(doc, a, da)[da > 0]
+        u, v, z = gl_project(doc, b, pts)
+        inside = (u >= 0) & (u < doc["w"]) & (v >= 0) & (v < doc["h"]) & (z > 0)
+        seen = db[v[inside].astype(int), u[inside].astype(int)]
+        rel = np.abs(seen - z[inside]) / z[inside]
+        assert inside.mean() > 0.5  # six frames of a whole sweep: large steps
+        # Nearest-pixel lookup: most points agree to a fraction of a pixel's depth change.
+        assert np.median(rel) < 0.02 and np.mean(rel < 0.05) > 0.8
+
+
+def test_glb_textures_reproduce_the_basecolor_buffer(sequence):
+    """scene.glb's mesh and basecolor texture, looked up from a frame's stored camera, give that
+    frame's basecolor buffer."""
+    import trimesh
+
+    from mi_pipeline.camera import from_nerfstudio
+    from mi_pipeline.io.images import read_png, srgb_to_linear
+    from mi_pipeline.render import mitsuba_scene
+    from mi_pipeline.render.groundtruth import MaterialAtlas, gt_sampler, view_gt
+    from mi_pipeline.scene.mesh import Scene
+
+    doc = json.loads((sequence / TRANSFORMS).read_text())
+    mesh = trimesh.load(sequence / "scene.glb", force="mesh")
+    tex = np.asarray(mesh.visual.material.baseColorTexture.convert("RGB"), np.float32) / 255.0
+    # trimesh flips glTF's v (0 = top row) to OpenGL's (0 = bottom row).
+    uv = np.asarray(mesh.visual.uv, np.float32) * [1, -1] + [0, 1]
+    scene = Scene(mesh.vertices, mesh.faces, np.zeros(len(mesh.faces), np.int32), ["all"], ["object"], uv=uv)
+    s = tex.shape[0]
+    lookup = gt_sampler(mitsuba_scene.scene(scene),
+                        MaterialAtlas(srgb_to_linear(tex), np.zeros((s, s), np.float32), np.zeros((s, s), np.float32)))
+    frame = doc["frames"][2]
+    cam = from_nerfstudio({**{k: doc[k] for k in ("fl_x", "fl_y", "cx", "cy", "w", "h")}, **frame})
+    ours = view_gt(lookup, cam)["basecolor"]
+    stored = srgb_to_linear(read_png(sequence / frame["basecolor_file_path"]))
+    mask = read_png(sequence / frame["mask_file_path"], as_float=False) > 0
+    err = np.abs(ours - stored)[mask]
+    assert np.median(err) < 0.01 and np.mean(err < 0.03) > 0.95
+
+
+def test_scene_xml_renders_the_frames(sequence, mi):
+    """scene.xml (mesh, GT textures, the recorded lights) renders frame 0's radiance."""
+    from mi_pipeline.io.images import read_exr
+
+    doc = json.loads((sequence / TRANSFORMS).read_text())
+    img = np.asarray(mi.render(mi.load_file(str(sequence / "scene.xml")), spp=16), np.float32)[..., :3]
+    hdr = read_exr(sequence / doc["frames"][0]["hdr_file_path"])
+    assert img.shape == hdr.shape
+    assert abs(img.mean() / hdr.mean() - 1.0) < 0.1
+
+
+def test_schedules(tmp_path, mi):
+    from mi_pipeline.dataset.layout import read_transforms
+
+    generate_dataset(config(tmp_path, scenes=1, schedule="paper"))
+    _, cams = read_transforms(tmp_path / scene_id(0))
+    assert [c.name for c in cams] == ["00", "01", "02", "03", "04"]
+    # Views 01-04 orbit the point view 00 looks at: all five look at one point.
+    target = cams[0].origin + cams[0].forward * np.linalg.norm(cams[1].origin - cams[0].origin) / (2 * np.sin(np.radians(12.5)))
+    for c in cams[1:]:
+        to_t = target - c.origin
+        assert np.degrees(np.arccos(np.clip(c.forward @ to_t / np.linalg.norm(to_t), -1, 1))) < 10.0
+
+
 def test_resume_and_determinism(dataset, tmp_path):
-    root, manifest = dataset
-    before = {p.name: p.read_bytes() for p in root.glob("shard_*.npz")}
-    mtime0 = (root / "shard_0000.npz").stat().st_mtime_ns
-    (root / "shard_0001.npz").unlink()
-    again = generate_dataset(root, scenes=2, views_per_scene=VIEWS, res=RES, seed=0, spp=SPP, progress=False)
-    assert again == manifest
-    assert (root / "shard_0000.npz").stat().st_mtime_ns == mtime0
-    assert {p.name: p.read_bytes() for p in root.glob("shard_*.npz")} == before
-    with zipfile.ZipFile(root / "shard_0001.npz") as z:
-        assert all(i.date_time == (1980, 1, 1, 0, 0, 0) for i in z.infolist())
-    other = generate_dataset(tmp_path, scenes=1, views_per_scene=VIEWS, res=RES, seed=1, spp=SPP, progress=False)
-    assert len(other["samples"]) == VIEWS
-    assert (tmp_path / "shard_0000.npz").read_bytes() != before["shard_0000.npz"]
+    import shutil
+
+    root, index = dataset
+    before = files(root / scene_id(0)), files(root / scene_id(1))
+    mtime0 = (root / scene_id(0) / TRANSFORMS).stat().st_mtime_ns
+    shutil.rmtree(root / scene_id(1))
+    (root / "s0001.tmp").mkdir()  # a crashed write leaves a temporary folder: not a scene
+    again = generate_dataset(config(root))
+    assert again == index
+    assert (root / scene_id(0) / TRANSFORMS).stat().st_mtime_ns == mtime0
+    assert (files(root / scene_id(0)), files(root / scene_id(1))) == before
+    other = generate_dataset(config(tmp_path, scenes=1, seed=1))
+    assert len(other["scenes"]) == 1
+    assert files(tmp_path / scene_id(0)) != before[0]
 
 
 def test_ray_gives_the_same_bytes(dataset, tmp_path):
-    # Ray's own scheduling (a local cluster started for the call) renders the same shards.
+    # Ray's own scheduling (a local cluster started for the call) renders the same scenes.
     pytest.importorskip("ray")
-    root, manifest = dataset
-    again = generate_dataset(tmp_path, scenes=2, views_per_scene=VIEWS, res=RES, seed=0, spp=SPP, progress=False,
-                             ray="local")
-    assert again == manifest
+    root, index = dataset
+    assert generate_dataset(config(tmp_path, ray="local")) == index
     for i in range(2):
-        name = shards.shard_name(i)
-        assert (tmp_path / name).read_bytes() == (root / name).read_bytes(), name
+        assert files(tmp_path / scene_id(i)) == files(root / scene_id(i))
 
 
-def test_torch_dataset_reads_it(dataset):
-    from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
+def test_torch_datasets_read_it(dataset):
+    from mi_pipeline.dataset.cache import cache_path, decode_scene
+    from mi_pipeline.dataset.torch_dataset import MultiViewDataset, SVBRDFDataset
 
     root, _ = dataset
     ds = SVBRDFDataset(root, split=None, arch="unet-rgb", crop=16, augment=True)
     assert len(ds) == 2 * VIEWS
     item = ds[1]
-    assert item["input"].shape[1:] == (16, 16) and item["target"].shape == (5, 16, 16)
+    assert item["input"].shape == (7, 16, 16) and item["target"].shape == (5, 16, 16)
     assert item["mask"].shape == (1, 16, 16)
+    # The cache holds what decoding the files gives; it is reused, not rebuilt.
+    path = cache_path(root, scene_id(0))
+    mtime = path.stat().st_mtime_ns
+    with np.load(path) as z:
+        for k, v in decode_scene(root / scene_id(0)).items():
+            assert np.array_equal(z[k], v), k
+    SVBRDFDataset(root, split=None).raw(0)
+    assert path.stat().st_mtime_ns == mtime
+    mv = MultiViewDataset(root, split=None, k=2)
+    assert len(mv) == 2
+    g = mv[0]
+    assert g["input"].shape == (2, 7) + RES[::-1] and g["to_world"].shape == (2, 4, 4)
+    assert g["depth"].shape == (2,) + RES[::-1] and g["intrinsics"].shape == (2, 3, 3)
+
+
+def test_webdataset_shards(dataset, tmp_path):
+    import shutil
+
+    import webdataset as wds
+
+    from mi_pipeline.dataset.webdataset import write_webdataset
+
+    root, index = dataset
+    copy = tmp_path / "copy"
+    shutil.copytree(root, copy, ignore=shutil.ignore_patterns(".cache"))
+    tars = write_webdataset(copy, per_shard=3)
+    samples = list(wds.WebDataset([str(t) for t in tars], shardshuffle=False))
+    assert len(samples) == sum(s["frames"] for s in index["scenes"])
+    first = samples[0]
+    meta = json.loads(first["json"])
+    frame = json.loads((copy / meta["scene_id"] / TRANSFORMS).read_text())["frames"][0]
+    assert first["__key__"] == f"{meta['scene_id']}_{frame['name']}"
+    assert first["rgb.png"] == (copy / meta["scene_id"] / frame["file_path"]).read_bytes()
+    assert meta["camera"]["transform_matrix"] == frame["transform_matrix"]
+    assert [t.read_bytes() for t in tars] == [t.read_bytes() for t in write_webdataset(copy, per_shard=3)]
 
 
 def test_gt_matches_materials(dataset):
     """A view's GT roughness / metallic equal the room's materials at its surface points, filtered
     like the GT: 4 x 4 points per pixel through the film's Gaussian, over the covered ones."""
-    from mi_pipeline.dataset.rooms import random_cameras, random_room
+    from mi_pipeline.dataset.layout import read_frame, read_transforms
+    from mi_pipeline.dataset.rooms import random_room
     from mi_pipeline.render import mitsuba_scene
     from mi_pipeline.render.film import gaussian_film
     from mi_pipeline.render.gbuffers import render_gbuffers
@@ -108,14 +256,14 @@ def test_gt_matches_materials(dataset):
     from mi_pipeline.scene.unwrap import unwrap
 
     root, _ = dataset
-    a = _load(root / "shard_0000.npz")
-    seed = scene_seed(0, 0)
-    room = random_room(seed)
+    doc, cams = read_transforms(root / scene_id(0))
+    f = read_frame(root / scene_id(0), doc["frames"][0], cams[0])
+    room = random_room(scene_seed(0, 0))
     scene, _ = unwrap(room.scene)
     geometry = mitsuba_scene.scene(scene)
-    cam = random_cameras(geometry, scene, VIEWS, RES, RES, seed)[0]
-    assert np.array_equal(render_gbuffers(geometry, scene, cam).mask, a["mask"][0])
-    gb = render_gbuffers(geometry, scene, cam.with_size(S * RES, S * RES))
+    cam = cams[0]
+    assert np.array_equal(render_gbuffers(geometry, scene, cam).mask, f.mask)
+    gb = render_gbuffers(geometry, scene, cam.with_size(S * cam.width, S * cam.height))
     fns = room.materials()
     rough = np.zeros(gb.depth.shape, np.float32)
     metal = np.zeros(gb.depth.shape, np.float32)
@@ -124,23 +272,24 @@ def test_gt_matches_materials(dataset):
         _, r, m = fns[int(pid)](gb.position[sel], gb.normal[sel])
         rough[sel], metal[sel] = r, m
     hits = gaussian_film(gb.mask.astype(np.float32), S)
-    m = a["mask"][0]
+    m = f.mask
     rough, metal = gaussian_film(rough, S)[m] / hits[m], gaussian_film(metal, S)[m] / hits[m]
-    err_r = np.abs(a["roughness"][0][m] / 255.0 - rough)
-    err_m = np.abs(a["metallic"][0][m] / 255.0 - metal)
+    err_r = np.abs(f.roughness[m] - rough)
+    err_m = np.abs(f.metallic[m] - metal)
     assert np.median(err_r) < 0.02 and np.mean(err_r < 0.1) > 0.9
     assert np.mean(err_m < 0.02) > 0.95
 
 
 def test_bad_arguments(tmp_path):
-    for kwargs in ({"scenes": 0, "views_per_scene": 1}, {"scenes": 1, "views_per_scene": 0},
-                   {"scenes": 1, "views_per_scene": 1, "res": 0}, {"scenes": "2", "views_per_scene": 1}):
+    for kwargs in ({"scenes": 0}, {"views_per_scene": 0}, {"res": (0, 8)}, {"scenes": "2"}, {"sequence": 1},
+                   {"schedule": "spiral"}):
         with pytest.raises(ValueError, match="dataset: "):
-            generate_dataset(tmp_path, **kwargs)
+            config(tmp_path, **kwargs)
+    assert not any(tmp_path.iterdir())
 
 
 def test_ray_missing(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` now fails as if not installed
     with pytest.raises(ImportError, match=r"pip install 'mi_pipeline\[ray\]'"):
-        generate_dataset(tmp_path, scenes=1, views_per_scene=1, ray="auto")
+        generate_dataset(config(tmp_path, scenes=1, ray="auto"))
     assert not any(tmp_path.iterdir())

@@ -135,8 +135,7 @@ def test_half_covered_pixel_is_the_coverage_weighted_mean(mi):
 def test_runs_dataset_and_benchmark_share_one_ground_truth(mi, bedroom_uv):
     """The render generator's per-view GT (runs), the dataset's and the benchmark's agree on one view."""
     from mi_pipeline.camera import fly_through
-    from mi_pipeline.dataset.generate import _u8 as u8
-    from mi_pipeline.dataset.generate import render_views
+    from mi_pipeline.dataset.generate import render_frames
     from mi_pipeline.evaluate.benchmark import benchmark_scene
     from mi_pipeline.generate.protocol import ViewConditions
     from mi_pipeline.generate.render_gen import RenderGenerator
@@ -161,13 +160,13 @@ def test_runs_dataset_and_benchmark_share_one_ground_truth(mi, bedroom_uv):
     benchmark_scene("bedroom", {"rec": Recorder()}, res=res, n_frames=2, spp=1, atlas_size=atlas_size)
     bench_gt = Recorder.seen[0]
     emitters, exposure = lighting.preset("room", *bedroom_uv.bbox)
-    shard = render_views(bedroom_uv, gen.atlas, emitters, exposure, [cam], [0], spp=1)
+    frame = render_frames(bedroom_uv, gen.atlas, emitters, exposure, [cam], [0], spp=1)[0]
     for k in ("basecolor", "roughness", "metallic"):
         assert np.array_equal(bench_gt[k], run_gt[k]), k
-    # The dataset stores 8-bit maps (basecolor sRGB-encoded) of the same values, 0 off its mask.
-    m = shard["mask"][0]
-    assert np.array_equal(shard["basecolor"][0], u8(linear_to_srgb(run_gt["basecolor"])) * m[..., None])
-    assert np.array_equal(shard["roughness"][0], u8(run_gt["roughness"]) * m)
-    assert np.array_equal(shard["metallic"][0], u8(run_gt["metallic"]) * m)
+    # The dataset stores the same values, 0 off its mask.
+    m = frame.mask
+    assert np.array_equal(frame.basecolor, run_gt["basecolor"] * m[..., None])
+    assert np.array_equal(frame.roughness, run_gt["roughness"] * m)
+    assert np.array_equal(frame.metallic, run_gt["metallic"] * m)
     # And it is the anti-aliased GT, not the point-sampled one.
     assert not np.array_equal(run_gt["roughness"], groundtruth.gt_buffers(gen.geometry, cam, gen.atlas)["roughness"])

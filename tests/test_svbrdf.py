@@ -36,33 +36,33 @@ def random_view(h: int, w: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, 
     return rgb, depth, n, mask
 
 
-def write_dataset(root: Path, n: int = 16, res: int = 32, per_shard: int = 8) -> Path:
-    """A tiny synthetic dataset in the documented format: basecolor = a smooth function of rgb."""
-    root.mkdir(parents=True, exist_ok=True)
+def write_dataset(root: Path, n: int = 16, res: int = 32, per_scene: int = 4) -> Path:
+    """A tiny synthetic dataset in the standard layout (frames and transforms.json; the last
+    scene is the val split): basecolor = a smooth function of rgb, surfaces facing the camera."""
+    from mi_pipeline.camera import look_at
+    from mi_pipeline.dataset.generate import INDEX, VERSION
+    from mi_pipeline.dataset.layout import TRANSFORMS, Frame, transforms_doc, write_frame
+    from mi_pipeline.io.images import srgb_to_linear
+
     rng = np.random.default_rng(0)
-    samples = []
-    for s in range(0, n, per_shard):
-        k = min(per_shard, n - s)
-        yy, xx = np.mgrid[0:res, 0:res] / res
-        base = np.stack([xx, yy, 0.5 * (xx + yy)], -1)[None] * rng.random((k, 1, 1, 3))
-        shade = 0.5 + 0.5 * xx[None, ..., None]
-        normal = np.zeros((k, res, res, 3), np.float16)
-        normal[..., 2] = -1.0
-        name = f"shard_{s // per_shard:04d}.npz"
-        np.savez(
-            root / name,
-            rgb=(np.clip(base * shade, 0, 1) * 255).astype(np.uint8),
-            basecolor=(base * 255).astype(np.uint8),
-            roughness=np.full((k, res, res), 128, np.uint8),
-            metallic=np.zeros((k, res, res), np.uint8),
-            depth=(2.0 + yy[None].repeat(k, 0)).astype(np.float16),
-            normal=normal,
-            mask=np.ones((k, res, res), bool),
-        )
-        for i in range(k):
-            split = "val" if s + i >= n - 4 else "train"
-            samples.append({"shard": name, "index": i, "scene": f"s{(s + i) % 3:04d}", "split": split})
-    (root / "manifest.json").write_text(json.dumps({"version": 1, "res": res, "samples": samples}))
+    yy, xx = (np.mgrid[0:res, 0:res] / res).astype(np.float32)
+    scenes = []
+    for s in range(n // per_scene):
+        sid, split = f"s{s:04d}", "val" if s == n // per_scene - 1 else "train"
+        folder = root / sid
+        folder.mkdir(parents=True)
+        entries = []
+        for k in range(per_scene):
+            cam = look_at([0.3 * k, 1.0, 3.0], [0.0, 1.0, 0.0], fov_x_deg=60.0, width=res, height=res, name=f"{k:02d}")
+            base = np.stack([xx, yy, 0.5 * (xx + yy)], -1) * rng.random(3).astype(np.float32)
+            rgb = np.clip(base * (0.5 + 0.5 * xx[..., None]), 0, 1)
+            normal = np.broadcast_to(-cam.forward.astype(np.float32), (res, res, 3))
+            frame = Frame(cam, rgb, rgb, 2.0 + yy, normal, srgb_to_linear(base), np.full((res, res), 0.5, np.float32),
+                          np.zeros((res, res), np.float32), np.ones((res, res), np.int32), np.ones((res, res), bool))
+            entries.append(write_frame(folder, frame))
+        (folder / TRANSFORMS).write_text(json.dumps(transforms_doc(entries, cam, {"split": split})))
+        scenes.append({"id": sid, "split": split, "frames": per_scene})
+    (root / INDEX).write_text(json.dumps({"version": VERSION, "res": [res, res], "scenes": scenes}))
     return root
 
 

@@ -15,12 +15,13 @@ from typing import Any
 import numpy as np
 
 from mi_pipeline import backend
-from mi_pipeline.camera import Camera, look_at, paper_schedule
+from mi_pipeline.camera import Camera, fly_through, look_at, paper_schedule
 from mi_pipeline.materials import LIBRARY, assign
 from mi_pipeline.materials.prompt import Assignment
 from mi_pipeline.materials.vocab import SUITED
 from mi_pipeline.render import lighting
-from mi_pipeline.render.gbuffers import inside_geometry, render_gbuffers
+from mi_pipeline.render.freespace import FreeSpace
+from mi_pipeline.render.gbuffers import render_gbuffers
 from mi_pipeline.render.groundtruth import MaterialFn
 from mi_pipeline.scene.mesh import Scene
 from mi_pipeline.scene.procedural import SCENES
@@ -147,13 +148,15 @@ def _propose(scene: Scene, k: int, width: int, height: int, rng: np.random.Gener
 
 
 def random_cameras(mi_scene: Any, scene: Scene, n: int, width: int, height: int, seed: int,
-                   max_tries: int = 40) -> list[Camera]:
+                   max_tries: int = 40, space: FreeSpace | None = None) -> list[Camera]:
     """``n`` valid random cameras named "00".."NN" of ``width`` x ``height`` pixels.
 
     A candidate is kept when its centre is not inside geometry, at least 60% of its pixels
     see a surface, and its median depth is over 0.5 m (not pressed against a wall).
-    ``mi_scene`` holds the scene's geometry (no emitter shapes).
+    ``mi_scene`` holds the scene's geometry (no emitter shapes); ``space`` is its
+    :class:`FreeSpace` (built when None).
     """
+    space = space if space is not None else FreeSpace(scene, mi_scene)
     rng = np.random.default_rng([seed, 0xCA3])
     cams: list[Camera] = []
     k = 0
@@ -163,7 +166,7 @@ def random_cameras(mi_scene: Any, scene: Scene, n: int, width: int, height: int,
                 cam = _propose(scene, k, 32, 32, rng)
             except ValueError:  # a degenerate look_at
                 continue
-            if inside_geometry(mi_scene, cam.origin):
+            if space.inside_solid(cam.origin):
                 continue
             depth = render_gbuffers(mi_scene, scene, cam).depth
             if (depth > 0).mean() >= 0.6 and np.median(depth[depth > 0]) > 0.5:
@@ -173,6 +176,35 @@ def random_cameras(mi_scene: Any, scene: Scene, n: int, width: int, height: int,
         cams.append(Camera(cam.to_world, cam.fov_x_deg, width, height, f"{len(cams):02d}"))
         k += 1
     return cams
+
+
+def schedule_cameras(mi_scene: Any, scene: Scene, schedule: str, n: int, width: int, height: int,
+                     seed: int) -> list[Camera]:
+    """The cameras of one room for a dataset mode, ``width`` x ``height`` pixels.
+
+    ``random``: ``n`` :func:`random_cameras`. ``paper``: a random first view, then the paper's
+    schedule (:func:`~mi_pipeline.camera.paper_schedule`, 25 degrees) around the point it looks
+    at. ``sequence``: a smooth fly-through (:func:`~mi_pipeline.camera.fly_through`) of ``n``
+    frames named "000".. around a random first view's target. Paper and sequence views keep
+    their centres in free space.
+    """
+    space = FreeSpace(scene, mi_scene)
+    if schedule == "random":
+        return random_cameras(mi_scene, scene, n, width, height, seed, space=space)
+    first = random_cameras(mi_scene, scene, 1, width, height, seed, space=space)[0]
+    # The target is the surface point under the first view's centre pixel.
+    probe = first.with_size(33, 33)
+    depth = render_gbuffers(mi_scene, scene, probe).depth[16, 16]
+    target = probe.unproject(np.array([16.5, 16.5]), depth if depth > 0 else 2.0)
+
+    def free(points: np.ndarray) -> np.ndarray:
+        return space.free(points, margin=0.1)
+
+    if schedule == "paper":
+        return paper_schedule(first, target, free=free)
+    if schedule == "sequence":
+        return fly_through(first, target, n, free=free)
+    raise ValueError(f"unknown camera schedule '{schedule}' (have: random, paper, sequence)")
 
 
 def to_camera_space(normal_world: np.ndarray, cam: Camera) -> np.ndarray:

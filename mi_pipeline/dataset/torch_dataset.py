@@ -1,12 +1,8 @@
-"""A torch Dataset over the SVBRDF training-data format.
+"""Torch Datasets over the standard layout: single views (SVBRDFDataset) and k-view groups (MultiViewDataset).
 
-Format: DIR/manifest.json = {"version": 1, "res": R, "samples": [{"shard": "shard_0000.npz",
-"index": i, "scene": "s0003", "split": "train" | "val" | "test"}, ...]}; each shard npz holds
-arrays with a leading sample axis: rgb uint8 (N, H, W, 3) sRGB, basecolor uint8 (N, H, W, 3)
-sRGB-encoded, roughness uint8 (N, H, W), metallic uint8 (N, H, W), depth float16 (N, H, W)
-meters, normal float16 (N, H, W, 3) camera space, mask bool (N, H, W).
-
-Shards are read lazily, whole, and the few most recently used are kept in memory.
+They read ``DIR/dataset.json`` (the scenes and their splits, see `generate.py`) and each
+scene through its training cache (`cache.py`, built on first use), keeping the few most
+recently used scenes in memory.
 """
 
 from __future__ import annotations
@@ -19,24 +15,45 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from mi_pipeline.dataset.cache import load_scene
+from mi_pipeline.dataset.generate import INDEX, VERSION
+from mi_pipeline.dataset.layout import read_transforms
 from mi_pipeline.svbrdf.inputs import make_input, make_target
 
-KEYS = ("rgb", "basecolor", "roughness", "metallic", "depth", "normal", "mask")
+KEYS = ("rgb", "basecolor", "roughness", "metallic", "depth", "normal", "mask", "part")
 
 
-def read_manifest(root: str | Path) -> dict:
-    """Parse DIR/manifest.json, raising ValueError (one line) when it is missing or malformed."""
-    path = Path(root) / "manifest.json"
+def read_index(root: str | Path) -> dict:
+    """Parse DIR/dataset.json, raising ValueError (one line) when it is missing or malformed."""
+    path = Path(root) / INDEX
     if not path.is_file():
         raise ValueError(f"no dataset at {root}: {path} is missing (make one with `mi-pipeline dataset`)")
-    manifest = json.loads(path.read_text())
-    if manifest.get("version") != 1 or not isinstance(manifest.get("samples"), list):
-        raise ValueError(f"{path} is not a version-1 dataset manifest")
-    return manifest
+    index = json.loads(path.read_text())
+    if index.get("version") != VERSION or not isinstance(index.get("scenes"), list):
+        raise ValueError(f"{path} is not a version-{VERSION} dataset index")
+    return index
+
+
+class _Scenes:
+    """A small LRU of scenes' cache arrays."""
+
+    def __init__(self, root: Path, size: int) -> None:
+        self.root, self.size = root, max(1, size)
+        self.cache: OrderedDict[str, dict[str, np.ndarray]] = OrderedDict()
+
+    def __call__(self, scene_id: str) -> dict[str, np.ndarray]:
+        if scene_id in self.cache:
+            self.cache.move_to_end(scene_id)
+            return self.cache[scene_id]
+        arrays = load_scene(self.root, scene_id)
+        self.cache[scene_id] = arrays
+        while len(self.cache) > self.size:
+            self.cache.popitem(last=False)
+        return arrays
 
 
 class SVBRDFDataset(Dataset):
-    """Samples of one split as {"input": (C, H, W) float32, "target": (5, H, W) float32, "mask": (1, H, W) bool}.
+    """Single views of one split as {"input": (C, H, W) float32, "target": (5, H, W) float32, "mask": (1, H, W) bool}.
 
     ``input`` is :func:`mi_pipeline.svbrdf.inputs.make_input` of ``arch`` on the full image;
     ``target`` is sRGB-encoded basecolor, roughness, metallic in [0, 1]. With ``augment``, a
@@ -54,16 +71,16 @@ class SVBRDFDataset(Dataset):
         crop: int | None = None,
         augment: bool = False,
         seed: int = 0,
-        max_cached_shards: int = 4,
+        max_cached_scenes: int = 8,
     ) -> None:
         self.root = Path(root)
-        manifest = read_manifest(root)
-        self.res = manifest.get("res")
-        self.samples = [s for s in manifest["samples"] if split is None or s.get("split") == split]
+        index = read_index(root)
+        self.res = tuple(index["res"])
+        self.scenes = [s for s in index["scenes"] if split is None or s["split"] == split]
+        self.samples = [(s["id"], k) for s in self.scenes for k in range(s["frames"])]
         self.arch, self.crop, self.augment, self.seed = arch, crop, augment, seed
         self.epoch = 0
-        self.max_cached_shards = max(1, max_cached_shards)
-        self._cache: OrderedDict[str, dict[str, np.ndarray]] = OrderedDict()
+        self._scenes = _Scenes(self.root, max_cached_scenes)
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -72,32 +89,22 @@ class SVBRDFDataset(Dataset):
         """Select the augmentation draws of ``epoch``."""
         self.epoch = epoch
 
-    def _shard(self, name: str) -> dict[str, np.ndarray]:
-        if name in self._cache:
-            self._cache.move_to_end(name)
-            return self._cache[name]
-        path = self.root / name
-        if not path.is_file():
-            raise ValueError(f"dataset shard {path} listed in the manifest is missing")
-        with np.load(path) as z:
-            missing = [k for k in KEYS if k not in z.files]
-            if missing:
-                raise ValueError(f"dataset shard {path} lacks arrays: {', '.join(missing)}")
-            arrays = {k: z[k] for k in KEYS}
-        self._cache[name] = arrays
-        while len(self._cache) > self.max_cached_shards:
-            self._cache.popitem(last=False)
-        return arrays
+    def prepare(self) -> None:
+        """Build the training cache of every scene of the split now (before workers are forked)."""
+        for s in self.scenes:
+            load_scene(self.root, s["id"])
 
     def raw(self, i: int) -> dict[str, np.ndarray]:
-        """Sample ``i``'s arrays as stored (one (H, W, ...) slice of each shard array)."""
-        s = self.samples[i]
-        shard = self._shard(s["shard"])
-        return {k: shard[k][s["index"]] for k in KEYS}
+        """Sample ``i``'s arrays as cached (:data:`~mi_pipeline.dataset.cache.CACHE_DTYPES`, one frame)."""
+        scene, k = self.samples[i]
+        arrays = self._scenes(scene)
+        return {key: arrays[key][k] for key in KEYS}
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
-        r = self.raw(i)
-        rng = np.random.default_rng([self.seed, self.epoch, i])
+        return self.item(self.raw(i), np.random.default_rng([self.seed, self.epoch, i]))
+
+    def item(self, r: dict[str, np.ndarray], rng: np.random.Generator) -> dict[str, torch.Tensor]:
+        """One training sample from a frame's cache arrays, with ``rng``'s augmentation draws."""
         rgb, depth = r["rgb"], r["depth"].astype(np.float32)
         normal, mask = r["normal"].astype(np.float32), r["mask"].astype(bool)
         target = make_target(r["basecolor"], r["roughness"], r["metallic"])
@@ -119,3 +126,44 @@ class SVBRDFDataset(Dataset):
             "target": torch.from_numpy(np.ascontiguousarray(target)),
             "mask": torch.from_numpy(np.ascontiguousarray(m)),
         }
+
+
+class MultiViewDataset(Dataset):
+    """Groups of ``k`` consecutive frames of one scene, with their cameras, for multi-view models.
+
+    Item: {"input": (k, C, H, W) float32, "target": (k, 5, H, W), "mask": (k, 1, H, W) bool,
+    "depth": (k, H, W) float32 camera z in metres, "to_world": (k, 4, 4) float64 Mitsuba
+    camera-to-world (+x left, +y up, +z forward), "intrinsics": (k, 3, 3) float64 K in pixels
+    (pixel centres at half-integers)}. Group g of a scene of F frames is frames g..g+k-1
+    (stride ``stride``); no augmentation, so the cameras stay true to the pixels.
+    """
+
+    def __init__(self, root: str | Path, split: str | None = "train", k: int = 2, arch: str = "unet-rgb",
+                 stride: int = 1, max_cached_scenes: int = 8) -> None:
+        if k < 1 or stride < 1:
+            raise ValueError(f"MultiViewDataset: k and stride must be >= 1, got {k}, {stride}")
+        self.views = SVBRDFDataset(root, split, arch, max_cached_scenes=max_cached_scenes)
+        self.k = k
+        self.groups = [(s["id"], g) for s in self.views.scenes for g in range(0, s["frames"] - k + 1, stride)]
+        self._cams: dict[str, list] = {}
+
+    def __len__(self) -> int:
+        return len(self.groups)
+
+    def cameras(self, scene_id: str) -> list:
+        """The frames' cameras of one scene (from its transforms.json)."""
+        if scene_id not in self._cams:
+            self._cams[scene_id] = read_transforms(self.views.root / scene_id)[1]
+        return self._cams[scene_id]
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        scene, g = self.groups[i]
+        arrays = self.views._scenes(scene)
+        frames = range(g, g + self.k)
+        items = [self.views.item({key: arrays[key][f] for key in KEYS}, np.random.default_rng(0)) for f in frames]
+        cams = [self.cameras(scene)[f] for f in frames]
+        out = {key: torch.stack([it[key] for it in items]) for key in items[0]}
+        out["depth"] = torch.from_numpy(np.stack([arrays["depth"][f].astype(np.float32) for f in frames]))
+        out["to_world"] = torch.from_numpy(np.stack([c.to_world for c in cams]))
+        out["intrinsics"] = torch.from_numpy(np.stack([c.intrinsics() for c in cams]))
+        return out

@@ -15,6 +15,7 @@ from typing import Sequence
 
 import numpy as np
 
+from mi_pipeline import camera
 from mi_pipeline.export.common import basecolor_png, check_atlas, check_mesh, metallic_roughness_png
 
 # glTF enums (glTF 2.0 spec, section 5).
@@ -25,6 +26,15 @@ _GLB_MAGIC, _CHUNK_JSON, _CHUNK_BIN = 0x46546C67, 0x4E4F534A, 0x004E4942
 
 Camera = tuple[str, np.ndarray, float, float]
 """(name, node matrix (4, 4) camera-to-world in glTF's camera frame (-z forward, +y up), yfov radians, aspect w/h)."""
+
+
+def gltf_cameras(cams: Sequence["camera.Camera"]) -> list[Camera]:
+    """:func:`write_glb`'s camera tuples of mi_pipeline cameras (:func:`mi_pipeline.camera.to_gltf`)."""
+    out = []
+    for c in cams:
+        node, persp = camera.to_gltf(c)
+        out.append((c.name, node, persp["yfov"], persp["aspectRatio"]))
+    return out
 
 
 class _BinBuilder:

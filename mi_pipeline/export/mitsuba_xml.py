@@ -27,6 +27,33 @@ def envmap_emitter_xml(filename: str, scale: float = 1.0) -> str:
     )
 
 
+def emitters_xml(description: list[dict]) -> str:
+    """XML of the emitters of a :func:`mi_pipeline.render.lighting.describe` description
+    (environment files are referred to by their names, relative to the XML)."""
+
+    def rgb(name: str, v: list[float]) -> str:
+        return f'        <rgb name="{name}" value="{" ".join(f"{x:.9g}" for x in v)}"/>\n'
+
+    parts = []
+    for d in description:
+        if d["type"] == "rectangle_area":
+            values = " ".join(f"{x:.9g}" for x in np.ravel(d["to_world"]))
+            parts.append('    <shape type="rectangle">\n'
+                         f'        <transform name="to_world">\n            <matrix value="{values}"/>\n        </transform>\n'
+                         '        <emitter type="area">\n    ' + rgb("radiance", d["radiance"]) + "        </emitter>\n"
+                         "    </shape>\n")
+        elif d["type"] == "point":
+            x, y, z = d["position"]
+            parts.append('    <emitter type="point">\n'
+                         f'        <point name="position" x="{x:.9g}" y="{y:.9g}" z="{z:.9g}"/>\n'
+                         + rgb("intensity", d["intensity"]) + "    </emitter>\n")
+        elif d["type"] == "envmap":
+            parts.append(envmap_emitter_xml(d["file"], d["scale"]))
+        else:
+            raise ValueError(f"unknown emitter type '{d['type']}' in a lighting description")
+    return "".join(parts)
+
+
 def _bitmap_xml(name: str, filename: str, raw: bool) -> str:
     return (
         f'            <texture type="bitmap" name="{name}">\n'

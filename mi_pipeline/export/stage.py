@@ -4,8 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from mi_pipeline.camera import to_gltf
-from mi_pipeline.export.gltf import write_glb
+from mi_pipeline.export.gltf import gltf_cameras, write_glb
 from mi_pipeline.export.mitsuba_xml import constant_emitter_xml, write_mitsuba_xml
 from mi_pipeline.export.obj import write_obj
 from mi_pipeline.io.ply import write_ply
@@ -30,10 +29,7 @@ def run_export(run_root: str | Path, force: bool = False) -> RunDir:
         scene = read_scene(run.scene_dir)
         maps = read_maps(folder)
         cams = read_cameras_file(run.cameras_path)
-        gltf_cams = []
-        for c in cams:
-            node, persp = to_gltf(c)
-            gltf_cams.append((c.name, node, persp["yfov"], persp["aspectRatio"]))
+        gltf_cams = gltf_cameras(cams)
         out = tmp / "export"
         out.mkdir()
         bc, r, m = maps["basecolor"], maps["roughness"], maps["metallic"]

@@ -41,17 +41,43 @@ def write_png(path: str | Path, image: np.ndarray, bits: int = 8) -> None:
     if a.ndim == 3 and a.shape[2] == 1:
         a = a[..., 0]
     if a.dtype == np.uint16:
+        if a.ndim == 3 and a.shape[2] == 3:
+            _write_png16_rgb(path, a)
+            return
         if a.ndim != 2:
-            raise ValueError("16-bit PNG is written for single-channel images only")
+            raise ValueError("16-bit PNG is written for one- or three-channel images only")
         Image.fromarray(a).save(str(path))
         return
     Image.fromarray(a.astype(np.uint8)).save(str(path))
 
 
+def _write_png16_rgb(path: str | Path, a: np.ndarray) -> None:
+    """(H, W, 3) uint16 RGB to a 48-bit PNG (PIL writes 16-bit greyscale only; OpenCV is BGR)."""
+    import cv2
+
+    if not cv2.imwrite(str(path), np.ascontiguousarray(a[..., ::-1])):
+        raise OSError(f"{path}: could not write PNG")
+
+
+def _is_png16_rgb(path: str | Path) -> bool:
+    """Whether ``path`` is a PNG of 16-bit RGB(A) samples (IHDR bit depth 16, colour type 2 or 6)."""
+    with open(path, "rb") as f:
+        head = f.read(26)
+    return head[:8] == b"\x89PNG\r\n\x1a\n" and len(head) == 26 and head[24] == 16 and head[25] in (2, 6)
+
+
 def read_png(path: str | Path, as_float: bool = True) -> np.ndarray:
-    """Read a PNG as (H, W) or (H, W, C); floats in [0, 1] when ``as_float`` (alpha dropped for RGBA)."""
+    """Read a PNG as (H, W) or (H, W, C); floats in [0, 1] when ``as_float`` (alpha dropped for RGBA).
+
+    8- and 16-bit files of every colour type are read at their own depth.
+    """
     from PIL import Image
 
+    if _is_png16_rgb(path):
+        import cv2
+
+        a = np.ascontiguousarray(cv2.imread(str(path), cv2.IMREAD_UNCHANGED)[..., 2::-1])
+        return a.astype(np.float32) / 65535.0 if as_float else a
     with Image.open(str(path)) as im:
         if im.mode in ("P", "LA", "RGBA", "CMYK"):
             im = im.convert("RGB")
@@ -79,14 +105,19 @@ def read_rgb(path: str | Path) -> np.ndarray:
     return np.ascontiguousarray(img[..., :3] if img.ndim == 3 else np.repeat(img[..., None], 3, axis=-1))
 
 
-def write_exr(path: str | Path, image: np.ndarray) -> None:
-    """Write a float32 (H, W) or (H, W, C) image to a ZIP-compressed scanline EXR.
+def write_exr(path: str | Path, image: np.ndarray, half: bool = False) -> None:
+    """Write a float (H, W) or (H, W, C) image to a ZIP-compressed scanline EXR, float32 or,
+    with ``half``, half float (values beyond +-65504 clipped).
 
     One channel is stored as 'Y', three as 'RGB', other counts as 'C0'..'Cn'.
     """
     import OpenEXR
 
-    a = np.ascontiguousarray(np.asarray(image, dtype=np.float32))
+    a = np.asarray(image, dtype=np.float32)
+    if half:
+        big = float(np.finfo(np.float16).max)
+        a = np.clip(np.nan_to_num(a, nan=0.0, posinf=big, neginf=-big), -big, big).astype(np.float16)
+    a = np.ascontiguousarray(a)
     if a.ndim == 2:
         channels = {"Y": a}
     elif a.shape[2] == 3:

@@ -142,3 +142,50 @@ def tonemap(hdr: np.ndarray, exposure: float = 1.0) -> np.ndarray:
     knee = 0.8
     y = np.where(y < knee, y, knee + (1.0 - knee) * (1.0 - np.exp(-(y - knee) / (1.0 - knee))))
     return linear_to_srgb(y)
+
+
+def describe(emitters: dict[str, Any]) -> tuple[list[dict], dict[str, np.ndarray]]:
+    """A JSON-able description of Mitsuba emitter dicts, and the environment images it refers to.
+
+    Each entry is one of ``{"name", "type": "rectangle_area", "to_world": 4x4 (the unit square
+    [-1, 1]^2 of z = 0, emitting along +z), "radiance": rgb}``, ``{"name", "type": "point",
+    "position": xyz (m), "intensity": rgb (W/sr)}`` or ``{"name", "type": "envmap", "file":
+    "<name>.exr", "scale"}`` (a latitude-longitude radiance image, +Y up, returned as
+    ``file -> (H, W, 3) float32``). Raises ValueError for an emitter of another kind.
+    """
+    out, images = [], {}
+    for name, e in emitters.items():
+        kind = e.get("type")
+        if kind == "rectangle" and e.get("emitter", {}).get("type") == "area":
+            m = np.asarray(e["to_world"].matrix, np.float64)
+            out.append({"name": name, "type": "rectangle_area", "to_world": m.tolist(),
+                        "radiance": [float(v) for v in e["emitter"]["radiance"]["value"]]})
+        elif kind == "point":
+            out.append({"name": name, "type": "point", "position": [float(v) for v in e["position"]],
+                        "intensity": [float(v) for v in e["intensity"]["value"]]})
+        elif kind == "envmap" and "bitmap" in e:
+            file = f"{name}.exr"
+            images[file] = np.asarray(e["bitmap"], np.float32)[..., :3]
+            out.append({"name": name, "type": "envmap", "file": file, "scale": float(e.get("scale", 1.0))})
+        else:
+            raise ValueError(f"emitter '{name}' of type '{kind}' has no description")
+    return out, images
+
+
+def from_description(description: list[dict], images: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Mitsuba emitter dicts from :func:`describe`'s output (``images``: file -> lat-long array)."""
+    mi = backend.mitsuba()
+    out: dict[str, Any] = {}
+    for d in description:
+        if d["type"] == "rectangle_area":
+            out[d["name"]] = {"type": "rectangle", "to_world": mi.ScalarTransform4f(np.asarray(d["to_world"])),
+                              "emitter": {"type": "area", "radiance": {"type": "rgb", "value": list(d["radiance"])}}}
+        elif d["type"] == "point":
+            out[d["name"]] = {"type": "point", "position": list(d["position"]),
+                              "intensity": {"type": "rgb", "value": list(d["intensity"])}}
+        elif d["type"] == "envmap":
+            out[d["name"]] = {"type": "envmap", "bitmap": mi.Bitmap(np.asarray(images[d["file"]], np.float32)),
+                              "scale": float(d["scale"])}
+        else:
+            raise ValueError(f"unknown emitter type '{d['type']}' in a lighting description")
+    return out

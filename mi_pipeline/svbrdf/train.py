@@ -39,7 +39,7 @@ class TrainConfig:
     """Configuration of :func:`train`."""
 
     data: str
-    """Dataset folder holding manifest.json and its shards."""
+    """Dataset folder in the standard layout (dataset.json and one folder per scene; `mi-pipeline dataset`)."""
     out: str = "runs/train"
     """Output folder for checkpoints, final weights, metrics and the log."""
     arch: str = "unet-rgb"
@@ -216,6 +216,10 @@ def train(config: TrainConfig) -> dict:
     val_set = SVBRDFDataset(config.data, "val", config.arch)
     if len(train_set) == 0:
         raise ValueError(f"dataset {config.data} has no training samples")
+    # Decode every scene into the training cache once, before DataLoader workers start.
+    if main:
+        train_set.prepare()
+        val_set.prepare()
 
     model = build_model(config.arch, config.preset).to(device)
     multiple = model.multiple
