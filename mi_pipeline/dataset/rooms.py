@@ -28,6 +28,8 @@ from mi_pipeline.scene.procedural import SCENES
 
 ROOM_TYPES = tuple(sorted(SCENES))
 METALS = tuple(sorted(n for n, m in LIBRARY.items() if m.metallic >= 0.5))
+GLOSSY = tuple(sorted(n for n, m in LIBRARY.items() if m.metallic < 0.5 and m.roughness[1] <= 0.45))
+SHELL_CATEGORIES = ("floor", "wall", "ceiling")
 
 
 @dataclass
@@ -72,19 +74,27 @@ class Room:
 
 
 def random_assignments(parts: list[tuple[str, str]], rng: np.random.Generator) -> dict[str, Assignment]:
-    """A seeded coherent style, then per part a 40% chance of another material suited to its
-    category (10% any metal, 10% anything in the library), random tints and scales."""
+    """A seeded coherent style, then per part a chance of another material, random tints and scales.
+
+    The draws favour what a predictor learns least from a coherent style alone: an object
+    or furniture part becomes a metal with probability 1/4 (a floor, wall or ceiling 1/50),
+    a glossy dielectric (roughness at most 0.45) with 3/20, anything in the library with
+    1/10, another material suited to its category with 1/5.
+    """
     base = assign("", parts, int(rng.integers(2**31)))
     names = sorted(LIBRARY)
     out = {}
     for name, cat in parts:
         a = base[name]
         material, u = a.material, rng.random()
-        if u < 0.1:
+        metal = 0.02 if cat in SHELL_CATEGORIES else 0.25
+        if u < metal:
             material = METALS[int(rng.integers(len(METALS)))]
-        elif u < 0.2:
+        elif u < metal + 0.15:
+            material = GLOSSY[int(rng.integers(len(GLOSSY)))]
+        elif u < metal + 0.25:
             material = names[int(rng.integers(len(names)))]
-        elif u < 0.4:
+        elif u < metal + 0.45:
             options = SUITED.get(cat, names)
             material = options[int(rng.integers(len(options)))]
         tint = np.asarray(a.tint) * np.exp(rng.normal(0.0, 0.2, 3) + rng.normal(0.0, 0.25))

@@ -107,20 +107,20 @@ class TextureSampler:
                   for name, (tex, color) in chosen.items()}
         # One kernel for all textures: evaluated one by one, each would trace the rays again.
         dr.eval(values)
-        out = {}
-        if supersample > 1 and normalize:
-            hits = gaussian_film(np.asarray(valid, np.float32).reshape(view.height, view.width), supersample)
-            scale = np.where(hits > 0.0, 1.0 / np.maximum(hits, 1e-12), 0.0).astype(np.float32)
+        arrays = {}
         for name, (_, color) in chosen.items():
             a = np.asarray(values[name])
-            shape = (view.height, view.width, 3) if color else (view.height, view.width)
-            a = (a.T if color else a).reshape(shape).astype(np.float32)
-            if supersample > 1:
-                a = gaussian_film(a, supersample)
-                if normalize:
-                    a = a * (scale[..., None] if color else scale)
-            out[name] = a
-        return out
+            shape = (view.height, view.width, 3) if color else (view.height, view.width, 1)
+            arrays[name] = (a.T if color else a).reshape(shape).astype(np.float32)
+        if supersample > 1:
+            # One filter pass over every texture's channels (and the surface's share of the samples).
+            hits = np.asarray(valid, np.float32).reshape(view.height, view.width, 1)
+            stack = gaussian_film(np.concatenate([*arrays.values(), hits], axis=-1), supersample)
+            scale = np.where(stack[..., -1:] > 0.0, 1.0 / np.maximum(stack[..., -1:], 1e-12), 0.0) if normalize else 1.0
+            stack = stack[..., :-1] * scale
+            splits = np.cumsum([a.shape[-1] for a in arrays.values()])[:-1]
+            arrays = dict(zip(arrays, np.split(stack, splits, axis=-1)))
+        return {name: np.ascontiguousarray(a if a.shape[-1] == 3 else a[..., 0], np.float32) for name, a in arrays.items()}
 
 
 def gt_sampler(mi_scene: Any, atlas: MaterialAtlas) -> TextureSampler:
