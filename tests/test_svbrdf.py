@@ -259,6 +259,27 @@ class TestLoss:
         _, exact = loss(target.clone(), target, mask)
         assert exact["roughness_ssim"].item() == pytest.approx(0.0, abs=1e-5)
 
+    def test_edge_and_metal_terms(self, no_lpips):
+        # A step edge in the target's roughness, a flat prediction: one horizontal difference
+        # of 1 in each row of 7 pairs, none vertically, so the term is (1 / 7) / 2.
+        target, pred, mask = torch.zeros(1, 5, 8, 8), torch.zeros(1, 5, 8, 8), torch.ones(1, 1, 8, 8)
+        target[:, 3, :, 4:] = 1.0
+        loss = SVBRDFLoss(grad_r=1.0)
+        assert loss.loss_terms()["roughness_grad_l1"] == 0.5
+        assert loss(pred, target, mask)[1]["roughness_grad_l1"].item() == pytest.approx(1 / 14)
+        # Pairs with a pixel outside the mask do not count.
+        half = mask.clone()
+        half[..., 4:] = 0.0
+        assert loss(pred, target, half)[1]["roughness_grad_l1"].item() == 0.0
+        # Metal pixels weigh 1 + metal_weight: 16 of 64 metal, all predicted 0: 16 * 4 / (48 + 16 * 4).
+        target[:, 4, :4, :4] = 1.0
+        for w, expected in ((0.0, 16 / 64), (3.0, 64 / 112)):
+            assert SVBRDFLoss(metal_weight=w)(pred, target, mask)[1]["metallic_l1"].item() == pytest.approx(expected)
+        target[:, 4] = 0.0
+        target[:, 4, :2, :2] = 1.0
+        # 4 metal pixels weigh 4 each: 16 / (60 + 16).
+        assert SVBRDFLoss(metal_weight=3.0)(pred, target, mask)[1]["metallic_l1"].item() == pytest.approx(16 / 76)
+
     def test_lpips_disabled_reported(self, no_lpips):
         loss = SVBRDFLoss()
         assert loss.lpips is None and "LPIPS disabled" in loss.lpips_status
@@ -307,6 +328,15 @@ class TestTrain:
         out = get_predictor("unet-rgb", str(weights)).predict(ViewInput(*random_view(32, 32)))
         assert out["basecolor"].shape == (32, 32, 3)
         assert json.loads((tmp_path / "run/metrics.json").read_text())["steps"] == 4
+
+    def test_fast_cpu_options_train(self, tmp_path, no_lpips):
+        # bf16 autocast and channels-last memory train, checkpoint and resume like the defaults.
+        data = write_dataset(tmp_path / "data")
+        cfg = TrainConfig(data=str(data), out=str(tmp_path / "run"), max_steps=1, batch_size=2, crop=32, bf16=True,
+                          channels_last=True, roughness_grad=1.0, metal_weight=3.0, val_every=0, device="cpu")
+        assert train(cfg)["loss_terms"]["roughness_grad_l1"] == 0.5
+        m = train(dataclasses.replace(cfg, max_steps=2, resume=True))
+        assert m["steps"] == 2 and np.isfinite(m["final_train_loss"])
 
     def test_init_from_weights(self, tmp_path, no_lpips):
         data = write_dataset(tmp_path / "data")

@@ -61,10 +61,25 @@ def ycxcz_to_linrgb(ycc: torch.Tensor) -> torch.Tensor:
     return torch.einsum("ij,bjhw->bihw", m, torch.stack([x, y, z], dim=1))
 
 
-def masked_mean(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """Mean of (B, C, H, W) ``x`` over pixels where (B, 1, H, W) ``mask`` is set (0 if none are)."""
+def masked_mean(x: torch.Tensor, mask: torch.Tensor, weight: torch.Tensor | None = None) -> torch.Tensor:
+    """Mean of (B, C, H, W) ``x`` over pixels where (B, 1, H, W) ``mask`` is set (0 if none are),
+    each pixel weighted by ``weight`` (broadcastable to ``x``) when given."""
     m = mask.to(x.dtype).expand_as(x)
+    if weight is not None:
+        m = m * weight
     return (x * m).sum() / m.sum().clamp_min(1.0)
+
+
+def gradient_l1(a: torch.Tensor, b: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Mean L1 distance between the horizontal and vertical finite differences of (B, C, H, W)
+    ``a`` and ``b``, over the pixel pairs whose two pixels are both in (B, 1, H, W) ``mask``."""
+    total = a.new_zeros(())
+    for dim in (-1, -2):
+        n = a.shape[dim] - 1
+        da, db = a.diff(dim=dim), b.diff(dim=dim)
+        both = mask.narrow(dim, 0, n) * mask.narrow(dim, 1, n)
+        total = total + masked_mean((da - db).abs(), both)
+    return 0.5 * total
 
 
 def ssim_map(a: torch.Tensor, b: torch.Tensor, window: int = 7, c1: float = 1e-4, c2: float = 9e-4) -> torch.Tensor:
@@ -222,12 +237,19 @@ class SVBRDFLoss(nn.Module):
         lambda_r: float = 0.5,
         lpips: LPIPS | None | str = "auto",
         ssim_r: float = 0.0,
+        grad_r: float = 0.0,
+        metal_weight: float = 0.0,
     ) -> None:
         """``lpips``: "auto" loads it from disk when present, None disables it, or pass a module.
-        ``ssim_r``: weight of the (1 - SSIM) roughness term relative to a_r (0 disables it)."""
+        ``ssim_r``: weight of the (1 - SSIM) roughness term relative to a_r (0 disables it).
+        ``grad_r``: weight, relative to a_r, of the L1 distance between the roughness maps'
+        finite differences (an edge-aware term: a map flattened to its mean pays for every
+        edge it lacks); 0 disables it. ``metal_weight``: metal pixels (target metallic >= 0.5)
+        count 1 + metal_weight times in the metallic L1, against their scarcity (0: the paper's)."""
         super().__init__()
         self.alpha_b, self.alpha_m, self.alpha_r = alpha_b, alpha_m, alpha_r
         self.lambda_b, self.lambda_r, self.ssim_r = lambda_b, lambda_r, ssim_r
+        self.grad_r, self.metal_weight = grad_r, metal_weight
         if lpips == "auto":
             lpips, self.lpips_status = load_lpips()
         else:
@@ -244,6 +266,7 @@ class SVBRDFLoss(nn.Module):
             "roughness_l1": self.alpha_r,
             "roughness_lpips": self.alpha_r * self.lambda_r if on else None,
             "roughness_ssim": self.alpha_r * self.ssim_r if self.ssim_r > 0 else None,
+            "roughness_grad_l1": self.alpha_r * self.grad_r if self.grad_r > 0 else None,
         }
 
     def forward(
@@ -258,9 +281,12 @@ class SVBRDFLoss(nn.Module):
             "basecolor_flip_l1": masked_mean(
                 (linrgb_to_ycxcz(srgb_to_linear_t(pb)) - linrgb_to_ycxcz(srgb_to_linear_t(tb))).abs(), m
             ) / FLIP_SCALE,
-            "metallic_l1": masked_mean((pred[:, 4:5] - target[:, 4:5]).abs(), m),
+            "metallic_l1": masked_mean((pred[:, 4:5] - target[:, 4:5]).abs(), m,
+                                       1.0 + self.metal_weight * (target[:, 4:5] >= 0.5).to(pred.dtype)),
             "roughness_l1": masked_mean((pred[:, 3:4] - target[:, 3:4]).abs(), m),
         }
+        if self.grad_r > 0:
+            terms["roughness_grad_l1"] = gradient_l1(pred[:, 3:4], target[:, 3:4], m)
         if self.ssim_r > 0:
             terms["roughness_ssim"] = masked_mean(1.0 - ssim_map(pred[:, 3:4], target[:, 3:4]), m)
         if self.lpips is not None:

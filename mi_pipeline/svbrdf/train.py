@@ -56,6 +56,14 @@ class TrainConfig:
     """Adam learning rate (the peak one under the cosine schedule)."""
     roughness_ssim: float = 0.0
     """Weight (relative to the roughness L1's) of a (1 - SSIM) roughness term; 0 = the paper's loss."""
+    roughness_grad: float = 0.0
+    """Weight (relative to the roughness L1's) of an L1 term on the roughness map's finite differences; 0 = off."""
+    metal_weight: float = 0.0
+    """Extra weight of metal pixels in the metallic L1 (they count 1 + this); 0 = the paper's loss."""
+    bf16: bool = False
+    """Run forward and backward under bfloat16 autocast (CPUs with AVX-512 BF16 / AMX, recent GPUs)."""
+    channels_last: bool = False
+    """Keep the model and batches in channels-last memory format (faster convolutions on CPU)."""
     init: str | None = None
     """Weights (.safetensors of the same arch) to start from, for fine-tuning; a checkpoint to resume wins."""
     lr_schedule: str = "constant"
@@ -87,6 +95,9 @@ class TrainConfig:
             raise ValueError(f"train: max-steps must be >= 1, got {self.max_steps}")
         if self.crop is not None and self.crop < 16:
             raise ValueError(f"train: crop must be >= 16 pixels (or None), got {self.crop}")
+        for name in ("roughness_ssim", "roughness_grad", "metal_weight"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"train: {name.replace('_', '-')} must be >= 0, got {getattr(self, name)}")
         if not self.lr > 0:
             raise ValueError(f"train: lr must be > 0, got {self.lr}")
 
@@ -222,9 +233,12 @@ def train(config: TrainConfig) -> dict:
         val_set.prepare()
 
     model = build_model(config.arch, config.preset).to(device)
+    if config.channels_last:
+        model = model.to(memory_format=torch.channels_last)
     multiple = model.multiple
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
-    loss_fn = SVBRDFLoss(ssim_r=config.roughness_ssim).to(device)
+    loss_fn = SVBRDFLoss(ssim_r=config.roughness_ssim, grad_r=config.roughness_grad,
+                         metal_weight=config.metal_weight).to(device)
 
     # Resume: weights, optimizer, and the position in the data order.
     step, epoch, batch_in_epoch = 0, 0, 0
@@ -270,7 +284,11 @@ def train(config: TrainConfig) -> dict:
         for batch in bar:
             x, t = batch["input"].to(device), batch["target"].to(device)
             m = batch["mask"].to(device)
-            loss, terms = loss_fn(_forward(ddp_model, x, multiple, training=True), t, m)
+            if config.channels_last:
+                x = x.contiguous(memory_format=torch.channels_last)
+            with torch.autocast(device.type, dtype=torch.bfloat16, enabled=config.bf16):
+                pred = _forward(ddp_model, x, multiple, training=True)
+            loss, terms = loss_fn(pred.float(), t, m)
             for group in optimizer.param_groups:
                 group["lr"] = learning_rate(config, step)
             optimizer.zero_grad(set_to_none=True)

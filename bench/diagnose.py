@@ -1,0 +1,129 @@
+"""Where a predictor's error is: a dataset split broken down per material class, part category and lighting.
+
+Usage: PYTHONPATH=. python bench/diagnose.py --data DIR [--split test] [--predictors unet-rgb baseline]
+       [--weights-dir DIR]
+
+For each predictor, over the covered pixels of every view of the split (pixels pooled, so
+large parts weigh more): roughness and metallic PSNR, the GT and predicted mean roughness
+and the predicted roughness's spread (a model that collapses to the mean has a spread near
+0), and basecolor PSNR (sRGB, each view scale-invariant as in the paper's metric), per
+group: material class (metal / dielectric x glossy / rough, from parts.json: glossy = the
+material's roughness range tops out at 0.45), part category and lighting preset. Then the
+confusion of metal / not metal at 0.5 per pixel, with precision, recall and F1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
+from mi_pipeline.evaluate.metrics import scale_invariant
+from mi_pipeline.io.images import linear_to_srgb, srgb_to_linear
+from mi_pipeline.registry import PREDICTORS
+from mi_pipeline.svbrdf.predictors import ViewInput, get_predictor
+
+
+def part_table(root: Path, scene_id: str) -> dict[int, dict]:
+    """part id -> parts.json entry of one scene."""
+    return {p["id"]: p for p in json.loads((root / scene_id / "parts.json").read_text())["parts"]}
+
+
+def material_class(part: dict) -> str:
+    """metal / dielectric, glossy / rough, of a parts.json entry."""
+    return f"{'metal' if part['metallic'] >= 0.5 else 'dielectric'} {'glossy' if part['roughness_range'][1] <= 0.45 else 'rough'}"
+
+
+class Groups:
+    """Per-group pooled squared errors and sums over pixels."""
+
+    def __init__(self) -> None:
+        self.acc: dict[str, dict[str, float]] = defaultdict(lambda: defaultdict(float))
+
+    def add(self, group: str, sel: np.ndarray, pred: dict, gt: dict) -> None:
+        n = int(sel.sum())
+        if n == 0:
+            return
+        a = self.acc[group]
+        a["n"] += n
+        for k in ("roughness", "metallic"):
+            a[f"se_{k}"] += float(((pred[k][sel] - gt[k][sel]) ** 2).sum())
+        a["se_basecolor"] += float(((pred["basecolor"][sel] - gt["basecolor"][sel]) ** 2).mean(axis=-1).sum())
+        a["gt_r"] += float(gt["roughness"][sel].sum())
+        a["pred_r"] += float(pred["roughness"][sel].sum())
+        a["pred_r2"] += float((pred["roughness"][sel] ** 2).sum())
+
+    def rows(self) -> list[tuple]:
+        out = []
+        for g, a in sorted(self.acc.items()):
+            n = a["n"]
+            ps = {k: 10 * np.log10(n / max(a[f"se_{k}"], 1e-12)) for k in ("basecolor", "roughness", "metallic")}
+            mean_p = a["pred_r"] / n
+            spread = np.sqrt(max(a["pred_r2"] / n - mean_p**2, 0.0))
+            out.append((g, n, ps["basecolor"], ps["roughness"], ps["metallic"], a["gt_r"] / n, mean_p, spread))
+        return out
+
+
+def diagnose(data: Path, split: str, name: str, weights: str | None) -> tuple[dict[str, Groups], np.ndarray]:
+    """Groups by material class / category / lighting, and the 2x2 metal confusion [[TN, FP], [FN, TP]] (pixels)."""
+    ds = SVBRDFDataset(data, split=split)
+    lighting = {s["id"]: s["lighting"] for s in ds.scenes}
+    predictor = get_predictor(name, weights=weights)
+    groups = {"material class": Groups(), "part category": Groups(), "lighting": Groups()}
+    confusion = np.zeros((2, 2), np.int64)
+    tables: dict[str, dict] = {}
+    for i, (sid, _) in enumerate(ds.samples):
+        r = ds.raw(i)
+        mask = r["mask"].astype(bool)
+        gt = {"basecolor": srgb_to_linear(r["basecolor"] / 255.0), "roughness": r["roughness"] / 255.0,
+              "metallic": r["metallic"] / 255.0}
+        pred = predictor.predict(ViewInput(r["rgb"] / 255.0, r["depth"].astype(np.float32),
+                                           r["normal"].astype(np.float32), mask, gt))
+        scored = {"basecolor": linear_to_srgb(scale_invariant(pred["basecolor"], gt["basecolor"], mask)),
+                  "roughness": np.asarray(pred["roughness"], np.float32), "metallic": np.asarray(pred["metallic"], np.float32)}
+        truth = {**gt, "basecolor": linear_to_srgb(gt["basecolor"])}
+        parts = tables.setdefault(sid, part_table(data, sid))
+        part = r["part"].astype(int)
+        for pid, info in parts.items():
+            sel = mask & (part == pid)
+            groups["material class"].add(material_class(info), sel, scored, truth)
+            groups["part category"].add(info["category"], sel, scored, truth)
+        groups["lighting"].add(lighting[sid], mask, scored, truth)
+        is_metal, said_metal = truth["metallic"][mask] >= 0.5, scored["metallic"][mask] >= 0.5
+        for a in (0, 1):
+            for b in (0, 1):
+                confusion[a, b] += int(np.sum((is_metal == a) & (said_metal == b)))
+    return groups, confusion
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, required=True)
+    ap.add_argument("--split", default="test")
+    ap.add_argument("--predictors", nargs="+", default=["unet-rgb", "baseline"])
+    ap.add_argument("--weights-dir", help="folder holding the predictors' weights files (default: shipped weights)")
+    a = ap.parse_args()
+    for name in a.predictors:
+        default = PREDICTORS.get(name).weights
+        weights = str(Path(a.weights_dir) / default) if a.weights_dir and default else None
+        groups, c = diagnose(a.data, a.split, name, weights)
+        print(f"\n### {name} on the {a.split} split of {a.data}\n")
+        print("| group | pixels | basecolor dB | roughness dB | metallic dB | GT roughness mean | predicted mean | predicted spread |")
+        print("|---|---|---|---|---|---|---|---|")
+        for title, g in groups.items():
+            for row in g.rows():
+                print(f"| {title}: {row[0]} | {int(row[1])} | {row[2]:.2f} | {row[3]:.2f} | {row[4]:.2f} | {row[5]:.3f} | "
+                      f"{row[6]:.3f} | {row[7]:.3f} |")
+        tn, fp, fn, tp = c.ravel()
+        precision, recall = tp / max(tp + fp, 1), tp / max(tp + fn, 1)
+        f1 = 2 * precision * recall / max(precision + recall, 1e-12)
+        print(f"\nmetal at 0.5 (pixels): TN {tn}, FP {fp}, FN {fn}, TP {tp}; "
+              f"precision {precision:.3f}, recall {recall:.3f}, F1 {f1:.3f}")
+
+
+if __name__ == "__main__":
+    main()
