@@ -1,6 +1,6 @@
 """Accuracy of every predictor on a dataset's held-out test split (the issue's metric table).
 
-Usage: .venv/bin/python bench/test_split.py --data DIR [--split test] [--weights-dir DIR]
+Usage: .venv/bin/python bench/test_split.py --data DIR [--split test] [--weights-dir DIR] [--weights NAME=FILE ...]
 PSNR and SSIM per map on the covered pixels of each view, averaged over views;
 basecolor is scale-invariant (prediction scaled by the ratio of GT and predicted
 per-channel means) and compared in sRGB, as in the paper.
@@ -22,19 +22,21 @@ from mi_pipeline.svbrdf.predictors import ViewInput, get_predictor
 MAPS = ("basecolor", "roughness", "metallic")
 
 
-def evaluate(data: str, split: str, names: list[str], weights_dir: str | None) -> dict[str, dict]:
-    """name -> map -> {psnr, ssim} means over the split's views."""
+def evaluate(data: str, split: str, names: list[str], weights_dir: str | None,
+             weights: dict[str, str] | None = None) -> dict[str, dict]:
+    """name -> map -> {psnr, ssim} means over the split's views; ``weights``: name -> weights file
+    (wins over ``weights_dir``, which holds files named as the registry's defaults)."""
     ds = SVBRDFDataset(data, split=split)
     if len(ds) == 0:
         raise SystemExit(f"{data}: the '{split}' split is empty")
     out = {}
     for name in names:
-        weights = None
+        chosen = (weights or {}).get(name)
         default = PREDICTORS.get(name).weights
-        if weights_dir is not None and default is not None:
-            weights = str(Path(weights_dir) / default)
+        if chosen is None and weights_dir is not None and default is not None:
+            chosen = str(Path(weights_dir) / default)
         try:
-            p = get_predictor(name, weights=weights)
+            p = get_predictor(name, weights=chosen)
         except (FileNotFoundError, ValueError) as e:
             print(f"{name}: unavailable ({e})")
             continue
@@ -57,8 +59,10 @@ def main() -> None:
     ap.add_argument("--split", default="test")
     ap.add_argument("--weights-dir", help="folder holding unet-rgb-lite.safetensors etc. (default: shipped weights)")
     ap.add_argument("--predictors", nargs="+", default=["unet-rgb", "unet-rgb-nogeom", "baseline", "oracle"])
+    ap.add_argument("--weights", nargs="+", default=[], metavar="NAME=FILE", help="weights file of a predictor")
     args = ap.parse_args()
-    res = evaluate(args.data, args.split, args.predictors, args.weights_dir)
+    pairs = dict(w.split("=", 1) for w in args.weights)
+    res = evaluate(args.data, args.split, args.predictors, args.weights_dir, pairs)
     n = len(SVBRDFDataset(args.data, split=args.split))
     print(f"{args.split} split of {args.data}: {n} views")
     print("| predictor | " + " | ".join(f"{k} PSNR | {k} SSIM" for k in MAPS) + " |")

@@ -1,44 +1,60 @@
 #!/usr/bin/env bash
-# The commands that produced mi_pipeline/svbrdf/weights/unet-rgb{,-nogeom}-lite.safetensors on 2 CPU cores.
+# The shipped unet-rgb weights, end to end on a 2-core CPU: render the dataset, fine-tune the
+# previous default on it, score it, ship it. Every step resumes where it stopped (dataset
+# scenes already written are skipped; training continues from its last checkpoint), so the
+# script can be re-run after an interruption.
+#
+# Usage: bash scripts/train_default.sh        (from the repository root, after `make setup`)
+# Env:   DS (dataset folder), RUN (training folder), SCENES, VIEWS, RES, STEPS, MINUTES (training
+#        time cap), CROP, INIT (weights to start from; default: the shipped ones, copied before they
+#        are replaced), SHIP_TO (where the result goes; default: the shipped weights file)
 set -euo pipefail
 PY=${PY:-.venv/bin/python}
-DS1=${DS1:-/work/data/ds1}
-DS2=${DS2:-/work/data/ds2}
-RUNS=${RUNS:-/work/data/runs4}
-mkdir -p "$RUNS"
+DS=${DS:-data/ds-default}
+RUN=${RUN:-runs/train-default}
+SCENES=${SCENES:-300}
+VIEWS=${VIEWS:-8}
+RES=${RES:-256}
+STEPS=${STEPS:-3000}
+MINUTES=${MINUTES:-75}
+CROP=${CROP:-192}
+WEIGHTS=mi_pipeline/svbrdf/weights/unet-rgb-lite.safetensors
+SHIP_TO=${SHIP_TO:-$WEIGHTS}
+mkdir -p "$RUN"
+INIT=${INIT:-$RUN/init-unet-rgb-lite.safetensors}
+[ -f "$INIT" ] || cp "$WEIGHTS" "$INIT"
 
-# One training run on one torch thread (two single-threaded runs side by side use the 2 cores
-# better than one two-threaded run): train THREADS DATA OUT ARCH STEPS LR SCHEDULE SSIM SEED [INIT]
-train() {
-  local init=None
-  [ -n "${10:-}" ] && init="'${10}'"
-  OMP_NUM_THREADS=$1 "$PY" -c "
-import torch; torch.set_num_threads($1)
-from mi_pipeline.svbrdf.train import TrainConfig, train
-train(TrainConfig(data='$2', out='$3', arch='$4', preset='lite', epochs=100000, max_steps=$5, batch_size=8, crop=128,
-                  lr=$6, lr_schedule='$7', roughness_ssim=$8, seed=$9, init=$init,
-                  val_every=0, log_every=50, checkpoint_every=200, device='cpu'))
-" > "$3.log" 2>&1
-}
+# 1. Randomized rooms at 256², 8 random views each, denoised 4 spp (the dataset defaults).
+"$PY" -m mi_pipeline.cli dataset --out "$DS" --scenes "$SCENES" --views-per-scene "$VIEWS" --res "$RES" "$RES" --seed 5
 
-# 1. Ground-truth datasets of randomized rooms at 128², 16 spp: ds1 64 rooms x 6 views (seed 0,
-#    12 min), ds2 320 rooms x 8 views (seed 1, 22 min).
-"$PY" -m mi_pipeline.cli dataset --out "$DS1" --scenes 64 --views-per-scene 6 --res 128 128 --seed 0 --spp 16
-"$PY" -m mi_pipeline.cli dataset --out "$DS2" --scenes 320 --views-per-scene 8 --res 128 128 --seed 1 --spp 16
-# 2. The paper's loss: unet-rgb on ds1 (1554 steps, constant lr, 28 min) and unet-rgb-nogeom on ds2
-#    (3600 steps, cosine, 61 min), side by side.
-train 1 "$DS1" "$RUNS/unet-rgb-ds1" unet-rgb 1554 5e-4 constant 0 0 &
-train 1 "$DS2" "$RUNS/unet-rgb-nogeom-lite" unet-rgb-nogeom 3600 5e-4 cosine 0 0 &
-wait
-# 3. The default: the ds1 unet-rgb fine-tuned on ds2 with a (1 - SSIM) roughness term added
-#    (1200 steps, both threads, 13 min).
-train 2 "$DS2" "$RUNS/unet-rgb-lite-ssim-from-ds1" unet-rgb 1200 2e-4 cosine 1.0 1 "$RUNS/unet-rgb-ds1/unet-rgb-lite.safetensors"
-# 4. Ship the final weights in float16 and check them on the held-out rooms.
+# 2. Fine-tune: the paper's loss plus the (1 - SSIM) and edge terms on roughness and metal
+#    pixels weighted 4x; 192² crops (highlights need context), channels-last, one loader worker
+#    beside the two torch threads.
+"$PY" -m mi_pipeline.cli train --data "$DS" --out "$RUN" --arch unet-rgb --preset lite --init "$INIT" --resume \
+  --max-steps "$STEPS" --max-minutes "$MINUTES" --batch-size 8 --crop "$CROP" --lr 2e-4 --lr-schedule cosine \
+  --roughness-ssim 1 --roughness-grad 1 --metal-weight 3 --channels-last --num-workers 1 \
+  --val-every 0 --log-every 25 --checkpoint-every 100 --device cpu
+
+# 3. Score the candidate against the previous default and the baseline on the held-out rooms.
+mkdir -p "$RUN/candidate" "$RUN/previous"
+cp "$RUN/unet-rgb-lite.safetensors" "$RUN/candidate/"
+cp "$INIT" "$RUN/previous/unet-rgb-lite.safetensors"
+for split in test val; do
+  for w in previous candidate; do
+    "$PY" bench/test_split.py --data "$DS" --split "$split" --weights-dir "$RUN/$w" --predictors unet-rgb \
+      | tee "$RUN/test_split-$split-$w.md"
+  done
+done
+"$PY" bench/test_split.py --data "$DS" --split test --predictors baseline oracle | tee "$RUN/test_split-test-others.md"
+"$PY" bench/diagnose.py --data "$DS" --split test --weights-dir "$RUN/candidate" --predictors unet-rgb baseline \
+  | tee "$RUN/diagnose-candidate.md"
+"$PY" bench/diagnose.py --data "$DS" --split test --weights-dir "$RUN/previous" --predictors unet-rgb \
+  | tee "$RUN/diagnose-previous.md"
+
+# 4. Ship the candidate as float16 (replacing the old file).
 "$PY" -c "
-from mi_pipeline.svbrdf.modelio import default_weights_path, load_model, save_model
-for arch, run in (('unet-rgb', 'unet-rgb-lite-ssim-from-ds1'), ('unet-rgb-nogeom', 'unet-rgb-nogeom-lite')):
-    model, _ = load_model(f'$RUNS/{run}/{arch}-lite.safetensors', arch)
-    save_model(model, default_weights_path(arch), arch, half=True)
+from mi_pipeline.svbrdf.modelio import load_model, save_model
+model, _ = load_model('$RUN/candidate/unet-rgb-lite.safetensors', 'unet-rgb')
+save_model(model, '$SHIP_TO', 'unet-rgb', half=True)
 "
-"$PY" bench/test_split.py --data "$DS2"
-"$PY" bench/test_split.py --data "$DS2" --split val
+echo "shipped $SHIP_TO; scores in $RUN/*.md"

@@ -50,6 +50,8 @@ class TrainConfig:
     """Number of passes over the training split."""
     max_steps: int | None = None
     """Stop after this many optimizer steps in total (across resumes); None: run all epochs."""
+    max_minutes: float | None = None
+    """Also stop (with a checkpoint) once this call has trained for this many minutes; None: no time limit."""
     batch_size: int = 8
     """Samples per optimizer step on each process."""
     lr: float = 1e-4
@@ -93,6 +95,8 @@ class TrainConfig:
                 raise ValueError(f"train: {name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
         if self.max_steps is not None and self.max_steps < 1:
             raise ValueError(f"train: max-steps must be >= 1, got {self.max_steps}")
+        if self.max_minutes is not None and not self.max_minutes > 0:
+            raise ValueError(f"train: max-minutes must be > 0, got {self.max_minutes}")
         if self.crop is not None and self.crop < 16:
             raise ValueError(f"train: crop must be >= 16 pixels (or None), got {self.crop}")
         for name in ("roughness_ssim", "roughness_grad", "metal_weight"):
@@ -206,6 +210,8 @@ def train(config: TrainConfig) -> dict:
         raise ValueError(f"unknown lr schedule {config.lr_schedule!r}; choose one of {', '.join(SCHEDULES)}")
     if config.lr_schedule == "cosine" and not config.max_steps:
         raise ValueError("the cosine lr schedule needs max_steps (it decays to 0 there)")
+    if config.max_minutes is not None and int(os.environ.get("WORLD_SIZE", "1")) > 1:
+        raise ValueError("train: max-minutes is for one process (ranks would stop at different steps)")
     out = Path(config.out)
     ckpt_dir = out / "checkpoints"
     if not config.resume and out.is_dir() and any(out.iterdir()):
@@ -300,7 +306,8 @@ def train(config: TrainConfig) -> dict:
             bar.set_postfix(loss=f"{last_loss:.4f}", step=step)
             if step % max(config.log_every, 1) == 0:
                 log(f"step {step} loss {last_loss:.5f} " + " ".join(f"{k} {v.item():.4f}" for k, v in terms.items()))
-            done = config.max_steps is not None and step >= config.max_steps
+            done = (config.max_steps is not None and step >= config.max_steps) or (
+                config.max_minutes is not None and time.time() - t0 >= 60.0 * config.max_minutes)
             if main and config.checkpoint_every and step % config.checkpoint_every == 0 and not done:
                 _save_checkpoint(ckpt_dir, model, optimizer, config.arch,
                                  {"step": step, "epoch": epoch, "batch_in_epoch": batch_in_epoch}, config.keep_checkpoints)

@@ -1,0 +1,43 @@
+"""scripts/train_default.sh runs end to end at a tiny size; scripts/train_gpu.sh refuses to run without a GPU."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_train_gpu_needs_a_gpu(tmp_path):
+    if shutil.which("nvidia-smi"):
+        pytest.skip("this machine has nvidia-smi")
+    env = {**os.environ, "GPU_CHECK_VENV": str(tmp_path / "venv")}
+    r = subprocess.run(["bash", str(REPO / "scripts" / "train_gpu.sh"), str(tmp_path / "out")], env=env,
+                       capture_output=True, text=True, timeout=60)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith("train_gpu: no NVIDIA GPU here")
+    assert not (tmp_path / "venv").exists() and not (tmp_path / "out").exists()
+
+
+@pytest.mark.slow
+def test_train_default_end_to_end(tmp_path):
+    """Seven rooms (a val and a test room among them) at 32², two steps: every step of the recipe
+    runs, and the shipped file it writes is a loadable float16 unet-rgb."""
+    from mi_pipeline.svbrdf.predictors import get_predictor
+
+    ship = tmp_path / "shipped.safetensors"
+    env = {**os.environ, "PY": sys.executable, "DS": str(tmp_path / "ds"), "RUN": str(tmp_path / "run"),
+           "SCENES": "7", "VIEWS": "2", "RES": "32", "STEPS": "2", "CROP": "32", "SHIP_TO": str(ship),
+           "MI_PIPELINE_LPIPS_WEIGHTS": str(tmp_path / "none.pth"), "PYTHONPATH": str(REPO)}
+    r = subprocess.run(["bash", str(REPO / "scripts" / "train_default.sh")], cwd=REPO, env=env, capture_output=True,
+                       text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "metal at 0.5" in (tmp_path / "run" / "diagnose-candidate.md").read_text()
+    assert "| unet-rgb |" in (tmp_path / "run" / "test_split-test-candidate.md").read_text()
+    assert get_predictor("unet-rgb", weights=str(ship)) is not None
+    assert (REPO / "mi_pipeline/svbrdf/weights/unet-rgb-lite.safetensors").stat().st_size > 1e6
