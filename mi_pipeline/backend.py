@@ -1,4 +1,4 @@
-"""The only place that picks a Mitsuba variant and finds libLLVM.
+"""The only place that picks a Mitsuba variant and finds libLLVM (and hands NumPy data to Dr.Jit).
 
 Call :func:`mitsuba` to get the configured ``mitsuba`` module. The variant is, in order:
 ``MI_PIPELINE_VARIANT`` from the environment (or :func:`set_variant`), ``cuda_ad_rgb``
@@ -14,6 +14,7 @@ import os
 import re
 import sys
 from types import ModuleType
+from typing import Any
 
 _MIN_LLVM = 16
 _SEARCH = (
@@ -97,3 +98,27 @@ def variant() -> str:
 
 def is_gpu() -> bool:
     return variant().startswith("cuda")
+
+
+# Dr.Jit compiles the alignment of an input it reads directly into the kernel.
+_JIT_ALIGN = 64
+
+
+def jit_array(values: Any, dtype: str = "float32") -> Any:
+    """A flat Dr.Jit array (``mi.Float``, ``mi.UInt32`` or ``mi.Int32`` by ``dtype``) of ``values`` (any shape, raveled).
+
+    Dr.Jit maps a NumPy array's memory without copying and writes the alignment it finds
+    (64 or 1 bytes) into every kernel that loads it: NumPy's 16-byte aligned buffers made a
+    new kernel, compiled anew, for many calls of the same code. The values are copied into
+    64-byte aligned memory, so all calls share one kernel.
+    """
+    import numpy as np
+
+    mi = mitsuba()
+    a = np.asarray(values, dtype=dtype).ravel()
+    itemsize = a.dtype.itemsize
+    buf = np.empty(a.size + _JIT_ALIGN // itemsize, dtype=a.dtype)
+    start = (-buf.ctypes.data % _JIT_ALIGN) // itemsize
+    aligned = buf[start:start + a.size]
+    aligned[:] = a
+    return {"float32": mi.Float, "uint32": mi.UInt32, "int32": mi.Int32}[a.dtype.name](aligned)

@@ -33,3 +33,15 @@ def test_unknown_variant_is_refused():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        env={**os.environ, "MI_PIPELINE_VARIANT": "nope_rgb"})
     assert r.returncode == 2 and "nope_rgb" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_jit_array_is_an_aligned_copy(mi):
+    import numpy as np
+
+    src = np.arange(1001, dtype=np.float64)[1:]
+    x = backend.jit_array(src)
+    assert isinstance(x, mi.Float) and np.array_equal(np.asarray(x), src.astype(np.float32))
+    src[0] = -1.0  # a copy: the input may change afterwards
+    assert float(np.asarray(x)[0]) == 1.0
+    u = backend.jit_array([[1, 2], [3, 4]], "uint32")
+    assert isinstance(u, mi.UInt32) and np.asarray(u).tolist() == [1, 2, 3, 4]

@@ -86,6 +86,31 @@ def test_contours_mark_silhouettes(mi, box_room):
     assert contours(np.ones((4, 4)), np.tile([0.0, 1.0, 0.0], (4, 4, 1)), np.ones((4, 4), int)).sum() == 0
 
 
+def test_intersect_compiles_one_kernel_for_any_arrays(mi, box_room):
+    """Rays from NumPy arrays of any length and memory alignment reuse one compiled kernel
+    (Dr.Jit writes the alignment of the memory it reads into the kernel)."""
+    import drjit as dr
+
+    from mi_pipeline.render.gbuffers import intersect
+
+    mis = mitsuba_scene.scene(box_room)
+    rng = np.random.default_rng(0)
+    pool = rng.standard_normal((4096, 3)).astype(np.float32)
+    pool /= np.linalg.norm(pool, axis=1, keepdims=True)
+    hashes = []
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        # Slices at odd offsets start at every alignment a 16-byte allocator can give.
+        for start, n in ((0, 1000), (1, 1000), (3, 1003), (5, 2001), (7, 3000)):
+            dr.kernel_history_clear()
+            si = intersect(mis, np.array([0.0, 1.0, 0.0]), pool[start:start + n])
+            dr.eval(si.t)
+            hashes += [k["hash"] for k in dr.kernel_history() if k.get("size", 0) >= 1000]
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    assert len(hashes) == 5 and len(set(hashes)) == 1
+
+
 def test_camera_inside_geometry(mi, box_room):
     mis = mitsuba_scene.scene(box_room)
     assert inside_geometry(mis, np.array([0.0, 0.5, -3.0]))

@@ -61,7 +61,7 @@ def _cast(mi_scene, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarra
     mi = backend.mitsuba()
     import drjit as dr
 
-    ray = mi.Ray3f(mi.Point3f(mi.Float(u), mi.Float(v), 1.0), mi.Vector3f(0.0, 0.0, -1.0))
+    ray = mi.Ray3f(mi.Point3f(backend.jit_array(u), backend.jit_array(v), 1.0), mi.Vector3f(0.0, 0.0, -1.0))
     pi = mi_scene.ray_intersect_preliminary(ray, True)
     face = dr.select(pi.is_valid(), mi.Int32(pi.prim_index), -1)
     dr.eval(face, pi.prim_uv)

@@ -180,9 +180,14 @@ def _cast(mi_scene: Any, origins: np.ndarray, dirs: np.ndarray) -> tuple[np.ndar
     """First hits of rays (N, 3) or (3,) origins, (N, 3) unit directions: (valid (N,), t (N,), prim (N,), |normal . y| (N,))."""
     from mi_pipeline.render.gbuffers import intersect
 
+    import drjit as dr
+
     si = intersect(mi_scene, origins, np.asarray(dirs, np.float64))
-    valid = np.asarray(si.is_valid()).astype(bool)
-    return valid, np.asarray(si.t, np.float64), np.asarray(si.prim_index).astype(np.int64), np.abs(np.asarray(si.n)[1])
+    valid, t, prim, ny = si.is_valid(), si.t, si.prim_index, si.n.y
+    # One kernel for the four outputs: read one by one, each would be a kernel of its own.
+    dr.eval(valid, t, prim, ny)
+    return (np.asarray(valid).astype(bool), np.asarray(t, np.float64), np.asarray(prim).astype(np.int64),
+            np.abs(np.asarray(ny)))
 
 
 def _floor_height(space: FreeSpace, points: np.ndarray, sign: float) -> np.ndarray:

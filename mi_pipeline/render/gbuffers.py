@@ -75,8 +75,8 @@ def intersect(mi_scene: Any, origins: np.ndarray, directions: np.ndarray) -> Any
     """``scene.ray_intersect`` for (N, 3) or (3,) origins and (N, 3) unit directions (numpy)."""
     mi = backend.mitsuba()
     o = np.broadcast_to(np.asarray(origins, np.float32), directions.shape)
-    ray = mi.Ray3f(mi.Point3f(*[mi.Float(np.ascontiguousarray(o[:, i])) for i in range(3)]),
-                   mi.Vector3f(*[mi.Float(np.ascontiguousarray(directions[:, i], dtype=np.float32)) for i in range(3)]))
+    ray = mi.Ray3f(mi.Point3f(*[backend.jit_array(o[:, i]) for i in range(3)]),
+                   mi.Vector3f(*[backend.jit_array(directions[:, i]) for i in range(3)]))
     return mi_scene.ray_intersect(ray)
 
 
