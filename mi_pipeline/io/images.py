@@ -29,8 +29,13 @@ def to_uint8(x: np.ndarray) -> np.ndarray:
     return np.clip(np.rint(np.asarray(x, dtype=np.float32) * 255.0), 0, 255).astype(np.uint8)
 
 
+# zlib level of every PNG written: 1 encodes a 384² frame about 4x faster than PIL's default 6
+# for files about 20% larger (PNG stays lossless at any level).
+PNG_COMPRESS_LEVEL = 1
+
+
 def write_png(path: str | Path, image: np.ndarray, bits: int = 8) -> None:
-    """Write an (H, W) or (H, W, C) image with values in [0, 1] (or uint8/uint16 as is)."""
+    """Write an (H, W) or (H, W, C) image with values in [0, 1] (or uint8/uint16 as is), zlib level ``PNG_COMPRESS_LEVEL``."""
     from PIL import Image
 
     a = np.asarray(image)
@@ -43,9 +48,9 @@ def write_png(path: str | Path, image: np.ndarray, bits: int = 8) -> None:
     if a.dtype == np.uint16:
         if a.ndim != 2:
             raise ValueError("16-bit PNG is written for single-channel images only")
-        Image.fromarray(a).save(str(path))
+        Image.fromarray(a).save(str(path), compress_level=PNG_COMPRESS_LEVEL)
         return
-    Image.fromarray(a.astype(np.uint8)).save(str(path))
+    Image.fromarray(a.astype(np.uint8)).save(str(path), compress_level=PNG_COMPRESS_LEVEL)
 
 
 def read_png(path: str | Path, as_float: bool = True) -> np.ndarray:
