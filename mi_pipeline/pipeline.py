@@ -15,6 +15,9 @@ from mi_pipeline.io.rundir import RunDir
 def run_all(scene: str, out: str | Path, cfg: RunConfig = RunConfig(), progress: bool = True) -> RunDir:
     """views -> generate -> predict -> bake -> [refine] -> export -> relight -> evaluate (metrics and report.html).
 
+    With ``progress``, each stage prints its wall and CPU seconds (the process's user + system
+    time, all threads).
+
     The refine stage runs when ``cfg.refine.iters`` > 0; otherwise an earlier refinement of
     the run is removed, so that export and relight use the baked atlas.
 
@@ -45,14 +48,14 @@ def run_all(scene: str, out: str | Path, cfg: RunConfig = RunConfig(), progress:
     for image in (*cfg.generate.images, *([cfg.generate.image_prompt] if cfg.generate.image_prompt else [])):
         read_rgb(image)
     created = not Path(out).exists()
-    total = time.perf_counter()
+    total, total_cpu = time.perf_counter(), time.process_time()
     def timed(name: str, fn: Callable[[], Any]) -> Any:
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), time.process_time()
         if progress:
             print(f"[{name:8s}] ...", end="", flush=True)
         result = fn()
         if progress:
-            print(f"\r[{name:8s}] {time.perf_counter() - t0:6.1f} s", flush=True)
+            print(f"\r[{name:8s}] {time.perf_counter() - t0:6.1f} s  (cpu {time.process_time() - cpu0:6.1f} s)", flush=True)
         return result
 
     try:
@@ -67,5 +70,5 @@ def run_all(scene: str, out: str | Path, cfg: RunConfig = RunConfig(), progress:
         raise
     if progress:
         print(format_table(metrics))
-        print(f"[total   ] {time.perf_counter() - total:6.1f} s")
+        print(f"[total   ] {time.perf_counter() - total:6.1f} s  (cpu {time.process_time() - total_cpu:6.1f} s)")
     return RunDir(out)

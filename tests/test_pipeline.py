@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -37,6 +38,10 @@ def test_all_outputs_exist(tiny_run):
     stages = json.loads((tiny_run / "run.json").read_text())["stages"]
     assert {"views", "generate", "predict", "bake", "export", "relight", "evaluate"} <= set(stages)
     assert all(s["seconds"] >= 0 for s in stages.values())
+    # CPU time of the process, all threads: the path tracing of generate takes some; a stage
+    # cannot use more than every core for its whole wall time.
+    assert stages["generate"]["cpu_seconds"] > 0
+    assert all(0 <= s["cpu_seconds"] <= s["seconds"] * os.cpu_count() + 0.5 for s in stages.values())
 
 
 def test_oracle_accuracy_and_relit_error(tiny_run):

@@ -197,7 +197,7 @@ class RunDir:
         tmp = self.root / f".tmp-{stage}"
         shutil.rmtree(tmp, ignore_errors=True)
         tmp.mkdir(parents=True)
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), time.process_time()
         try:
             yield tmp
         except BaseException:
@@ -220,6 +220,9 @@ class RunDir:
             "status": "done",
             "key": key,
             "seconds": round(time.perf_counter() - t0, 3),
+            # CPU seconds of the process (user + system, all threads): on a shared machine
+            # they stay comparable when the wall time does not.
+            "cpu_seconds": round(time.process_time() - cpu0, 3),
             "config": config or {},
             "inputs": inputs or {},
             "files": new,
