@@ -204,11 +204,11 @@ def demo(out: Path = Path("runs/demo")) -> None:
     if not weights_file(predict_cfg).is_file():
         print("demo: no trained unet-rgb weights shipped; predicting with the baseline")
         predict_cfg = PredictConfig(predictor="baseline")
-    # Shorter than a full run's turntables and flicker fly-through (the atlas lookups of 100
-    # anti-aliased frames are most of evaluate), so the demo takes about a minute.
+    # Shorter turntables and flicker fly-through than a full run's: each relit frame is two
+    # 384² renders (atlas and GT) of about 0.5 s, each flicker pair six FLIPs at 256².
     cfg = RunConfig(generate=GenerateConfig(prompt=DEMO_PROMPT), predict=predict_cfg, views=ViewsConfig(res=(320, 320)),
-                    bake=BakeConfig(size=1024), relight=RelightConfig(frames=12, env_frames=6),
-                    evaluate=EvaluateConfig(flicker_frames=16))
+                    bake=BakeConfig(size=1024), relight=RelightConfig(frames=8, env_frames=4),
+                    evaluate=EvaluateConfig(flicker_frames=12))
     run_all("bedroom", out, cfg)
     _print_outputs(out)
 
