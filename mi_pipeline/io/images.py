@@ -29,8 +29,13 @@ def to_uint8(x: np.ndarray) -> np.ndarray:
     return np.clip(np.rint(np.asarray(x, dtype=np.float32) * 255.0), 0, 255).astype(np.uint8)
 
 
+# zlib level of every PNG written: 1 encodes a 384² frame about 4x faster than PIL's default 6
+# for files about 20% larger (PNG stays lossless at any level).
+PNG_COMPRESS_LEVEL = 1
+
+
 def write_png(path: str | Path, image: np.ndarray, bits: int = 8) -> None:
-    """Write an (H, W) or (H, W, C) image with values in [0, 1] (or uint8/uint16 as is)."""
+    """Write an (H, W) or (H, W, C) image with values in [0, 1] (or uint8/uint16 as is), zlib level ``PNG_COMPRESS_LEVEL``."""
     from PIL import Image
 
     a = np.asarray(image)
@@ -46,16 +51,16 @@ def write_png(path: str | Path, image: np.ndarray, bits: int = 8) -> None:
             return
         if a.ndim != 2:
             raise ValueError("16-bit PNG is written for one- or three-channel images only")
-        Image.fromarray(a).save(str(path))
+        Image.fromarray(a).save(str(path), compress_level=PNG_COMPRESS_LEVEL)
         return
-    Image.fromarray(a.astype(np.uint8)).save(str(path))
+    Image.fromarray(a.astype(np.uint8)).save(str(path), compress_level=PNG_COMPRESS_LEVEL)
 
 
 def _write_png16_rgb(path: str | Path, a: np.ndarray) -> None:
     """(H, W, 3) uint16 RGB to a 48-bit PNG (PIL writes 16-bit greyscale only; OpenCV is BGR)."""
     import cv2
 
-    if not cv2.imwrite(str(path), np.ascontiguousarray(a[..., ::-1])):
+    if not cv2.imwrite(str(path), np.ascontiguousarray(a[..., ::-1]), [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESS_LEVEL]):
         raise OSError(f"{path}: could not write PNG")
 
 
