@@ -1,4 +1,4 @@
-"""Texel rasterization of the UV atlas: every texel's triangle, 3D point, normal and part.
+"""Texel rasterization of the UV atlas: every texel's triangle, 3D point, normal, part and chart.
 
 The scene's triangles are laid flat in UV space as a Mitsuba mesh at z = 0 and every
 texel centre shoots one ray straight down at it: the hit's triangle and barycentrics give
@@ -15,6 +15,7 @@ import numpy as np
 
 from mi_pipeline import backend
 from mi_pipeline.scene.mesh import Scene
+from mi_pipeline.scene.unwrap import _connected_charts
 
 
 @dataclass
@@ -27,6 +28,7 @@ class TexelMap:
         position: (S, S, 3) float32 world position, meters.
         normal: (S, S, 3) float32 unit world shading normal.
         part: (S, S) int32 part id (index + 1; 0 outside charts).
+        chart: (S, S) int32 chart id (one UV island of one part, :func:`face_charts`; -1 outside charts).
     """
 
     face: np.ndarray
@@ -34,6 +36,7 @@ class TexelMap:
     position: np.ndarray
     normal: np.ndarray
     part: np.ndarray
+    chart: np.ndarray
 
     @property
     def inside(self) -> np.ndarray:
@@ -43,6 +46,21 @@ class TexelMap:
     @property
     def size(self) -> int:
         return self.face.shape[0]
+
+
+def face_charts(faces: np.ndarray, face_part: np.ndarray) -> np.ndarray:
+    """(F,) int32 chart id per face: faces joined through shared vertices (one UV island), within one part.
+
+    Args:
+        faces: (F, 3) vertex indices of a UV-mapped mesh (vertices split at UV seams).
+        face_part: (F,) part index per face.
+    """
+    corner_face = np.repeat(np.arange(len(faces)), 3)
+    vertex = np.asarray(faces).reshape(-1)
+    # Each face is joined to the first face that uses each of its vertices.
+    first = np.full(int(vertex.max()) + 1 if len(vertex) else 0, len(faces), np.int64)
+    np.minimum.at(first, vertex, corner_face)
+    return _connected_charts(first[vertex], corner_face, np.asarray(face_part)).astype(np.int32)
 
 
 def _uv_mesh(scene: Scene):
@@ -177,10 +195,12 @@ def rasterize(scene: Scene, size: int) -> TexelMap:
         position[idx], normal[idx] = _interpolate(scene, face[idx], bary[idx])
     inside = face >= 0
     part = np.where(inside, scene.face_part[np.maximum(face, 0)] + 1, 0)
+    chart = np.where(inside, face_charts(scene.faces, scene.face_part)[np.maximum(face, 0)], -1)
     return TexelMap(
         face=face.reshape(size, size).astype(np.int32),
         bary=bary.reshape(size, size, 3).astype(np.float32),
         position=position.reshape(size, size, 3).astype(np.float32),
         normal=normal.reshape(size, size, 3).astype(np.float32),
         part=part.reshape(size, size).astype(np.int32),
+        chart=chart.reshape(size, size).astype(np.int32),
     )
