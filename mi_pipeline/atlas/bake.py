@@ -23,6 +23,11 @@ Maps are sampled at the nearest pixel by default: at a crease a bilinear sample 
 the neighbouring face. When a view also carries its G-buffer normals and part ids
 (``GUIDES``), a pixel showing another surface orientation or another part than the
 texel's is ignored, which removes the remaining half-pixel bands of the wrong face.
+
+``consensus`` pools each part's (or chart's) roughness and metallic observations over all
+views into a weighted median and replaces the texels' blends by it or shrinks them toward
+it (:mod:`.consensus`); basecolor stays spatially varying. Inside texels keep their values
+and the gutters are filled again from them.
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ import numpy as np
 from scipy import ndimage
 
 from mi_pipeline import backend
+from mi_pipeline.atlas.consensus import CONSENSUS_MAPS, consensus
 from mi_pipeline.atlas.gutter import push_pull
 from mi_pipeline.atlas.rasterize import TexelMap
 from mi_pipeline.camera import Camera
@@ -77,12 +83,19 @@ class BlendConfig:
     """With per-view "normal" maps, pixels whose normal differs more from the texel's are ignored."""
     fill: bool = True
     """Fill unseen texels and gutters by push-pull."""
+    consensus: Literal["off", "median", "shrink"] = "off"
+    """Roughness and metallic across views: off (per-texel blend), median (each group's weighted median over all views), shrink (pulled toward it where views disagree more than the group varies)."""
+    consensus_group: Literal["part", "chart"] = "part"
+    """What the consensus pools: a part, or one UV chart of a part."""
 
     def __post_init__(self) -> None:
         if self.visibility not in ("depth", "rays"):
             raise ValueError(f"bake: visibility must be 'depth' or 'rays', got {self.visibility!r}")
         if self.sampling not in ("nearest", "bilinear"):
             raise ValueError(f"bake: sampling must be 'nearest' or 'bilinear', got {self.sampling!r}")
+        if self.consensus not in ("off", "median", "shrink") or self.consensus_group not in ("part", "chart"):
+            raise ValueError(f"bake: consensus must be off, median or shrink and consensus-group part or chart, "
+                             f"got {self.consensus!r}, {self.consensus_group!r}")
         if not 0.0 <= self.min_cos < 1.0 or not -1.0 <= self.normal_cos <= 1.0:
             raise ValueError("bake: min-cos must lie in [0, 1) and normal-cos in [-1, 1]")
         if min(self.border_px, self.edge_px, self.depth_rel_tol, self.depth_abs_tol, self.edge_rel) < 0:
@@ -215,6 +228,10 @@ def bake(
     w_sum = dr.zeros(mi.Float, len(idx))
     acc = [dr.zeros(mi.Float, len(idx)) for _ in range(n_ch)]
     mode = dr.FilterMode.Linear if config.sampling == "bilinear" else dr.FilterMode.Nearest
+    # The channels the consensus pools, and each view's observations of them: (texel, weight, values).
+    offset = dict(zip(names, np.cumsum([0] + [MAP_CHANNELS[k] for k in names]).tolist()))
+    pooled = [offset[k] for k in CONSENSUS_MAPS if k in names] if config.consensus != "off" else []
+    observed: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
     for cam, depth, maps in views:
         depth = np.asarray(depth, np.float32)
         _check_view(cam, depth, maps, names)
@@ -266,7 +283,13 @@ def bake(
         for c in range(n_ch):
             acc[c] += w * val[c]
         # Evaluate per view so each kernel stays small and the view's texture can be freed.
-        dr.eval(w_sum, acc)
+        if pooled:
+            dr.eval(w_sum, acc, w, [val[c] for c in pooled])
+            w_view = np.asarray(w, np.float32)
+            k = np.flatnonzero(w_view > 0).astype(np.int32)
+            observed.append((k, w_view[k], np.stack([np.asarray(val[c], np.float32)[k] for c in pooled], axis=1)))
+        else:
+            dr.eval(w_sum, acc)
     w_np = np.asarray(w_sum, np.float32)
     seen = w_np > 0
     blended = np.stack([np.asarray(a, np.float32) for a in acc], axis=1) / np.maximum(w_np, 1e-30)[:, None]
@@ -278,6 +301,15 @@ def bake(
     atlas = atlas.reshape(s, s, n_ch)
     if config.fill:
         atlas = push_pull(atlas, coverage)
+    if pooled:
+        group = (texels.part if config.consensus_group == "part" else texels.chart).ravel()[idx]
+        texel, w_obs, v_obs = (np.concatenate(x) for x in zip(*observed))
+        values, applied = consensus(blended[:, pooled], texel, w_obs, v_obs, group, config.consensus)
+        flat = atlas.reshape(s * s, n_ch)
+        flat[np.ix_(idx[applied], pooled)] = values[applied]
+        if config.fill:
+            # Gutters filled again from the charts' new values; inside texels are kept.
+            atlas[..., pooled] = push_pull(atlas[..., pooled], texels.inside)
     area = texels.inside.astype(np.float64) if texel_area is None else np.asarray(texel_area, np.float64)
     total = float(area[texels.inside].sum())
     unseen = float(area[texels.inside & ~coverage].sum()) / total if total > 0 else 1.0

@@ -18,19 +18,21 @@ from mi_pipeline.io.scene_files import read_scene
 from mi_pipeline.io.views import read_maps
 from mi_pipeline.io.cameras import read_cameras_file
 
-# Peak bytes per atlas texel: texel map (face, bary, position, normal, part), blend
+# Peak bytes per atlas texel: texel map (face, bary, position, normal, part, chart), blend
 # accumulators, the three maps, weight and the push-pull pyramid (~1.33x, float32).
-_BYTES_PER_TEXEL = 4 * (1 + 3 + 3 + 3 + 1) + 4 * 6 * 2 + 4 * 5 * 3 + 8
+_BYTES_PER_TEXEL = 4 * (1 + 3 + 3 + 3 + 1 + 1) + 4 * 6 * 2 + 4 * 5 * 3 + 8
+# Per texel and view, what the consensus keeps of an observation: texel index, weight, roughness, metallic.
+_BYTES_PER_OBSERVATION = 4 * 4
 
 
-def atlas_bytes(size: int) -> int:
-    """Estimated peak memory in bytes of baking a (size, size) atlas."""
-    return int(size) * int(size) * _BYTES_PER_TEXEL
+def atlas_bytes(size: int, views: int = 0) -> int:
+    """Estimated peak memory in bytes of baking a (size, size) atlas; ``views`` observed per texel by the consensus (0: off)."""
+    return int(size) * int(size) * (_BYTES_PER_TEXEL + views * _BYTES_PER_OBSERVATION)
 
 
-def check_memory(size: int, fraction: float = 0.5) -> None:
+def check_memory(size: int, fraction: float = 0.5, views: int = 0) -> None:
     """Raise ValueError when baking a (size, size) atlas would take over ``fraction`` of the available RAM."""
-    need = atlas_bytes(size)
+    need = atlas_bytes(size, views)
     avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     if need > fraction * avail:
         raise ValueError(f"atlas size {size} needs about {need / 2**30:.1f} GiB, over {fraction:.0%} of the "
@@ -63,7 +65,7 @@ def run_bake(run_root: str | Path, cfg: BakeConfig = BakeConfig(), force: bool =
     cams = read_cameras_file(run.cameras_path)
     inputs = {"predict": run.require("predict", *(f"views/{c.name}/{k}.png" for c in cams for k in MAP_CHANNELS),
                                      force=force)}
-    check_memory(cfg.size)
+    check_memory(cfg.size, views=len(cams) if cfg.backend == "drjit" and cfg.blend.consensus != "off" else 0)
     config = dataclasses.asdict(cfg)
     # Only the files the bake reads: not the views' GT, HDR or other buffers.
     read = [run.view_dir(c.name) / f for c in cams for f in ("depth.exr", "normal.exr", "part.png")
