@@ -31,7 +31,7 @@ INIT=${INIT:-$RUN/init-unet-rgb-lite.safetensors}
 #    pixels weighted 4x; 192² crops (highlights need context), channels-last, one loader worker
 #    beside the two torch threads.
 "$PY" -m mi_pipeline.cli train --data "$DS" --out "$RUN" --arch unet-rgb --preset lite --init "$INIT" --resume \
-  --max-steps "$STEPS" --max-minutes "$MINUTES" --batch-size 8 --crop "$CROP" --lr 2e-4 --lr-schedule cosine \
+  --epochs 1000 --max-steps "$STEPS" --max-minutes "$MINUTES" --batch-size 8 --crop "$CROP" --lr 2e-4 --lr-schedule cosine \
   --roughness-ssim 1 --roughness-grad 1 --metal-weight 3 --channels-last --num-workers 1 \
   --val-every 0 --log-every 25 --checkpoint-every 100 --device cpu
 
