@@ -190,12 +190,19 @@ class RefineConfig:
     """Adam step of the per-part corrections."""
     prior: float = 0.05
     """Weight of the quadratic prior that keeps the corrections small."""
-    max_depth: int = 5
-    """Longest path of the differentiable renderer."""
+    max_depth: int = 6
+    """Longest path of the differentiable renderer (the render generator's is 6)."""
     metallic_step: float = 1.0
     """Step of the metallic logit relative to lr (larger: metal found in fewer iterations, dielectrics drift more)."""
-    lighting: Literal["known"] = "known"
-    """known: the lights the render generator recorded (runs of other generators cannot be refined yet)."""
+    lighting: Literal["auto", "known", "estimate"] = "auto"
+    """known: the lights the render generator recorded; estimate: a low-resolution environment map and the room's
+    emitters' powers, fitted with the materials; auto: known where the run recorded its lighting, else estimate."""
+    env_res: tuple[int, int] = (16, 8)
+    """W H texels of the estimated environment map."""
+    light_lr: float = 0.1
+    """Adam step of the logs of the estimated lights and of the per-view exposures (sRGB targets)."""
+    search: bool = True
+    """After a quarter of the iterations, move each part to the roughness level / metal-or-not its pixels fit best."""
     seed: int = 0
     """Seed of the renders."""
 
@@ -204,8 +211,9 @@ class RefineConfig:
         _at_least("refine", self.size, 16, "size")
         _at_least("refine", self.spp, 1, "spp")
         _at_least("refine", self.max_depth, 2, "max_depth")
-        if not self.lr > 0 or self.prior < 0 or not self.metallic_step > 0:
-            raise ValueError("refine: lr and metallic-step must be > 0 and prior >= 0")
+        _res("refine", self.env_res, "env_res")
+        if not self.lr > 0 or self.prior < 0 or not self.metallic_step > 0 or not self.light_lr > 0:
+            raise ValueError("refine: lr, light-lr and metallic-step must be > 0 and prior >= 0")
 
 
 @dataclass(frozen=True)

@@ -78,6 +78,85 @@ def test_unseen_texels_are_unchanged(two_parts):
         assert not np.array_equal(a[seen], b[seen]), name
 
 
+def test_loss_gradient_of_one_texel_matches_central_differences(mi):
+    """d loss / d roughness of one texel by Mitsuba's prb against (L(r + h) - L(r - h)) / 2h, same samples."""
+    import drjit as dr
+
+    from mi_pipeline.camera import look_at
+    from mi_pipeline.refine.optimize import fit_bsdf, image_loss
+    from mi_pipeline.render import lighting, mitsuba_scene
+    from mi_pipeline.scene import primitives as P
+    from mi_pipeline.scene.mesh import merge_parts
+    from mi_pipeline.scene.unwrap import unwrap
+
+    scene, _ = unwrap(merge_parts([("floor", "floor", *P.box((0.0, -0.05, 0.0), (2.0, 0.1, 2.0)))], name="slab"))
+    n = 4
+    start = MaterialAtlas(np.full((n, n, 3), 0.5, np.float32), np.full((n, n), 0.4, np.float32), np.zeros((n, n), np.float32))
+    mis = mitsuba_scene.scene(scene, fit_bsdf(start), lighting.point_light(np.array([0.3, 1.2, 0.2]), 3.0),
+                              {"type": "prb", "max_depth": 2})
+    params = mi.traverse(mis)
+    key = next(k for k in params.keys() if k.endswith("roughness.data"))
+    cam = look_at(np.array([0.0, 1.5, 1.2]), np.array([0.0, 0.0, 0.0]), fov_x_deg=60.0, width=12, height=12, name="00")
+    sensor = mitsuba_scene.sensor(cam, 256)
+    target, mask = mi.TensorXf(np.full((12, 12, 3), 0.1, np.float32)), mi.TensorXf(np.ones((12, 12, 3), np.float32))
+    base = np.asarray(params[key]).copy()
+    # The texel the camera sees most of: chosen by the gradient itself, then checked.
+    r = mi.TensorXf(base)
+    dr.enable_grad(r)
+    params[key] = r
+    params.update()
+    dr.backward(image_loss(mi.render(mis, params, sensor=sensor, seed=3), target, mask))
+    grad = np.asarray(dr.grad(r)).reshape(n, n)
+    k = np.unravel_index(np.abs(grad).argmax(), grad.shape)
+
+    def loss_at(value: float) -> float:
+        moved = base.copy().reshape(n, n)
+        moved[k] = value
+        params[key] = mi.TensorXf(moved.reshape(base.shape))
+        params.update()
+        return float(image_loss(mi.render(mis, params, sensor=sensor, seed=3), target, mask).array[0])
+
+    h = 0.05
+    fd = (loss_at(0.4 + h) - loss_at(0.4 - h)) / (2 * h)
+    assert abs(grad[k]) > 1e-4 and grad[k] == pytest.approx(fd, rel=0.15), (grad[k], fd)
+
+
+def test_estimated_lighting_recovers_basecolor_up_to_scale(mi, two_parts):
+    """Views rendered under an environment map; fitted with an estimated map from a wrong-coloured start:
+    each channel's basecolor, divided by its mean, gets closer to the truth's, and no map gets worse."""
+    from mi_pipeline.refine.lighting import estimate_emitters
+    from mi_pipeline.refine.optimize import FitView, fit_atlas
+    from mi_pipeline.render import lighting, mitsuba_scene, pathtrace
+
+    scene, part, _, cams = two_parts
+    colors = {1: (0.7, 0.5, 0.3), 2: (0.2, 0.4, 0.6)}
+    truth_b = np.zeros((S, S, 3), np.float32)
+    for p, c in colors.items():
+        truth_b[part == p] = c
+    truth = MaterialAtlas(truth_b, per_part(part, {1: 0.3, 2: 0.7}), np.zeros((S, S), np.float32))
+    start = MaterialAtlas(np.full((S, S, 3), 0.45, np.float32), truth.roughness, truth.metallic)
+    env = {"sky": {"type": "envmap", "bitmap": mi.Bitmap(lighting.sky(32)), "scale": 1.0}}
+    mis = mitsuba_scene.scene(scene, mitsuba_scene.principled_bsdf(truth.basecolor, truth.roughness, truth.metallic), env,
+                              {"type": "path", "max_depth": 4})
+    views = [FitView(c, t, t.sum(-1) > 0) for c, t in
+             ((c, pathtrace.trace(mis, c, 64, seed=i, denoise=False, max_depth=4).raw) for i, c in enumerate(cams))]
+    seen = part > 0
+    fit = fit_atlas(scene, start, seen, part, views, estimate_emitters({}, (8, 4)), iters=24, spp=4, max_depth=4,
+                    estimate=True, light_lr=0.2, lr=0.05)
+
+    def up_to_scale(b: np.ndarray) -> np.ndarray:
+        return b[seen] / b[seen].mean(0)
+
+    before = np.abs(up_to_scale(start.basecolor) - up_to_scale(truth.basecolor)).mean()
+    after = np.abs(up_to_scale(fit.atlas.basecolor) - up_to_scale(truth.basecolor)).mean()
+    assert after < 0.5 * before, (before, after)
+    np.testing.assert_allclose(fit.atlas.basecolor[seen].mean(0), start.basecolor[seen].mean(0), rtol=0.05)
+    for name in ("roughness", "metallic"):
+        err = lambda a: np.abs(getattr(a, name) - getattr(truth, name))[seen].mean()  # noqa: E731
+        assert err(fit.atlas) <= err(start) + 0.05, name
+    assert fit.envmap.shape == (4, 8, 3) and (fit.envmap > 0).all()
+
+
 @pytest.fixture(scope="module")
 def baked_run(mi, tmp_path_factory):
     run = tmp_path_factory.mktemp("refine") / "run"
@@ -99,7 +178,7 @@ def test_stage_writes_refined_maps_and_later_stages_use_them(baked_run):
         new = read_png(baked_run / "refine" / f"{name}.png", as_float=False)
         np.testing.assert_array_equal(new[~seen], old[~seen])
     info = json.loads((baked_run / "refine" / "refine.json").read_text())
-    assert info["iters"] == 2 and len(info["loss"]) == 2 and info["lighting"] == "known"
+    assert info["iters"] == 2 and len(info["loss"]) == 2 and info["lighting"]["mode"] == "known"
     assert cli.main(["export", str(baked_run)]) == 0
     assert "refine" in RunDir(baked_run).stage_info("export")["inputs"]
     # Re-baking makes the refinement stale: export refuses until refine runs again.
@@ -107,10 +186,11 @@ def test_stage_writes_refined_maps_and_later_stages_use_them(baked_run):
     assert cli.main(["export", str(baked_run)]) == 2
 
 
-def test_images_generation_cannot_be_refined(baked_run, tmp_path, capsys):
+def test_images_generation_is_refined_under_an_estimated_lighting(baked_run, tmp_path, capsys):
+    """A run with no recorded lighting: --lighting known is refused; the default estimates it from the sRGB views."""
     import shutil
 
-    from mi_pipeline.io.images import write_png
+    from mi_pipeline.io.images import read_exr, read_png, write_png
 
     run = tmp_path / "run"
     shutil.copytree(baked_run, run)
@@ -119,5 +199,14 @@ def test_images_generation_cannot_be_refined(baked_run, tmp_path, capsys):
     for stage, args in (("predict", ["--predictor", "baseline"]), ("bake", ["--size", "64"])):
         assert cli.main([stage, str(run), *args]) == 0
     capsys.readouterr()
-    assert cli.main(["refine", str(run), "--iters", "1"]) == 2
+    assert cli.main(["refine", str(run), "--iters", "1", "--lighting", "known"]) == 2
     assert "lighting of this 'images' generation is unknown" in capsys.readouterr().err
+    assert cli.main(["refine", str(run), "--iters", "2", "--size", "24", "--spp", "1", "--env-res", "8", "4"]) == 0
+    summary = json.loads((run / "refine" / "refine.json").read_text())
+    info = summary["lighting"]
+    assert info["mode"] == "estimate" and info["env_res"] == [8, 4] and len(info["exposure"]) == summary["views"]
+    assert info["exposure"][0] == 1.0  # the first view's exposure is the scale the lights carry
+    assert read_exr(run / "refine" / "envmap.exr").shape == (4, 8, 3)
+    seen = read_png(run / "atlas" / "coverage.png") > 0.5
+    old, new = (read_png(run / d / "roughness.png", as_float=False) for d in ("atlas", "refine"))
+    np.testing.assert_array_equal(new[~seen], old[~seen])
