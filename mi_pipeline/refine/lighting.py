@@ -63,14 +63,20 @@ class LightingFit:
         h, w2, _ = params[env_key].shape
         return LightingFit(keys, env_key, (w2 - 2, h))
 
-    def initial(self, level: float) -> dict[str, Any]:
-        """Unknowns for Adam, every light at ``level`` times unit power: {"env": (h*w*3,), "emit": (3 n,)} log values
-        ("emit" only where there are emitters)."""
+    @property
+    def count(self) -> int:
+        """Number of lights: the emitters, then the environment map."""
+        return len(self.keys) + 1
+
+    def initial(self, levels: np.ndarray) -> dict[str, Any]:
+        """Unknowns for Adam with light k at ``levels[k]`` (> 0) times unit power, in :attr:`count` order:
+        {"env": (h*w*3,), "emit": (3 n,)} log values ("emit" only where there are emitters)."""
         mi = backend.mitsuba()
         w, h = self.env_res
-        out = {"env": mi.Float(np.full(h * w * 3, np.log(level), np.float32))}
+        logs = np.log(np.maximum(np.asarray(levels, np.float64), 1e-8)).astype(np.float32)
+        out = {"env": mi.Float(np.full(h * w * 3, logs[-1], np.float32))}
         if self.keys:
-            out["emit"] = mi.Float(np.full(3 * len(self.keys), np.log(level), np.float32))
+            out["emit"] = mi.Float(np.repeat(logs[:-1], 3))
         return out
 
     def apply(self, opt: Any, params: Any) -> None:

@@ -256,13 +256,19 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
                     for i, sens in enumerate(sensors)]
 
     if lights is not None:
-        # Start the lights at the level that matches the targets' mean brightness.
-        for k, v in lights.initial(1.0).items():
-            opt[k] = v
-        apply()
-        first = render_views(spp, 7919 * (seed + 1))
-        level = sum(float(v.target[v.mask].sum()) for v in views) / max(sum(float(x[v.mask].sum()) for x, v in zip(first, views)), 1e-9)
-        unknowns = lights.initial(level)
+        # The views are linear in the lights' powers: render each light alone at unit power and start
+        # from the non-negative least-squares powers (a point lamp and a whole sky differ by orders).
+        from scipy.optimize import nnls
+
+        columns = []
+        for k in range(lights.count):
+            for name, v in lights.initial(np.eye(lights.count)[k]).items():
+                opt[name] = v
+            apply()
+            columns.append(np.concatenate([x[v.mask].ravel() for x, v in zip(render_views(spp, 7919 * (seed + 1)), views)]))
+        rhs = np.concatenate([v.target[v.mask].ravel() for v in views])
+        levels = nnls(np.stack(columns, -1).astype(np.float64), rhs.astype(np.float64))[0]
+        unknowns = lights.initial(np.maximum(levels, 1e-3 * max(float(levels.max()), 1e-6)))
         for k, v in unknowns.items():
             opt[k] = v
         opt.set_learning_rate({k: light_lr for k in [*unknowns, *(["exposure"] if free_exposure else [])]})
