@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The shipped unet-rgb weights, end to end on a 2-core CPU: render the dataset, fine-tune the
-# previous default on it, score it, ship it. Every step resumes where it stopped (dataset
-# scenes already written are skipped; training continues from its last checkpoint), so the
-# script can be re-run after an interruption.
+# previous default on it, score it, ship it when it is better on the val split. Every step
+# resumes where it stopped (dataset scenes already written are skipped; training continues
+# from its last checkpoint), so the script can be re-run after an interruption.
 #
 # Usage: bash scripts/train_default.sh        (from the repository root, after `make setup`)
 # Env:   DS (dataset folder), RUN (training folder), SCENES, VIEWS, RES, STEPS, MINUTES (training
@@ -51,10 +51,20 @@ done
 "$PY" bench/diagnose.py --data "$DS" --split test --weights-dir "$RUN/previous" --predictors unet-rgb \
   | tee "$RUN/diagnose-previous.md"
 
-# 4. Ship the candidate as float16 (replacing the old file).
+# 4. Ship the candidate as float16 (replacing the old file) only where it is at least as good as
+#    the previous default on every map of the val split; the test split stays for reporting.
 "$PY" -c "
+import sys
+sys.path.insert(0, 'bench')
+from test_split import evaluate
 from mi_pipeline.svbrdf.modelio import load_model, save_model
-model, _ = load_model('$RUN/candidate/unet-rgb-lite.safetensors', 'unet-rgb')
-save_model(model, '$SHIP_TO', 'unet-rgb', half=True)
+score = {w: evaluate('$DS', 'val', ['unet-rgb'], '$RUN/' + w)['unet-rgb'] for w in ('previous', 'candidate')}
+worse = [k for k in score['previous'] if score['candidate'][k]['psnr'] < score['previous'][k]['psnr']]
+if worse:
+    print('kept the previous weights: the candidate is worse on the val split in ' + ', '.join(worse))
+else:
+    model, _ = load_model('$RUN/candidate/unet-rgb-lite.safetensors', 'unet-rgb')
+    save_model(model, '$SHIP_TO', 'unet-rgb', half=True)
+    print('shipped $SHIP_TO')
 "
-echo "shipped $SHIP_TO; scores in $RUN/*.md"
+echo "scores in $RUN/*.md"

@@ -27,7 +27,7 @@ def test_train_gpu_needs_a_gpu(tmp_path):
 @pytest.mark.slow
 def test_train_default_end_to_end(tmp_path):
     """Seven rooms (a val and a test room among them) at 32², two steps: every step of the recipe
-    runs, and the shipped file it writes is a loadable float16 unet-rgb."""
+    runs, and the gate either keeps the previous weights or ships a loadable float16 unet-rgb."""
     from mi_pipeline.svbrdf.predictors import get_predictor
 
     ship = tmp_path / "shipped.safetensors"
@@ -39,5 +39,8 @@ def test_train_default_end_to_end(tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     assert "metal at 0.5" in (tmp_path / "run" / "diagnose-candidate.md").read_text()
     assert "| unet-rgb |" in (tmp_path / "run" / "test_split-test-candidate.md").read_text()
-    assert get_predictor("unet-rgb", weights=str(ship)) is not None
+    # Two steps rarely beat the shipped model: either it is kept (and said so) or shipped and loadable.
+    assert ("kept the previous weights" in r.stdout) != ship.is_file()
+    if ship.is_file():
+        assert get_predictor("unet-rgb", weights=str(ship)) is not None
     assert (REPO / "mi_pipeline/svbrdf/weights/unet-rgb-lite.safetensors").stat().st_size > 1e6
