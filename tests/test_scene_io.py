@@ -47,6 +47,17 @@ def test_part_names_from_materials():
     assert set(s.part_names) == {"mtl", "mtl2", "mtl3"}
 
 
+@pytest.mark.parametrize("name, category", [
+    ("FloorLamp_Pole", "object"), ("Room_floor", "floor"), ("Door_Handle", "metal_fixture"), ("Laptop", "object"),
+    ("TableLeg.001", "furniture"), ("BedsideTable", "furniture"), ("Curtains", "soft"), ("walls", "wall"),
+    ("kitchen_counter", "furniture"), ("TV", "appliance"), ("Cube.003", "object")])
+def test_category_from_a_name(name, category):
+    # Whole words, the last naming word winning: an exporter's "FloorLamp" is no floor.
+    from mi_pipeline.scene.mesh import category_for
+
+    assert category_for(name) == category
+
+
 @needs_assimp
 @pytest.mark.parametrize("rel", [
     "glTF2/IndexOutOfRange/IndexOutOfRange.gltf",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import re
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -157,19 +158,40 @@ def merge_parts(parts: list[tuple[str, str, np.ndarray, np.ndarray, np.ndarray |
     )
 
 
+_CATEGORY_WORDS = (
+    ("floor", ("floor", "ground", "parquet")),
+    ("ceiling", ("ceiling", "roof")),
+    ("wall", ("wall", "window", "door")),
+    ("soft", ("bed", "sofa", "couch", "cushion", "pillow", "curtain", "rug", "carpet", "blanket", "towel", "mattress")),
+    ("metal_fixture", ("faucet", "tap", "handle", "rail", "knob", "pipe")),
+    ("appliance", ("fridge", "oven", "stove", "microwave", "tv", "television", "washer", "hood")),
+    ("furniture", ("table", "chair", "desk", "cabinet", "shelf", "shelve", "bookshelf", "counter", "wardrobe", "drawer",
+                   "stool", "bench", "nightstand", "dresser")),
+    ("object", ("lamp", "light", "vase", "bowl", "plant", "book", "cup", "bottle", "pot")),
+)
+_CATEGORY_OF = {w: cat for cat, words in _CATEGORY_WORDS for w in words}
+
+
+def _name_words(name: str) -> list[str]:
+    """Lower-case words of an object name, split at case changes, digits and punctuation, crudely
+    singular: "FloorLamp_Pole.001" -> ["floor", "lamp", "pole"]."""
+    words = re.findall(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+", name)
+    out = []
+    for w in (w.lower() for w in words):
+        if w not in _CATEGORY_OF and len(w) > 3 and w.endswith("s") and w[:-1] in _CATEGORY_OF:
+            w = w[:-1]
+        out.append(w)
+    return out
+
+
 def category_for(name: str) -> str:
-    """Guess a part category from a part/object/material name (used by file loaders)."""
-    n = name.lower()
-    table = (
-        ("floor", ("floor", "ground", "parquet")),
-        ("ceiling", ("ceiling", "roof")),
-        ("wall", ("wall", "window", "door")),
-        ("soft", ("bed", "sofa", "couch", "cushion", "pillow", "curtain", "rug", "carpet", "blanket", "towel")),
-        ("metal_fixture", ("faucet", "tap", "handle", "rail", "frame_metal", "knob", "pipe")),
-        ("appliance", ("fridge", "oven", "stove", "microwave", "tv", "washer", "hood")),
-        ("furniture", ("table", "chair", "desk", "cabinet", "shelf", "counter", "wardrobe", "drawer", "stool", "bench", "nightstand", "dresser")),
-    )
-    for cat, words in table:
-        if any(w in n for w in words):
-            return cat
+    """Guess a part category from a part/object/material name (used by file loaders).
+
+    Whole words count, not substrings (a "Laptop" has no tap, a "FloorLamp" is no floor), and
+    the last word that names a category wins, as the head of an English compound does: a
+    "FloorLamp" is a lamp (object), a "Room_floor" a floor, a "Door_Handle" a handle.
+    """
+    for w in reversed(_name_words(name)):
+        if w in _CATEGORY_OF:
+            return _CATEGORY_OF[w]
     return "object"
