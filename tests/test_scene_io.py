@@ -203,3 +203,19 @@ def test_a_one_object_room_shell_is_split_into_floor_walls_and_ceiling(tmp_path)
     np.testing.assert_allclose(centres[scene.face_part == 2, 1], 0.0, atol=1e-6)
     np.testing.assert_allclose(centres[scene.face_part == 3, 1], 2.7, atol=1e-6)
     assert (scene.face_part == 0).sum() == 8 and (scene.face_part == 1).sum() == 12
+
+
+def test_up_hint_names_the_option_for_a_z_up_file():
+    """Furniture rests on the lowest Z of a Z-up room: the loader's note names --views.up z;
+    the same room Y up gets no note, nor does the Z-up one loaded with up='z'."""
+    from dataclasses import replace
+
+    from mi_pipeline.scene.conform import up_hint
+    from mi_pipeline.scene.procedural import SCENES
+
+    room = SCENES["bedroom"](0)
+    # Y up (x, y, z) -> Z up (x, -z, y), the inverse of conform's Z-to-Y rotation.
+    z_up = replace(room, vertices=room.vertices[:, [0, 2, 1]] * [1, -1, 1], normals=None)
+    assert up_hint(room, "y") is None
+    assert "--views.up z" in up_hint(z_up, "y")
+    assert up_hint(z_up, "z") is None

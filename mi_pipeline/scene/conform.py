@@ -31,6 +31,33 @@ def _transform(scene: Scene, cameras: list[Camera], m: np.ndarray) -> tuple[Scen
     return out, moved
 
 
+def up_hint(scene: Scene, up: str) -> str | None:
+    """A note when the file looks as if another axis than ``up`` were up, else None.
+
+    Furniture rests on the floor: the up axis is the one along which most parts (enclosing
+    shells aside) start at the scene's lowest coordinate. The note names the option to pass;
+    nothing is rotated on a guess.
+    """
+    lo, hi = scene.bbox
+    span = np.maximum(hi - lo, 1e-9)
+    mins = []
+    for p in range(len(scene.part_names)):
+        v = scene.vertices[scene.faces[scene.face_part == p].ravel()]
+        if len(v) and not np.all((v.max(axis=0) - v.min(axis=0)) >= 0.9 * span):
+            mins.append(v.min(axis=0))
+    resting = {}
+    for axis, name in ((1, "y"), (2, "z")):
+        m = np.array([x[axis] for x in mins])
+        # The most parts starting at one level in the lowest fifth (a floor slab may lie below it).
+        levels = m[m <= lo[axis] + 0.2 * span[axis]]
+        resting[name] = max((int(np.sum(np.abs(m - c) <= 0.01 * span[axis])) for c in levels), default=0)
+    other = "z" if up == "y" else "y"
+    if resting[other] >= 3 and resting[other] >= 2 * resting[up]:
+        return (f"{resting[other]} parts rest on the lowest {other.upper()} and {resting[up]} on the lowest "
+                f"{up.upper()}: the file looks {other.upper()}-up; pass --views.up {other} if it is")
+    return None
+
+
 def orient(scene: Scene, cameras: list[Camera], up: str) -> tuple[Scene, list[Camera]]:
     """Rotate a file whose up axis is ``up`` ('y' or 'z') to Y up."""
     if up not in UP_CHOICES:

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from mi_pipeline.camera import Camera
-from mi_pipeline.scene.conform import clean_faces, orient, rescale, split_shell
+from mi_pipeline.scene.conform import UP_CHOICES, clean_faces, orient, rescale, split_shell, up_hint
 from mi_pipeline.scene.file_cameras import gltf_cameras, mitsuba_cameras
 from mi_pipeline.scene.mesh import Scene, SceneError, category_for, merge_parts
 
@@ -48,11 +48,12 @@ def load(spec: str, seed: int = 0, up: str = "y", scale: float | None = None) ->
         scene, cameras = load_mesh_file(path)
     else:
         raise SceneError(f"{spec}: unknown scene format '{suffix}' (use one of {', '.join(MESH_SUFFIXES + ('.xml',))})")
+    hint = up_hint(scene, up) if up in UP_CHOICES else None
     scene, cameras = orient(scene, cameras, up)
     scene, cameras, note = rescale(scene, cameras, scale)
     scene, cleaned = clean_faces(scene)
     scene, shell = split_shell(scene)
-    for line in (note, cleaned, shell):
+    for line in (hint, note, cleaned, shell):
         if line:
             logging.getLogger("mi_pipeline").warning(f"{path.name}: {line}")
     return _with_auto_view(scene, cameras)
