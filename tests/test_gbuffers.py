@@ -8,7 +8,7 @@ import pytest
 from mi_pipeline.atlas.rasterize import rasterize
 from mi_pipeline.camera import look_at, paper_schedule
 from mi_pipeline.render import groundtruth, mitsuba_scene, pathtrace
-from mi_pipeline.render.gbuffers import contours, inside_geometry, pixel_rays, render_gbuffers
+from mi_pipeline.render.gbuffers import contours, pixel_rays, render_gbuffers
 from mi_pipeline.scene.unwrap import unwrap
 
 from conftest import rel_err
@@ -112,9 +112,11 @@ def test_intersect_compiles_one_kernel_for_any_arrays(mi, box_room):
 
 
 def test_camera_inside_geometry(mi, box_room):
-    mis = mitsuba_scene.scene(box_room)
-    assert inside_geometry(mis, np.array([0.0, 0.5, -3.0]))
-    assert not inside_geometry(mis, np.array([0.0, 1.5, 2.0]))
+    from mi_pipeline.render.freespace import FreeSpace
+
+    space = FreeSpace(box_room, mitsuba_scene.scene(box_room))
+    assert space.inside_solid(np.array([0.0, 0.5, -3.0]))
+    assert not space.inside_solid(np.array([0.0, 1.5, 2.0]))
 
 
 def test_constant_material_gt_equals_material(mi, box_room):

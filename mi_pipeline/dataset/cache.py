@@ -33,10 +33,6 @@ CACHE_DTYPES: dict[str, np.dtype] = {
 _EPOCH = (1980, 1, 1, 0, 0, 0)
 
 
-def _u8(x: np.ndarray) -> np.ndarray:
-    return np.round(np.clip(x, 0.0, 1.0) * 255.0).astype(np.uint8)
-
-
 def write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> None:
     """Write ``arrays`` (keys of CACHE_DTYPES, one leading length) as a reproducible npz, atomically."""
     path = Path(path)
@@ -57,16 +53,16 @@ def write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> None:
 def decode_scene(folder: str | Path) -> dict[str, np.ndarray]:
     """The cache arrays of one scene folder, decoded from its frame files."""
     from mi_pipeline.dataset.rooms import to_camera_space
-    from mi_pipeline.io.images import linear_to_srgb
+    from mi_pipeline.io.images import linear_to_srgb, to_uint8
 
     doc, cams = read_transforms(folder)
     out: dict[str, list[np.ndarray]] = {k: [] for k in CACHE_DTYPES}
     for entry, cam in zip(doc["frames"], cams):
         f = read_frame(folder, entry, cam)
-        out["rgb"].append(_u8(f.rgb))
-        out["basecolor"].append(_u8(linear_to_srgb(f.basecolor)))
-        out["roughness"].append(_u8(f.roughness))
-        out["metallic"].append(_u8(f.metallic))
+        out["rgb"].append(to_uint8(f.rgb))
+        out["basecolor"].append(to_uint8(linear_to_srgb(f.basecolor)))
+        out["roughness"].append(to_uint8(f.roughness))
+        out["metallic"].append(to_uint8(f.metallic))
         out["depth"].append(f.depth)
         out["normal"].append(np.where(f.mask[..., None], to_camera_space(f.normal, cam), 0.0))
         out["mask"].append(f.mask)

@@ -162,17 +162,3 @@ def contours(
         lines[b] |= edge & ~a_near
     return lines.astype(np.float32)
 
-
-def inside_geometry(mi_scene: Any, point: np.ndarray) -> bool:
-    """True when ``point`` (3,) lies inside a solid object of ``mi_scene``'s mesh (whatever its faces' winding).
-
-    Decided by crossing parity (:class:`~mi_pipeline.render.freespace.FreeSpace`, over the
-    mesh read back from Mitsuba); the enclosing shell of a room does not count as a solid.
-    """
-    from mi_pipeline.render.freespace import FreeSpace
-
-    params = backend.mitsuba().traverse(mi_scene.shapes()[0])
-    faces = np.asarray(params["faces"]).reshape(-1, 3)
-    scene = Scene(np.asarray(params["vertex_positions"]).reshape(-1, 3), faces, np.zeros(len(faces), np.int32),
-                  ["mesh"], ["object"])
-    return FreeSpace(scene, mi_scene).inside_solid(point)

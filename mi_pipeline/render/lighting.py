@@ -171,21 +171,3 @@ def describe(emitters: dict[str, Any]) -> tuple[list[dict], dict[str, np.ndarray
             raise ValueError(f"emitter '{name}' of type '{kind}' has no description")
     return out, images
 
-
-def from_description(description: list[dict], images: dict[str, np.ndarray]) -> dict[str, Any]:
-    """Mitsuba emitter dicts from :func:`describe`'s output (``images``: file -> lat-long array)."""
-    mi = backend.mitsuba()
-    out: dict[str, Any] = {}
-    for d in description:
-        if d["type"] == "rectangle_area":
-            out[d["name"]] = {"type": "rectangle", "to_world": mi.ScalarTransform4f(np.asarray(d["to_world"])),
-                              "emitter": {"type": "area", "radiance": {"type": "rgb", "value": list(d["radiance"])}}}
-        elif d["type"] == "point":
-            out[d["name"]] = {"type": "point", "position": list(d["position"]),
-                              "intensity": {"type": "rgb", "value": list(d["intensity"])}}
-        elif d["type"] == "envmap":
-            out[d["name"]] = {"type": "envmap", "bitmap": mi.Bitmap(np.asarray(images[d["file"]], np.float32)),
-                              "scale": float(d["scale"])}
-        else:
-            raise ValueError(f"unknown emitter type '{d['type']}' in a lighting description")
-    return out
