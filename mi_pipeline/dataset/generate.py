@@ -128,7 +128,7 @@ def split_of(index: int) -> str:
 
 def render_frames(scene: Scene, atlas: MaterialAtlas, emitters: dict[str, Any], exposure: float,
                   cams: list[Camera], seeds: list[int], spp: int = pathtrace.FRAME_SPP, denoise: bool = True,
-                  max_depth: int = pathtrace.MAX_DEPTH) -> list[Frame]:
+                  max_depth: int = pathtrace.MAX_DEPTH, geometry: Any | None = None) -> list[Frame]:
     """The frames of ``cams`` (one size) of one textured scene.
 
     ``hdr`` is the raw path-traced radiance (unbiased, for targets that fit radiance); ``rgb``
@@ -140,13 +140,14 @@ def render_frames(scene: Scene, atlas: MaterialAtlas, emitters: dict[str, Any], 
         scene: the UV-mapped scene. atlas: its material atlas. emitters / exposure: lighting.
         cams: the views. seeds: one path-tracing seed per view.
         spp / denoise / max_depth: path tracing (:func:`~mi_pipeline.render.pathtrace.trace`).
+        geometry: the Mitsuba scene of ``scene`` alone (no emitters), built when None.
     """
     from mi_pipeline.render import mitsuba_scene
     from mi_pipeline.render.gbuffers import render_gbuffers
     from mi_pipeline.render.groundtruth import gt_sampler, view_gt
     from mi_pipeline.render.lighting import tonemap
 
-    geometry = mitsuba_scene.scene(scene)
+    geometry = geometry if geometry is not None else mitsuba_scene.scene(scene)
     lit = mitsuba_scene.scene(scene, mitsuba_scene.principled_bsdf(atlas.basecolor, atlas.roughness, atlas.metallic),
                               emitters)
     gt_lookup = gt_sampler(geometry, atlas)
@@ -178,9 +179,10 @@ def render_scene(index: int, cfg: DatasetConfig) -> RenderedScene:
     scene, _ = unwrap(room.scene)
     atlas = bake_materials(rasterize(scene, cfg.atlas_size), room.materials())
     w, h = cfg.res
-    cams = schedule_cameras(mitsuba_scene.scene(scene), scene, cfg.mode, cfg.frames_per_scene, w, h, room_seed)
+    geometry = mitsuba_scene.scene(scene)
+    cams = schedule_cameras(geometry, scene, cfg.mode, cfg.frames_per_scene, w, h, room_seed)
     frames = render_frames(scene, atlas, room.emitters, room.exposure, cams,
-                           [room_seed + v for v in range(len(cams))], cfg.spp, cfg.denoise, cfg.max_depth)
+                           [room_seed + v for v in range(len(cams))], cfg.spp, cfg.denoise, cfg.max_depth, geometry)
     emitters, environment = lighting.describe(room.emitters)
     parts = []
     for i, (name, category) in enumerate(zip(scene.part_names, scene.part_categories)):
