@@ -11,21 +11,12 @@
 # Exits non-zero with one line on stderr when there is no NVIDIA GPU, before installing anything.
 set -uo pipefail
 
-# No GPU, no run: only shell builtins and nvidia-smi before this point, so it fails fast anywhere.
-if ! command -v nvidia-smi >/dev/null 2>&1; then
-  echo "gpu_check: no NVIDIA GPU here (nvidia-smi not found); run this on a CUDA machine" >&2
-  exit 2
-fi
-if ! gpus=$(nvidia-smi -L 2>/dev/null) || [[ "$gpus" != *GPU* ]]; then
-  echo "gpu_check: no NVIDIA GPU here (nvidia-smi lists none); run this on a CUDA machine" >&2
-  exit 2
-fi
-
-repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-cd "$repo"
-out=$(mkdir -p "${1:-runs/gpu_check}" && cd "${1:-runs/gpu_check}" && pwd)
-venv=${GPU_CHECK_VENV:-.venv-gpu}
-py="$venv/bin/python"
+# Only shell builtins before the GPU check (it must fail with one line anywhere, even on a bare PATH).
+here=${BASH_SOURCE[0]%/*}
+[[ "$here" == "${BASH_SOURCE[0]}" ]] && here=.
+source "$here/gpu_env.sh"
+require_gpu gpu_check
+gpu_paths runs/gpu_check "${1:-}"
 summary="$out/summary.txt"
 : > "$summary"
 export MI_PIPELINE_VARIANT=cuda_ad_rgb PYTHONPATH="$repo"

@@ -10,16 +10,12 @@
 # Exits non-zero with one line on stderr when there is no NVIDIA GPU, before installing anything.
 set -euo pipefail
 
-if ! command -v nvidia-smi >/dev/null 2>&1 || [[ "$(nvidia-smi -L 2>/dev/null)" != *GPU* ]]; then
-  echo "train_gpu: no NVIDIA GPU here (nvidia-smi finds none); run this on a CUDA machine" >&2
-  exit 2
-fi
-
-repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-cd "$repo"
-out=$(mkdir -p "${1:-runs/train-gpu}" && cd "${1:-runs/train-gpu}" && pwd)
-venv=${GPU_CHECK_VENV:-.venv-gpu}
-py="$venv/bin/python"
+# Only shell builtins before the GPU check (it must fail with one line anywhere, even on a bare PATH).
+here=${BASH_SOURCE[0]%/*}
+[[ "$here" == "${BASH_SOURCE[0]}" ]] && here=.
+source "$here/../bench/gpu_env.sh"
+require_gpu train_gpu
+gpu_paths runs/train-gpu "${1:-}"
 if [[ "${GPU_CHECK_SKIP_INSTALL:-0}" != 1 ]]; then
   [[ -x "$py" ]] || "${PYTHON:-python3}" -m venv "$venv"
   "$py" -m pip install -q --upgrade pip && "$py" -m pip install -q torch==2.13.0 && "$py" -m pip install -q -e .
