@@ -5,17 +5,18 @@
 # from its last checkpoint), so the script can be re-run after an interruption.
 #
 # Usage: bash scripts/train_default.sh        (from the repository root, after `make setup`)
-# Env:   DS (dataset folder), RUN (training folder), SCENES, VIEWS, RES, STEPS, MINUTES (training
+# Env:   DS (dataset folder), RUN (training folder), SCENES, VIEWS, RES, SEED, STEPS, MINUTES (training
 #        time cap), CROP, INIT (weights to start from; default: the shipped ones, copied before they
 #        are replaced), SHIP_TO (where the result goes; default: the shipped weights file)
 set -euo pipefail
 PY=${PY:-.venv/bin/python}
 DS=${DS:-data/ds-default}
 RUN=${RUN:-runs/train-default}
-SCENES=${SCENES:-300}
-VIEWS=${VIEWS:-8}
+SCENES=${SCENES:-400}
+VIEWS=${VIEWS:-6}
 RES=${RES:-256}
-STEPS=${STEPS:-3000}
+SEED=${SEED:-6}
+STEPS=${STEPS:-6000}
 MINUTES=${MINUTES:-75}
 CROP=${CROP:-192}
 WEIGHTS=mi_pipeline/svbrdf/weights/unet-rgb-lite.safetensors
@@ -24,15 +25,16 @@ mkdir -p "$RUN"
 INIT=${INIT:-$RUN/init-unet-rgb-lite.safetensors}
 [ -f "$INIT" ] || cp "$WEIGHTS" "$INIT"
 
-# 1. Randomized rooms at 256², 8 random views each, denoised 4 spp (the dataset defaults).
-"$PY" -m mi_pipeline.cli dataset --out "$DS" --scenes "$SCENES" --views-per-scene "$VIEWS" --res "$RES" "$RES" --seed 5
+# 1. Randomized rooms at 256², 6 random views each, denoised 4 spp (the dataset defaults).
+"$PY" -m mi_pipeline.cli dataset --out "$DS" --scenes "$SCENES" --views-per-scene "$VIEWS" --res "$RES" "$RES" --seed "$SEED"
 
-# 2. Fine-tune: the paper's loss plus the (1 - SSIM) and edge terms on roughness and metal
-#    pixels weighted 4x; 192² crops (highlights need context), channels-last, one loader worker
-#    beside the two torch threads.
+# 2. Fine-tune: the paper's loss with the metallic L1 replaced by its squared error (calibrated
+#    metal probabilities; weighting metal pixels 4x in the L1 called three dielectric pixels metal
+#    for every metal one found), plus the (1 - SSIM) and edge terms on roughness; 192² crops
+#    (highlights need context), channels-last, one loader worker beside the two torch threads.
 "$PY" -m mi_pipeline.cli train --data "$DS" --out "$RUN" --arch unet-rgb --preset lite --init "$INIT" --resume \
   --epochs 1000 --max-steps "$STEPS" --max-minutes "$MINUTES" --batch-size 8 --crop "$CROP" --lr 2e-4 --lr-schedule cosine \
-  --roughness-ssim 1 --roughness-grad 1 --metal-weight 3 --channels-last --num-workers 1 \
+  --roughness-ssim 1 --roughness-grad 1 --metal-loss l2 --channels-last --num-workers 1 \
   --val-every 0 --log-every 25 --checkpoint-every 100 --device cpu
 
 # 3. Score the candidate against the previous default and the baseline on the held-out rooms.

@@ -279,6 +279,14 @@ class TestLoss:
         target[:, 4, :2, :2] = 1.0
         # 4 metal pixels weigh 4 each: 16 / (60 + 16).
         assert SVBRDFLoss(metal_weight=3.0)(pred, target, mask)[1]["metallic_l1"].item() == pytest.approx(16 / 76)
+        # The squared error: a pixel predicted 0.5 pays 0.25 whatever its class (0.5 under L1).
+        half_metal = torch.full_like(pred, 0.5)
+        l2 = SVBRDFLoss(metal_loss="l2")
+        assert l2.loss_terms()["metallic_l2"] == 2.0 and "metallic_l1" not in l2.loss_terms()
+        assert l2(half_metal, target, mask)[1]["metallic_l2"].item() == pytest.approx(0.25)
+        assert l2(pred, target, mask)[1]["metallic_l2"].item() == pytest.approx(4 / 64)
+        with pytest.raises(ValueError, match="unknown metal loss"):
+            SVBRDFLoss(metal_loss="bce")
 
     def test_lpips_disabled_reported(self, no_lpips):
         loss = SVBRDFLoss()

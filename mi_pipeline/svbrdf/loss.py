@@ -35,6 +35,7 @@ _RGB2XYZ = torch.tensor(
 )
 _WHITE = _RGB2XYZ.sum(dim=1)
 FLIP_SCALE = 100.0
+METAL_LOSSES = ("l1", "l2")
 
 
 def srgb_to_linear_t(x: torch.Tensor) -> torch.Tensor:
@@ -239,14 +240,22 @@ class SVBRDFLoss(nn.Module):
         ssim_r: float = 0.0,
         grad_r: float = 0.0,
         metal_weight: float = 0.0,
+        metal_loss: str = "l1",
     ) -> None:
         """``lpips``: "auto" loads it from disk when present, None disables it, or pass a module.
         ``ssim_r``: weight of the (1 - SSIM) roughness term relative to a_r (0 disables it).
         ``grad_r``: weight, relative to a_r, of the L1 distance between the roughness maps'
         finite differences (an edge-aware term: a map flattened to its mean pays for every
         edge it lacks); 0 disables it. ``metal_weight``: metal pixels (target metallic >= 0.5)
-        count 1 + metal_weight times in the metallic L1, against their scarcity (0: the paper's)."""
+        count 1 + metal_weight times in the metallic term, against their scarcity (0: the paper's).
+        ``metal_loss``: "l1" (the paper's) or "l2", the squared error (Brier score): a proper
+        scoring rule, so an uncertain pixel is predicted at its probability of being metal
+        rather than at the median class (0 when metals are scarce), which is also what
+        minimises the metallic map's MSE and so maximises its PSNR."""
         super().__init__()
+        if metal_loss not in METAL_LOSSES:
+            raise ValueError(f"unknown metal loss {metal_loss!r}; known: {', '.join(METAL_LOSSES)}")
+        self.metal_term, self.metal_power = f"metallic_{metal_loss}", METAL_LOSSES.index(metal_loss) + 1
         self.alpha_b, self.alpha_m, self.alpha_r = alpha_b, alpha_m, alpha_r
         self.lambda_b, self.lambda_r, self.ssim_r = lambda_b, lambda_r, ssim_r
         self.grad_r, self.metal_weight = grad_r, metal_weight
@@ -262,7 +271,7 @@ class SVBRDFLoss(nn.Module):
         return {
             "basecolor_flip_l1": self.alpha_b,
             "basecolor_lpips": self.alpha_b * self.lambda_b if on else None,
-            "metallic_l1": self.alpha_m,
+            self.metal_term: self.alpha_m,
             "roughness_l1": self.alpha_r,
             "roughness_lpips": self.alpha_r * self.lambda_r if on else None,
             "roughness_ssim": self.alpha_r * self.ssim_r if self.ssim_r > 0 else None,
@@ -281,8 +290,8 @@ class SVBRDFLoss(nn.Module):
             "basecolor_flip_l1": masked_mean(
                 (linrgb_to_ycxcz(srgb_to_linear_t(pb)) - linrgb_to_ycxcz(srgb_to_linear_t(tb))).abs(), m
             ) / FLIP_SCALE,
-            "metallic_l1": masked_mean((pred[:, 4:5] - target[:, 4:5]).abs(), m,
-                                       1.0 + self.metal_weight * (target[:, 4:5] >= 0.5).to(pred.dtype)),
+            self.metal_term: masked_mean((pred[:, 4:5] - target[:, 4:5]).abs() ** self.metal_power, m,
+                                         1.0 + self.metal_weight * (target[:, 4:5] >= 0.5).to(pred.dtype)),
             "roughness_l1": masked_mean((pred[:, 3:4] - target[:, 3:4]).abs(), m),
         }
         if self.grad_r > 0:

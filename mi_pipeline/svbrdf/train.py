@@ -20,6 +20,7 @@ import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import torch
 from torch.utils.data import DataLoader, DistributedSampler, Sampler
@@ -61,7 +62,9 @@ class TrainConfig:
     roughness_grad: float = 0.0
     """Weight (relative to the roughness L1's) of an L1 term on the roughness map's finite differences; 0 = off."""
     metal_weight: float = 0.0
-    """Extra weight of metal pixels in the metallic L1 (they count 1 + this); 0 = the paper's loss."""
+    """Extra weight of metal pixels in the metallic term (they count 1 + this); 0 = the paper's loss."""
+    metal_loss: Literal["l1", "l2"] = "l1"
+    """Metallic term: l1 (the paper's) or l2 (squared error: calibrated metal probabilities, PSNR-optimal)."""
     bf16: bool = False
     """Run forward and backward under bfloat16 autocast (CPUs with AVX-512 BF16 / AMX, recent GPUs)."""
     channels_last: bool = False
@@ -244,7 +247,7 @@ def train(config: TrainConfig) -> dict:
     multiple = model.multiple
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
     loss_fn = SVBRDFLoss(ssim_r=config.roughness_ssim, grad_r=config.roughness_grad,
-                         metal_weight=config.metal_weight).to(device)
+                         metal_weight=config.metal_weight, metal_loss=config.metal_loss).to(device)
 
     # Resume: weights, optimizer, and the position in the data order.
     step, epoch, batch_in_epoch = 0, 0, 0
