@@ -229,18 +229,19 @@ def fly_through(
     latitude by +-``sweep_lat_deg``/2 and dollies towards the target by up to ``dolly``
     of the distance, always looking at ``target``. Consecutive frames move by a small,
     smoothly varying step, as a hand-held fly-through would. With ``free``, the whole
-    path's amplitudes shrink together until every frame's centre is free, so the path
-    stays smooth.
+    path's amplitudes shrink together (down to 1/20) until every frame's centre is free,
+    so the path stays smooth; ValueError when even the smallest leaves free space (a
+    camera that stood still would measure no flicker at all).
     """
     if n_frames < 2:
         raise ValueError("fly_through needs at least 2 frames")
     target = np.asarray(target, dtype=np.float64)
-    path: list[Camera] = []
-    for amp in (1.0, 0.75, 0.5, 0.35, 0.25, 0.15, 0.1, 0.05, 0.0):
+    for amp in (1.0, 0.75, 0.5, 0.35, 0.25, 0.15, 0.1, 0.05):
         path = _sweep(first, target, n_frames, amp * sweep_lon_deg, amp * sweep_lat_deg, amp * dolly)
         if free is None or bool(np.all(free(np.stack([c.origin for c in path])))):
-            break
-    return path
+            return path
+    raise ValueError(f"no fly-through around camera {first.name!r} stays in free space "
+                     f"(even at 1/20 of a {sweep_lon_deg:g} degree sweep)")
 
 
 def _sweep(first: Camera, target: np.ndarray, n_frames: int, sweep_lon_deg: float, sweep_lat_deg: float, dolly: float) -> list[Camera]:

@@ -60,6 +60,25 @@ def test_free_space_ignores_winding(mi, inward):
     assert not space.free(np.array([[0.0, 1.5, 9.0]]))[0]  # outside the room is not free
 
 
+def test_fly_through_from_a_view_near_a_wall(mi):
+    from mi_pipeline.camera import fly_through, look_at
+    from mi_pipeline.render.freespace import FreeSpace
+
+    space = FreeSpace(closed_room(True))
+    # A user's view 0.2 m from the +z wall (z = 2), closer than the 0.3 m margin.
+    first = look_at((0.0, 1.6, 1.8), (0.0, 1.0, 0.0), fov_x_deg=60.0, width=32, height=32)
+    target = np.array([0.0, 1.0, 0.0])
+    assert not space.free(first.origin[None])[0]
+    with pytest.raises(ValueError, match="free space"):
+        fly_through(first, target, 20, free=space.free)
+    free = space.free_around(first.origin)
+    path = fly_through(first, target, 20, free=free)
+    origins = np.stack([c.origin for c in path])
+    assert free(origins).all() and (origins[:, 2] < 2.0 - 0.5 * 0.2 + 1e-6).all()
+    # The camera moves: a path standing still would measure no flicker at all.
+    assert np.linalg.norm(np.diff(origins, axis=0), axis=1).max() > 1e-3
+
+
 def test_object_is_framed_from_outside(mi):
     from mi_pipeline.render.freespace import auto_first_view
 

@@ -99,7 +99,8 @@ def scene_frames(scene_name: str, res: int = 256, n_frames: int = 100, seed: int
         raise ValueError(f"unknown scene {scene_name!r} (have: {', '.join(SCENES)})")
     scene, _ = unwrap(SCENES[scene_name](seed))
     gen = RenderGenerator(scene, prompt, seed=seed, spp=spp, atlas_size=atlas_size, denoise=denoise)
-    cams = fly_through(scene.first_view.with_size(res, res), scene.target, n_frames, free=FreeSpace(scene, gen.geometry).free)
+    first = scene.first_view.with_size(res, res)
+    cams = fly_through(first, scene.target, n_frames, free=FreeSpace(scene, gen.geometry).free_around(first.origin))
     for i, cam in enumerate(tqdm(cams, desc=scene_name, disable=not progress, leave=False)):
         t0 = time.perf_counter()
         g = render_gbuffers(gen.geometry, scene, cam)

@@ -232,6 +232,8 @@ def write_report(run: RunDir, mt: dict, folder: Path, evaluate_seconds: float) -
             parts.append(f"<tr><td>{k}</td>" + "".join(f"<td>{mt['flicker'][n][k]['mean']:.4f}</td>" for n in names) + "</tr>")
         parts.append("</table><p>gt: the same path over the GT atlas, the measurement's resampling floor.</p>")
         parts.append('<p><img src="flicker.png" width="720" alt="flicker per frame pair"></p>')
+    if "flicker_skipped" in mt:
+        parts.append(f"<h3>Consistency</h3><p>{html.escape(mt['flicker_skipped'])}</p>")
     if "relit" in mt:
         r = mt["relit"]
         psnr_txt = "n/a" if r["psnr"] is None else f"{r['psnr']:.2f} dB"

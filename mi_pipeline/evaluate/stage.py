@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -91,9 +92,14 @@ def run_evaluate(run_root: str | Path, cfg: EvaluateConfig = EvaluateConfig(), f
                 if "refine" in atlas.names:
                     out["refined_atlas"] = atlas_metrics(atlas, cfg.atlas_views, "refine")
             if cfg.flicker_frames:
-                flicker_result = atlas_flicker(atlas, cfg.flicker_frames, cfg.flicker_res)
-                out["flicker"] = {name: {k: {"mean": v["mean"], "sum": v["sum"]} for k, v in r.per_map.items()}
-                                  for name, r in flicker_result.items()}
+                try:
+                    flicker_result = atlas_flicker(atlas, cfg.flicker_frames, cfg.flicker_res)
+                except ValueError as e:
+                    out["flicker_skipped"] = f"flicker not measured: {e}"
+                    print(f"evaluate: {out['flicker_skipped']}", file=sys.stderr)
+                else:
+                    out["flicker"] = {name: {k: {"mean": v["mean"], "sum": v["sum"]} for k, v in r.per_map.items()}
+                                      for name, r in flicker_result.items()}
         if "relight" in inputs and json.loads((run.root / "relit" / "relit.json").read_text())["has_gt"]:
             out["relit"] = _relit_error(run)
         (tmp / "metrics.json").write_text(json.dumps(out, indent=2, default=float))
@@ -160,7 +166,8 @@ def atlas_flicker(atlas: AtlasScene, n_frames: int = 100, res: tuple[int, int] =
 
     accumulators = {name: FlickerAccumulator() for name in atlas.names}
     maps = [f"{name}/{k}" for name in atlas.names for k in MAPS]
-    for cam in fly_through(atlas.first.with_size(*res), atlas.scene.target, n_frames, free=atlas.space.free):
+    free = atlas.space.free_around(atlas.first.origin)
+    for cam in fly_through(atlas.first.with_size(*res), atlas.scene.target, n_frames, free=free):
         depth = render_gbuffers(atlas.geometry, atlas.scene, cam).depth
         frame = atlas.lookup(cam, supersample, maps)
         for name, acc in accumulators.items():
@@ -205,6 +212,8 @@ def format_table(metrics: dict) -> str:
             a = metrics[key]
             lines.append(f"{label} (novel views): "
                          + ", ".join(f"{k} {a[k]['psnr']:.2f} dB" for k in MAPS if a[k]["psnr"] is not None))
+    if "flicker_skipped" in metrics:
+        lines.append(metrics["flicker_skipped"])
     for name, maps in metrics.get("flicker", {}).items():
         lines.append(f"flicker of the {name} along a fly-through (mean FLIP): "
                      + ", ".join(f"{k} {v['mean']:.4f}" for k, v in maps.items()))

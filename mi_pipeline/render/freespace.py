@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from mi_pipeline.camera import Camera, frame_bounds, look_at
+from mi_pipeline.camera import Camera, FreeTest, frame_bounds, look_at
 from mi_pipeline.scene.mesh import Scene
 
 # A point is enclosed when at least this fraction of its rays hits geometry.
@@ -153,6 +153,14 @@ class FreeSpace:
         if self.is_room:
             ok &= p.hit_fraction >= ENCLOSED_HITS
         return ok
+
+    def free_around(self, origin: np.ndarray) -> FreeTest:
+        """:meth:`free` for camera paths around a (3,) ``origin`` (a given view's centre): the
+        clearance asked is lowered to half the origin's own where that is below the margin, so
+        that a path can start from a view standing close to a wall."""
+        clearance = float(self.probe(np.asarray(origin, np.float64)[None]).clearance[0])
+        margin = min(self.margin, 0.5 * clearance)
+        return lambda points: self.free(points, margin)
 
     def inside_solid(self, point: np.ndarray) -> bool:
         """True when the (3,) point lies inside a solid object (not free space)."""
