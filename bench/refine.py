@@ -1,6 +1,7 @@
 """Refinement before / after on a shipped room: atlas accuracy at novel views, flicker, relit error, seconds.
 
-Usage: .venv/bin/python bench/refine.py [--scene bedroom] [--prompt ...] [--iters 40] [--size 192] [--out DIR]
+Usage: .venv/bin/python bench/refine.py [--scene bedroom] [--prompt ...] [--iters 40] [--size 192] [--coarse 0.5]
+       [--lighting known estimate] [--out DIR]
 Runs the demo's settings once without refinement (the baked atlas), then refines two
 copies of that run, one under the lights the render generator recorded (`--lighting
 known`) and one pretending they are unknown (`--lighting estimate`), and re-renders their
@@ -31,6 +32,7 @@ def main() -> None:
     ap.add_argument("--prompt", default=DEMO_PROMPT)
     ap.add_argument("--iters", type=int, default=RefineConfig().iters)
     ap.add_argument("--size", type=int, default=RefineConfig().size)
+    ap.add_argument("--coarse", type=float, default=RefineConfig().coarse, help="fraction of iterations at half size")
     ap.add_argument("--lighting", nargs="+", choices=LIGHTING, default=list(LIGHTING), help="the refinements to run")
     ap.add_argument("--out", type=Path, default=None, help="keep the runs here (default: a temporary folder)")
     args = ap.parse_args()
@@ -45,10 +47,11 @@ def main() -> None:
         refined = root / f"refined_{lighting}"
         shutil.rmtree(refined, ignore_errors=True)
         shutil.copytree(baked, refined)
-        info = run_refine(refined, RefineConfig(iters=args.iters, size=args.size, lighting=lighting), progress=True)
+        info = run_refine(refined, RefineConfig(iters=args.iters, size=args.size, coarse=args.coarse, lighting=lighting), progress=True)
         run_relight(refined, cfg.relight, cfg.generate.seed)
         after[lighting] = run_evaluate(refined, cfg.evaluate)
-        print(f"refine --lighting {lighting}: {info['iters']} iterations at {args.size} px, {info['views']} views: "
+        print(f"refine --lighting {lighting}: {info['iters']} iterations at {args.size} px "
+              f"({args.coarse:.0%} of them at half size), {info['views']} views: "
               f"{info['seconds']:.1f} s wall, {info['cpu_seconds']:.1f} s CPU, "
               f"{info['seconds_per_iter'] / info['views']:.2f} s per iteration per view")
     print(f"{'':24s} {'baked':>9s} " + " ".join(f"{k:>9s} {'gain':>7s}" for k in args.lighting))

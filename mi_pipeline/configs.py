@@ -203,6 +203,8 @@ class RefineConfig:
     """Adam step of the logs of the estimated lights and of the per-view exposures (sRGB targets)."""
     search: bool = True
     """After a quarter of the iterations, move each part to the roughness level / metal-or-not its pixels fit best."""
+    coarse: float = 0.5
+    """Fraction of the iterations, the first ones, that render the views at half the size (a quarter of the cost)."""
     seed: int = 0
     """Seed of the renders."""
 
@@ -212,6 +214,8 @@ class RefineConfig:
         _at_least("refine", self.spp, 1, "spp")
         _at_least("refine", self.max_depth, 2, "max_depth")
         _res("refine", self.env_res, "env_res")
+        if not 0.0 <= self.coarse <= 1.0:
+            raise ValueError(f"refine: coarse must be in [0, 1], got {self.coarse}")
         if not self.lr > 0 or self.prior < 0 or not self.metallic_step > 0 or not self.light_lr > 0:
             raise ValueError("refine: lr, light-lr and metallic-step must be > 0 and prior >= 0")
 

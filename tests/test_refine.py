@@ -41,6 +41,24 @@ def per_part(part: np.ndarray, values: dict[int, float]) -> np.ndarray:
     return out
 
 
+def test_half_size_view(two_parts):
+    from mi_pipeline.refine.optimize import FitView, half_size
+
+    cam = two_parts[3][0]
+    target = np.arange(48 * 48 * 3, dtype=np.float32).reshape(48, 48, 3)
+    mask = np.ones((48, 48), bool)
+    mask[0, 0] = False
+    half = half_size(FitView(cam, target, mask))
+    assert half.target.shape == (24, 24, 3) and half.camera.width == 24 and half.camera.height == 24
+    np.testing.assert_allclose(half.target[3, 5], target[6:8, 10:12].mean(axis=(0, 1)))
+    assert not half.mask[0, 0] and half.mask[1:].all() and half.mask[0, 1:].all()
+    # The same world point lands on the same place of the image, in half the pixels.
+    p = np.array([0.1, 0.3, -0.2])
+    np.testing.assert_allclose(half.camera.project(p)[0], np.asarray(cam.project(p)[0]) / 2, atol=1e-6)
+    odd = FitView(cam.with_size(47, 48), target[:, :47], mask[:, :47])
+    assert half_size(odd) is odd
+
+
 def test_recovers_roughness_and_metallic_of_each_part(two_parts):
     from mi_pipeline.refine.optimize import FitView, fit_atlas
     from mi_pipeline.render import mitsuba_scene, pathtrace
@@ -54,7 +72,9 @@ def test_recovers_roughness_and_metallic_of_each_part(two_parts):
     targets = [pathtrace.trace(mis, c, 256, seed=i, denoise=False, max_depth=5).raw for i, c in enumerate(cams)]
     views = [FitView(c, t, t.sum(-1) > 0) for c, t in zip(cams, targets)]
     seen = part > 0
-    fit = fit_atlas(scene, start, seen, part, views, light, iters=60, spp=4, lr=0.05, prior=0.0, metallic_step=4.0)
+    # Half the iterations at half size, as the stage's default.
+    fit = fit_atlas(scene, start, seen, part, views, light, iters=60, spp=4, lr=0.05, prior=0.0, metallic_step=4.0,
+                    coarse=0.5)
     for name in ("roughness", "metallic"):
         before = np.abs(getattr(start, name) - getattr(truth, name))[seen].mean()
         after = np.abs(getattr(fit.atlas, name) - getattr(truth, name))[seen].mean()

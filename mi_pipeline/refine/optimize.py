@@ -144,6 +144,18 @@ def image_loss(x: Any, target: Any, mask: Any) -> Any:
     return dr.sum(dr.square(x / (1.0 + x) - target) * mask) / dr.sum(mask)
 
 
+def half_size(view: FitView) -> FitView:
+    """``view`` at half its size, for the coarse iterations: 2 x 2 pixel means of the target,
+    covered where all four pixels are. A view of odd width or height is returned as it is
+    (cropping it would change its field of view)."""
+    h, w = view.mask.shape
+    if h % 2 or w % 2:
+        return view
+    target = view.target.reshape(h // 2, 2, w // 2, 2, 3).mean(axis=(1, 3))
+    mask = view.mask.reshape(h // 2, 2, w // 2, 2).all(axis=(1, 3))
+    return FitView(view.camera.with_size(w // 2, h // 2), target.astype(np.float32), mask, view.hdr)
+
+
 def _part_mean(values: np.ndarray, part: np.ndarray, seen: np.ndarray, n_parts: int) -> np.ndarray:
     """(n_parts,) mean of (S, S) ``values`` over each part's seen texels (0 for parts with none)."""
     n = np.bincount(part[seen], minlength=n_parts)
@@ -153,7 +165,7 @@ def _part_mean(values: np.ndarray, part: np.ndarray, seen: np.ndarray, n_parts: 
 def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.ndarray, views: list[FitView],
               emitters: dict, iters: int = 40, spp: int = 4, lr: float = 0.05, prior: float = 0.05,
               max_depth: int = 5, metallic_step: float = 1.0, seed: int = 0, estimate: bool = False,
-              light_lr: float = 0.1, search: bool = True,
+              light_lr: float = 0.1, search: bool = True, coarse: float = 0.0,
               on_iter: Callable[[int, float], None] | None = None) -> FitResult:
     """Fit ``atlas`` to ``views`` lit by ``emitters`` (see the module docstring).
 
@@ -171,6 +183,8 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
             moves ``metallic_step`` times that. seed: render seeds.
         estimate: fit the lighting too (log powers and log exposures move by about ``light_lr`` per step).
         search: run the per-part search after a quarter of the iterations.
+        coarse: fraction of the iterations, the first ones, that render the views at half their
+            size (:func:`half_size`, a quarter of the cost); the search and the rest render them whole.
         on_iter: called with (iteration, loss) after every step.
     """
     mi = backend.mitsuba()
@@ -245,9 +259,17 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
     share_f = mi.Float(share / max(float(share.sum()), 1.0))
     share3_f = mi.Float(np.repeat(share / max(float(share.sum()), 1.0), 3))
     anchor = {k: dr.zeros(mi.Float, n) for k, n in (("dr", n_parts), ("dm", n_parts), ("g", 3 * n_parts))}
-    sensors = [mitsuba_scene.sensor(v.camera, spp) for v in views]
-    targets = [mi.TensorXf(np.ascontiguousarray(v.target / (1.0 + v.target), dtype=np.float32)) for v in views]
-    masks = [mi.TensorXf(np.repeat(v.mask[..., None], 3, -1).astype(np.float32)) for v in views]
+
+    def level(views_: list[FitView]) -> tuple[list[Any], list[Any], list[Any]]:
+        """Sensors, compressed targets and (H, W, 3) masks of ``views_``, as the loss reads them."""
+        return ([mitsuba_scene.sensor(v.camera, spp) for v in views_],
+                [mi.TensorXf(np.ascontiguousarray(v.target / (1.0 + v.target), dtype=np.float32)) for v in views_],
+                [mi.TensorXf(np.repeat(v.mask[..., None], 3, -1).astype(np.float32)) for v in views_])
+
+    fine = level(views)
+    sensors = fine[0]
+    n_coarse = int(round(coarse * iters))
+    coarse_level = level([half_size(v) for v in views]) if n_coarse else fine
 
     def render_views(spp_: int, seed_: int) -> list[np.ndarray]:
         """Every view rendered (no gradient) at ``spp_`` samples, exposure applied: (H, W, 3) float32 each."""
@@ -336,7 +358,7 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
         if search and it == search_at:
             part_search()
         total = 0.0
-        for i, (sensor, target, mask) in enumerate(zip(sensors, targets, masks)):
+        for i, (sensor, target, mask) in enumerate(zip(*(coarse_level if it < n_coarse else fine))):
             apply()
             base_seed = 2 * (seed * 100003 + it * len(views) + i)
             k = exposure(i)

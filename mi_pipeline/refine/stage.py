@@ -133,7 +133,7 @@ def run_refine(run_root: str | Path, cfg: RefineConfig = RefineConfig(), progres
 
         fit = fit_atlas(scene, atlas, seen, part, fit_views(run, cfg.size), emitters, cfg.iters, cfg.spp, cfg.lr,
                         cfg.prior, cfg.max_depth, cfg.metallic_step, cfg.seed, mode == "estimate", cfg.light_lr,
-                        cfg.search, tick)
+                        cfg.search, cfg.coarse, tick)
         bar.close()
         out = tmp / "refine"
         out.mkdir()

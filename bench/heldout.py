@@ -1,0 +1,83 @@
+"""Predictors on the shipped rooms under prompts written for this check (not the demo's, not tuned):
+per-view accuracy and the baked atlas at novel views, each predictor's margin over the baseline.
+
+Usage: PYTHONPATH=. .venv/bin/python bench/heldout.py [--rooms bedroom kitchen livingroom bathroom]
+       [--predictors unet-rgb baseline] [--weights NAME=FILE ...] [--seed 11] [--out DIR]
+
+Per room, one run (the render generator with the room's prompt below, seed ``--seed``, 320² views)
+is generated once; each predictor then predicts, bakes a 1024² atlas and is scored by the
+`evaluate` stage (its metrics.json: mean per-view PSNR on covered pixels, atlas PSNR against the
+GT atlas from 4 novel views; no flicker). ``--weights NAME=FILE`` adds a row NAME: unet-rgb with
+those weights (e.g. a training candidate). The procedural rooms of the training data are drawn
+by `dataset.rooms` from other seeds and prompts, so these rooms' materials were never seen.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from mi_pipeline.atlas.stage import run_bake
+from mi_pipeline.configs import BakeConfig, EvaluateConfig, GenerateConfig, PredictConfig, ViewsConfig
+from mi_pipeline.evaluate.stage import run_evaluate
+from mi_pipeline.generate.stage import run_generate
+from mi_pipeline.render.views_stage import run_views
+from mi_pipeline.svbrdf.stage import run_predict
+
+MAPS = ("basecolor", "roughness", "metallic")
+PROMPTS = {
+    "bedroom": "dark walnut floor, pale green walls, brass lamp, linen bedding, white lacquered wardrobe",
+    "kitchen": "black slate floor, white tiled walls, stainless steel fridge and oven, oak table and chairs",
+    "livingroom": "grey concrete floor, chrome floor lamp, brown leather sofa, glossy black tv stand",
+    "bathroom": "white marble floor, chrome towel rail, ceramic basin, pale blue walls, cotton towel",
+}
+
+
+def scores(metrics: dict) -> list[float]:
+    """Per-view mean PSNR of the three maps, then the atlas's at novel views (dB)."""
+    return [metrics["mean"][k]["psnr"] for k in MAPS] + [metrics["atlas"][k]["psnr"] for k in MAPS]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rooms", nargs="+", default=list(PROMPTS), choices=list(PROMPTS))
+    ap.add_argument("--predictors", nargs="+", default=["unet-rgb", "baseline"])
+    ap.add_argument("--weights", nargs="+", default=[], metavar="NAME=FILE", help="a unet-rgb row with these weights")
+    ap.add_argument("--seed", type=int, default=11)
+    ap.add_argument("--out", type=Path, default=None, help="keep the runs here (default: a temporary folder)")
+    args = ap.parse_args()
+    rows = [(p, PredictConfig(predictor=p)) for p in args.predictors]
+    rows += [(name, PredictConfig(weights=Path(file))) for name, file in (w.split("=", 1) for w in args.weights)]
+    root = args.out or Path(tempfile.mkdtemp())
+    evaluate = EvaluateConfig(flicker_frames=0)
+    print(f"{'room':11s} {'predictor':11s} " + " ".join(f"{'view ' + k[:5]:>11s}" for k in MAPS)
+          + " " + " ".join(f"{'atlas ' + k[:5]:>11s}" for k in MAPS), flush=True)
+    table: dict[str, list[list[float]]] = {name: [] for name, _ in rows}
+    for room in args.rooms:
+        base = root / room
+        run_views(room, base, ViewsConfig(res=(320, 320)), progress=False)
+        run_generate(base, GenerateConfig(prompt=PROMPTS[room], seed=args.seed), progress=False)
+        for name, predict in rows:
+            run = root / f"{room}-{name}"
+            shutil.rmtree(run, ignore_errors=True)
+            shutil.copytree(base, run)
+            run_predict(run, predict, progress=False)
+            run_bake(run, BakeConfig(size=1024))
+            row = scores(run_evaluate(run, evaluate))
+            table[name].append(row)
+            print(f"{room:11s} {name:11s} " + " ".join(f"{x:11.2f}" for x in row), flush=True)
+    print(f"\nmean over {len(args.rooms)} rooms" + (", margin over the baseline" if "baseline" in table else ""))
+    ref = np.mean(table["baseline"], axis=0) if "baseline" in table else None
+    for name, vals in table.items():
+        m = np.mean(vals, axis=0)
+        cells = [f"{x:6.2f}" + (f" ({x - r:+.2f})" if ref is not None and name != "baseline" else "")
+                 for x, r in zip(m, ref if ref is not None else m)]
+        print(f"{name:11s} " + " ".join(cells))
+
+
+if __name__ == "__main__":
+    main()
