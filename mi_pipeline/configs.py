@@ -203,8 +203,9 @@ class RefineConfig:
     """Adam step of the logs of the estimated lights and of the per-view exposures (sRGB targets)."""
     search: bool = True
     """After a quarter of the iterations, move each part to the roughness level / metal-or-not its pixels fit best."""
-    coarse: float = 0.5
-    """Fraction of the iterations, the first ones, that render the views at half the size (a quarter of the cost)."""
+    coarse: float = 0.0
+    """Fraction of the iterations, the first ones, that render the views at half the size (a quarter of the cost each;
+    README, "Refinement": on the demo room 0.5 saves a quarter of the CPU time and loses 0.8 dB of roughness)."""
     seed: int = 0
     """Seed of the renders."""
 

@@ -72,7 +72,7 @@ def test_recovers_roughness_and_metallic_of_each_part(two_parts):
     targets = [pathtrace.trace(mis, c, 256, seed=i, denoise=False, max_depth=5).raw for i, c in enumerate(cams)]
     views = [FitView(c, t, t.sum(-1) > 0) for c, t in zip(cams, targets)]
     seen = part > 0
-    # Half the iterations at half size, as the stage's default.
+    # Half the iterations at half size (--refine.coarse 0.5): the recovery holds.
     fit = fit_atlas(scene, start, seen, part, views, light, iters=60, spp=4, lr=0.05, prior=0.0, metallic_step=4.0,
                     coarse=0.5)
     for name in ("roughness", "metallic"):
