@@ -53,8 +53,14 @@ def test_rewriting_gives_the_same_files(mi, tmp_path):
     finally:
         sys.argv = sys_argv
     for name in SCENES:
-        for rel in ("scene.xml", "parts.json", "cameras.json"):
+        for rel in ("scene.xml", "parts.json"):
             assert (tmp_path / name / rel).read_text() == (ROOT / "scenes" / name / rel).read_text(), (name, rel)
+        # Camera matrices to the last bits of a float64 can differ with the numpy build (its SIMD sums).
+        new, shipped = (json.loads((folder / name / "cameras.json").read_text())["cameras"] for folder in (tmp_path, ROOT / "scenes"))
+        assert [c["name"] for c in new] == [c["name"] for c in shipped]
+        for a, b in zip(new, shipped):
+            np.testing.assert_allclose(a["to_world"], b["to_world"], rtol=0, atol=1e-12)
+            assert (a["fov_x_deg"], a["width"], a["height"]) == pytest.approx((b["fov_x_deg"], b["width"], b["height"]), abs=1e-12)
 
 
 def test_views_from_the_file_equal_views_by_name(mi, tmp_path):
