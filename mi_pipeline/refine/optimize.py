@@ -90,7 +90,8 @@ class FitResult:
 
     Attributes:
         atlas: refined maps (unseen texels are the input's values exactly).
-        loss: mean data loss per iteration (over the views), length = iterations.
+        loss: mean data loss per iteration (over the views), length = iterations; the coarse
+            iterations' is that of the half-size views (averaged targets: a lower noise floor).
         seconds_per_iter: wall time per iteration (all views), the search included.
         corrections: per part id: {"roughness": dr, "metallic_logit": dm, "basecolor_gain": [3]}, and
             "searched": the (roughness, metallic) candidate the search moved it to, where it did.
