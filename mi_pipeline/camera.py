@@ -177,6 +177,10 @@ def _orbit(cam: Camera, target: np.ndarray, d_lon_deg: float, d_lat_deg: float, 
 
 
 FreeTest = Callable[[np.ndarray], np.ndarray]
+
+
+class NoFreePath(ValueError):
+    """No camera path of the asked shape stays in free space."""
 """Maps (N, 3) world points to (N,) bool: True where a camera may stand (free space)."""
 
 
@@ -230,7 +234,7 @@ def fly_through(
     of the distance, always looking at ``target``. Consecutive frames move by a small,
     smoothly varying step, as a hand-held fly-through would. With ``free``, the whole
     path's amplitudes shrink together (down to 1/20) until every frame's centre is free,
-    so the path stays smooth; ValueError when even the smallest leaves free space (a
+    so the path stays smooth; :class:`NoFreePath` when even the smallest leaves free space (a
     camera that stood still would measure no flicker at all).
     """
     if n_frames < 2:
@@ -240,7 +244,7 @@ def fly_through(
         path = _sweep(first, target, n_frames, amp * sweep_lon_deg, amp * sweep_lat_deg, amp * dolly)
         if free is None or bool(np.all(free(np.stack([c.origin for c in path])))):
             return path
-    raise ValueError(f"no fly-through around camera {first.name!r} stays in free space "
+    raise NoFreePath(f"no fly-through around camera {first.name!r} stays in free space "
                      f"(even at 1/20 of a {sweep_lon_deg:g} degree sweep)")
 
 

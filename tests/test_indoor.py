@@ -61,7 +61,7 @@ def test_free_space_ignores_winding(mi, inward):
 
 
 def test_fly_through_from_a_view_near_a_wall(mi):
-    from mi_pipeline.camera import fly_through, look_at
+    from mi_pipeline.camera import NoFreePath, fly_through, look_at
     from mi_pipeline.render.freespace import FreeSpace
 
     space = FreeSpace(closed_room(True))
@@ -69,7 +69,7 @@ def test_fly_through_from_a_view_near_a_wall(mi):
     first = look_at((0.0, 1.6, 1.8), (0.0, 1.0, 0.0), fov_x_deg=60.0, width=32, height=32)
     target = np.array([0.0, 1.0, 0.0])
     assert not space.free(first.origin[None])[0]
-    with pytest.raises(ValueError, match="free space"):
+    with pytest.raises(NoFreePath, match="free space"):
         fly_through(first, target, 20, free=space.free)
     free = space.free_around(first.origin)
     path = fly_through(first, target, 20, free=free)

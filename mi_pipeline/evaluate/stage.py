@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from mi_pipeline.camera import Camera
+from mi_pipeline.camera import Camera, NoFreePath
 from mi_pipeline.configs import EvaluateConfig
 from mi_pipeline.evaluate.flicker import FlickerAccumulator, FlickerResult, plot_curves
 from mi_pipeline.evaluate.metrics import flip, map_metrics, psnr
@@ -94,7 +94,7 @@ def run_evaluate(run_root: str | Path, cfg: EvaluateConfig = EvaluateConfig(), f
             if cfg.flicker_frames:
                 try:
                     flicker_result = atlas_flicker(atlas, cfg.flicker_frames, cfg.flicker_res)
-                except ValueError as e:
+                except NoFreePath as e:
                     out["flicker_skipped"] = f"flicker not measured: {e}"
                     print(f"evaluate: {out['flicker_skipped']}", file=sys.stderr)
                 else:

@@ -35,7 +35,7 @@ _RGB2XYZ = torch.tensor(
 )
 _WHITE = _RGB2XYZ.sum(dim=1)
 FLIP_SCALE = 100.0
-METAL_LOSSES = ("l1", "l2")
+METAL_LOSSES = {"l1": 1, "l2": 2}  # the metallic term's name -> the power of its absolute error
 
 
 def srgb_to_linear_t(x: torch.Tensor) -> torch.Tensor:
@@ -255,7 +255,7 @@ class SVBRDFLoss(nn.Module):
         super().__init__()
         if metal_loss not in METAL_LOSSES:
             raise ValueError(f"unknown metal loss {metal_loss!r}; known: {', '.join(METAL_LOSSES)}")
-        self.metal_term, self.metal_power = f"metallic_{metal_loss}", METAL_LOSSES.index(metal_loss) + 1
+        self.metal_term, self.metal_power = f"metallic_{metal_loss}", METAL_LOSSES[metal_loss]
         self.alpha_b, self.alpha_m, self.alpha_r = alpha_b, alpha_m, alpha_r
         self.lambda_b, self.lambda_r, self.ssim_r = lambda_b, lambda_r, ssim_r
         self.grad_r, self.metal_weight = grad_r, metal_weight
