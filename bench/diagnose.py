@@ -23,9 +23,9 @@ import numpy as np
 
 from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
 from mi_pipeline.evaluate.metrics import scale_invariant
-from mi_pipeline.io.images import linear_to_srgb, srgb_to_linear
+from mi_pipeline.io.images import linear_to_srgb
 from mi_pipeline.registry import PREDICTORS
-from mi_pipeline.svbrdf.predictors import ViewInput, get_predictor
+from mi_pipeline.svbrdf.predictors import get_predictor
 
 
 def part_table(root: Path, scene_id: str) -> dict[int, dict]:
@@ -77,17 +77,14 @@ def diagnose(data: Path, split: str, name: str, weights: str | None) -> tuple[di
     confusion = np.zeros((2, 2), np.int64)
     tables: dict[str, dict] = {}
     for i, (sid, _) in enumerate(ds.samples):
-        r = ds.raw(i)
-        mask = r["mask"].astype(bool)
-        gt = {"basecolor": srgb_to_linear(r["basecolor"] / 255.0), "roughness": r["roughness"] / 255.0,
-              "metallic": r["metallic"] / 255.0}
-        pred = predictor.predict(ViewInput(r["rgb"] / 255.0, r["depth"].astype(np.float32),
-                                           r["normal"].astype(np.float32), mask, gt))
+        view = ds.view(i)
+        mask, gt = view.mask, view.gt
+        pred = predictor.predict(view)
         scored = {"basecolor": linear_to_srgb(scale_invariant(pred["basecolor"], gt["basecolor"], mask)),
                   "roughness": np.asarray(pred["roughness"], np.float32), "metallic": np.asarray(pred["metallic"], np.float32)}
         truth = {**gt, "basecolor": linear_to_srgb(gt["basecolor"])}
         parts = tables.setdefault(sid, part_table(data, sid))
-        part = r["part"].astype(int)
+        part = ds.raw(i)["part"].astype(int)
         for pid, info in parts.items():
             sel = mask & (part == pid)
             groups["material class"].add(material_class(info), sel, scored, truth)

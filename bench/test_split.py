@@ -15,9 +15,8 @@ import numpy as np
 
 from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
 from mi_pipeline.evaluate.metrics import map_metrics
-from mi_pipeline.io.images import srgb_to_linear
 from mi_pipeline.registry import PREDICTORS
-from mi_pipeline.svbrdf.predictors import ViewInput, get_predictor
+from mi_pipeline.svbrdf.predictors import get_predictor
 
 MAPS = ("basecolor", "roughness", "metallic")
 
@@ -42,12 +41,8 @@ def evaluate(data: str, split: str, names: list[str], weights_dir: str | None,
             continue
         rows = []
         for i in range(len(ds)):
-            r = ds.raw(i)
-            mask = r["mask"].astype(bool)
-            gt = {"basecolor": srgb_to_linear(r["basecolor"] / 255.0), "roughness": r["roughness"] / 255.0,
-                  "metallic": r["metallic"] / 255.0}
-            pred = p.predict(ViewInput(r["rgb"] / 255.0, r["depth"].astype(np.float32), r["normal"].astype(np.float32), mask, gt))
-            rows.append(map_metrics(pred, gt, mask))
+            view = ds.view(i)
+            rows.append(map_metrics(p.predict(view), view.gt, view.mask))
         out[name] = {k: {m: float(np.mean([row[k][m] for row in rows if np.isfinite(row[k][m])] or [np.inf]))
                          for m in ("psnr", "ssim")} for k in MAPS}
     return out

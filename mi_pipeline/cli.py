@@ -20,6 +20,7 @@ from mi_pipeline.configs import (BakeConfig, EvaluateConfig, Flat, GenerateConfi
 from mi_pipeline.dataset.generate import DatasetConfig
 from mi_pipeline.evaluate.benchmark import BenchmarkConfig
 from mi_pipeline.render.relight import RelightConfig
+from mi_pipeline.svbrdf.calibration import CalibrateConfig
 from mi_pipeline.svbrdf.train import TrainConfig
 
 RunArg = Annotated[Path, Positional, tyro.conf.arg(metavar="RUN")]
@@ -199,6 +200,16 @@ def train(cfg: Annotated[TrainConfig, Flat]) -> None:
     print(train_model(cfg))
 
 
+def calibrate(cfg: Annotated[CalibrateConfig, Flat]) -> None:
+    """Fit a UNet predictor's roughness / metallic calibration on a dataset split and store it in its weights."""
+    from mi_pipeline.svbrdf.calibration import calibrate as fit
+
+    scores = fit(cfg)
+    print(f"calibrate: {cfg.out or cfg.weights} (curves fitted on the {cfg.split} split of {cfg.data})")
+    for k, s in scores.items():
+        print(f"  {k}: mean per-view PSNR {s['before']:.2f} -> {s['after']:.2f} dB on the fitting split")
+
+
 def demo(out: Path = Path("runs/demo")) -> None:
     """The shipped demo: the bedroom textured from a prompt, end to end, in about a minute.
 
@@ -260,7 +271,7 @@ def scene(cmd: Annotated[SceneCommand, tyro.conf.OmitSubcommandPrefixes]) -> Non
 
 COMMANDS = {"run": run, "views": views, "generate": generate, "predict": predict, "bake": bake, "refine": refine,
             "export": export, "relight": relight, "evaluate": evaluate, "view": view, "dataset": dataset,
-            "train": train, "benchmark": benchmark, "scene": scene, "demo": demo}
+            "train": train, "calibrate": calibrate, "benchmark": benchmark, "scene": scene, "demo": demo}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The shipped unet-rgb weights, end to end on a 2-core CPU: render the dataset, fine-tune the
-# previous default on it, score it, ship it when it is better on the val split. Every step
-# resumes where it stopped (dataset scenes already written are skipped; training continues
+# previous default on it, calibrate it on the val split, score it, ship it when it is better
+# there. Every step resumes where it stopped (dataset scenes already written are skipped; training continues
 # from its last checkpoint), so the script can be re-run after an interruption.
 #
 # Usage: bash scripts/train_default.sh        (from the repository root, after `make setup`)
@@ -37,10 +37,15 @@ INIT=${INIT:-$RUN/init-unet-rgb-lite.safetensors}
   --roughness-ssim 1 --roughness-grad 1 --metal-loss l2 --channels-last --num-workers 1 \
   --val-every 0 --log-every 25 --checkpoint-every 100 --device cpu
 
-# 3. Score the candidate against the previous default and the baseline on the held-out rooms.
+# 3. Calibrate the candidate's roughness and metallic on the val split: isotonic curves from the
+#    network's output to the mean GT value given it, stored in the weights' metadata.
 mkdir -p "$RUN/candidate" "$RUN/previous"
 cp "$RUN/unet-rgb-lite.safetensors" "$RUN/candidate/"
 cp "$INIT" "$RUN/previous/unet-rgb-lite.safetensors"
+"$PY" -m mi_pipeline.cli calibrate --data "$DS" --split val --weights "$RUN/candidate/unet-rgb-lite.safetensors" \
+  | tee "$RUN/calibrate.txt"
+
+# 4. Score the candidate against the previous default and the baseline on the held-out rooms.
 for split in test val; do
   for w in previous candidate; do
     "$PY" bench/test_split.py --data "$DS" --split "$split" --weights-dir "$RUN/$w" --predictors unet-rgb \
@@ -53,8 +58,9 @@ done
 "$PY" bench/diagnose.py --data "$DS" --split test --weights-dir "$RUN/previous" --predictors unet-rgb \
   | tee "$RUN/diagnose-previous.md"
 
-# 4. Ship the candidate as float16 (replacing the old file) only where it is at least as good as
-#    the previous default on every map of the val split; the test split stays for reporting.
+# 5. Ship the candidate as float16 with its curves (replacing the old file) only where it is at least
+#    as good as the previous default on every map of the val split (the split its curves were fitted
+#    on, so this favours it slightly); the test split stays for reporting.
 "$PY" -c "
 import sys
 sys.path.insert(0, 'bench')
@@ -65,8 +71,9 @@ worse = [k for k in score['previous'] if score['candidate'][k]['psnr'] < score['
 if worse:
     print('kept the previous weights: the candidate is worse on the val split in ' + ', '.join(worse))
 else:
-    model, _ = load_model('$RUN/candidate/unet-rgb-lite.safetensors', 'unet-rgb')
-    save_model(model, '$SHIP_TO', 'unet-rgb', half=True)
+    model, meta = load_model('$RUN/candidate/unet-rgb-lite.safetensors', 'unet-rgb')
+    save_model(model, '$SHIP_TO', 'unet-rgb', half=True,
+               metadata={k: meta[k] for k in ('calibration', 'calibration_fit') if k in meta})
     print('shipped $SHIP_TO')
 "
 echo "scores in $RUN/*.md"

@@ -38,6 +38,7 @@ def test_train_default_end_to_end(tmp_path):
                        text=True, timeout=900)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "metal at 0.5" in (tmp_path / "run" / "diagnose-candidate.md").read_text()
+    assert "curves fitted on the val split" in (tmp_path / "run" / "calibrate.txt").read_text()
     assert "| unet-rgb |" in (tmp_path / "run" / "test_split-test-candidate.md").read_text()
     # Two steps rarely beat the shipped model: either it is kept (and said so) or shipped and loadable.
     assert ("kept the previous weights" in r.stdout) != ship.is_file()

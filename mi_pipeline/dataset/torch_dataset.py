@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 from collections import OrderedDict
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -19,6 +20,9 @@ from mi_pipeline.dataset.cache import load_scene
 from mi_pipeline.dataset.generate import INDEX, VERSION
 from mi_pipeline.dataset.layout import read_transforms
 from mi_pipeline.svbrdf.inputs import make_input, make_target
+
+if TYPE_CHECKING:
+    from mi_pipeline.svbrdf.predictors import ViewInput
 
 KEYS = ("rgb", "basecolor", "roughness", "metallic", "depth", "normal", "mask", "part")
 
@@ -99,6 +103,19 @@ class SVBRDFDataset(Dataset):
         scene, k = self.samples[i]
         arrays = self._scenes(scene)
         return {key: arrays[key][k] for key in KEYS}
+
+    def view(self, i: int) -> ViewInput:
+        """Sample ``i`` as a predictor reads a view, with its ground-truth maps as ``gt``
+        (basecolor decoded to linear, roughness and metallic in [0, 1]), named ``<scene>-<frame>``."""
+        from mi_pipeline.io.images import srgb_to_linear
+        from mi_pipeline.svbrdf.predictors import ViewInput
+
+        r = self.raw(i)
+        gt = {"basecolor": srgb_to_linear(r["basecolor"] / 255.0), "roughness": r["roughness"] / 255.0,
+              "metallic": r["metallic"] / 255.0}
+        scene, k = self.samples[i]
+        return ViewInput(r["rgb"] / 255.0, r["depth"].astype(np.float32), r["normal"].astype(np.float32),
+                         r["mask"].astype(bool), gt, name=f"{scene}-{k}")
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         return self.item(self.raw(i), np.random.default_rng([self.seed, self.epoch, i]))

@@ -1,7 +1,9 @@
 """Building UNet predictors and saving / loading their weights (safetensors with metadata).
 
 Metadata keys: ``arch`` (unet-rgb | unet-rgb-nogeom | unet-hf), ``preset`` (see unet.PRESETS),
-``in_channels``, and for unet-hf ``feature_channels`` (JSON list) and ``hf_width``.
+``in_channels``, for unet-hf ``feature_channels`` (JSON list) and ``hf_width``, and once
+`mi-pipeline calibrate` has fitted them, ``calibration`` (the roughness / metallic curves, JSON,
+svbrdf/calibration.py) and ``calibration_fit`` (the dataset split they were fitted on).
 """
 
 from __future__ import annotations
@@ -40,11 +42,13 @@ def model_metadata(model: nn.Module, arch: str) -> dict[str, str]:
     return meta
 
 
-def save_model(model: nn.Module, path: str | Path, arch: str, half: bool = False) -> None:
+def save_model(model: nn.Module, path: str | Path, arch: str, half: bool = False,
+               metadata: dict[str, str] | None = None) -> None:
     """Write ``model``'s weights with their metadata to ``path`` (.safetensors).
 
     ``half`` stores floating-point tensors as float16 (half the size, for shipping);
-    :func:`load_model` casts them back to the model's float32.
+    :func:`load_model` casts them back to the model's float32. ``metadata``: further entries
+    (the calibration keys of the module docstring).
     """
     from safetensors.torch import save_file
 
@@ -53,7 +57,7 @@ def save_model(model: nn.Module, path: str | Path, arch: str, half: bool = False
     if half:
         state = {k: v.half() if v.is_floating_point() else v for k, v in state.items()}
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    save_file(state, str(path), metadata=model_metadata(model, arch))
+    save_file(state, str(path), metadata={**(metadata or {}), **model_metadata(model, arch)})
 
 
 def load_model(path: str | Path, arch: str) -> tuple[nn.Module, dict[str, str]]:

@@ -24,6 +24,7 @@ from mi_pipeline.registry import PREDICTORS
 if TYPE_CHECKING:
     from mi_pipeline.camera import Camera
     from mi_pipeline.configs import PredictConfig
+from mi_pipeline.svbrdf.calibration import apply_curves, curves_from_json
 from mi_pipeline.svbrdf.inputs import make_input, normalize_depth, split_output
 from mi_pipeline.svbrdf.modelio import WEIGHTS_DIR, load_model
 from mi_pipeline.svbrdf.unet import decode_output
@@ -97,11 +98,15 @@ def _maps(raw: torch.Tensor, h: int, w: int) -> Maps:
 class UNetPredictor:
     """unet-rgb, unet-rgb-nogeom and unet-hf: a trained UNet from a safetensors file."""
 
-    def __init__(self, name: str = "unet-rgb", weights: str | Path | None = None, device: str = "cpu") -> None:
+    def __init__(self, name: str = "unet-rgb", weights: str | Path | None = None, device: str = "cpu",
+                 calibrated: bool = True) -> None:
+        """``calibrated``: re-map roughness and metallic through the curves the weights file carries
+        (svbrdf/calibration.py); False gives the network's raw maps."""
         self.name = name
         self.device = torch.device(device)
         self.weights = Path(weights) if weights is not None else default_weights(name)
         self.model, self.metadata = load_model(self.weights, name)
+        self.curves = curves_from_json(self.metadata.get("calibration")) if calibrated else {}
         self.model.to(self.device)
         if self.device.type == "cpu":
             self.model.to(memory_format=torch.channels_last)  # faster oneDNN convolutions
@@ -121,7 +126,7 @@ class UNetPredictor:
             raw = self.model(x, feats)
         else:
             raw = self.model(x)
-        return _maps(raw, h, w)
+        return apply_curves(_maps(raw, h, w), self.curves)
 
 
 @PREDICTORS.register("genpercept", inputs=("rgb", "depth", "normals"), weights="genpercept", extra="diffusion")

@@ -1,0 +1,176 @@
+"""Monotone calibration of a predictor's roughness and metallic, fitted on a held-out split.
+
+A network trained on a few thousand views is miscalibrated on new ones: its roughness
+collapses towards the training mean, and its metallic says 0.2 where, among new pixels
+given 0.2, far fewer are metal. The isotonic regression of the ground truth on the
+prediction (pool adjacent violators) is the non-decreasing map with the least squared error
+on the fitting pixels: for the metallic it turns scores into the frequency of metal among the
+pixels given that score (the Brier-optimal probability), for the roughness it stretches a
+collapsed range back out. Being monotone, it never reorders pixels, so it cannot invent
+structure; it only re-labels the levels the network already separates.
+
+A :class:`Curve` is stored as knots and applied by linear interpolation, clamped at the ends;
+the weights file carries the curves in its metadata (svbrdf/modelio.py), so every use of
+the predictor (runs, benchmarks, bench/test_split.py) sees the calibrated maps.
+`mi-pipeline calibrate` fits them (:func:`calibrate`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+CALIBRATED = ("roughness", "metallic")  # the maps a curve may re-map (linear values in [0, 1])
+BINS = 32  # quantile bins of the prediction, and as many equal-width ones (the sparse top end)
+
+
+@dataclass(frozen=True)
+class Curve:
+    """A non-decreasing map of [0, 1] onto [0, 1]: knots ``x`` (increasing) -> ``y`` (non-decreasing)."""
+
+    x: tuple[float, ...]
+    y: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        x, y = np.asarray(self.x, float), np.asarray(self.y, float)
+        if x.ndim != 1 or x.shape != y.shape or len(x) < 1:
+            raise ValueError(f"a calibration curve needs as many x as y knots (>= 1), got {len(self.x)} and {len(self.y)}")
+        if np.any(np.diff(x) <= 0) or np.any(np.diff(y) < 0) or x.min() < 0 or x.max() > 1 or y.min() < 0 or y.max() > 1:
+            raise ValueError("a calibration curve's knots must be increasing in x, non-decreasing in y, all in [0, 1]")
+
+    def __call__(self, values: np.ndarray) -> np.ndarray:
+        """``values`` (any shape) re-mapped, float32 of the same shape."""
+        return np.interp(np.asarray(values, np.float64), self.x, self.y).astype(np.float32)
+
+
+def pool_adjacent_violators(y: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """(N,) the non-decreasing sequence closest to (N,) ``y`` in squared error weighted by (N,) ``w`` > 0."""
+    means, weights, sizes = [], [], []
+    for yi, wi in zip(np.asarray(y, float), np.asarray(w, float)):
+        means.append(yi)
+        weights.append(wi)
+        sizes.append(1)
+        # Merge the last two blocks while they violate the order; a block's value is its weighted mean.
+        while len(means) > 1 and means[-2] > means[-1]:
+            wt = weights[-2] + weights[-1]
+            means[-2] = (means[-2] * weights[-2] + means[-1] * weights[-1]) / wt
+            weights[-2], sizes[-2] = wt, sizes[-2] + sizes[-1]
+            del means[-1], weights[-1], sizes[-1]
+    return np.repeat(means, sizes)
+
+
+def fit_curve(pred: np.ndarray, target: np.ndarray, bins: int = BINS) -> Curve:
+    """The isotonic regression of (N,) ``target`` on (N,) ``pred`` (both in [0, 1]) as a :class:`Curve`.
+
+    Pixels are pooled into the union of ``bins`` quantile bins and ``bins`` equal-width bins of
+    ``pred``; each bin is a knot at its mean prediction, valued at its mean target, and the knot
+    values are made non-decreasing by pool adjacent violators, weighted by pixel counts.
+    """
+    p, t = np.asarray(pred, np.float64).ravel(), np.asarray(target, np.float64).ravel()
+    if p.shape != t.shape or p.size == 0:
+        raise ValueError(f"fit_curve needs as many predictions as targets (> 0), got {p.size} and {t.size}")
+    edges = np.unique(np.concatenate([np.quantile(p, np.linspace(0, 1, bins + 1)), np.linspace(0, 1, bins + 1)]))
+    idx = np.clip(np.searchsorted(edges, p, side="right") - 1, 0, len(edges) - 2)
+    count = np.bincount(idx, minlength=len(edges) - 1)
+    used = count > 0
+    n = count[used].astype(float)
+    x = (np.bincount(idx, p, len(edges) - 1)[used] / n).clip(0, 1)
+    y = pool_adjacent_violators(np.bincount(idx, t, len(edges) - 1)[used] / n, n).clip(0, 1)
+    # Bins are disjoint intervals, so their mean predictions increase strictly.
+    return Curve(tuple(float(v) for v in x), tuple(float(v) for v in y))
+
+
+def apply_curves(maps: dict[str, np.ndarray], curves: dict[str, Curve]) -> dict[str, np.ndarray]:
+    """A copy of predictor ``maps`` with every map that has a curve re-mapped through it."""
+    return {k: curves[k](v) if k in curves else v for k, v in maps.items()}
+
+
+def curves_to_json(curves: dict[str, Curve]) -> str:
+    """The metadata string of ``curves``: {"map": {"x": [...], "y": [...]}}."""
+    return json.dumps({k: {"x": list(c.x), "y": list(c.y)} for k, c in curves.items()})
+
+
+def curves_from_json(text: str | None) -> dict[str, Curve]:
+    """Inverse of :func:`curves_to_json`; {} for None. Raises ValueError on an unknown map or bad knots."""
+    if not text:
+        return {}
+    raw = json.loads(text)
+    unknown = sorted(set(raw) - set(CALIBRATED))
+    if unknown:
+        raise ValueError(f"calibration for unknown map(s) {', '.join(unknown)}; calibrated maps: {', '.join(CALIBRATED)}")
+    return {k: Curve(tuple(v["x"]), tuple(v["y"])) for k, v in raw.items()}
+
+
+@dataclass(frozen=True)
+class CalibrateConfig:
+    """Fit the roughness / metallic calibration of a UNet predictor's weights on a dataset split."""
+
+    data: str
+    """Dataset folder in the standard layout (`mi-pipeline dataset`)."""
+    weights: str
+    """Weights file (.safetensors) to calibrate; any calibration it already carries is replaced."""
+    out: str | None = None
+    """Where the calibrated weights go (default: overwrite WEIGHTS)."""
+    arch: Literal["unet-rgb", "unet-rgb-nogeom"] = "unet-rgb"
+    """The weights' predictor."""
+    split: str = "val"
+    """Split the curves are fitted on (never the test split you report)."""
+    maps: tuple[Literal["roughness", "metallic"], ...] = CALIBRATED
+    """Maps to calibrate."""
+    stride: int = 2
+    """Fit on every STRIDE-th covered pixel of each view (row-major order)."""
+    device: str = "cpu"
+    """Torch device of the predictions."""
+
+    def __post_init__(self) -> None:
+        if self.stride < 1:
+            raise ValueError(f"calibrate: stride must be >= 1, got {self.stride}")
+        if not self.maps:
+            raise ValueError("calibrate: name at least one map (--maps roughness metallic)")
+
+
+def calibrate(cfg: CalibrateConfig) -> dict[str, dict[str, float]]:
+    """Fit ``cfg.maps``' curves on ``cfg.split`` and write the weights with them to ``cfg.out``.
+
+    Returns map -> {"before", "after"}: the split's mean per-view PSNR (dB, covered pixels,
+    views with no error left out as everywhere) of the raw and the calibrated map. The file
+    is written whole or not at all.
+    """
+    import torch
+    from safetensors.torch import load_file
+
+    from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
+    from mi_pipeline.evaluate.metrics import psnr
+    from mi_pipeline.svbrdf.modelio import save_model
+    from mi_pipeline.svbrdf.predictors import UNetPredictor
+
+    ds = SVBRDFDataset(cfg.data, split=cfg.split)
+    if len(ds) == 0:
+        raise ValueError(f"calibrate: the '{cfg.split}' split of {cfg.data} is empty")
+    predictor = UNetPredictor(cfg.arch, cfg.weights, cfg.device, calibrated=False)
+    views = []
+    for i in range(len(ds)):
+        view = ds.view(i)
+        views.append((predictor.predict(view), view.gt, view.mask))
+    curves = {}
+    for k in cfg.maps:
+        sub = [(p[k][m][:: cfg.stride], g[k][m][:: cfg.stride]) for p, g, m in views]
+        curves[k] = fit_curve(np.concatenate([s[0] for s in sub]), np.concatenate([s[1] for s in sub]))
+
+    def mean_psnr(k: str, curve: Curve | None) -> float:
+        values = [psnr(p[k] if curve is None else curve(p[k]), g[k], m) for p, g, m in views]
+        return float(np.mean([v for v in values if np.isfinite(v)] or [np.inf]))
+
+    scores = {k: {"before": mean_psnr(k, None), "after": mean_psnr(k, curves[k])} for k in cfg.maps}
+    half = next(iter(load_file(cfg.weights).values())).dtype == torch.float16
+    out = Path(cfg.out or cfg.weights)
+    tmp = out.with_name(out.name + ".tmp")
+    save_model(predictor.model, tmp, cfg.arch, half=half,
+               metadata={"calibration": curves_to_json(curves), "calibration_fit": f"{cfg.data} ({cfg.split} split)"})
+    os.replace(tmp, out)
+    return scores

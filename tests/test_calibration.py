@@ -1,0 +1,92 @@
+"""Tests of mi_pipeline.svbrdf.calibration: isotonic curves, their storage and use by the predictor."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from safetensors import safe_open
+
+from mi_pipeline.cli import main
+from mi_pipeline.svbrdf.calibration import (CalibrateConfig, Curve, apply_curves, calibrate, curves_from_json,
+                                            curves_to_json, fit_curve, pool_adjacent_violators)
+from mi_pipeline.svbrdf.modelio import build_model, save_model
+from mi_pipeline.svbrdf.predictors import UNetPredictor, ViewInput
+from tests.test_svbrdf import random_view, write_dataset
+
+
+def test_pool_adjacent_violators_closed_form():
+    np.testing.assert_allclose(pool_adjacent_violators(np.array([0.1, 0.2, 0.7]), np.ones(3)), [0.1, 0.2, 0.7])
+    np.testing.assert_allclose(pool_adjacent_violators(np.array([3.0, 1.0, 2.0]), np.ones(3)), [2.0, 2.0, 2.0])
+    # A weighted pool is the weighted mean: (3 * 1 + 1 * 0) / 4.
+    np.testing.assert_allclose(pool_adjacent_violators(np.array([1.0, 0.0, 2.0]), np.array([3.0, 1.0, 1.0])),
+                               [0.75, 0.75, 2.0])
+
+
+def test_fit_recovers_a_known_miscalibration():
+    rng = np.random.default_rng(0)
+    score = rng.random(400_000)
+    metal = (rng.random(score.size) < score**2).astype(float)  # P(metal | score) = score^2
+    curve = fit_curve(score, metal)
+    grid = np.linspace(0.05, 0.95, 19)
+    np.testing.assert_allclose(curve(grid), grid**2, atol=0.03)
+    assert np.all(np.diff(curve.y) >= 0)
+    # Least squares among monotone maps: better than the identity and than any constant.
+    mse = float(np.mean((curve(score) - metal) ** 2))
+    assert mse < float(np.mean((score - metal) ** 2)) and mse < float(np.var(metal))
+
+
+def test_constant_prediction_maps_to_the_mean():
+    curve = fit_curve(np.full(100, 0.3), np.r_[np.zeros(75), np.ones(25)])
+    assert curve.x == pytest.approx((0.3,)) and curve(np.array([0.0, 0.3, 1.0])).tolist() == pytest.approx([0.25] * 3)
+
+
+def test_curve_checks_and_json_round_trip():
+    with pytest.raises(ValueError, match="non-decreasing"):
+        Curve((0.0, 1.0), (0.6, 0.4))
+    with pytest.raises(ValueError, match="as many"):
+        Curve((0.0, 1.0), (0.5,))
+    curves = {"metallic": Curve((0.0, 0.5, 1.0), (0.0, 0.1, 0.9))}
+    assert curves_from_json(curves_to_json(curves)) == curves and curves_from_json(None) == {}
+    with pytest.raises(ValueError, match="unknown map"):
+        curves_from_json('{"basecolor": {"x": [0], "y": [0]}}')
+    maps = {"metallic": np.array([0.25, 0.75], np.float32), "roughness": np.array([0.4], np.float32)}
+    out = apply_curves(maps, curves)
+    np.testing.assert_allclose(out["metallic"], [0.05, 0.5])
+    np.testing.assert_array_equal(out["roughness"], maps["roughness"])
+
+
+def test_predictor_applies_the_stored_curve(tmp_path):
+    path = tmp_path / "w.safetensors"
+    flat = {"metallic": Curve((0.0, 1.0), (0.25, 0.25))}
+    save_model(build_model("unet-rgb"), path, "unet-rgb", metadata={"calibration": curves_to_json(flat)})
+    view = ViewInput(*random_view(32, 32))
+    calibrated, raw = UNetPredictor("unet-rgb", path).predict(view), UNetPredictor("unet-rgb", path, calibrated=False).predict(view)
+    np.testing.assert_allclose(calibrated["metallic"], 0.25)
+    assert not np.allclose(raw["metallic"], 0.25)
+    np.testing.assert_array_equal(calibrated["roughness"], raw["roughness"])
+
+
+def test_calibrate_fits_on_a_split_and_writes_the_weights(tmp_path):
+    data = write_dataset(tmp_path / "data")  # GT roughness 0.5 and metallic 0 everywhere
+    src, out = tmp_path / "w.safetensors", tmp_path / "calibrated.safetensors"
+    save_model(build_model("unet-rgb"), src, "unet-rgb", half=True)
+    scores = calibrate(CalibrateConfig(data=str(data), weights=str(src), out=str(out)))
+    # A constant ground truth makes each curve that constant, which no raw network output matches.
+    assert scores["roughness"]["after"] > scores["roughness"]["before"] + 20
+    with safe_open(str(out), framework="pt") as f:
+        meta, dtype = f.metadata(), f.get_tensor(next(iter(f.keys()))).dtype
+    curves = curves_from_json(meta["calibration"])
+    assert set(curves) == {"roughness", "metallic"} and str(dtype) == "torch.float16"
+    np.testing.assert_allclose(curves["roughness"].y, 128 / 255, atol=1e-6)
+    np.testing.assert_allclose(curves["metallic"].y, 0.0)
+    pred = UNetPredictor("unet-rgb", out).predict(ViewInput(*random_view(32, 32)))
+    np.testing.assert_allclose(pred["roughness"], 128 / 255, atol=1e-6)
+
+
+def test_calibrate_command_rejects_an_empty_split(tmp_path, capsys):
+    data = write_dataset(tmp_path / "data")
+    src = tmp_path / "w.safetensors"
+    save_model(build_model("unet-rgb"), src, "unet-rgb")
+    assert main(["calibrate", "--data", str(data), "--weights", str(src), "--split", "test"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "'test' split" in err[0] and "empty" in err[0]
