@@ -9,7 +9,7 @@ import pytest
 
 from mi_pipeline.materials import (
     CATEGORIES, LIBRARY, PART_CATEGORIES, Assignment, Material, assign, assign_from_image,
-    constant_material, fbm, get, gradient_noise, material_stats, turbulence, value_noise, worley,
+    constant_material, fbm, get, gradient_noise, material_stats, turbulence, unplaced, value_noise, worley,
 )
 
 LISTED = ("wood", "stone", "tile", "fabric", "carpet", "concrete", "plaster", "metal", "plastic",
@@ -236,6 +236,24 @@ class TestPrompt:
                 assert out[name].material in SUITED[cat], (seed, name)
             assert out["bed"].material == out["table"].material == out["wardrobe"].material
             assert out["wall_north"] == out["wall_east"]
+
+    def test_compound_nouns_target_their_head(self):
+        out = assign("black steel floor lamp", PARTS, seed=0)
+        assert LIBRARY[out["lamp"].material].category == "metal"
+        assert out["floor"] == assign("", PARTS, seed=0)["floor"]
+        out = assign("blue linen bed cover", PARTS, seed=0)
+        assert out["bed_cover"].material == "linen" and out["bed"].material != "linen"
+
+    def test_clause_about_an_absent_part_is_left_out(self):
+        """A modelling tool's names (Box001...) match no noun of the prompt: those clauses change
+        nothing (before, the steel lamp became a general hint and every object turned steel)."""
+        parts = [("Box001_floor", "floor"), ("Box001_walls", "wall"), ("Box002", "object"), ("Cylinder001", "object")]
+        prompt = "light oak floor, grey wool sofa, black steel floor lamp, white painted walls"
+        out, plain = assign(prompt, parts, seed=0), assign("", parts, seed=0)
+        assert out["Box002"] == plain["Box002"] and out["Cylinder001"] == plain["Cylinder001"]
+        assert out["Box001_floor"].material == "oak" and out["Box001_walls"] != plain["Box001_walls"]
+        assert unplaced(prompt, parts) == ["grey wool sofa", "black steel floor lamp"]
+        assert unplaced("black steel floor lamp, oak floor", PARTS) == [] and unplaced("brass", parts) == []
 
     def test_unknown_words_and_category(self):
         out = assign("zorblax quux", PARTS, seed=0)

@@ -4,9 +4,11 @@ The prompt is split into clauses (at , ; . and the words and / with / but). In e
 we find material words (library names, tags, categories), colour / brightness / size
 words, style words, and targets: part names (singular or plural, with synonyms such as
 couch = sofa) or generic words for part categories ("floor", "walls", "furniture").
-A clause with targets applies to them (part-name matches override category matches, later
-clauses override earlier ones); a clause without targets is a general hint applied where
-the material is typical for the part category. Parts left without a material get a seeded,
+A clause's targets are its head nouns (in "floor lamp" the floor only modifies the lamp). A
+clause with targets applies to them (part-name matches override category matches, later
+clauses override earlier ones); a clause about a kind of part the scene lacks ("grey sofa"
+among parts named Box001...) is left out (:func:`unplaced` lists them); a clause without
+targets is a general hint applied where the material is typical for the part category. Parts left without a material get a seeded,
 coherent style: one draw per part category (so all furniture shares one wood), biased by
 style words ("rustic", "modern", ...), and a seeded accent palette for soft furnishings.
 """
@@ -36,7 +38,8 @@ class Assignment:
 
 
 def _words(text: str) -> list[str]:
-    return [vocab.singular(w) for w in re.findall(r"[a-z]+", text.lower())]
+    """Lower-case words, singular; digits stay part of a word, so "Box002" names one object."""
+    return [vocab.singular(w) for w in re.findall(r"[a-z0-9]+", text.lower())]
 
 
 # Words describing each material: name tokens, tags and category, all singular.
@@ -116,19 +119,49 @@ def _categories_of(materials: tuple[str, ...]) -> set[str]:
 
 
 def _part_tokens(name: str) -> set[str]:
-    return set(_words(name.replace("_", " ")))
+    """The words of a part name that a prompt may name it by (bare numbers, such as a primitive index, not)."""
+    return {w for w in _words(name.replace("_", " ")) if not w.isdigit()}
+
+
+def _heads(clause: _Clause, parts: list[tuple[str, str]]) -> list[str]:
+    """The clause's target nouns (part-name words, part nouns, generic category words), less the
+    nouns that modify the next one, as in English compounds: a "floor lamp" is a lamp, a "bed
+    cover" a cover, so neither clause is about the floor or the bed."""
+    tokens = set().union(*(_part_tokens(n) for n, _ in parts)) if parts else set()
+    synonyms = set().union(*vocab.NAME_SYNONYMS)
+
+    def noun(w: str) -> bool:
+        return w in tokens or w in vocab.PART_NOUNS or w in vocab.TARGET_CATEGORIES or w in synonyms
+
+    w = clause.words
+    return [x for i, x in enumerate(w) if noun(x) and not (i + 1 < len(w) and noun(w[i + 1]))]
 
 
 def _targets(clause: _Clause, parts: list[tuple[str, str]]) -> tuple[list[int], list[int]]:
-    """Indices of parts named by the clause, and of parts whose category it names."""
-    wanted = set(clause.words)
+    """Indices of parts named by the clause's head nouns, and of parts whose category they name."""
+    heads = _heads(clause, parts)
+    wanted = set(heads)
     for group in vocab.NAME_SYNONYMS:
         if wanted & group:
             wanted |= group
     by_name = [i for i, (n, _) in enumerate(parts) if _part_tokens(n) & wanted]
-    cats = {c for w in clause.words for c in vocab.TARGET_CATEGORIES.get(w, ())}
+    cats = {c for w in heads for c in vocab.TARGET_CATEGORIES.get(w, ())}
     by_cat = [i for i, (_, c) in enumerate(parts) if c in cats and i not in by_name]
     return by_name, by_cat
+
+
+def _absent(clause: _Clause, parts: list[tuple[str, str]]) -> bool:
+    """Whether the clause is about a kind of part the scene does not have ("a grey sofa" in a
+    scene whose parts are Box001...): it names a part noun and no part or category matches."""
+    # A head that is a part's own name word would have matched it, so an unmatched head is a part
+    # noun; "light" is also a colour word ("light oak") and names nothing alone.
+    return any(w not in _DESCRIPTIVE for w in _heads(clause, parts)) and _targets(clause, parts) == ([], [])
+
+
+def unplaced(prompt: str, parts: list[tuple[str, str]]) -> list[str]:
+    """The clauses of ``prompt`` that :func:`assign` leaves out because they are about a kind of
+    part the scene lacks (their words, space-separated), for a note to the user."""
+    return [" ".join(c.words) for c in _parse(prompt or "") if not c.empty and _absent(c, parts)]
 
 
 def _tint(material: str, color: str | None, brightness: list[str]) -> RGB:
@@ -203,6 +236,9 @@ def assign(prompt: str, parts: list[tuple[str, str]], seed: int = 0) -> dict[str
                 for i in idx:
                     m = _resolve(c, parts[i][1]) if material is not None else None
                     updates.append((prio, c.index, i, m, c))
+            continue
+        if _absent(c, parts):
+            # About a part the scene lacks: applying it everywhere would turn every object into it.
             continue
         # A general hint: only where the material is typical for the part category.
         for i, (_, cat) in enumerate(parts):

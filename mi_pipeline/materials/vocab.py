@@ -58,6 +58,20 @@ WEAK_WORDS: frozenset[str] = frozenset(
     "industrial raw warm antique exposed reclaimed weathered painted soft".split()
 )
 
+# Nouns naming kinds of parts, by the part category they belong to: file loaders guess a part's
+# category from its name with them, and a prompt clause about one of them is about such a part.
+PART_NOUNS: dict[str, str] = {w: cat for cat, words in (
+    ("floor", ("floor", "ground", "parquet")),
+    ("ceiling", ("ceiling", "roof")),
+    ("wall", ("wall", "window", "door")),
+    ("soft", ("bed", "sofa", "couch", "cushion", "pillow", "curtain", "rug", "carpet", "blanket", "towel", "mattress")),
+    ("metal_fixture", ("faucet", "tap", "handle", "rail", "knob", "pipe")),
+    ("appliance", ("fridge", "oven", "stove", "microwave", "tv", "television", "washer", "hood")),
+    ("furniture", ("table", "chair", "desk", "cabinet", "shelf", "shelve", "bookshelf", "counter", "wardrobe", "drawer",
+                   "stool", "bench", "nightstand", "dresser")),
+    ("object", ("lamp", "light", "vase", "bowl", "plant", "book", "cup", "bottle", "pot")),
+) for w in words}
+
 # Generic target words -> part categories.
 TARGET_CATEGORIES: dict[str, tuple[str, ...]] = {
     "floor": ("floor",), "flooring": ("floor",), "ground": ("floor",),

@@ -95,7 +95,8 @@ def load_obj(path: Path) -> Scene:
 
 
 def load_mesh_file(path: Path) -> tuple[Scene, list[Camera]]:
-    """Load a PLY / glTF / GLB / OFF / STL file with trimesh, one part per node or object, and its cameras."""
+    """Load a PLY / glTF / GLB / OFF / STL file with trimesh, one part per node (named ``<node>_<material>``
+    when it has a material) or per PLY face label, and its cameras."""
     import trimesh
 
     logging.getLogger("trimesh").setLevel(logging.ERROR)
@@ -119,7 +120,9 @@ def load_mesh_file(path: Path) -> tuple[Scene, list[Camera]]:
                     v = np.asarray(geom.vertices, np.float64) @ transform[:3, :3].T + transform[:3, 3]
             f = np.asarray(geom.faces, np.int64)
             mat = getattr(getattr(geom.visual, "material", None), "name", None)
-            label = str(node if node != geom_name or not mat else mat)
+            # The node keeps the user's object name; its material's name tells its primitives apart
+            # (and may name what it is: "Cube.007" with "Steel").
+            label = str(node if not mat or mat == node else f"{node}_{mat}")
             if len(items) == 1 and mat:
                 label = str(mat)
             n = None

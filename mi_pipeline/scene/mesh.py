@@ -9,6 +9,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from mi_pipeline.camera import Camera
+from mi_pipeline.materials.vocab import PART_NOUNS
 
 # Part categories understood by material matching and lighting.
 CATEGORIES = ("floor", "wall", "ceiling", "furniture", "soft", "metal_fixture", "object", "appliance")
@@ -158,27 +159,13 @@ def merge_parts(parts: list[tuple[str, str, np.ndarray, np.ndarray, np.ndarray |
     )
 
 
-_CATEGORY_WORDS = (
-    ("floor", ("floor", "ground", "parquet")),
-    ("ceiling", ("ceiling", "roof")),
-    ("wall", ("wall", "window", "door")),
-    ("soft", ("bed", "sofa", "couch", "cushion", "pillow", "curtain", "rug", "carpet", "blanket", "towel", "mattress")),
-    ("metal_fixture", ("faucet", "tap", "handle", "rail", "knob", "pipe")),
-    ("appliance", ("fridge", "oven", "stove", "microwave", "tv", "television", "washer", "hood")),
-    ("furniture", ("table", "chair", "desk", "cabinet", "shelf", "shelve", "bookshelf", "counter", "wardrobe", "drawer",
-                   "stool", "bench", "nightstand", "dresser")),
-    ("object", ("lamp", "light", "vase", "bowl", "plant", "book", "cup", "bottle", "pot")),
-)
-_CATEGORY_OF = {w: cat for cat, words in _CATEGORY_WORDS for w in words}
-
-
 def _name_words(name: str) -> list[str]:
     """Lower-case words of an object name, split at case changes, digits and punctuation, crudely
     singular: "FloorLamp_Pole.001" -> ["floor", "lamp", "pole"]."""
     words = re.findall(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+", name)
     out = []
     for w in (w.lower() for w in words):
-        if w not in _CATEGORY_OF and len(w) > 3 and w.endswith("s") and w[:-1] in _CATEGORY_OF:
+        if w not in PART_NOUNS and len(w) > 3 and w.endswith("s") and w[:-1] in PART_NOUNS:
             w = w[:-1]
         out.append(w)
     return out
@@ -192,6 +179,6 @@ def category_for(name: str) -> str:
     "FloorLamp" is a lamp (object), a "Room_floor" a floor, a "Door_Handle" a handle.
     """
     for w in reversed(_name_words(name)):
-        if w in _CATEGORY_OF:
-            return _CATEGORY_OF[w]
+        if w in PART_NOUNS:
+            return PART_NOUNS[w]
     return "object"
