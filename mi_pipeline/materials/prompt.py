@@ -8,9 +8,10 @@ A clause's targets are its head nouns (in "floor lamp" the floor only modifies t
 clause with targets applies to them (part-name matches override category matches, later
 clauses override earlier ones); a clause about a kind of part the scene lacks ("grey sofa"
 among parts named Box001...) is left out (:func:`unplaced` lists them); a clause without
-targets is a general hint applied where the material is typical for the part category. Parts left without a material get a seeded,
-coherent style: one draw per part category (so all furniture shares one wood), biased by
-style words ("rustic", "modern", ...), and a seeded accent palette for soft furnishings.
+targets is a general hint applied where the material is typical for the part category.
+Parts left without a material get a seeded, coherent style: one draw per part category (so
+all furniture shares one wood), biased by style words ("rustic", "modern", ...), and a
+seeded accent palette for soft furnishings.
 """
 
 from __future__ import annotations
