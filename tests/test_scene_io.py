@@ -184,12 +184,16 @@ def test_stage_keys_ignore_the_working_directory(tmp_path, monkeypatch):
     assert RunDir(run).manifest()["stages"]["views"]["key"] == key
 
 
-def test_a_one_object_room_shell_is_split_into_floor_walls_and_ceiling(tmp_path):
-    """A modelling tool's room: one scaled cube (faces outward) for the shell, another object inside."""
+@pytest.mark.parametrize("poking", [False, True])
+def test_a_one_object_room_shell_is_split_into_floor_walls_and_ceiling(tmp_path, poking):
+    """A modelling tool's room: one scaled cube (faces outward) for the shell, another object inside;
+    a rug poking 0.6 m out through a wall (which makes the scene's bounds larger than the room's)
+    changes nothing."""
     import trimesh
 
     lines, offset = [], 1
-    for name, centre, size in (("Room", (0, 1.35, 0), (5, 2.7, 4)), ("Table", (0.5, 0.4, 0.3), (1.2, 0.8, 0.7))):
+    objects = [("Room", (0, 1.35, 0), (5, 2.7, 4)), ("Table", (0.5, 0.4, 0.3), (1.2, 0.8, 0.7))]
+    for name, centre, size in objects + ([("Rug", (0, 0.01, 1.6), (2, 0.02, 2))] if poking else []):
         m = trimesh.creation.box(extents=size)
         m.apply_translation(centre)
         lines += [f"o {name}"] + ["v %.4f %.4f %.4f" % tuple(v) for v in m.vertices]
@@ -197,11 +201,13 @@ def test_a_one_object_room_shell_is_split_into_floor_walls_and_ceiling(tmp_path)
         offset += len(m.vertices)
     (tmp_path / "room.obj").write_text("\n".join(lines) + "\n")
     scene = load(str(tmp_path / "room.obj"))
-    assert scene.part_names == ["Room_walls", "Table", "Room_floor", "Room_ceiling"]
-    assert scene.part_categories == ["wall", "furniture", "floor", "ceiling"]
+    rug = ["Rug"] if poking else []
+    assert scene.part_names == ["Room_walls", "Table", *rug, "Room_floor", "Room_ceiling"]
+    assert scene.part_categories == ["wall", "furniture", *["soft"] * len(rug), "floor", "ceiling"]
     centres = scene.vertices[scene.faces].mean(axis=1)
-    np.testing.assert_allclose(centres[scene.face_part == 2, 1], 0.0, atol=1e-6)
-    np.testing.assert_allclose(centres[scene.face_part == 3, 1], 2.7, atol=1e-6)
+    floor, ceiling = scene.part_names.index("Room_floor"), scene.part_names.index("Room_ceiling")
+    np.testing.assert_allclose(centres[scene.face_part == floor, 1], 0.0, atol=1e-6)
+    np.testing.assert_allclose(centres[scene.face_part == ceiling, 1], 2.7, atol=1e-6)
     assert (scene.face_part == 0).sum() == 8 and (scene.face_part == 1).sum() == 12
 
 

@@ -115,43 +115,56 @@ def clean_faces(scene: Scene) -> tuple[Scene, str | None]:
     return replace(scene, faces=scene.faces[keep], face_part=scene.face_part[keep]), note
 
 
-def _inside(scene: Scene, part: int, lo: np.ndarray, hi: np.ndarray) -> bool:
-    """Whether ``part``'s vertices lie within [lo, hi] horizontally (x and z)."""
-    verts = scene.vertices[np.unique(scene.faces[scene.face_part == part])]
-    return len(verts) > 0 and bool(np.all(verts[:, [0, 2]] > lo[[0, 2]]) and np.all(verts[:, [0, 2]] < hi[[0, 2]]))
+def _bounds(scene: Scene) -> list[tuple[np.ndarray, np.ndarray] | None]:
+    """Per part, the (3,) min and max of its vertices (None for a part without faces)."""
+    out = []
+    for p in range(len(scene.part_names)):
+        v = scene.vertices[np.unique(scene.faces[scene.face_part == p])]
+        out.append((v.min(axis=0), v.max(axis=0)) if len(v) else None)
+    return out
 
 
-def split_shell(scene: Scene, cover: float = 0.95, band: float = 0.05) -> tuple[Scene, str | None]:
-    """Split a part that encloses the whole scene (one "Room" object) into floor, walls and ceiling parts.
+def split_shell(scene: Scene, cover: float = 0.9, band: float = 0.05) -> tuple[Scene, str | None]:
+    """Split a part that encloses the scene (one "Room" object) into floor, walls and ceiling parts.
 
     A modelling tool's room is often a single scaled cube: as one part, the prompt could
     not give its floor and its walls different materials. A part is the shell when its
-    bounds cover ``cover`` of the scene's along every axis, another part's bounds lie inside
-    it, and its horizontal faces in the lowest ``band`` of the height cover half the
-    footprint; those become ``<name>_floor``,
-    the horizontal faces in the highest band ``<name>_ceiling``, the rest ``<name>_walls``. Face orientation is taken without its sign (winding does
-    not matter). Returns the scene (unchanged when no part is a shell) and a note.
+    bounds hold the centres of ``cover`` of the other parts (a rug poking through a wall
+    does not stop it), span half the scene along every axis, another part's bounds lie
+    inside them horizontally, and its horizontal faces in the lowest ``band`` of its height
+    cover half its footprint; those become ``<name>_floor``, the horizontal faces in its
+    highest band ``<name>_ceiling``, the rest ``<name>_walls``. Face orientation is taken
+    without its sign (winding does not matter). Returns the scene (unchanged when no part
+    is a shell) and a note.
     """
     lo, hi = scene.bbox
     extent = np.maximum(hi - lo, 1e-9)
     normals_y = np.abs(scene.face_normals()[:, 1])
     centre_y = scene.vertices[scene.faces].mean(axis=1)[:, 1]
+    areas = scene.face_areas()
+    bounds = _bounds(scene)
     face_part = scene.face_part.copy()
     names, cats = list(scene.part_names), list(scene.part_categories)
     split = []
     for p, name in enumerate(scene.part_names):
-        faces = face_part == p
-        verts = scene.vertices[np.unique(scene.faces[faces])]
-        if not faces.any() or np.any((verts.max(axis=0) - verts.min(axis=0)) < cover * extent):
+        others = [b for q, b in enumerate(bounds) if q != p and b is not None]
+        if bounds[p] is None or not others:
             continue
+        plo, phi = bounds[p]
+        size = np.maximum(phi - plo, 1e-9)
+        centres = np.array([0.5 * (a + b) for a, b in others])
+        held = np.all((centres >= plo) & (centres <= phi), axis=1).mean()
+        if held < cover or np.any(size < 0.5 * extent):
+            continue
+        faces = face_part == p
         flat = normals_y > 0.9
-        floor = faces & flat & (centre_y < lo[1] + band * extent[1])
-        ceiling = faces & flat & (centre_y > hi[1] - band * extent[1])
+        floor = faces & flat & (centre_y < plo[1] + band * size[1])
+        ceiling = faces & flat & (centre_y > phi[1] - band * size[1])
         # A floor spans most of the footprint (a wall slab's bottom strip does not), and a room
         # holds something: another part whose bounds lie inside it (a box's faces sit on its bounds).
-        if (scene.face_areas()[floor].sum() < 0.5 * extent[0] * extent[2] or not (faces & ~floor & ~ceiling).any()
-                or not any(_inside(scene, q, lo + band * extent, hi - band * extent)
-                           for q in range(len(scene.part_names)) if q != p)):
+        inner_lo, inner_hi = plo + band * size, phi - band * size
+        holds = any(np.all(a[[0, 2]] > inner_lo[[0, 2]]) and np.all(b[[0, 2]] < inner_hi[[0, 2]]) for a, b in others)
+        if areas[floor].sum() < 0.5 * size[0] * size[2] or not (faces & ~floor & ~ceiling).any() or not holds:
             continue
         names[p], cats[p] = f"{name}_walls", "wall"
         for mask, suffix, cat in ((floor, "floor", "floor"), (ceiling, "ceiling", "ceiling")):
