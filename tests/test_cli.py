@@ -194,6 +194,30 @@ class TestStaleness:
             assert main(stage, copy, *STAGE_ARGS[stage]) == 0
         assert metrics(copy)["relit"]["psnr"] != metrics(base)["relit"]["psnr"]
 
+    def test_a_code_change_reruns_the_stage(self, copy, monkeypatch):
+        """Stage keys hash the package's code: outputs of an older version are never reported as current."""
+        from mi_pipeline.io import rundir
+
+        before = RunDir(copy).stage_info("export")
+        monkeypatch.setattr(rundir, "code_version", lambda: "a later version")
+        assert main("export", copy) == 0
+        after = RunDir(copy).stage_info("export")
+        assert after["key"] != before["key"] and after["finished"] >= before["finished"]
+        assert main("export", copy) == 0 and RunDir(copy).stage_info("export") == after
+
+    def test_code_version_follows_sources_not_caches(self, tmp_path):
+        from mi_pipeline.io.rundir import code_version
+
+        (tmp_path / "m.py").write_text("x = 1\n")
+        (tmp_path / "__pycache__").mkdir()
+        first = code_version(tmp_path)
+        (tmp_path / "__pycache__" / "m.pyc").write_bytes(b"\0")
+        code_version.cache_clear()
+        assert code_version(tmp_path) == first
+        (tmp_path / "m.py").write_text("x = 2\n")
+        code_version.cache_clear()
+        assert code_version(tmp_path) != first
+
     def test_fewer_relit_frames_leave_no_old_frames(self, copy):
         assert main("relight", copy, "--frames", "1", "--env-frames", "1", "--res", "32", "32", "--spp", "2") == 0
         assert sorted(p.name for p in (copy / "relit").glob("light_*.png")) == ["light_000.png"]

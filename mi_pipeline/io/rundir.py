@@ -8,12 +8,14 @@ first ("swapping", with the old and new file lists), so the next attempt removes
 stage's output is always its old files, its new files, or nothing, never a mix.
 
 A stage is *stale* when an upstream stage it consumed has been re-run since (its key
-changed) or is itself stale; ``require`` refuses stale inputs unless forced.
+changed) or is itself stale; ``require`` refuses stale inputs unless forced. Keys include a
+hash of the package's code, so no stage keeps outputs that an older version computed.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import json
 import os
@@ -232,12 +234,30 @@ class RunDir:
         self._write_manifest(m)
 
 
+PACKAGE = Path(__file__).resolve().parents[1]
+
+
+@functools.cache
+def code_version(root: Path = PACKAGE) -> str:
+    """A short hash of the package's files under ``root`` (bytecode caches and shipped weights
+    aside: the predict stage hashes the weights it reads)."""
+    h = hashlib.sha256()
+    for q in sorted(root.rglob("*")):
+        rel = q.relative_to(root)
+        if q.is_file() and "__pycache__" not in rel.parts and rel.parts[:2] != ("svbrdf", "weights"):
+            h.update(str(rel).encode())
+            h.update(q.read_bytes())
+    return h.hexdigest()[:16]
+
+
 def hash_inputs(config: dict, *files: str | Path | None) -> str:
-    """A short hash of a JSON-able config and the bytes of the given files or folders (None is skipped).
+    """A short hash of a JSON-able config, the bytes of the given files or folders (None is
+    skipped) and :func:`code_version`, so a stage re-runs after the code that made it changed.
 
     Files are read in 1 MiB blocks, so large weights are hashed without loading them whole.
     """
     h = hashlib.sha256(json.dumps(config, sort_keys=True, default=str).encode())
+    h.update(code_version().encode())
 
     def add(p: Path) -> None:
         with p.open("rb") as f:
