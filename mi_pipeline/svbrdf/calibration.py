@@ -138,8 +138,8 @@ def calibrate(cfg: CalibrateConfig) -> dict[str, dict[str, float]]:
     """Fit ``cfg.maps``' curves on ``cfg.split`` and write the weights with them to ``cfg.out``.
 
     Returns map -> {"before", "after"}: the split's mean per-view PSNR (dB, covered pixels,
-    views with no error left out as everywhere) of the raw and the calibrated map. The file
-    is written whole or not at all.
+    views with no error left out as everywhere) of the raw and the calibrated map; only the
+    curves that raise it are stored. The file is written whole or not at all.
     """
     import torch
     from safetensors.torch import load_file
@@ -167,6 +167,9 @@ def calibrate(cfg: CalibrateConfig) -> dict[str, dict[str, float]]:
         return float(np.mean([v for v in values if np.isfinite(v)] or [np.inf]))
 
     scores = {k: {"before": mean_psnr(k, None), "after": mean_psnr(k, curves[k])} for k in cfg.maps}
+    # The curves minimise the pooled squared error; one that lowers the mean per-view PSNR (the
+    # metric everything reports) is not kept.
+    curves = {k: c for k, c in curves.items() if scores[k]["after"] > scores[k]["before"]}
     half = next(iter(load_file(cfg.weights).values())).dtype == torch.float16
     out = Path(cfg.out or cfg.weights)
     tmp = out.with_name(out.name + ".tmp")
