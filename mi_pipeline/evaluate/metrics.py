@@ -45,6 +45,13 @@ def psnr(pred: np.ndarray, gt: np.ndarray, mask: np.ndarray | None = None, data_
     return float(10.0 * np.log10(data_range**2 / mse))
 
 
+def mean_finite(values: list[float]) -> float:
+    """Mean of per-view scores with the infinite ones left out (a view without error has infinite
+    PSNR), as every per-view table reports them; inf when all are."""
+    finite = [v for v in values if np.isfinite(v)]
+    return float(np.mean(finite)) if finite else float("inf")
+
+
 def ssim(pred: np.ndarray, gt: np.ndarray, mask: np.ndarray | None = None) -> float:
     """Mean structural similarity (skimage, 7x7 window, data_range 1) over the masked pixels.
 

@@ -141,11 +141,10 @@ def calibrate(cfg: CalibrateConfig) -> dict[str, dict[str, float]]:
     views with no error left out as everywhere) of the raw and the calibrated map; only the
     curves that raise it are stored. The file is written whole or not at all.
     """
-    import torch
-    from safetensors.torch import load_file
+    from safetensors import safe_open
 
     from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
-    from mi_pipeline.evaluate.metrics import psnr
+    from mi_pipeline.evaluate.metrics import mean_finite, psnr
     from mi_pipeline.svbrdf.modelio import save_model
     from mi_pipeline.svbrdf.predictors import UNetPredictor
 
@@ -163,14 +162,14 @@ def calibrate(cfg: CalibrateConfig) -> dict[str, dict[str, float]]:
         curves[k] = fit_curve(np.concatenate([s[0] for s in sub]), np.concatenate([s[1] for s in sub]))
 
     def mean_psnr(k: str, curve: Curve | None) -> float:
-        values = [psnr(p[k] if curve is None else curve(p[k]), g[k], m) for p, g, m in views]
-        return float(np.mean([v for v in values if np.isfinite(v)] or [np.inf]))
+        return mean_finite([psnr(p[k] if curve is None else curve(p[k]), g[k], m) for p, g, m in views])
 
     scores = {k: {"before": mean_psnr(k, None), "after": mean_psnr(k, curves[k])} for k in cfg.maps}
     # The curves minimise the pooled squared error; one that lowers the mean per-view PSNR (the
     # metric everything reports) is not kept.
     curves = {k: c for k, c in curves.items() if scores[k]["after"] > scores[k]["before"]}
-    half = next(iter(load_file(cfg.weights).values())).dtype == torch.float16
+    with safe_open(cfg.weights, framework="pt") as f:
+        half = f.get_slice(next(iter(f.keys()))).get_dtype() == "F16"  # keep the file's storage precision
     out = Path(cfg.out or cfg.weights)
     tmp = out.with_name(out.name + ".tmp")
     save_model(predictor.model, tmp, cfg.arch, half=half,
