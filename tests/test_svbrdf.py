@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -285,6 +286,18 @@ class TestLoss:
         assert l2.loss_terms()["metallic_l2"] == 2.0 and "metallic_l1" not in l2.loss_terms()
         assert l2(half_metal, target, mask)[1]["metallic_l2"].item() == pytest.approx(0.25)
         assert l2(pred, target, mask)[1]["metallic_l2"].item() == pytest.approx(4 / 64)
+        # The per-sample log: sample 0 off by 0.01 everywhere (MSE 1e-4), sample 1 by 0.5 (MSE 0.25).
+        two_t, two_m = torch.zeros(2, 5, 8, 8), torch.ones(2, 1, 8, 8)
+        two_p = two_t.clone()
+        two_p[0, 4], two_p[1, 4] = 0.01, 0.5
+        two_p.requires_grad_(True)
+        term = SVBRDFLoss(metal_loss="logmse")(two_p, two_t, two_m)[1]["metallic_logmse"]
+        expected = (math.log(1e-4 + 1e-4) + math.log(0.25 + 1e-4)) / 2 / 10
+        assert term.item() == pytest.approx(expected, rel=1e-5)
+        # A sample's weight is 1 / (its MSE + 1e-4): the nearly right one pulls ~1250x harder per unit error.
+        term.backward()
+        g = two_p.grad[:, 4, 0, 0] / two_p.detach()[:, 4, 0, 0]
+        assert (g[0] / g[1]).item() == pytest.approx((0.25 + 1e-4) / 2e-4, rel=1e-4)
         with pytest.raises(ValueError, match="unknown metal loss"):
             SVBRDFLoss(metal_loss="bce")
 

@@ -35,7 +35,10 @@ _RGB2XYZ = torch.tensor(
 )
 _WHITE = _RGB2XYZ.sum(dim=1)
 FLIP_SCALE = 100.0
-METAL_LOSSES = {"l1": 1, "l2": 2}  # the metallic term's name -> the power of its absolute error
+METAL_LOSSES = ("l1", "l2", "logmse")
+# logmse: the squared-error floor (a sample's metallic PSNR is capped at 40 dB) and the divisor that
+# makes its gradient equal the l2 term's at a sample MSE of 0.1 (d/dmse ln(mse) / 10 = 1 there).
+_LOGMSE_EPS, _LOGMSE_SCALE = 1e-4, 10.0
 
 
 def srgb_to_linear_t(x: torch.Tensor) -> torch.Tensor:
@@ -69,6 +72,15 @@ def masked_mean(x: torch.Tensor, mask: torch.Tensor, weight: torch.Tensor | None
     if weight is not None:
         m = m * weight
     return (x * m).sum() / m.sum().clamp_min(1.0)
+
+
+def per_sample_masked_mean(x: torch.Tensor, mask: torch.Tensor, weight: torch.Tensor | None = None) -> torch.Tensor:
+    """(B,) means of (B, C, H, W) ``x`` over each sample's pixels in (B, 1, H, W) ``mask`` (0 for a
+    sample without any), weighted by ``weight`` (broadcastable to ``x``) when given."""
+    m = mask.to(x.dtype).expand_as(x)
+    if weight is not None:
+        m = m * weight
+    return (x * m).flatten(1).sum(1) / m.flatten(1).sum(1).clamp_min(1.0)
 
 
 def gradient_l1(a: torch.Tensor, b: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -248,14 +260,16 @@ class SVBRDFLoss(nn.Module):
         finite differences (an edge-aware term: a map flattened to its mean pays for every
         edge it lacks); 0 disables it. ``metal_weight``: metal pixels (target metallic >= 0.5)
         count 1 + metal_weight times in the metallic term, against their scarcity (0: the paper's).
-        ``metal_loss``: "l1" (the paper's) or "l2", the squared error (Brier score): a proper
+        ``metal_loss``: "l1" (the paper's); "l2", the squared error (Brier score): a proper
         scoring rule, so an uncertain pixel is predicted at its probability of being metal
-        rather than at the median class (0 when metals are scarce), which is also what
-        minimises the metallic map's MSE and so maximises its PSNR."""
+        rather than at the median class (0 when metals are scarce), which minimises the pooled
+        MSE of all pixels; or "logmse", the mean over samples of ln(sample MSE + 1e-4) / 10: the
+        per-view metric itself (a view's PSNR is -10 log10 of its MSE, and tables average views),
+        so a sample with little metal, where a soft probability costs most dB, weighs most."""
         super().__init__()
         if metal_loss not in METAL_LOSSES:
             raise ValueError(f"unknown metal loss {metal_loss!r}; known: {', '.join(METAL_LOSSES)}")
-        self.metal_term, self.metal_power = f"metallic_{metal_loss}", METAL_LOSSES[metal_loss]
+        self.metal_loss, self.metal_term = metal_loss, f"metallic_{metal_loss}"
         self.alpha_b, self.alpha_m, self.alpha_r = alpha_b, alpha_m, alpha_r
         self.lambda_b, self.lambda_r, self.ssim_r = lambda_b, lambda_r, ssim_r
         self.grad_r, self.metal_weight = grad_r, metal_weight
@@ -278,6 +292,18 @@ class SVBRDFLoss(nn.Module):
             "roughness_grad_l1": self.alpha_r * self.grad_r if self.grad_r > 0 else None,
         }
 
+    def _metal(self, pred: torch.Tensor, target: torch.Tensor, m: torch.Tensor) -> torch.Tensor:
+        """The metallic term of (B, 1, H, W) maps over (B, 1, H, W) mask ``m``."""
+        weight = 1.0 + self.metal_weight * (target >= 0.5).to(pred.dtype)
+        err = (pred - target).abs()
+        if self.metal_loss == "l1":
+            return masked_mean(err, m, weight)
+        if self.metal_loss == "l2":
+            return masked_mean(err**2, m, weight)
+        covered = m.flatten(1).sum(1) > 0
+        mse = per_sample_masked_mean(err**2, m, weight)[covered]
+        return torch.log(mse + _LOGMSE_EPS).mean() / _LOGMSE_SCALE if len(mse) else err.sum() * 0.0
+
     def forward(
         self, pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor
     ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
@@ -290,8 +316,7 @@ class SVBRDFLoss(nn.Module):
             "basecolor_flip_l1": masked_mean(
                 (linrgb_to_ycxcz(srgb_to_linear_t(pb)) - linrgb_to_ycxcz(srgb_to_linear_t(tb))).abs(), m
             ) / FLIP_SCALE,
-            self.metal_term: masked_mean((pred[:, 4:5] - target[:, 4:5]).abs() ** self.metal_power, m,
-                                         1.0 + self.metal_weight * (target[:, 4:5] >= 0.5).to(pred.dtype)),
+            self.metal_term: self._metal(pred[:, 4:5], target[:, 4:5], m),
             "roughness_l1": masked_mean((pred[:, 3:4] - target[:, 3:4]).abs(), m),
         }
         if self.grad_r > 0:

@@ -63,8 +63,9 @@ class TrainConfig:
     """Weight (relative to the roughness L1's) of an L1 term on the roughness map's finite differences; 0 = off."""
     metal_weight: float = 0.0
     """Extra weight of metal pixels in the metallic term (they count 1 + this); 0 = the paper's loss."""
-    metal_loss: Literal["l1", "l2"] = "l1"
-    """Metallic term: l1 (the paper's) or l2 (squared error: calibrated metal probabilities, PSNR-optimal)."""
+    metal_loss: Literal["l1", "l2", "logmse"] = "l1"
+    """Metallic term: l1 (the paper's), l2 (squared error: calibrated metal probabilities) or logmse
+    (mean over samples of the log of each one's squared error: the per-view PSNR that tables average)."""
     bf16: bool = False
     """Run forward and backward under bfloat16 autocast (CPUs with AVX-512 BF16 / AMX, recent GPUs)."""
     channels_last: bool = False
