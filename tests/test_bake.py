@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from mi_pipeline.atlas.bake import BlendConfig, bake, texel_area
-from mi_pipeline.atlas.gutter import push_pull
+from mi_pipeline.atlas.gutter import group_mean_fill, push_pull
 from mi_pipeline.atlas.rasterize import rasterize
 from mi_pipeline.camera import _orbit, look_at, paper_schedule
 from mi_pipeline.configs import BakeConfig, ViewsConfig
@@ -109,6 +109,41 @@ def test_bake_fills_unseen_and_gutters(oracle):
     assert (res.basecolor[near].sum(-1) > 0).all() and (res.roughness[near] > 0).all()
     unseen = o["texels"].inside & ~res.coverage
     assert unseen.any() and (res.basecolor[unseen].sum(-1) > 0).all()
+
+
+def test_group_mean_fill_stays_in_its_group():
+    # Two groups side by side: group 0 (left) known on its far-left quarter only, at 0.2 and 0.4
+    # (weights 3 and 1); group 1 known right next to group 0's holes, at 0.9.
+    values = np.zeros((4, 8), np.float32)
+    known = np.zeros((4, 8), bool)
+    groups = np.repeat([[0, 0, 0, 0, 1, 1, 1, -1]], 4, axis=0)
+    values[:, 0], values[:, 1], values[:, 4] = 0.2, 0.4, 0.9
+    known[:, [0, 1, 4]] = True
+    weight = np.where(np.arange(8) == 0, 3.0, 1.0)[None].repeat(4, 0)
+    out, done = group_mean_fill(values, known, [groups], weight)
+    assert np.allclose(out[:, 2:4], 0.25) and np.allclose(out[:, 5:7], 0.9)
+    assert np.array_equal(out[known], values[known])
+    assert np.array_equal(done, groups >= 0)
+    # A second grouping only fills what the first left: group 1 of the first one has no known texel here.
+    known[:, 4] = False
+    coarse = np.zeros((4, 8), int)
+    out, done = group_mean_fill(values, known, [groups, coarse], weight)
+    assert np.allclose(out[:, 2:4], 0.25) and np.allclose(out[:, 4:8], 0.25) and done.all()
+
+
+def test_unseen_texels_of_seen_parts_are_closer_to_gt_than_push_pull(oracle):
+    o = oracle
+    texels, view = o["texels"], o["views"][:1]
+    res = bake(texels, view, BlendConfig(), texel_area(o["scene"], texels))
+    raw = bake(texels, view, BlendConfig(fill=False))
+    seen_parts = np.unique(texels.part[res.coverage])
+    hole = texels.inside & ~res.coverage & np.isin(texels.part, seen_parts)
+    assert hole.sum() > 1000
+    plain = push_pull(raw.basecolor, raw.coverage)
+    gt = o["gt"].basecolor
+    err_group = np.abs(res.basecolor[hole] - gt[hole]).mean()
+    err_plain = np.abs(plain[hole] - gt[hole]).mean()
+    assert err_group < 0.5 * err_plain, (err_group, err_plain)
 
 
 def test_occluded_texel_gets_no_weight(mi, box_room):

@@ -16,8 +16,10 @@ A visible observation is weighted by the product of masks:
   distance transform), a linear ramp over ``edge_px``.
 
 Weights are normalized over views per texel; basecolor is blended in linear RGB and every
-map on its own. Texels no view saw, and the gutters
-outside the charts, are filled by push-pull (:mod:`.gutter`).
+map on its own. A texel no view saw takes the area-weighted mean of the seen texels of its
+UV chart, else of its part (a wall's hidden half is that wall's colour, not whatever
+chart the packer put beside it); texels of parts no view saw, and the gutters outside the
+charts, are filled by push-pull (:mod:`.gutter`).
 
 Maps are sampled at the nearest pixel by default: at a crease a bilinear sample mixes in
 the neighbouring face. When a view also carries its G-buffer normals and part ids
@@ -40,7 +42,7 @@ from scipy import ndimage
 
 from mi_pipeline import backend
 from mi_pipeline.atlas.consensus import CONSENSUS_MAPS, consensus
-from mi_pipeline.atlas.gutter import push_pull
+from mi_pipeline.atlas.gutter import group_mean_fill, push_pull
 from mi_pipeline.atlas.rasterize import TexelMap
 from mi_pipeline.camera import Camera
 from mi_pipeline.scene.mesh import Scene
@@ -82,7 +84,7 @@ class BlendConfig:
     normal_cos: float = 0.8
     """With per-view "normal" maps, pixels whose normal differs more from the texel's are ignored."""
     fill: bool = True
-    """Fill unseen texels and gutters by push-pull."""
+    """Fill unseen texels (from their chart's or part's seen texels) and gutters (push-pull)."""
     consensus: Literal["off", "median", "shrink"] = "off"
     """Roughness and metallic across views: off (per-texel blend), median (each group's weighted median over all views), shrink (pulled toward it where views disagree more than the group varies)."""
     consensus_group: Literal["part", "chart"] = "part"
@@ -299,8 +301,10 @@ def bake(
     weight[idx] = w_np
     coverage = (weight > 0).reshape(s, s)
     atlas = atlas.reshape(s, s, n_ch)
+    area = texels.inside.astype(np.float64) if texel_area is None else np.asarray(texel_area, np.float64)
     if config.fill:
-        atlas = push_pull(atlas, coverage)
+        atlas, known = group_mean_fill(atlas, coverage, [texels.chart, texels.part - 1], area)
+        atlas = push_pull(atlas, known)
     if pooled:
         group = (texels.part if config.consensus_group == "part" else texels.chart).ravel()[idx]
         texel, w_obs, v_obs = (np.concatenate(x) for x in zip(*observed))
@@ -310,7 +314,6 @@ def bake(
         if config.fill:
             # Gutters filled again from the charts' new values; inside texels are kept.
             atlas[..., pooled] = push_pull(atlas[..., pooled], texels.inside)
-    area = texels.inside.astype(np.float64) if texel_area is None else np.asarray(texel_area, np.float64)
     total = float(area[texels.inside].sum())
     unseen = float(area[texels.inside & ~coverage].sum()) / total if total > 0 else 1.0
     out: dict[str, np.ndarray] = {}

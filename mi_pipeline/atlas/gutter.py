@@ -54,3 +54,37 @@ def push_pull(values: np.ndarray, known: np.ndarray) -> np.ndarray:
         np.copyto(filled, pv * (1.0 / np.maximum(pw, 1e-12))[..., None], where=has[..., None])
     np.copyto(filled, v, where=k[..., None])
     return filled[..., 0] if squeeze else filled
+
+
+def group_mean_fill(values: np.ndarray, known: np.ndarray, groups: list[np.ndarray],
+                    weight: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Fill the unknown texels of every group that has known ones with the group's weighted mean.
+
+    Args:
+        values: (S, T) or (S, T, C) float texture.
+        known: (S, T) bool, the texels whose values are kept (and the only ones averaged).
+        groups: (S, T) int labels, -1 for none, in priority order: a texel takes the mean
+            of its first group that has known texels (e.g. its UV chart, then its part).
+        weight: (S, T) per-texel weight of the means (e.g. world area), None for 1.
+    Returns:
+        (float32 array of ``values``' shape, (S, T) bool: known or filled).
+    """
+    squeeze = values.ndim == 2
+    v = np.array(values, np.float32)[..., None] if squeeze else np.array(values, np.float32)
+    k = np.asarray(known, bool)
+    w = (np.ones(k.shape) if weight is None else np.asarray(weight, np.float64)) * k
+    done = k.copy()
+    for g in groups:
+        g = np.asarray(g).ravel()
+        n = int(g.max()) + 1 if g.size else 0
+        if n <= 0:
+            continue
+        lab, ww = np.where(g >= 0, g, n), w.ravel()
+        total = np.bincount(lab, ww, n + 1)[:n]
+        means = np.stack([np.bincount(lab, ww * v[..., c].ravel(), n + 1)[:n] for c in range(v.shape[-1])], axis=1)
+        means /= np.maximum(total, 1e-300)[:, None]
+        todo = ~done.ravel() & (g >= 0)
+        todo[todo] = total[g[todo]] > 0
+        v.reshape(-1, v.shape[-1])[todo] = means[g[todo]]
+        done.ravel()[todo] = True
+    return (v[..., 0] if squeeze else v), done
