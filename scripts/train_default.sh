@@ -6,8 +6,9 @@
 #
 # Usage: bash scripts/train_default.sh        (from the repository root, after `make setup`)
 # Env:   DS (dataset folder), RUN (training folder), SCENES, VIEWS, RES, SEED, STEPS, MINUTES (training
-#        time cap), CROP, INIT (weights to start from; default: the shipped ones, copied before they
-#        are replaced), SHIP_TO (where the result goes; default: the shipped weights file)
+#        time cap), CROP, LR, INIT (weights to start from; default: the shipped ones), SHIP_TO (where the
+#        result goes; default: the shipped weights file). The candidate is always scored against the
+#        shipped weights as they were when the script first ran (copied to $RUN/previous/).
 set -euo pipefail
 PY=${PY:-.venv/bin/python}
 DS=${DS:-data/ds-default}
@@ -19,29 +20,30 @@ SEED=${SEED:-6}
 STEPS=${STEPS:-7000}
 MINUTES=${MINUTES:-90}
 CROP=${CROP:-192}
+LR=${LR:-1e-4}
 WEIGHTS=mi_pipeline/svbrdf/weights/unet-rgb-lite.safetensors
 SHIP_TO=${SHIP_TO:-$WEIGHTS}
-mkdir -p "$RUN"
-INIT=${INIT:-$RUN/init-unet-rgb-lite.safetensors}
-[ -f "$INIT" ] || cp "$WEIGHTS" "$INIT"
+mkdir -p "$RUN/previous" "$RUN/candidate"
+PREVIOUS=$RUN/previous/unet-rgb-lite.safetensors
+[ -f "$PREVIOUS" ] || cp "$WEIGHTS" "$PREVIOUS"
+INIT=${INIT:-$PREVIOUS}
 
 # 1. Randomized rooms at 256², 6 random views each, denoised 4 spp (the dataset defaults).
 "$PY" -m mi_pipeline.cli dataset --out "$DS" --scenes "$SCENES" --views-per-scene "$VIEWS" --res "$RES" "$RES" --seed "$SEED"
 
-# 2. Fine-tune: the paper's loss with the metallic L1 replaced by its squared error (calibrated
-#    metal probabilities; weighting metal pixels 4x in the L1 called three dielectric pixels metal
-#    for every metal one found), plus the (1 - SSIM) and edge terms on roughness; 192² crops
-#    (highlights need context), channels-last, one loader worker beside the two torch threads.
+# 2. Fine-tune: the paper's loss with the metallic L1 replaced by the per-crop log of its squared
+#    error (the per-view PSNR the tables average; the L1 never calls a pixel metal where metals are
+#    scarce, the pooled squared error leaves soft probabilities that cost the many views with little
+#    metal their dB), plus the (1 - SSIM) and edge terms on roughness; 192² crops (highlights need
+#    context), channels-last, one loader worker beside the two torch threads.
 "$PY" -m mi_pipeline.cli train --data "$DS" --out "$RUN" --arch unet-rgb --preset lite --init "$INIT" --resume \
-  --epochs 1000 --max-steps "$STEPS" --max-minutes "$MINUTES" --batch-size 8 --crop "$CROP" --lr 2e-4 --lr-schedule cosine \
-  --roughness-ssim 1 --roughness-grad 1 --metal-loss l2 --channels-last --num-workers 1 \
+  --epochs 1000 --max-steps "$STEPS" --max-minutes "$MINUTES" --batch-size 8 --crop "$CROP" --lr "$LR" --lr-schedule cosine \
+  --roughness-ssim 1 --roughness-grad 1 --metal-loss logmse --channels-last --num-workers 1 \
   --val-every 0 --log-every 25 --checkpoint-every 100 --device cpu
 
 # 3. Calibrate the candidate's roughness and metallic on the val split: isotonic curves from the
 #    network's output to the mean GT value given it, stored in the weights' metadata.
-mkdir -p "$RUN/candidate" "$RUN/previous"
 cp "$RUN/unet-rgb-lite.safetensors" "$RUN/candidate/"
-cp "$INIT" "$RUN/previous/unet-rgb-lite.safetensors"
 "$PY" -m mi_pipeline.cli calibrate --data "$DS" --split val --weights "$RUN/candidate/unet-rgb-lite.safetensors" \
   | tee "$RUN/calibrate.txt"
 
