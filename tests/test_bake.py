@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from mi_pipeline.atlas.bake import BlendConfig, bake, texel_area
-from mi_pipeline.atlas.gutter import group_mean_fill, push_pull
+from mi_pipeline.atlas.gutter import group_means, push_pull
 from mi_pipeline.atlas.rasterize import rasterize
 from mi_pipeline.camera import _orbit, look_at, paper_schedule
 from mi_pipeline.configs import BakeConfig, ViewsConfig
@@ -111,7 +111,7 @@ def test_bake_fills_unseen_and_gutters(oracle):
     assert unseen.any() and (res.basecolor[unseen].sum(-1) > 0).all()
 
 
-def test_group_mean_fill_stays_in_its_group():
+def test_group_means_stay_in_their_group():
     # Two groups side by side: group 0 (left) known on its far-left quarter only, at 0.2 and 0.4
     # (weights 3 and 1); group 1 known right next to group 0's holes, at 0.9.
     values = np.zeros((4, 8), np.float32)
@@ -120,15 +120,13 @@ def test_group_mean_fill_stays_in_its_group():
     values[:, 0], values[:, 1], values[:, 4] = 0.2, 0.4, 0.9
     known[:, [0, 1, 4]] = True
     weight = np.where(np.arange(8) == 0, 3.0, 1.0)[None].repeat(4, 0)
-    out, done = group_mean_fill(values, known, [groups], weight)
-    assert np.allclose(out[:, 2:4], 0.25) and np.allclose(out[:, 5:7], 0.9)
-    assert np.array_equal(out[known], values[known])
-    assert np.array_equal(done, groups >= 0)
-    # A second grouping only fills what the first left: group 1 of the first one has no known texel here.
+    mean, grouped = group_means(values, known, [groups], weight)
+    assert np.allclose(mean[:, :4], 0.25) and np.allclose(mean[:, 4:7], 0.9) and np.all(mean[:, 7] == 0)
+    assert np.array_equal(grouped, groups >= 0)
+    # A second grouping only serves the texels whose first group has no known texel.
     known[:, 4] = False
-    coarse = np.zeros((4, 8), int)
-    out, done = group_mean_fill(values, known, [groups, coarse], weight)
-    assert np.allclose(out[:, 2:4], 0.25) and np.allclose(out[:, 4:8], 0.25) and done.all()
+    mean, grouped = group_means(values, known, [groups, np.zeros((4, 8), int)], weight)
+    assert np.allclose(mean, 0.25) and grouped.all()
 
 
 def test_unseen_texels_of_seen_parts_are_closer_to_gt_than_push_pull(oracle):

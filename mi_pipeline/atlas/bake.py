@@ -18,8 +18,10 @@ A visible observation is weighted by the product of masks:
 Weights are normalized over views per texel; basecolor is blended in linear RGB and every
 map on its own. A texel no view saw takes the area-weighted mean of the seen texels of its
 UV chart, else of its part (a wall's hidden half is that wall's colour, not whatever
-chart the packer put beside it); texels of parts no view saw, and the gutters outside the
-charts, are filled by push-pull (:mod:`.gutter`).
+chart the packer put beside it), plus the nearest seen texel's deviation from that mean
+when it lies in the same chart, fading with distance (so the fill meets the seen texels
+without a seam); texels of parts no view saw, and the gutters outside the charts, are
+filled by push-pull (:mod:`.gutter`).
 
 Maps are sampled at the nearest pixel by default: at a crease a bilinear sample mixes in
 the neighbouring face. When a view also carries its G-buffer normals and part ids
@@ -42,12 +44,14 @@ from scipy import ndimage
 
 from mi_pipeline import backend
 from mi_pipeline.atlas.consensus import CONSENSUS_MAPS, consensus
-from mi_pipeline.atlas.gutter import group_mean_fill, push_pull
+from mi_pipeline.atlas.gutter import group_means, push_pull
 from mi_pipeline.atlas.rasterize import TexelMap
 from mi_pipeline.camera import Camera
 from mi_pipeline.scene.mesh import Scene
 
 MAP_CHANNELS = {"basecolor": 3, "roughness": 1, "metallic": 1}
+# How far (a fraction of the atlas' side) a hole's fill keeps the nearest seen texel's deviation from its chart's mean.
+FILL_FADE = 1.0 / 128.0
 # Optional per-view guides in a view's maps: world normals (H, W, 3) and part ids (H, W).
 GUIDES = {"normal": 3, "part": 1}
 
@@ -303,8 +307,16 @@ def bake(
     atlas = atlas.reshape(s, s, n_ch)
     area = texels.inside.astype(np.float64) if texel_area is None else np.asarray(texel_area, np.float64)
     if config.fill:
-        atlas, known = group_mean_fill(atlas, coverage, [texels.chart, texels.part - 1], area)
-        atlas = push_pull(atlas, known)
+        # A hole of a seen chart (else part) takes the group's mean plus the deviation from it of the
+        # nearest seen texel of the same chart, fading over FILL_FADE of the atlas' side: no seam
+        # where the seen texels end, the chart's colour away from them.
+        mean, grouped = group_means(atlas, coverage, [texels.chart, texels.part - 1], area)
+        dist, (ii, jj) = ndimage.distance_transform_edt(~coverage, return_indices=True)
+        same = (texels.chart[ii, jj] == texels.chart) & texels.inside
+        fade = np.where(same, np.exp(-dist / (FILL_FADE * s)), 0.0).astype(np.float32)[..., None]
+        hole = (grouped & ~coverage)[..., None]
+        atlas = np.where(hole, np.clip(mean + fade * (atlas - mean)[ii, jj], 0.0, 1.0), atlas)
+        atlas = push_pull(atlas, coverage | grouped)
     if pooled:
         group = (texels.part if config.consensus_group == "part" else texels.chart).ravel()[idx]
         texel, w_obs, v_obs = (np.concatenate(x) for x in zip(*observed))

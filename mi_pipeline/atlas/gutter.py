@@ -56,35 +56,38 @@ def push_pull(values: np.ndarray, known: np.ndarray) -> np.ndarray:
     return filled[..., 0] if squeeze else filled
 
 
-def group_mean_fill(values: np.ndarray, known: np.ndarray, groups: list[np.ndarray],
-                    weight: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Fill the unknown texels of every group that has known ones with the group's weighted mean.
+def group_means(values: np.ndarray, known: np.ndarray, groups: list[np.ndarray],
+                weight: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Each texel's group mean: the weighted mean of the known texels of its first group that has any.
 
     Args:
         values: (S, T) or (S, T, C) float texture.
-        known: (S, T) bool, the texels whose values are kept (and the only ones averaged).
-        groups: (S, T) int labels, -1 for none, in priority order: a texel takes the mean
-            of its first group that has known texels (e.g. its UV chart, then its part).
+        known: (S, T) bool, the texels that are averaged.
+        groups: (S, T) int labels, -1 for none, in priority order (e.g. a texel's UV chart,
+            then its part): a texel takes the mean of the first one whose group has known texels.
         weight: (S, T) per-texel weight of the means (e.g. world area), None for 1.
     Returns:
-        (float32 array of ``values``' shape, (S, T) bool: known or filled).
+        (float32 array of ``values``' shape, zero where no group applies; (S, T) bool, where one does).
     """
     squeeze = values.ndim == 2
-    v = np.array(values, np.float32)[..., None] if squeeze else np.array(values, np.float32)
-    k = np.asarray(known, bool)
-    w = (np.ones(k.shape) if weight is None else np.asarray(weight, np.float64)) * k
-    done = k.copy()
+    v = np.asarray(values, np.float32)[..., None] if squeeze else np.asarray(values, np.float32)
+    k = np.asarray(known, bool).ravel()
+    w = (np.ones(k.shape) if weight is None else np.asarray(weight, np.float64).ravel()) * k
+    flat = v.reshape(-1, v.shape[-1])
+    out = np.zeros(flat.shape, np.float32)
+    done = np.zeros(k.shape, bool)
     for g in groups:
         g = np.asarray(g).ravel()
         n = int(g.max()) + 1 if g.size else 0
         if n <= 0:
             continue
-        lab, ww = np.where(g >= 0, g, n), w.ravel()
-        total = np.bincount(lab, ww, n + 1)[:n]
-        means = np.stack([np.bincount(lab, ww * v[..., c].ravel(), n + 1)[:n] for c in range(v.shape[-1])], axis=1)
+        lab = np.where(g >= 0, g, n)
+        total = np.bincount(lab, w, n + 1)[:n]
+        means = np.stack([np.bincount(lab, w * flat[:, c], n + 1)[:n] for c in range(flat.shape[1])], axis=1)
         means /= np.maximum(total, 1e-300)[:, None]
-        todo = ~done.ravel() & (g >= 0)
+        todo = ~done & (g >= 0)
         todo[todo] = total[g[todo]] > 0
-        v.reshape(-1, v.shape[-1])[todo] = means[g[todo]]
-        done.ravel()[todo] = True
-    return (v[..., 0] if squeeze else v), done
+        out[todo] = means[g[todo]]
+        done |= todo
+    out = out.reshape(v.shape)
+    return (out[..., 0] if squeeze else out), done.reshape(np.shape(known))
