@@ -349,6 +349,12 @@ class TestTrain:
         out = get_predictor("unet-rgb", str(weights)).predict(ViewInput(*random_view(32, 32)))
         assert out["basecolor"].shape == (32, 32, 3)
         assert json.loads((tmp_path / "run/metrics.json").read_text())["steps"] == 4
+        # A resume with nothing left to train reports the training that was done, not an empty one.
+        again = train(dataclasses.replace(cfg, max_steps=4, resume=True))
+        assert again["steps"] == 4 and again["validation"] == m["validation"]
+        # (its training seconds are those recorded with the last checkpoint, before the final save)
+        assert again["final_train_loss"] == m["final_train_loss"] and again["wall_s"] > 0.5 * m["wall_s"] > 0
+        assert m["validation"][0]["step"] == 2 and m["validation"][-1]["step"] == 4  # the first call's is kept
 
     def test_fast_cpu_options_train(self, tmp_path, no_lpips):
         # bf16 autocast and channels-last memory train, checkpoint and resume like the defaults.

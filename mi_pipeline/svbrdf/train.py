@@ -4,7 +4,8 @@ One process on the CPU or one GPU; several GPUs with DDP when launched by torchr
 (``WORLD_SIZE`` > 1): every rank trains on its DistributedSampler share, rank 0 validates,
 logs and writes files. Output folder:
   OUT/checkpoints/step_XXXXXXXX.safetensors   model weights (with metadata)
-  OUT/checkpoints/step_XXXXXXXX.pt            optimizer state, step, epoch, batch in epoch
+  OUT/checkpoints/step_XXXXXXXX.pt            optimizer state, step, epoch, batch in epoch, the
+                                              validation history and training seconds so far
   OUT/{arch}-{preset}.safetensors             final weights, loadable by get_predictor
   OUT/metrics.json                            validation PSNR per epoch, loss terms, timing
   OUT/train.log                               the log lines printed during training
@@ -250,8 +251,10 @@ def train(config: TrainConfig) -> dict:
     loss_fn = SVBRDFLoss(ssim_r=config.roughness_ssim, grad_r=config.roughness_grad,
                          metal_weight=config.metal_weight, metal_loss=config.metal_loss).to(device)
 
-    # Resume: weights, optimizer, and the position in the data order.
+    # Resume: weights, optimizer, the position in the data order and what the metrics report so far.
     step, epoch, batch_in_epoch = 0, 0, 0
+    history: list[dict] = []
+    last_loss, trained_s = float("nan"), 0.0
     latest = _checkpoints(ckpt_dir)[-1:] if config.resume else []
     if latest:
         from safetensors.torch import load_file
@@ -260,6 +263,8 @@ def train(config: TrainConfig) -> dict:
         model.load_state_dict(load_file(str(latest[0].with_suffix(".safetensors"))))
         optimizer.load_state_dict(state["optimizer"])
         step, epoch, batch_in_epoch = state["step"], state["epoch"], state["batch_in_epoch"]
+        history, last_loss = state.get("history", []), state.get("last_loss", last_loss)
+        trained_s = state.get("trained_s", 0.0)
         log(f"resumed from {latest[0]} at step {step} (epoch {epoch}, batch {batch_in_epoch})")
     elif config.init is not None:
         init, meta = load_model(config.init, config.arch)
@@ -278,10 +283,13 @@ def train(config: TrainConfig) -> dict:
         f"device {device}, world size {world}")
     log(f"loss terms (weights, None = disabled): {loss_fn.loss_terms()}; {loss_fn.lpips_status}")
 
-    history: list[dict] = []
     metrics: dict = {}
-    last_loss = float("nan")
     t0 = time.time()
+
+    def position() -> dict:
+        """What a checkpoint records beside the weights and the optimizer."""
+        return {"step": step, "epoch": epoch, "batch_in_epoch": batch_in_epoch, "history": history,
+                "last_loss": last_loss, "trained_s": trained_s + time.time() - t0}
     done = config.max_steps is not None and step >= config.max_steps
     while epoch < config.epochs and not done:
         train_set.set_epoch(epoch)
@@ -313,8 +321,7 @@ def train(config: TrainConfig) -> dict:
             done = (config.max_steps is not None and step >= config.max_steps) or (
                 config.max_minutes is not None and time.time() - t0 >= 60.0 * config.max_minutes)
             if main and config.checkpoint_every and step % config.checkpoint_every == 0 and not done:
-                _save_checkpoint(ckpt_dir, model, optimizer, config.arch,
-                                 {"step": step, "epoch": epoch, "batch_in_epoch": batch_in_epoch}, config.keep_checkpoints)
+                _save_checkpoint(ckpt_dir, model, optimizer, config.arch, position(), config.keep_checkpoints)
             if done:
                 break
         # An epoch is complete once all its batches ran, even when max_steps ended it.
@@ -322,8 +329,6 @@ def train(config: TrainConfig) -> dict:
         if epoch_finished:
             epoch, batch_in_epoch = epoch + 1, 0
         if main:
-            _save_checkpoint(ckpt_dir, model, optimizer, config.arch,
-                             {"step": step, "epoch": epoch, "batch_in_epoch": batch_in_epoch}, config.keep_checkpoints)
             last = epoch >= config.epochs or done
             due = config.val_every > 0 and epoch_finished and epoch % config.val_every == 0
             if len(val_set) and (due or last):
@@ -332,6 +337,7 @@ def train(config: TrainConfig) -> dict:
                 history.append({"epoch": epoch, "step": step, **psnr})
                 log(f"validation at step {step} ({epoch} epochs done): "
                     + " ".join(f"{k} {v:.2f} dB" for k, v in psnr.items()))
+            _save_checkpoint(ckpt_dir, model, optimizer, config.arch, position(), config.keep_checkpoints)
         if world > 1:
             torch.distributed.barrier()
 
@@ -347,7 +353,7 @@ def train(config: TrainConfig) -> dict:
             "validation": history,
             "loss_terms": loss_fn.loss_terms(),
             "lpips": loss_fn.lpips_status,
-            "wall_s": time.time() - t0,
+            "wall_s": trained_s + time.time() - t0,
             "weights": str(final),
             "config": dataclasses.asdict(config),
         }
