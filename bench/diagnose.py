@@ -9,7 +9,10 @@ and the predicted roughness's spread (a model that collapses to the mean has a s
 0), and basecolor PSNR (sRGB, each view scale-invariant as in the paper's metric), per
 group: material class (metal / dielectric x glossy / rough, from parts.json: glossy = the
 material's roughness range tops out at 0.45), part category and lighting preset. Then the
-confusion of metal / not metal at 0.5 per pixel, with precision, recall and F1.
+confusion of metal / not metal at 0.5 per pixel, with precision, recall and F1, and the
+per-view metallic PSNR of the metric tables split into the views with and without GT metal
+(a view without metal scores by how close to 0 the prediction stays, 50 dB and more for a
+map of near zeros, so a few such views move the mean).
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
-from mi_pipeline.evaluate.metrics import scale_invariant
+from mi_pipeline.evaluate.metrics import mean_finite, psnr, scale_invariant
 from mi_pipeline.io.images import linear_to_srgb
 from mi_pipeline.registry import PREDICTORS
 from mi_pipeline.svbrdf.predictors import get_predictor
@@ -68,14 +71,17 @@ class Groups:
         return out
 
 
-def diagnose(data: Path, split: str, name: str, weights: str | None) -> tuple[dict[str, Groups], np.ndarray]:
-    """Groups by material class / category / lighting, and the 2x2 metal confusion [[TN, FP], [FN, TP]] (pixels)."""
+def diagnose(data: Path, split: str, name: str,
+             weights: str | None) -> tuple[dict[str, Groups], np.ndarray, dict[bool, list[float]]]:
+    """Groups by material class / category / lighting, the 2x2 metal confusion [[TN, FP], [FN, TP]]
+    (pixels), and the per-view metallic PSNRs of the views with (True) and without (False) GT metal."""
     ds = SVBRDFDataset(data, split=split)
     lighting = {s["id"]: s["lighting"] for s in ds.scenes}
     predictor = get_predictor(name, weights=weights)
     groups = {"material class": Groups(), "part category": Groups(), "lighting": Groups()}
     confusion = np.zeros((2, 2), np.int64)
     tables: dict[str, dict] = {}
+    per_view: dict[bool, list[float]] = {True: [], False: []}
     for i, (sid, _) in enumerate(ds.samples):
         view = ds.view(i)
         mask, gt = view.mask, view.gt
@@ -91,10 +97,11 @@ def diagnose(data: Path, split: str, name: str, weights: str | None) -> tuple[di
             groups["part category"].add(info["category"], sel, scored, truth)
         groups["lighting"].add(lighting[sid], mask, scored, truth)
         is_metal, said_metal = truth["metallic"][mask] >= 0.5, scored["metallic"][mask] >= 0.5
+        per_view[bool(is_metal.any())].append(psnr(scored["metallic"], truth["metallic"], mask))
         for a in (0, 1):
             for b in (0, 1):
                 confusion[a, b] += int(np.sum((is_metal == a) & (said_metal == b)))
-    return groups, confusion
+    return groups, confusion, per_view
 
 
 def main() -> None:
@@ -107,7 +114,7 @@ def main() -> None:
     for name in a.predictors:
         default = PREDICTORS.get(name).weights
         weights = str(Path(a.weights_dir) / default) if a.weights_dir and default else None
-        groups, c = diagnose(a.data, a.split, name, weights)
+        groups, c, per_view = diagnose(a.data, a.split, name, weights)
         print(f"\n### {name} on the {a.split} split of {a.data}\n")
         print("| group | pixels | basecolor dB | roughness dB | metallic dB | GT roughness mean | predicted mean | predicted spread |")
         print("|---|---|---|---|---|---|---|---|")
@@ -120,6 +127,9 @@ def main() -> None:
         f1 = 2 * precision * recall / max(precision + recall, 1e-12)
         print(f"\nmetal at 0.5 (pixels): TN {tn}, FP {fp}, FN {fn}, TP {tp}; "
               f"precision {precision:.3f}, recall {recall:.3f}, F1 {f1:.3f}")
+        print("per-view metallic PSNR: " + "; ".join(
+            f"{len(v)} views {'with' if has else 'without'} metal {mean_finite(v):.2f} dB"
+            for has, v in per_view.items() if v))
 
 
 if __name__ == "__main__":
