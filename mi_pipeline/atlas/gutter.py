@@ -1,9 +1,13 @@
-"""Gutter and hole filling of atlas textures by push-pull (Gortler et al. 1996).
+"""Gutter and hole filling of atlas textures: push-pull (Gortler et al. 1996) and group means.
 
 Push: a pyramid of weighted 2x2 averages of the known texels, down to one texel.
 Pull: from the coarsest level up, every unknown texel takes the value of its parent, so
 each hole gets the average of the nearest known texels at the finest level that has any.
 Every texel ends up filled, so bilinear lookups and mipmaps never read empty gutters.
+
+Push-pull knows nothing of charts: a hole far from its chart's known texels gets the
+colours of whatever charts lie near it in the atlas. :func:`group_means` gives each texel
+the mean of the known texels of its own chart or part instead, for holes inside charts.
 """
 
 from __future__ import annotations
