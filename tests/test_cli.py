@@ -311,7 +311,12 @@ class TestView:
                 return True
 
         monkeypatch.setattr(webbrowser, "get", Browser)
-        assert main("view", base) == 0
+        # A process started in the background by a non-interactive shell inherits SIGINT ignored.
+        previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+        try:
+            assert main("view", base) == 0
+        finally:
+            signal.signal(signal.SIGINT, previous)
         out = capsys.readouterr().out
         assert "http://127.0.0.1:" in out and "view: stopped" in out
         assert fetched["report.html"] == (base / "report.html").read_bytes()
