@@ -6,7 +6,7 @@
 #
 # Usage: bash scripts/train_default.sh        (from the repository root, after `make setup`)
 # Env:   DS (dataset folder), RUN (training folder), SCENES, VIEWS, RES, SEED, STEPS, MINUTES (training
-#        time cap), CROP, LR, INIT (weights to start from; default: the shipped ones), SHIP_TO (where the
+#        time cap, across resumes; the lr decays over it), CROP, LR, INIT (weights to start from; default: the shipped ones), SHIP_TO (where the
 #        result goes; default: the shipped weights file). The candidate is always scored against the
 #        shipped weights as they were when the script first ran (copied to $RUN/previous/).
 set -euo pipefail

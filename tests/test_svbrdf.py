@@ -381,6 +381,14 @@ class TestTrain:
         with pytest.raises(FileNotFoundError, match="no unet-rgb weights"):
             train(cfg)
 
+    def test_time_cap_counts_across_resumes(self, tmp_path, no_lpips):
+        data = write_dataset(tmp_path / "data")
+        cfg = TrainConfig(data=str(data), out=str(tmp_path / "run"), arch="unet-rgb", epochs=5, max_steps=50,
+                          max_minutes=1e-4, batch_size=4, crop=32, val_every=0)
+        assert train(cfg)["steps"] == 1  # a step takes longer than the 6 ms cap
+        # Resumed with the same cap, the run is already out of time: no step more.
+        assert train(dataclasses.replace(cfg, resume=True))["steps"] == 1
+
     def test_cosine_schedule(self, tmp_path):
         from mi_pipeline.svbrdf.train import learning_rate
 
@@ -392,6 +400,10 @@ class TestTrain:
         assert learning_rate(cfg, 20 + 490) == pytest.approx(0.5e-3, rel=1e-2)  # half-way through the decay
         assert lrs[-1] < 1e-7
         assert learning_rate(TrainConfig(data="", lr=1e-3), 500) == 1e-3
+        # Under a 10-minute cap the decay follows the clock when it is ahead of the steps.
+        timed = dataclasses.replace(cfg, max_minutes=10.0)
+        assert learning_rate(timed, 100, 300.0) == pytest.approx(0.5e-3)
+        assert learning_rate(timed, 510, 60.0) == learning_rate(cfg, 510) and learning_rate(timed, 100, 600.0) == 0.0
         with pytest.raises(ValueError, match="needs max_steps"):
             train(TrainConfig(data=str(tmp_path), lr_schedule="cosine"))
         with pytest.raises(ValueError, match="unknown lr schedule 'step'"):

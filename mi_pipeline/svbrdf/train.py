@@ -53,7 +53,8 @@ class TrainConfig:
     max_steps: int | None = None
     """Stop after this many optimizer steps in total (across resumes); None: run all epochs."""
     max_minutes: float | None = None
-    """Also stop (with a checkpoint) once this call has trained for this many minutes; None: no time limit."""
+    """Also stop (with a checkpoint) once the training has run this many minutes in all, across resumes
+    (the cosine schedule then decays over this time when it ends before max_steps); None: no time limit."""
     batch_size: int = 8
     """Samples per optimizer step on each process."""
     lr: float = 1e-4
@@ -129,15 +130,19 @@ class SkipSampler(Sampler[int]):
 SCHEDULES = ("constant", "cosine")
 
 
-def learning_rate(config: TrainConfig, step: int) -> float:
-    """Learning rate of optimizer step ``step`` (0-based) under ``config.lr_schedule``."""
+def learning_rate(config: TrainConfig, step: int, trained_s: float = 0.0) -> float:
+    """Learning rate of optimizer step ``step`` (0-based) under ``config.lr_schedule``, after
+    ``trained_s`` seconds of training: the cosine follows whichever of max_steps and max_minutes
+    is nearer its end, so a time-capped run anneals before the cap stops it."""
     if config.lr_schedule == "constant":
         return config.lr
     warmup = max(1, round(0.02 * config.max_steps))
     if step < warmup:
         return config.lr * (step + 1) / warmup
-    progress = min(1.0, (step - warmup) / max(1, config.max_steps - warmup))
-    return config.lr * 0.5 * (1.0 + math.cos(math.pi * progress))
+    progress = (step - warmup) / max(1, config.max_steps - warmup)
+    if config.max_minutes is not None:
+        progress = max(progress, trained_s / (60.0 * config.max_minutes))
+    return config.lr * 0.5 * (1.0 + math.cos(math.pi * min(1.0, progress)))
 
 
 def _setup_distributed(config: TrainConfig) -> tuple[int, int, torch.device]:
@@ -290,7 +295,11 @@ def train(config: TrainConfig) -> dict:
         """What a checkpoint records beside the weights and the optimizer."""
         return {"step": step, "epoch": epoch, "batch_in_epoch": batch_in_epoch, "history": history,
                 "last_loss": last_loss, "trained_s": trained_s + time.time() - t0}
-    done = config.max_steps is not None and step >= config.max_steps
+
+    def out_of_time() -> bool:
+        return config.max_minutes is not None and trained_s + time.time() - t0 >= 60.0 * config.max_minutes
+
+    done = (config.max_steps is not None and step >= config.max_steps) or out_of_time()
     while epoch < config.epochs and not done:
         train_set.set_epoch(epoch)
         base = DistributedSampler(train_set, num_replicas=world, rank=rank, shuffle=True, seed=config.seed)
@@ -308,7 +317,7 @@ def train(config: TrainConfig) -> dict:
                 pred = _forward(ddp_model, x, multiple, training=True)
             loss, terms = loss_fn(pred.float(), t, m)
             for group in optimizer.param_groups:
-                group["lr"] = learning_rate(config, step)
+                group["lr"] = learning_rate(config, step, trained_s + time.time() - t0)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
@@ -318,8 +327,7 @@ def train(config: TrainConfig) -> dict:
             bar.set_postfix(loss=f"{last_loss:.4f}", step=step)
             if step % max(config.log_every, 1) == 0:
                 log(f"step {step} loss {last_loss:.5f} " + " ".join(f"{k} {v.item():.4f}" for k, v in terms.items()))
-            done = (config.max_steps is not None and step >= config.max_steps) or (
-                config.max_minutes is not None and time.time() - t0 >= 60.0 * config.max_minutes)
+            done = (config.max_steps is not None and step >= config.max_steps) or out_of_time()
             if main and config.checkpoint_every and step % config.checkpoint_every == 0 and not done:
                 _save_checkpoint(ckpt_dir, model, optimizer, config.arch, position(), config.keep_checkpoints)
             if done:
