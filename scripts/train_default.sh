@@ -6,9 +6,10 @@
 #
 # Usage: bash scripts/train_default.sh        (from the repository root, after `make setup`)
 # Env:   DS (dataset folder), RUN (training folder), SCENES, VIEWS, RES, SEED, STEPS, MINUTES (training
-#        time cap, across resumes; the lr decays over it), CROP, LR, INIT (weights to start from; default: the shipped ones), SHIP_TO (where the
-#        result goes; default: the shipped weights file). The candidate is always scored against the
-#        shipped weights as they were when the script first ran (copied to $RUN/previous/).
+#        time cap, counted across resumes; the lr decays over it), CROP, LR, INIT (weights to start
+#        from; default: the shipped ones), SHIP_TO (where the result goes; default: the shipped
+#        weights file). The candidate is always scored against the shipped weights as they were
+#        when the script first ran (copied to $RUN/previous/).
 set -euo pipefail
 PY=${PY:-.venv/bin/python}
 DS=${DS:-data/ds-default}
