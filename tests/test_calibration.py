@@ -72,7 +72,7 @@ def test_calibrate_fits_on_a_split_and_writes_the_weights(tmp_path):
     save_model(build_model("unet-rgb"), src, "unet-rgb", half=True)
     scores = calibrate(CalibrateConfig(data=str(data), weights=str(src), out=str(out)))
     # A constant ground truth makes each curve that constant, which no raw network output matches.
-    assert scores["roughness"]["after"] > scores["roughness"]["before"] + 20
+    assert scores["roughness"]["after"] > scores["roughness"]["before"] + 20 and scores["roughness"]["kept"]
     with safe_open(str(out), framework="pt") as f:
         meta, dtype = f.metadata(), f.get_tensor(next(iter(f.keys()))).dtype
     curves = curves_from_json(meta["calibration"])

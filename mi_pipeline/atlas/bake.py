@@ -312,7 +312,7 @@ def bake(
         # where the seen texels end, the chart's colour away from them.
         mean, grouped = group_means(atlas, coverage, [texels.chart, texels.part - 1], area)
         dist, (ii, jj) = ndimage.distance_transform_edt(~coverage, return_indices=True)
-        same = (texels.chart[ii, jj] == texels.chart) & texels.inside
+        same = texels.chart[ii, jj] == texels.chart
         fade = np.where(same, np.exp(-dist / (FILL_FADE * s)), 0.0).astype(np.float32)[..., None]
         hole = (grouped & ~coverage)[..., None]
         atlas = np.where(hole, np.clip(mean + fade * (atlas - mean)[ii, jj], 0.0, 1.0), atlas)

@@ -137,9 +137,9 @@ class CalibrateConfig:
 def calibrate(cfg: CalibrateConfig) -> dict[str, dict[str, float]]:
     """Fit ``cfg.maps``' curves on ``cfg.split`` and write the weights with them to ``cfg.out``.
 
-    Returns map -> {"before", "after"}: the split's mean per-view PSNR (dB, covered pixels,
-    views with no error left out as everywhere) of the raw and the calibrated map; only the
-    curves that raise it are stored. The file is written whole or not at all.
+    Returns map -> {"before", "after", "kept"}: the split's mean per-view PSNR (dB, covered
+    pixels, views with no error left out as everywhere) of the raw and the calibrated map, and
+    whether the curve is stored (only the curves that raise it are). The file is written whole or not at all.
     """
     from safetensors import safe_open
 
@@ -164,10 +164,13 @@ def calibrate(cfg: CalibrateConfig) -> dict[str, dict[str, float]]:
     def mean_psnr(k: str, curve: Curve | None) -> float:
         return mean_finite([psnr(p[k] if curve is None else curve(p[k]), g[k], m) for p, g, m in views])
 
-    scores = {k: {"before": mean_psnr(k, None), "after": mean_psnr(k, curves[k])} for k in cfg.maps}
-    # The curves minimise the pooled squared error; one that lowers the mean per-view PSNR (the
-    # metric everything reports) is not kept.
-    curves = {k: c for k, c in curves.items() if scores[k]["after"] > scores[k]["before"]}
+    scores = {}
+    for k in cfg.maps:
+        before, after = mean_psnr(k, None), mean_psnr(k, curves[k])
+        # The curves minimise the pooled squared error; one that lowers the mean per-view PSNR (the
+        # metric everything reports) is not kept.
+        scores[k] = {"before": before, "after": after, "kept": after > before}
+    curves = {k: c for k, c in curves.items() if scores[k]["kept"]}
     with safe_open(cfg.weights, framework="pt") as f:
         half = f.get_slice(next(iter(f.keys()))).get_dtype() == "F16"  # keep the file's storage precision
     out = Path(cfg.out or cfg.weights)

@@ -65,22 +65,26 @@ def ycxcz_to_linrgb(ycc: torch.Tensor) -> torch.Tensor:
     return torch.einsum("ij,bjhw->bihw", m, torch.stack([x, y, z], dim=1))
 
 
-def masked_mean(x: torch.Tensor, mask: torch.Tensor, weight: torch.Tensor | None = None) -> torch.Tensor:
-    """Mean of (B, C, H, W) ``x`` over pixels where (B, 1, H, W) ``mask`` is set (0 if none are),
-    each pixel weighted by ``weight`` (broadcastable to ``x``) when given."""
+def _masked_sums(x: torch.Tensor, mask: torch.Tensor, weight: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
+    """(B,) weighted sums of (B, C, H, W) ``x`` over each sample's pixels in ``mask``, and (B,) the weights' sums."""
     m = mask.to(x.dtype).expand_as(x)
     if weight is not None:
         m = m * weight
-    return (x * m).sum() / m.sum().clamp_min(1.0)
+    return (x * m).flatten(1).sum(1), m.flatten(1).sum(1)
+
+
+def masked_mean(x: torch.Tensor, mask: torch.Tensor, weight: torch.Tensor | None = None) -> torch.Tensor:
+    """Mean of (B, C, H, W) ``x`` over pixels where (B, 1, H, W) ``mask`` is set (0 if none are),
+    each pixel weighted by ``weight`` (broadcastable to ``x``) when given."""
+    num, den = _masked_sums(x, mask, weight)
+    return num.sum() / den.sum().clamp_min(1.0)
 
 
 def per_sample_masked_mean(x: torch.Tensor, mask: torch.Tensor, weight: torch.Tensor | None = None) -> torch.Tensor:
     """(B,) means of (B, C, H, W) ``x`` over each sample's pixels in (B, 1, H, W) ``mask`` (0 for a
     sample without any), weighted by ``weight`` (broadcastable to ``x``) when given."""
-    m = mask.to(x.dtype).expand_as(x)
-    if weight is not None:
-        m = m * weight
-    return (x * m).flatten(1).sum(1) / m.flatten(1).sum(1).clamp_min(1.0)
+    num, den = _masked_sums(x, mask, weight)
+    return num / den.clamp_min(1.0)
 
 
 def gradient_l1(a: torch.Tensor, b: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:

@@ -291,13 +291,17 @@ def train(config: TrainConfig) -> dict:
     metrics: dict = {}
     t0 = time.time()
 
+    def elapsed() -> float:
+        """Seconds of training so far, earlier calls of a resumed run included."""
+        return trained_s + time.time() - t0
+
     def position() -> dict:
         """What a checkpoint records beside the weights and the optimizer."""
         return {"step": step, "epoch": epoch, "batch_in_epoch": batch_in_epoch, "history": history,
-                "last_loss": last_loss, "trained_s": trained_s + time.time() - t0}
+                "last_loss": last_loss, "trained_s": elapsed()}
 
     def out_of_time() -> bool:
-        return config.max_minutes is not None and trained_s + time.time() - t0 >= 60.0 * config.max_minutes
+        return config.max_minutes is not None and elapsed() >= 60.0 * config.max_minutes
 
     done = (config.max_steps is not None and step >= config.max_steps) or out_of_time()
     while epoch < config.epochs and not done:
@@ -317,7 +321,7 @@ def train(config: TrainConfig) -> dict:
                 pred = _forward(ddp_model, x, multiple, training=True)
             loss, terms = loss_fn(pred.float(), t, m)
             for group in optimizer.param_groups:
-                group["lr"] = learning_rate(config, step, trained_s + time.time() - t0)
+                group["lr"] = learning_rate(config, step, elapsed())
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
@@ -361,7 +365,7 @@ def train(config: TrainConfig) -> dict:
             "validation": history,
             "loss_terms": loss_fn.loss_terms(),
             "lpips": loss_fn.lpips_status,
-            "wall_s": trained_s + time.time() - t0,
+            "wall_s": elapsed(),
             "weights": str(final),
             "config": dataclasses.asdict(config),
         }
