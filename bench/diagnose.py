@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
-from mi_pipeline.evaluate.metrics import mean_finite, psnr, scale_invariant
+from mi_pipeline.evaluate.metrics import psnr, scale_invariant
 from mi_pipeline.io.images import linear_to_srgb
 from mi_pipeline.registry import PREDICTORS
 from mi_pipeline.svbrdf.predictors import get_predictor
@@ -128,7 +128,7 @@ def main() -> None:
         print(f"\nmetal at 0.5 (pixels): TN {tn}, FP {fp}, FN {fn}, TP {tp}; "
               f"precision {precision:.3f}, recall {recall:.3f}, F1 {f1:.3f}")
         print("per-view metallic PSNR: " + "; ".join(
-            f"{len(v)} views {'with' if has else 'without'} metal {mean_finite(v):.2f} dB"
+            f"{len(v)} views {'with' if has else 'without'} metal {np.mean(v):.2f} dB"
             for has, v in per_view.items() if v))
 
 

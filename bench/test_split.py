@@ -11,8 +11,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import numpy as np
+
 from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
-from mi_pipeline.evaluate.metrics import map_metrics, mean_finite
+from mi_pipeline.evaluate.metrics import map_metrics
 from mi_pipeline.registry import PREDICTORS
 from mi_pipeline.svbrdf.predictors import get_predictor
 
@@ -41,7 +43,7 @@ def evaluate(data: str, split: str, names: list[str], weights_dir: str | None,
         for i in range(len(ds)):
             view = ds.view(i)
             rows.append(map_metrics(p.predict(view), view.gt, view.mask))
-        out[name] = {k: {m: mean_finite([row[k][m] for row in rows]) for m in ("psnr", "ssim")} for k in MAPS}
+        out[name] = {k: {m: float(np.mean([row[k][m] for row in rows])) for m in ("psnr", "ssim")} for k in MAPS}
     return out
 
 

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import csv
-import math
 from pathlib import Path
 
 import pytest
 
 from mi_pipeline.evaluate import tables
 from mi_pipeline.evaluate.benchmark import BenchmarkConfig, benchmark, write_outputs
+from mi_pipeline.evaluate.metrics import PSNR_MAX_DB
 
 MAPS = ("basecolor", "roughness", "metallic")
 
@@ -34,7 +34,7 @@ class TestBenchmark:
     def test_oracle_is_exact_and_best(self, result):
         s = result["summary"]
         for key in MAPS:
-            assert math.isinf(s["oracle"]["accuracy"][key]["psnr"])
+            assert s["oracle"]["accuracy"][key]["psnr"] == pytest.approx(PSNR_MAX_DB)
             assert s["oracle"]["accuracy"][key]["ssim"] == pytest.approx(1.0)
             assert s["oracle"]["accuracy"][key]["ssim"] >= s["baseline"]["accuracy"][key]["ssim"]
         assert s["baseline"]["accuracy"]["basecolor"]["psnr"] < 40.0
@@ -53,22 +53,22 @@ class TestBenchmark:
         acc = list(csv.reader(written["accuracy_csv"].open()))
         assert acc[0] == ["method"] + [f"{k}_{m}" for k in MAPS for m in ("psnr", "ssim", "lpips")]
         assert [r[0] for r in acc[1:]] == ["oracle", "baseline"]
-        assert acc[1][1] == "inf"
+        assert float(acc[1][1]) == pytest.approx(PSNR_MAX_DB)
         con = list(csv.reader(written["consistency_csv"].open()))
         assert con[0] == ["method", "basecolor_flip", "roughness_flip", "metallic_flip", "ms_per_view"]
         assert len(con) == 3
         md = written["accuracy_md"].read_text()
-        assert "| oracle | **inf** |" in md
+        assert "| oracle | **58.92** |" in md
         page = written["html"].read_text()
         # The best cell of a column is the paper's green, bold.
-        assert f"background:#{tables.PALETTE[-1]}\"><b>inf</b>" in page
+        assert f"background:#{tables.PALETTE[-1]}\"><b>58.92</b>" in page
         assert "unavailable: unet-hf" in page
         assert written["flicker_bedroom_basecolor"].is_file()
 
 
 class TestTables:
     def test_scores_and_colours(self):
-        assert tables._scores([1.0, 3.0, None, float("inf")], True) == [0.0, 1.0, None, 1.0]
+        assert tables._scores([1.0, 3.0, None, 2.0], True) == [0.0, 1.0, None, 0.5]
         assert tables._scores([1.0, 3.0], False) == [1.0, 0.0]
         assert tables._scores([2.0, 2.0], True) == [1.0, 1.0]
         assert tables.colour(0.0) == tables.PALETTE[0] and tables.colour(1.0) == tables.PALETTE[-1]

@@ -7,6 +7,7 @@ import pytest
 
 from mi_pipeline.evaluate.metrics import (
     LPIPS_WEIGHTS_ENV,
+    PSNR_MAX_DB,
     flip,
     lpips_available,
     lpips_distance,
@@ -31,9 +32,12 @@ class TestPsnr:
         gt = smooth_image()
         assert psnr(gt + d, gt) == pytest.approx(-20 * np.log10(d), rel=1e-6)
 
-    def test_identical_is_inf(self) -> None:
+    def test_identical_is_the_8bit_ceiling(self) -> None:
         gt = smooth_image()
-        assert psnr(gt, gt) == float("inf")
+        assert psnr(gt, gt) == pytest.approx(10 * np.log10(12 * 255**2)) == pytest.approx(PSNR_MAX_DB)
+        # Rounding to 8 bits costs about the ceiling: its error is uniform over a step.
+        assert psnr(np.round(gt * 255) / 255, gt) == pytest.approx(PSNR_MAX_DB, abs=0.3)
+        assert psnr(255 * gt, 255 * gt, data_range=255.0) == pytest.approx(PSNR_MAX_DB)
 
     def test_data_range(self) -> None:
         gt = smooth_image()
@@ -83,7 +87,7 @@ class TestScaleInvariant:
     def test_recovers_global_scale(self) -> None:
         gt = smooth_image()
         pred = gt * np.array([0.5, 0.7, 1.2], np.float32)
-        assert psnr(scale_invariant(pred, gt, None), gt) > 100.0
+        np.testing.assert_allclose(scale_invariant(pred, gt, None), gt, atol=1e-5)
 
     def test_uses_mask_only(self) -> None:
         gt = smooth_image()
@@ -92,7 +96,8 @@ class TestScaleInvariant:
         mask = np.ones(gt.shape[:2], bool)
         mask[:8] = False
         out = scale_invariant(pred, gt, mask)
-        assert psnr(out, gt, mask) > 100.0 and out.dtype == np.float32
+        np.testing.assert_allclose(out[mask], gt[mask], atol=1e-5)
+        assert out.dtype == np.float32
 
     def test_clipped(self) -> None:
         gt = np.full((8, 8, 3), 0.9, np.float32)
@@ -144,9 +149,9 @@ class TestMapMetrics:
         pred = {"basecolor": 0.6 * gt["basecolor"], "roughness": gt["roughness"] + 0.1, "metallic": gt["metallic"]}
         out = map_metrics(pred, gt, np.ones((32, 32), bool))
         assert set(out) == {"basecolor", "roughness", "metallic"}
-        assert out["basecolor"]["psnr"] > 60.0 and out["basecolor"]["ssim"] == pytest.approx(1.0, abs=1e-4)
+        assert out["basecolor"]["psnr"] == pytest.approx(PSNR_MAX_DB) and out["basecolor"]["ssim"] == pytest.approx(1.0, abs=1e-4)
         assert out["roughness"]["psnr"] == pytest.approx(20.0, rel=1e-5)
-        assert out["metallic"]["psnr"] == float("inf")
+        assert out["metallic"]["psnr"] == pytest.approx(PSNR_MAX_DB)
         assert all(v["lpips"] is None for v in out.values())
 
     def test_missing_key_skipped(self) -> None:

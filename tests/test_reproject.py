@@ -10,7 +10,7 @@ import pytest
 
 from mi_pipeline import backend
 from mi_pipeline.camera import Camera, look_at, paper_schedule
-from mi_pipeline.evaluate.metrics import psnr
+from mi_pipeline.evaluate.metrics import PSNR_MAX_DB, psnr
 from mi_pipeline.render import mitsuba_scene
 from mi_pipeline.render.gbuffers import GBuffers, render_gbuffers
 from mi_pipeline.reproject.torch_ref import reproject_torch
@@ -64,7 +64,8 @@ class TestIdentity:
         assert res.image.shape == img.shape and res.known.shape == gb.depth.shape
         assert res.weights.shape == (1, SIZE, SIZE)
         np.testing.assert_array_equal(res.known, gb.mask)
-        assert psnr(res.image, img, gb.mask) > 60.0
+        # Exact to below 8-bit precision: the MSE is under the quantization floor.
+        assert psnr(res.image, img, gb.mask) == pytest.approx(PSNR_MAX_DB)
 
     @pytest.mark.parametrize("channels", [1, 4, 5])
     def test_any_channel_count(self, bedroom, channels):
@@ -74,7 +75,7 @@ class TestIdentity:
         res = reproject(cam, gb.depth, [(cam, img, gb.depth)])
         assert res.image.shape == (SIZE, SIZE, channels)
         np.testing.assert_array_equal(res.known, gb.mask)
-        assert psnr(res.image, img, gb.mask) > 60.0
+        assert psnr(res.image, img, gb.mask) == pytest.approx(PSNR_MAX_DB)
 
     def test_uncovered_target_pixels_are_unknown(self, bedroom):
         cam, gb, img = bedroom["cams"][0], bedroom["gbs"][0], bedroom["images"][0]

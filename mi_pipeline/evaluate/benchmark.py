@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -237,17 +236,6 @@ def benchmark(cfg: BenchmarkConfig, progress: bool = False) -> dict[str, Any]:
             "summary": summarize(per_scene)}
 
 
-def _json_safe(x: Any) -> Any:
-    """``x`` with non-finite floats as strings ("inf"), which strict JSON cannot hold."""
-    if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_json_safe(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return str(x)
-    return x
-
-
 def write_outputs(result: dict[str, Any], out: str | Path) -> dict[str, Path]:
     """benchmark.json, the tables (:func:`tables.write_tables`) and per-scene flicker plots into ``out``."""
     from mi_pipeline.evaluate.tables import write_tables
@@ -256,7 +244,7 @@ def write_outputs(result: dict[str, Any], out: str | Path) -> dict[str, Path]:
     out.mkdir(parents=True, exist_ok=True)
     paths = write_tables(result, out)
     paths["json"] = out / "benchmark.json"
-    paths["json"].write_text(json.dumps(_json_safe(result), indent=1, default=str))
+    paths["json"].write_text(json.dumps(result, indent=1, default=str, allow_nan=False))
     for scene, data in result["scenes"].items():
         for key in MAP_KEYS:
             curves = {name: np.asarray(m["flicker"][key]) for name, m in data["methods"].items()}

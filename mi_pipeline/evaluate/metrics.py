@@ -18,6 +18,12 @@ from mi_pipeline.io.images import linear_to_srgb
 LPIPS_WEIGHTS_ENV = "MI_PIPELINE_LPIPS_WEIGHTS"
 MAP_KEYS = ("basecolor", "roughness", "metallic")
 
+# PSNR's ceiling: maps and frames are stored at 8 bits, whose rounding error (uniform over a
+# step, variance step² / 12) bounds what a comparison can resolve. Flooring the MSE there keeps
+# an exact view at 58.92 dB instead of infinity, so every mean over views counts every view.
+QUANTIZATION_MSE = 1.0 / (12.0 * 255.0**2)
+PSNR_MAX_DB = float(10.0 * np.log10(1.0 / QUANTIZATION_MSE))
+
 
 def _check_pair(pred: np.ndarray, gt: np.ndarray, mask: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """float64 copies of pred and gt, and a bool (H, W) mask (all True when None)."""
@@ -34,22 +40,11 @@ def _check_pair(pred: np.ndarray, gt: np.ndarray, mask: np.ndarray | None) -> tu
 
 
 def psnr(pred: np.ndarray, gt: np.ndarray, mask: np.ndarray | None = None, data_range: float = 1.0) -> float:
-    """Peak signal-to-noise ratio in dB over the masked pixels (all channels).
-
-    Returns float('inf') when pred equals gt on the mask.
-    """
+    """Peak signal-to-noise ratio in dB over the masked pixels (all channels), at most
+    ``PSNR_MAX_DB`` (the MSE is floored at 8-bit quantization noise of ``data_range``)."""
     p, g, m = _check_pair(pred, gt, mask)
-    mse = float(np.mean((p[m] - g[m]) ** 2))
-    if mse == 0.0:
-        return float("inf")
+    mse = max(float(np.mean((p[m] - g[m]) ** 2)), QUANTIZATION_MSE * data_range**2)
     return float(10.0 * np.log10(data_range**2 / mse))
-
-
-def mean_finite(values: list[float]) -> float:
-    """Mean of per-view scores with the infinite ones left out (a view without error has infinite
-    PSNR), as every per-view table reports them; inf when all are."""
-    finite = [v for v in values if np.isfinite(v)]
-    return float(np.mean(finite)) if finite else float("inf")
 
 
 def ssim(pred: np.ndarray, gt: np.ndarray, mask: np.ndarray | None = None) -> float:

@@ -236,8 +236,7 @@ def write_report(run: RunDir, mt: dict, folder: Path, evaluate_seconds: float) -
         parts.append(f"<h3>Consistency</h3><p>{html.escape(mt['flicker_skipped'])}</p>")
     if "relit" in mt:
         r = mt["relit"]
-        psnr_txt = "n/a" if r["psnr"] is None else f"{r['psnr']:.2f} dB"
-        parts.append(f"<p>relit vs GT: PSNR {psnr_txt}, FLIP {r['flip']:.4f} over {r['frames']} frames</p>")
+        parts.append(f"<p>relit vs GT: PSNR {r['psnr']:.2f} dB, FLIP {r['flip']:.4f} over {r['frames']} frames</p>")
     parts.append("<h2>Stage timings</h2><table class=m><tr><th>stage</th><th>seconds</th></tr>")
     for k, v in m.get("stages", {}).items():
         if k != "evaluate" and v.get("status") == "done":

@@ -25,15 +25,13 @@ if TYPE_CHECKING:
 
 
 def _mean(rows: list[dict], key: str, metric: str) -> float | None:
-    vals = [r[key][metric] for r in rows if r[key][metric] is not None and np.isfinite(r[key][metric])]
+    """Mean of a metric over rows, None where it was not measured (LPIPS without weights)."""
+    vals = [r[key][metric] for r in rows if r[key][metric] is not None]
     return float(np.mean(vals)) if vals else None
 
 
 def _relit_error(run: RunDir) -> dict:
-    """Mean PSNR / FLIP of the relit frames against the GT frames the relight stage wrote.
-
-    Frames identical to their GT (infinite PSNR) are counted, not averaged.
-    """
+    """Mean PSNR / FLIP of the relit frames against the GT frames the relight stage wrote."""
     relit = run.root / "relit"
     info = json.loads((relit / "relit.json").read_text())
     names = [f"light_{i:03d}.png" for i in range(info["frames"])] + [f"envmap_{i:03d}.png" for i in range(info["env_frames"])]
@@ -42,9 +40,7 @@ def _relit_error(run: RunDir) -> dict:
         a, b = read_png(relit / name), read_png(relit / f"gt_{name}")
         psnrs.append(psnr(a, b))
         flips.append(flip(b, a)[1])
-    finite = [p for p in psnrs if np.isfinite(p)]
-    return {"psnr": float(np.mean(finite)) if finite else None, "identical_frames": len(psnrs) - len(finite),
-            "flip": float(np.mean(flips)), "frames": len(names)}
+    return {"psnr": float(np.mean(psnrs)), "flip": float(np.mean(flips)), "frames": len(names)}
 
 
 def run_evaluate(run_root: str | Path, cfg: EvaluateConfig = EvaluateConfig(), force: bool = False) -> dict:
@@ -219,6 +215,5 @@ def format_table(metrics: dict) -> str:
                      + ", ".join(f"{k} {v['mean']:.4f}" for k, v in maps.items()))
     if "relit" in metrics:
         r = metrics["relit"]
-        same = f" ({r['identical_frames']} of {r['frames']} frames identical)" if r["identical_frames"] else ""
-        lines.append(f"relit: PSNR {cell(r['psnr'], 2)} dB{same}, FLIP {r['flip']:.4f}")
+        lines.append(f"relit: PSNR {r['psnr']:.2f} dB, FLIP {r['flip']:.4f}")
     return "\n".join(lines)

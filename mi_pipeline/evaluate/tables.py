@@ -10,7 +10,6 @@ from __future__ import annotations
 import csv
 import html
 import io
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -59,32 +58,17 @@ def consistency_table(result: dict[str, Any]) -> Table:
 
 
 def _fmt(v: float | None, fmt: str) -> str:
-    if v is None:
-        return "n/a"
-    if math.isinf(v):
-        return "inf" if v > 0 else "-inf"
-    return format(v, fmt)
+    return "n/a" if v is None else format(v, fmt)
 
 
 def _scores(values: list[float | None], higher_is_better: bool) -> list[float | None]:
-    """Each value's place between the column's worst (0) and best (1); None stays None.
-
-    Infinite values (PSNR of an exact match) are the best or worst outright; the rest are
-    placed linearly between the finite extremes. A column of equal values is all best.
-    """
+    """Each value's place between the column's worst (0) and best (1), linearly; None stays
+    None. A column of equal values is all best."""
     sign = 1.0 if higher_is_better else -1.0
     signed = [None if v is None else sign * v for v in values]
-    finite = [v for v in signed if v is not None and math.isfinite(v)]
-    lo, hi = (min(finite), max(finite)) if finite else (0.0, 0.0)
-    out: list[float | None] = []
-    for v in signed:
-        if v is None:
-            out.append(None)
-        elif math.isinf(v):
-            out.append(1.0 if v > 0 else 0.0)
-        else:
-            out.append(1.0 if hi == lo else (v - lo) / (hi - lo))
-    return out
+    known = [v for v in signed if v is not None]
+    lo, hi = (min(known), max(known)) if known else (0.0, 0.0)
+    return [None if v is None else 1.0 if hi == lo else (v - lo) / (hi - lo) for v in signed]
 
 
 def _best(values: list[float | None], higher_is_better: bool) -> set[int]:
@@ -120,12 +104,12 @@ def to_markdown(table: Table) -> str:
 
 
 def to_csv(table: Table) -> str:
-    """CSV with full-precision values; "inf" for infinite and "n/a" for unmeasured values."""
+    """CSV with full-precision values; "n/a" for unmeasured values."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["method"] + [c.header.replace(" / ", "_per_").replace(" ", "_").lower() for c in table.columns])
     for name, values in table.rows:
-        w.writerow([name] + ["n/a" if v is None else repr(float(v)) if math.isfinite(v) else str(v) for v in values])
+        w.writerow([name] + ["n/a" if v is None else repr(float(v)) for v in values])
     return buf.getvalue()
 
 

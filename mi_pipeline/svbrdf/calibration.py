@@ -138,13 +138,13 @@ def calibrate(cfg: CalibrateConfig) -> dict[str, dict[str, float]]:
     """Fit ``cfg.maps``' curves on ``cfg.split`` and write the weights with them to ``cfg.out``.
 
     Returns map -> {"before", "after", "kept"}: the split's mean per-view PSNR (dB, covered
-    pixels, views with no error left out as everywhere) of the raw and the calibrated map, and
+    pixels) of the raw and the calibrated map, and
     whether the curve is stored (only the curves that raise it are). The file is written whole or not at all.
     """
     from safetensors import safe_open
 
     from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
-    from mi_pipeline.evaluate.metrics import mean_finite, psnr
+    from mi_pipeline.evaluate.metrics import psnr
     from mi_pipeline.svbrdf.modelio import save_model
     from mi_pipeline.svbrdf.predictors import UNetPredictor
 
@@ -162,7 +162,7 @@ def calibrate(cfg: CalibrateConfig) -> dict[str, dict[str, float]]:
         curves[k] = fit_curve(np.concatenate([s[0] for s in sub]), np.concatenate([s[1] for s in sub]))
 
     def mean_psnr(k: str, curve: Curve | None) -> float:
-        return mean_finite([psnr(p[k] if curve is None else curve(p[k]), g[k], m) for p, g, m in views])
+        return float(np.mean([psnr(p[k] if curve is None else curve(p[k]), g[k], m) for p, g, m in views]))
 
     scores = {}
     for k in cfg.maps:
