@@ -78,15 +78,17 @@ def light_path(scene: Scene, n: int, free: FreeTest | None = None) -> list[np.nd
     return path
 
 
-def relight(scene: Scene, atlas: MaterialAtlas, first: Camera, target: np.ndarray, cfg: RelightConfig,
-            seed: int = 0) -> dict[str, list[np.ndarray]]:
-    """Relit sRGB frames (H, W, 3) in [0, 1]: {'light': [...], 'envmap': [...]}.
+def relight(scene: Scene, atlases: dict[str, MaterialAtlas], first: Camera, target: np.ndarray, cfg: RelightConfig,
+            seed: int = 0) -> dict[str, dict[str, list[np.ndarray]]]:
+    """Relit sRGB frames (H, W, 3) in [0, 1] of each atlas: {name: {'light': [...], 'envmap': [...]}}.
 
-    The point light's intensity follows the room's size so exposure 1 stays well exposed.
-    In a closed room (no outside light reaches in) cameras and the light stay in its free
-    space, the 'envmap' frames are lit by :func:`~mi_pipeline.render.lighting.interior`
-    lights instead, and each sequence's exposure comes from a preview render of its first
-    frame (:func:`~mi_pipeline.render.lighting.auto_exposure`, the same for any atlas).
+    Every atlas is seen through the same cameras under the same lights, exposure and seeds,
+    so frames of two atlases (baked and GT) differ only by their materials. The point
+    light's intensity follows the room's size so exposure 1 stays well exposed. In a closed
+    room (no outside light reaches in) cameras and the light stay in its free space, the
+    'envmap' frames are lit by :func:`~mi_pipeline.render.lighting.interior` lights instead,
+    and each sequence's exposure comes from a preview render of its first frame
+    (:func:`~mi_pipeline.render.lighting.auto_exposure`, which does not read the atlas).
     Frames are the denoised renders when ``cfg.denoise`` (raw HDR is not kept: frames are
     only looked at and compared as pictures).
     """
@@ -95,28 +97,31 @@ def relight(scene: Scene, atlas: MaterialAtlas, first: Camera, target: np.ndarra
     mi = backend.mitsuba()
     space = FreeSpace(scene)
     free = space.free if space.is_room else None
-    bsdf = mitsuba_scene.principled_bsdf(atlas.basecolor, atlas.roughness, atlas.metallic)
-    out: dict[str, list[np.ndarray]] = {"light": [], "envmap": []}
-    cams = turntable(first, target, cfg.frames, cfg.sweep_deg, *cfg.res, free)
     lo, hi = scene.bbox
     intensity = 1.2 * float(np.linalg.norm(hi - lo)) ** 2 / 4.0
+    light_cams = turntable(first, target, cfg.frames, cfg.sweep_deg, *cfg.res, free)
     path = light_path(scene, cfg.frames, free)
-    emitters = lighting.point_light(path[0], intensity)
-    exposure = lighting.auto_exposure(scene, emitters, cams[0]) if space.is_room else 1.0
-    mis = mitsuba_scene.scene(scene, bsdf, emitters)
-    params = mi.traverse(mis)
-    for i, (cam, pos) in enumerate(zip(cams, path)):
-        # Moving the light through its parameter keeps the compiled kernel (no re-tracing per frame).
-        params["light.position"] = mi.Point3f(*[float(x) for x in pos])
-        params.update()
-        frame = pathtrace.trace(mis, cam, cfg.spp, seed + i, cfg.denoise, cfg.max_depth)
-        out["light"].append(lighting.tonemap(frame.image, exposure))
-    cams = turntable(first, target, cfg.env_frames, cfg.sweep_deg, *cfg.res, free)
-    em, exposure = lighting.scene_preset("envmap", scene, space)
-    if exposure is None:
-        exposure = lighting.auto_exposure(scene, em, cams[0])
-    mis = mitsuba_scene.scene(scene, bsdf, em)
-    for i, cam in enumerate(cams):
-        frame = pathtrace.trace(mis, cam, cfg.spp, seed + 1000 + i, cfg.denoise, cfg.max_depth)
-        out["envmap"].append(lighting.tonemap(frame.image, exposure))
+    light = lighting.point_light(path[0], intensity)
+    light_exposure = lighting.auto_exposure(scene, light, light_cams[0]) if space.is_room else 1.0
+    env_cams = turntable(first, target, cfg.env_frames, cfg.sweep_deg, *cfg.res, free)
+    env, env_exposure = lighting.scene_preset("envmap", scene, space)
+    if env_exposure is None:
+        env_exposure = lighting.auto_exposure(scene, env, env_cams[0])
+    out: dict[str, dict[str, list[np.ndarray]]] = {}
+    for name, atlas in atlases.items():
+        bsdf = mitsuba_scene.principled_bsdf(atlas.basecolor, atlas.roughness, atlas.metallic)
+        frames: dict[str, list[np.ndarray]] = {"light": [], "envmap": []}
+        mis = mitsuba_scene.scene(scene, bsdf, light)
+        params = mi.traverse(mis)
+        for i, (cam, pos) in enumerate(zip(light_cams, path)):
+            # Moving the light through its parameter keeps the compiled kernel (no re-tracing per frame).
+            params["light.position"] = mi.Point3f(*[float(x) for x in pos])
+            params.update()
+            frame = pathtrace.trace(mis, cam, cfg.spp, seed + i, cfg.denoise, cfg.max_depth)
+            frames["light"].append(lighting.tonemap(frame.image, light_exposure))
+        mis = mitsuba_scene.scene(scene, bsdf, env)
+        for i, cam in enumerate(env_cams):
+            frame = pathtrace.trace(mis, cam, cfg.spp, seed + 1000 + i, cfg.denoise, cfg.max_depth)
+            frames["envmap"].append(lighting.tonemap(frame.image, env_exposure))
+        out[name] = frames
     return out

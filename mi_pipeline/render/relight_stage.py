@@ -47,10 +47,8 @@ def run_relight(run_root: str | Path, cfg: RelightConfig = RelightConfig(), seed
         out = tmp / "relit"
         out.mkdir()
         videos = {}
-        frames_all = {}
-        for prefix, atlas in variants.items():
-            frames = relight(scene, atlas, first, target, cfg, seed)
-            frames_all[prefix] = frames
+        frames_all = relight(scene, variants, first, target, cfg, seed)
+        for prefix, frames in frames_all.items():
             for kind, seq in frames.items():
                 for i, f in enumerate(seq):
                     write_png(out / f"{prefix}{kind}_{i:03d}.png", f)
