@@ -11,8 +11,10 @@ group: material class (metal / dielectric x glossy / rough, from parts.json: glo
 material's roughness range tops out at 0.45), part category and lighting preset. Then the
 confusion of metal / not metal at 0.5 per pixel, with precision, recall and F1, and the
 per-view metallic PSNR of the metric tables split into the views with and without GT metal
-(a view without metal scores by how close to 0 the prediction stays, 50 dB and more for a
-map of near zeros, so a few such views move the mean).
+(a view without metal scores by how close to 0 the prediction stays, up to the 58.92-dB cap
+for a map of zeros, so a few such views move the mean). Last, the mean per-view metallic PSNR
+with a dead zone: predicted values below tau set to 0, the rest kept (a monotone re-mapping
+the calibration could store).
 """
 
 from __future__ import annotations
@@ -29,6 +31,8 @@ from mi_pipeline.evaluate.metrics import psnr, scale_invariant
 from mi_pipeline.io.images import linear_to_srgb
 from mi_pipeline.registry import PREDICTORS
 from mi_pipeline.svbrdf.predictors import get_predictor
+
+DEAD_ZONES = (0.1, 0.3, 0.5, 0.7, 0.9)
 
 
 def part_table(root: Path, scene_id: str) -> dict[int, dict]:
@@ -71,10 +75,11 @@ class Groups:
         return out
 
 
-def diagnose(data: Path, split: str, name: str,
-             weights: str | None) -> tuple[dict[str, Groups], np.ndarray, dict[bool, list[float]]]:
+def diagnose(data: Path, split: str, name: str, weights: str | None
+             ) -> tuple[dict[str, Groups], np.ndarray, dict[bool, list[float]], dict[float, list[float]]]:
     """Groups by material class / category / lighting, the 2x2 metal confusion [[TN, FP], [FN, TP]]
-    (pixels), and the per-view metallic PSNRs of the views with (True) and without (False) GT metal."""
+    (pixels), the per-view metallic PSNRs of the views with (True) and without (False) GT metal,
+    and per dead zone tau of ``DEAD_ZONES`` every view's metallic PSNR with values below tau set to 0."""
     ds = SVBRDFDataset(data, split=split)
     lighting = {s["id"]: s["lighting"] for s in ds.scenes}
     predictor = get_predictor(name, weights=weights)
@@ -82,6 +87,7 @@ def diagnose(data: Path, split: str, name: str,
     confusion = np.zeros((2, 2), np.int64)
     tables: dict[str, dict] = {}
     per_view: dict[bool, list[float]] = {True: [], False: []}
+    dead_zone: dict[float, list[float]] = {tau: [] for tau in DEAD_ZONES}
     for i, (sid, _) in enumerate(ds.samples):
         view = ds.view(i)
         mask, gt = view.mask, view.gt
@@ -98,10 +104,13 @@ def diagnose(data: Path, split: str, name: str,
         groups["lighting"].add(lighting[sid], mask, scored, truth)
         is_metal, said_metal = truth["metallic"][mask] >= 0.5, scored["metallic"][mask] >= 0.5
         per_view[bool(is_metal.any())].append(psnr(scored["metallic"], truth["metallic"], mask))
+        for tau, scores in dead_zone.items():
+            m = scored["metallic"]
+            scores.append(psnr(np.where(m >= tau, m, 0.0), truth["metallic"], mask))
         for a in (0, 1):
             for b in (0, 1):
                 confusion[a, b] += int(np.sum((is_metal == a) & (said_metal == b)))
-    return groups, confusion, per_view
+    return groups, confusion, per_view, dead_zone
 
 
 def main() -> None:
@@ -114,7 +123,7 @@ def main() -> None:
     for name in a.predictors:
         default = PREDICTORS.get(name).weights
         weights = str(Path(a.weights_dir) / default) if a.weights_dir and default else None
-        groups, c, per_view = diagnose(a.data, a.split, name, weights)
+        groups, c, per_view, dead_zone = diagnose(a.data, a.split, name, weights)
         print(f"\n### {name} on the {a.split} split of {a.data}\n")
         print("| group | pixels | basecolor dB | roughness dB | metallic dB | GT roughness mean | predicted mean | predicted spread |")
         print("|---|---|---|---|---|---|---|---|")
@@ -130,6 +139,8 @@ def main() -> None:
         print("per-view metallic PSNR: " + "; ".join(
             f"{len(v)} views {'with' if has else 'without'} metal {np.mean(v):.2f} dB"
             for has, v in per_view.items() if v))
+        print("metallic with values below tau set to 0, mean per-view PSNR: "
+              + "; ".join(f"tau {tau} {np.mean(v):.2f} dB" for tau, v in dead_zone.items()))
 
 
 if __name__ == "__main__":
