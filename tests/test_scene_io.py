@@ -14,6 +14,7 @@ from mi_pipeline.configs import ViewsConfig
 from mi_pipeline.scene import unwrap as U
 from mi_pipeline.scene.loaders import load
 from mi_pipeline.scene.mesh import SceneError
+from mi_pipeline.scene.procedural import SCENES
 
 ASSIMP = Path("/usr/share/assimp/models")
 needs_assimp = pytest.mark.skipif(not ASSIMP.is_dir(), reason="Debian's assimp-testmodels is not installed")
@@ -211,17 +212,33 @@ def test_a_one_object_room_shell_is_split_into_floor_walls_and_ceiling(tmp_path,
     assert (scene.face_part == 0).sum() == 8 and (scene.face_part == 1).sum() == 12
 
 
-def test_up_hint_names_the_option_for_a_z_up_file():
-    """Furniture rests on the lowest Z of a Z-up room: the loader's note names --views.up z;
-    the same room Y up gets no note, nor does the Z-up one loaded with up='z'."""
+@pytest.mark.parametrize("name", sorted(SCENES))
+def test_up_axis_is_found_from_the_furniture(name):
+    """Every shipped room as a Z-up file (its furniture resting on the lowest Z) is turned by
+    'auto' with a note naming --views.up y, and left alone as the Y-up file it is; an explicit
+    axis is kept, with a note naming the other one when the furniture says otherwise."""
     from dataclasses import replace
 
-    from mi_pipeline.scene.conform import up_hint
-    from mi_pipeline.scene.procedural import SCENES
+    from mi_pipeline.scene.conform import choose_up
 
-    room = SCENES["bedroom"](0)
+    room = SCENES[name](0)
     # Y up (x, y, z) -> Z up (x, -z, y), the inverse of conform's Z-to-Y rotation.
     z_up = replace(room, vertices=room.vertices[:, [0, 2, 1]] * [1, -1, 1], normals=None)
-    assert up_hint(room, "y") is None
-    assert "--views.up z" in up_hint(z_up, "y")
-    assert up_hint(z_up, "z") is None
+    assert choose_up(room, "auto") == ("y", None)
+    axis, note = choose_up(z_up, "auto")
+    assert axis == "z" and "--views.up y" in note
+    axis, note = choose_up(z_up, "y")
+    assert axis == "y" and "--views.up z" in note
+    assert choose_up(z_up, "z") == ("z", None) and choose_up(room, "y") == ("y", None)
+
+
+def test_obj_parts_take_the_material_name_when_only_it_says_what_they_are(tmp_path):
+    """3ds Max names objects Box001 and puts the meaning on the material: such a group is named
+    "<group>_<material>"; a named group keeps its name, and a default material adds nothing."""
+    lines = []
+    for i, (group, material) in enumerate([("Box001", "Floor_Parquet"), ("Desk", "Wood"), ("Box002", "Material.001")]):
+        lines += [f"g {group}", f"v {i} 0 0", f"v {i + 1} 0 0", f"v {i} 1 0", f"usemtl {material}", "f -3 -2 -1"]
+    (tmp_path / "max.obj").write_text("\n".join(lines) + "\n")
+    scene = load(str(tmp_path / "max.obj"), up="y")
+    assert scene.part_names == ["Box001_Floor_Parquet", "Desk", "Box002"]
+    assert scene.part_categories == ["floor", "furniture", "object"]

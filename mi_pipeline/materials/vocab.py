@@ -64,12 +64,13 @@ PART_NOUNS: dict[str, str] = {w: cat for cat, words in (
     ("floor", ("floor", "ground", "parquet")),
     ("ceiling", ("ceiling", "roof")),
     ("wall", ("wall", "window", "door")),
-    ("soft", ("bed", "sofa", "couch", "cushion", "pillow", "curtain", "rug", "carpet", "blanket", "towel", "mattress")),
+    ("soft", ("bed", "sofa", "couch", "armchair", "cushion", "pillow", "curtain", "rug", "carpet", "blanket", "towel",
+              "mattress")),
     ("metal_fixture", ("faucet", "tap", "handle", "rail", "knob", "pipe")),
     ("appliance", ("fridge", "oven", "stove", "microwave", "tv", "television", "washer", "hood")),
     ("furniture", ("table", "chair", "desk", "cabinet", "shelf", "shelve", "bookshelf", "counter", "wardrobe", "drawer",
-                   "stool", "bench", "nightstand", "dresser")),
-    ("object", ("lamp", "light", "vase", "bowl", "plant", "book", "cup", "bottle", "pot")),
+                   "stool", "bench", "nightstand", "dresser", "sideboard", "bookcase")),
+    ("object", ("lamp", "lampshade", "light", "vase", "bowl", "plant", "book", "cup", "bottle", "pot", "mirror")),
 ) for w in words}
 
 # Generic target words -> part categories.

@@ -12,7 +12,7 @@ import numpy as np
 from mi_pipeline.camera import Camera
 from mi_pipeline.scene.mesh import Scene
 
-UP_CHOICES = ("y", "z")
+UP_CHOICES = ("auto", "y", "z")
 # Z up (x, y, z) -> Y up (x, z, -y): a rotation of -90 degrees about X, as Blender's glTF exporter does.
 _Z_TO_Y = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 
@@ -31,13 +31,10 @@ def _transform(scene: Scene, cameras: list[Camera], m: np.ndarray) -> tuple[Scen
     return out, moved
 
 
-def up_hint(scene: Scene, up: str) -> str | None:
-    """A note when the file looks as if another axis than ``up`` were up, else None.
-
-    Furniture rests on the floor: the up axis is the one along which most parts (enclosing
-    shells aside) start at the scene's lowest coordinate. The note names the option to pass;
-    nothing is rotated on a guess.
-    """
+def resting_parts(scene: Scene) -> dict[str, int]:
+    """How many parts (enclosing shells aside) start at one common level near the scene's lowest
+    Y and near its lowest Z: {"y": n, "z": n}. Furniture rests on the floor, so the up axis is
+    the one with the most."""
     lo, hi = scene.bbox
     span = np.maximum(hi - lo, 1e-9)
     mins = []
@@ -51,17 +48,34 @@ def up_hint(scene: Scene, up: str) -> str | None:
         # The most parts starting at one level in the lowest fifth (a floor slab may lie below it).
         levels = m[m <= lo[axis] + 0.2 * span[axis]]
         resting[name] = max((int(np.sum(np.abs(m - c) <= 0.01 * span[axis])) for c in levels), default=0)
-    other = "z" if up == "y" else "y"
-    if resting[other] >= 3 and resting[other] >= 2 * resting[up]:
-        return (f"{resting[other]} parts rest on the lowest {other.upper()} and {resting[up]} on the lowest "
-                f"{up.upper()}: the file looks {other.upper()}-up; pass --views.up {other} if it is")
-    return None
+    return resting
+
+
+def choose_up(scene: Scene, up: str) -> tuple[str, str | None]:
+    """The up axis to load ``scene`` with ('y' or 'z') for the option ``up``, and a note or None.
+
+    ``up`` 'auto': Z when at least 3 parts and twice as many rest on the lowest Z as on the
+    lowest Y (:func:`resting_parts`), else Y; the note says when a file is turned. 'y' / 'z':
+    as given, with a note naming the other option when the parts say otherwise as clearly.
+    """
+    if up not in UP_CHOICES:
+        raise ValueError(f"unknown up axis {up!r} (use one of {', '.join(UP_CHOICES)})")
+    n = resting_parts(scene)
+    clear = next((a for a, b in (("y", "z"), ("z", "y")) if n[a] >= 3 and n[a] >= 2 * n[b]), None)
+    evidence = f"{n['z']} parts rest on the lowest Z and {n['y']} on the lowest Y"
+    if up == "auto":
+        if clear == "z":
+            return "z", f"{evidence}: taken as Z-up and turned to Y up (pass --views.up y to keep its axes)"
+        return "y", None
+    if clear is not None and clear != up:
+        return up, f"{evidence}: the file looks {clear.upper()}-up; pass --views.up {clear} if it is"
+    return up, None
 
 
 def orient(scene: Scene, cameras: list[Camera], up: str) -> tuple[Scene, list[Camera]]:
     """Rotate a file whose up axis is ``up`` ('y' or 'z') to Y up."""
-    if up not in UP_CHOICES:
-        raise ValueError(f"unknown up axis {up!r} (use one of {', '.join(UP_CHOICES)})")
+    if up not in ("y", "z"):
+        raise ValueError(f"unknown up axis {up!r} (use y or z)")
     return (scene, cameras) if up == "y" else _transform(scene, cameras, _Z_TO_Y)
 
 

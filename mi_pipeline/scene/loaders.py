@@ -15,18 +15,19 @@ from pathlib import Path
 import numpy as np
 
 from mi_pipeline.camera import Camera
-from mi_pipeline.scene.conform import UP_CHOICES, clean_faces, orient, rescale, split_shell, up_hint
+from mi_pipeline.scene.conform import choose_up, clean_faces, orient, rescale, split_shell
 from mi_pipeline.scene.file_cameras import gltf_cameras, mitsuba_cameras
 from mi_pipeline.scene.mesh import Scene, SceneError, category_for, merge_parts
 
 MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
 
 
-def load(spec: str, seed: int = 0, up: str = "y", scale: float | None = None) -> Scene:
+def load(spec: str, seed: int = 0, up: str = "auto", scale: float | None = None) -> Scene:
     """A shipped scene name (see ``mi-pipeline scene list``) or a scene file path.
 
-    A file is brought to the project's frame: ``up`` names its up axis ('y' or 'z';
-    Z-up files are rotated to Y up), ``scale`` multiplies its units into meters (None:
+    A file is brought to the project's frame: ``up`` names its up axis ('y' or 'z'; Z-up
+    files are rotated to Y up; 'auto': Z when its furniture rests on the lowest Z,
+    :func:`~mi_pipeline.scene.conform.choose_up`), ``scale`` multiplies its units into meters (None:
     a room-scale file of hundreds or thousands of units is taken as centimetres or
     millimetres), zero-area and duplicate faces are dropped, and a single part enclosing
     the whole room is split into floor, walls and ceiling; each change is logged as one
@@ -48,7 +49,7 @@ def load(spec: str, seed: int = 0, up: str = "y", scale: float | None = None) ->
         scene, cameras = load_mesh_file(path)
     else:
         raise SceneError(f"{spec}: unknown scene format '{suffix}' (use one of {', '.join(MESH_SUFFIXES + ('.xml',))})")
-    hint = up_hint(scene, up) if up in UP_CHOICES else None
+    up, hint = choose_up(scene, up)
     scene, cameras = orient(scene, cameras, up)
     scene, cameras, note = rescale(scene, cameras, scale)
     scene, cleaned = clean_faces(scene)

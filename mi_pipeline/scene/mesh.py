@@ -171,6 +171,12 @@ def _name_words(name: str) -> list[str]:
     return out
 
 
+def names_part(name: str) -> bool:
+    """Whether a name holds a word for a kind of part ("Floor_Parquet", "SofaBack"); a
+    modelling tool's default names ("Box001", "Cube.003", "Material.002") do not."""
+    return any(w in PART_NOUNS for w in _name_words(name))
+
+
 def category_for(name: str) -> str:
     """Guess a part category from a part/object/material name (used by file loaders).
 

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mi_pipeline.scene.mesh import names_part
+
 
 @dataclass
 class ObjMesh:
@@ -105,8 +107,9 @@ def read_obj(path: str | Path) -> ObjMesh:
 def _labels(keys: list[tuple[str, str]]) -> tuple[np.ndarray, list[str]]:
     """Per-face part index and names from (group, material) per face.
 
-    A group with one material is named after the group; when there is only one group (or
-    none), its materials name the parts; otherwise "group_material".
+    A group with one material is named after the group, or "group_material" when only the
+    material's name says what the part is (3ds Max's "Box001" with "Floor_Parquet"); when there
+    is only one group (or none), its materials name the parts; otherwise "group_material".
     """
     uniq = list(dict.fromkeys(keys))
     groups = list(dict.fromkeys(g for g, _ in uniq))
@@ -114,7 +117,7 @@ def _labels(keys: list[tuple[str, str]]) -> tuple[np.ndarray, list[str]]:
 
     def name(g: str, m: str) -> str:
         if len(mats_of[g]) == 1 and g:
-            return g
+            return f"{g}_{m}" if m and not names_part(g) and names_part(m) else g
         if len(groups) == 1 or not g:
             return m or g or "mesh"
         return f"{g}_{m}" if m else g
