@@ -9,7 +9,7 @@ import pytest
 
 from mi_pipeline.materials import (
     CATEGORIES, LIBRARY, PART_CATEGORIES, Assignment, Material, assign, assign_from_image,
-    constant_material, fbm, get, gradient_noise, material_stats, turbulence, unplaced, value_noise, worley,
+    constant_material, fbm, get, gradient_noise, material_stats, turbulence, unmatched, unplaced, value_noise, worley,
 )
 
 LISTED = ("wood", "stone", "tile", "fabric", "carpet", "concrete", "plaster", "metal", "plastic",
@@ -254,6 +254,15 @@ class TestPrompt:
         assert out["Box001_floor"].material == "oak" and out["Box001_walls"] != plain["Box001_walls"]
         assert unplaced(prompt, parts) == ["grey wool sofa", "black steel floor lamp"]
         assert unplaced("black steel floor lamp, oak floor", PARTS) == [] and unplaced("brass", parts) == []
+
+    def test_clause_whose_material_the_library_lacks_is_named(self):
+        """"glass table": the library has no glass, so the table keeps the default style and the
+        clause is named for a note; a known material, a colour, a bare part name or a clause
+        about an absent part (unplaced's) are not."""
+        prompt = "glass table, oak wardrobe, white curtains, the fridge, crystal chandelier"
+        out = assign(prompt, PARTS, seed=0)
+        assert out["table"] == assign("", PARTS, seed=0)["table"] and out["wardrobe"].material == "oak"
+        assert unmatched(prompt, PARTS) == ["glass table"]
 
     def test_unknown_words_and_category(self):
         out = assign("zorblax quux", PARTS, seed=0)

@@ -165,6 +165,20 @@ def unplaced(prompt: str, parts: list[tuple[str, str]]) -> list[str]:
     return [" ".join(c.words) for c in _parse(prompt or "") if not c.empty and _absent(c, parts)]
 
 
+# Words of a clause that describe nothing.
+_FILLER = frozenset("a an the of in on at for to my our some very".split())
+
+
+def unmatched(prompt: str, parts: list[tuple[str, str]]) -> list[str]:
+    """The clauses of ``prompt`` about parts of the scene whose describing words name no library
+    material, colour or tag ("glass coffee table": the library has no glass), for a note to the
+    user: :func:`assign` gives those parts the default style (their words, space-separated)."""
+    tokens = set().union(*(_part_tokens(n) for n, _ in parts)) if parts else set()
+    known = tokens | _FILLER | set(vocab.PART_NOUNS) | set(vocab.TARGET_CATEGORIES) | set(vocab.STYLES) | set(vocab.SCALES)
+    return [" ".join(c.words) for c in _parse(prompt or "")
+            if c.empty and _targets(c, parts) != ([], []) and any(w not in known for w in c.words)]
+
+
 def _tint(material: str, color: str | None, brightness: list[str]) -> RGB:
     """Linear multiplier taking the material's mean basecolor to the named colour, times
     brightness words; identity where the material already is that colour."""
