@@ -104,9 +104,9 @@ def diagnose(data: Path, split: str, name: str, weights: str | None
         groups["lighting"].add(lighting[sid], mask, scored, truth)
         is_metal, said_metal = truth["metallic"][mask] >= 0.5, scored["metallic"][mask] >= 0.5
         per_view[bool(is_metal.any())].append(psnr(scored["metallic"], truth["metallic"], mask))
+        metal = scored["metallic"]
         for tau, scores in dead_zone.items():
-            m = scored["metallic"]
-            scores.append(psnr(np.where(m >= tau, m, 0.0), truth["metallic"], mask))
+            scores.append(psnr(np.where(metal >= tau, metal, 0.0), truth["metallic"], mask))
         for a in (0, 1):
             for b in (0, 1):
                 confusion[a, b] += int(np.sum((is_metal == a) & (said_metal == b)))

@@ -73,7 +73,7 @@ class RenderGenerator:
     ) -> None:
         parts = list(zip(scene.part_names, scene.part_categories))
         self.assignment = assign_from_image(image_prompt, parts, seed) if image_prompt is not None else assign(prompt, parts, seed)
-        left_out = [] if image_prompt is not None else unplaced(prompt, parts)
+        left_out, unknown = ([], []) if image_prompt is not None else (unplaced(prompt, parts), unmatched(prompt, parts))
         if left_out:
             names = scene.part_names
             listed = ", ".join(names[:12]) + (", ..." if len(names) > 12 else "")
@@ -81,7 +81,6 @@ class RenderGenerator:
                 f"prompt: no part of this scene is named for {'; '.join(repr(c) for c in left_out)}, so "
                 f"{'it was' if len(left_out) == 1 else 'they were'} left out (parts: {listed}); name a part "
                 f"in the prompt to place one, e.g. '{names[0].split('_')[0]} dark oak'")
-        unknown = [] if image_prompt is not None else unmatched(prompt, parts)
         if unknown:
             logging.getLogger("mi_pipeline").warning(
                 f"prompt: the library has no material, colour or tag for {'; '.join(repr(c) for c in unknown)}, so "

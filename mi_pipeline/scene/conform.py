@@ -12,7 +12,8 @@ import numpy as np
 from mi_pipeline.camera import Camera
 from mi_pipeline.scene.mesh import Scene
 
-UP_CHOICES = ("auto", "y", "z")
+AXES = ("y", "z")  # the up axes a file may have
+UP_CHOICES = ("auto", *AXES)
 # Z up (x, y, z) -> Y up (x, z, -y): a rotation of -90 degrees about X, as Blender's glTF exporter does.
 _Z_TO_Y = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 
@@ -74,8 +75,8 @@ def choose_up(scene: Scene, up: str) -> tuple[str, str | None]:
 
 def orient(scene: Scene, cameras: list[Camera], up: str) -> tuple[Scene, list[Camera]]:
     """Rotate a file whose up axis is ``up`` ('y' or 'z') to Y up."""
-    if up not in ("y", "z"):
-        raise ValueError(f"unknown up axis {up!r} (use y or z)")
+    if up not in AXES:
+        raise ValueError(f"unknown up axis {up!r} (use one of {', '.join(AXES)})")
     return (scene, cameras) if up == "y" else _transform(scene, cameras, _Z_TO_Y)
 
 

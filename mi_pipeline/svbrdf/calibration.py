@@ -138,8 +138,8 @@ def calibrate(cfg: CalibrateConfig) -> dict[str, dict[str, float]]:
     """Fit ``cfg.maps``' curves on ``cfg.split`` and write the weights with them to ``cfg.out``.
 
     Returns map -> {"before", "after", "kept"}: the split's mean per-view PSNR (dB, covered
-    pixels) of the raw and the calibrated map, and
-    whether the curve is stored (only the curves that raise it are). The file is written whole or not at all.
+    pixels) of the raw and the calibrated map, and whether the curve is stored (only the curves
+    that raise it are). The file is written whole or not at all.
     """
     from safetensors import safe_open
 

@@ -80,13 +80,6 @@ def masked_mean(x: torch.Tensor, mask: torch.Tensor, weight: torch.Tensor | None
     return num.sum() / den.sum().clamp_min(1.0)
 
 
-def per_sample_masked_mean(x: torch.Tensor, mask: torch.Tensor, weight: torch.Tensor | None = None) -> torch.Tensor:
-    """(B,) means of (B, C, H, W) ``x`` over each sample's pixels in (B, 1, H, W) ``mask`` (0 for a
-    sample without any), weighted by ``weight`` (broadcastable to ``x``) when given."""
-    num, den = _masked_sums(x, mask, weight)
-    return num / den.clamp_min(1.0)
-
-
 def gradient_l1(a: torch.Tensor, b: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     """Mean L1 distance between the horizontal and vertical finite differences of (B, C, H, W)
     ``a`` and ``b``, over the pixel pairs whose two pixels are both in (B, 1, H, W) ``mask``."""
@@ -304,8 +297,9 @@ class SVBRDFLoss(nn.Module):
             return masked_mean(err, m, weight)
         if self.metal_loss == "l2":
             return masked_mean(err**2, m, weight)
-        covered = m.flatten(1).sum(1) > 0
-        mse = per_sample_masked_mean(err**2, m, weight)[covered]
+        # Each covered sample's weighted MSE (a crop without covered pixels has no view to score).
+        num, den = _masked_sums(err**2, m, weight)
+        mse = num[den > 0] / den[den > 0]
         return torch.log(mse + _LOGMSE_EPS).mean() / _LOGMSE_SCALE if len(mse) else err.sum() * 0.0
 
     def forward(
