@@ -6,7 +6,7 @@
 #
 # Usage: bash scripts/train_default.sh        (from the repository root, after `make setup`)
 # Env:   DS (dataset folder), RUN (training folder), SCENES, VIEWS, RES, SEED, STEPS, MINUTES (training
-#        time cap, counted across resumes; the lr decays over it), CROP, LR, INIT (weights to start
+#        time cap, counted across resumes; the lr decays over it), CROP, LR, METAL_LOSS, INIT (weights to start
 #        from; default: the shipped ones), SHIP_TO (where the result goes; default: the shipped
 #        weights file). The candidate is always scored against the shipped weights as they were
 #        when the script first ran (copied to $RUN/previous/).
@@ -22,6 +22,7 @@ STEPS=${STEPS:-7000}
 MINUTES=${MINUTES:-90}
 CROP=${CROP:-192}
 LR=${LR:-1e-4}
+METAL_LOSS=${METAL_LOSS:-logmse}
 WEIGHTS=mi_pipeline/svbrdf/weights/unet-rgb-lite.safetensors
 SHIP_TO=${SHIP_TO:-$WEIGHTS}
 mkdir -p "$RUN/previous" "$RUN/candidate"
@@ -39,7 +40,7 @@ INIT=${INIT:-$PREVIOUS}
 #    context), channels-last, one loader worker beside the two torch threads.
 "$PY" -m mi_pipeline.cli train --data "$DS" --out "$RUN" --arch unet-rgb --preset lite --init "$INIT" --resume \
   --epochs 1000 --max-steps "$STEPS" --max-minutes "$MINUTES" --batch-size 8 --crop "$CROP" --lr "$LR" --lr-schedule cosine \
-  --roughness-ssim 1 --roughness-grad 1 --metal-loss logmse --channels-last --num-workers 1 \
+  --roughness-ssim 1 --roughness-grad 1 --metal-loss "$METAL_LOSS" --channels-last --num-workers 1 \
   --val-every 0 --log-every 25 --checkpoint-every 100 --device cpu
 
 # 3. Calibrate the candidate's roughness and metallic on the val split: isotonic curves from the

@@ -264,6 +264,22 @@ class TestPrompt:
         assert out["table"] == assign("", PARTS, seed=0)["table"] and out["wardrobe"].material == "oak"
         assert unmatched(prompt, PARTS) == ["glass table"]
 
+    def test_a_parts_own_name_says_what_it_is_made_of(self):
+        """A file's material names ("Table_Steel", "Wall_White") choose the material where the
+        prompt is silent about the part; its general hints do not override them, a clause naming
+        the part or its category does; a primitive's name ("Box_001", "Cube.003") says nothing."""
+        parts = [("Box006_Table_Steel", "furniture"), ("Box001_Floor_Parquet", "floor"), ("Wall_White", "wall"),
+                 ("Lamp_Chrome", "object"), ("Box_001", "object")]
+        out = assign("", parts, seed=0)
+        assert out["Box006_Table_Steel"].material.startswith("steel") and out["Lamp_Chrome"].material == "chrome"
+        assert out["Box001_Floor_Parquet"].material == "parquet"
+        lum = material_stats(LIBRARY[out["Wall_White"].material])[0] * np.array(out["Wall_White"].tint)
+        assert float(lum @ LUM) > 0.6
+        assert out["Box_001"] == assign("", [("Box_001", "object")], seed=0)["Box_001"]
+        assert assign("modern walnut", parts, seed=0)["Box006_Table_Steel"] == out["Box006_Table_Steel"]
+        told = assign("oak table, marble floor", parts, seed=0)
+        assert told["Box006_Table_Steel"].material == "oak" and told["Box001_Floor_Parquet"].material.startswith("marble")
+
     def test_unknown_words_and_category(self):
         out = assign("zorblax quux", PARTS, seed=0)
         assert out == assign("", PARTS, seed=0)

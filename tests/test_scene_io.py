@@ -232,13 +232,24 @@ def test_up_axis_is_found_from_the_furniture(name):
     assert choose_up(z_up, "z") == ("z", None) and choose_up(room, "y") == ("y", None)
 
 
-def test_obj_parts_take_the_material_name_when_only_it_says_what_they_are(tmp_path):
-    """3ds Max names objects Box001 and puts the meaning on the material: such a group is named
-    "<group>_<material>"; a named group keeps its name, and a default material adds nothing."""
-    lines = []
-    for i, (group, material) in enumerate([("Box001", "Floor_Parquet"), ("Desk", "Wood"), ("Box002", "Material.001")]):
-        lines += [f"g {group}", f"v {i} 0 0", f"v {i + 1} 0 0", f"v {i} 1 0", f"usemtl {material}", "f -3 -2 -1"]
+def test_obj_and_gltf_name_parts_by_one_rule(tmp_path):
+    """3ds Max names objects Box001 and puts the meaning on the material: an OBJ group and a glTF
+    node are both named "<object>_<material>", the object alone when the material is a tool's
+    default, and the category comes from the last part word of either."""
+    import trimesh
+    from trimesh.visual.material import PBRMaterial
+    from trimesh.visual.texture import TextureVisuals
+
+    objects = [("Box001", "Floor_Parquet"), ("Desk", "Wood"), ("Box002", "Material.001")]
+    lines, gltf = [], trimesh.Scene()
+    for i, (name, material) in enumerate(objects):
+        lines += [f"g {name}", f"v {i} 0 0", f"v {i + 1} 0 0", f"v {i} 1 0", f"usemtl {material}", "f -3 -2 -1"]
+        mesh = trimesh.Trimesh([[i, 0, 0], [i + 1, 0, 0], [i, 1, 0]], [[0, 1, 2]], process=False)
+        mesh.visual = TextureVisuals(uv=np.zeros((3, 2)), material=PBRMaterial(name=material))
+        gltf.add_geometry(mesh, node_name=name, geom_name=f"{name}_mesh")
     (tmp_path / "max.obj").write_text("\n".join(lines) + "\n")
-    scene = load(str(tmp_path / "max.obj"), up="y")
-    assert scene.part_names == ["Box001_Floor_Parquet", "Desk", "Box002"]
-    assert scene.part_categories == ["floor", "furniture", "object"]
+    gltf.export(tmp_path / "max.glb")
+    for path in ("max.obj", "max.glb"):
+        scene = load(str(tmp_path / path), up="y")
+        assert sorted(zip(scene.part_names, scene.part_categories)) == [
+            ("Box001_Floor_Parquet", "floor"), ("Box002", "object"), ("Desk_Wood", "furniture")], path

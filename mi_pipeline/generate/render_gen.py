@@ -84,7 +84,7 @@ class RenderGenerator:
         if unknown:
             logging.getLogger("mi_pipeline").warning(
                 f"prompt: the library has no material, colour or tag for {'; '.join(repr(c) for c in unknown)}, so "
-                f"{'its parts keep' if len(unknown) == 1 else 'their parts keep'} the default style (the library's "
+                f"{'its parts keep' if len(unknown) == 1 else 'their parts keep'} what their names say or the default style (the library's "
                 f"materials are listed in mi_pipeline/materials/library.py)")
         self.atlas = groundtruth.bake_materials(rasterize(scene, atlas_size), material_functions(scene, self.assignment, seed))
         bsdf = mitsuba_scene.principled_bsdf(self.atlas.basecolor, self.atlas.roughness, self.atlas.metallic)

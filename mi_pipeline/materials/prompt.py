@@ -8,7 +8,9 @@ A clause's targets are its head nouns (in "floor lamp" the floor only modifies t
 clause with targets applies to them (part-name matches override category matches, later
 clauses override earlier ones); a clause about a kind of part the scene lacks ("grey sofa"
 among parts named Box001...) is left out (:func:`unplaced` lists them); a clause without
-targets is a general hint applied where the material is typical for the part category.
+targets is a general hint applied where the material is typical for the part category. A
+part's own name is read as such a clause about it ("Table_Steel", from a file's material
+name), above the general hints and below the clauses that name the part or its category.
 Parts left without a material get a seeded, coherent style: one draw per part category (so
 all furniture shares one wood), biased by style words ("rustic", "modern", ...), and a
 seeded accent palette for soft furnishings.
@@ -68,6 +70,23 @@ class _Clause:
         return not (self.strong or self.colors)
 
 
+def _clause(index: int, words: list[str], strong: frozenset[str] = _STRONG) -> _Clause:
+    """A clause's describing words sorted out: material (``strong``), colour, brightness, scale, style."""
+    c = _Clause(index, words)
+    for w in words:
+        if w in strong:
+            c.strong.add(w)
+        if w in vocab.COLORS:
+            c.colors.append(w)
+        if w in vocab.BRIGHTNESS:
+            c.brightness.append(w)
+        if w in vocab.SCALES:
+            c.scale = vocab.SCALES[w]
+        if w in vocab.STYLES:
+            c.styles.append(w)
+    return c
+
+
 def _parse(prompt: str) -> list[_Clause]:
     """Split into clauses; a fragment holding only colours ("black and white ...") joins the next."""
     fragments = re.split(r"[,;.\n]|\band\b|\bwith\b|\bbut\b|\bplus\b", prompt.lower())
@@ -79,22 +98,24 @@ def _parse(prompt: str) -> list[_Clause]:
         if words and all(w in vocab.COLORS for w in words):
             carry = words
             continue
-        c = _Clause(len(clauses), words)
-        for w in words:
-            if w in _STRONG:
-                c.strong.add(w)
-            if w in vocab.COLORS:
-                c.colors.append(w)
-            if w in vocab.BRIGHTNESS:
-                c.brightness.append(w)
-            if w in vocab.SCALES:
-                c.scale = vocab.SCALES[w]
-            if w in vocab.STYLES:
-                c.styles.append(w)
-        clauses.append(c)
+        clauses.append(_clause(len(clauses), words))
     if carry:
         clauses.append(_Clause(len(clauses), carry, colors=carry))
     return clauses
+
+
+# Words that name parts: in a part's own name they say what it is, not what it is made of.
+_NOUNS = frozenset(vocab.PART_NOUNS) | frozenset(vocab.TARGET_CATEGORIES) | frozenset().union(*vocab.NAME_SYNONYMS)
+# Material words of a part's name: the library's material names ("Floor_Parquet"), and the other
+# material words that name no part nor a modelling tool's primitive ("Box_001").
+_NAME_STRONG = (_STRONG - _NOUNS - {"box", "block", "board", "sheet", "throw"}) | (
+    _STRONG & {vocab.singular(w) for name in LIBRARY for w in name.split("_")})
+
+
+def _name_clause(name: str) -> _Clause:
+    """What a part's own name says it is made of, as a clause: the material, colour and
+    brightness words a file's object or material name holds ("Table_Steel", "Box001_Wall_White")."""
+    return _clause(-1, [w for w in _words(name.replace("_", " ")) if w not in _NOUNS or w in _NAME_STRONG], _NAME_STRONG)
 
 
 def _resolve(clause: _Clause, part_category: str | None) -> str | None:
@@ -247,7 +268,7 @@ def assign(prompt: str, parts: list[tuple[str, str]], seed: int = 0) -> dict[str
                 cat = LIBRARY[material].category
                 fit = [i for i in by_name if cat in _categories_of(vocab.SUITED[parts[i][1]])]
                 by_name = fit or by_name
-            for prio, idx in ((3, by_name), (2, by_cat)):
+            for prio, idx in ((4, by_name), (3, by_cat)):
                 for i in idx:
                     m = _resolve(c, parts[i][1]) if material is not None else None
                     updates.append((prio, c.index, i, m, c))
@@ -262,6 +283,12 @@ def assign(prompt: str, parts: list[tuple[str, str]], seed: int = 0) -> dict[str
                 updates.append((1, c.index, i, m, c))
             elif m is None and not c.strong and cat in ("wall", "soft", "object"):
                 updates.append((1, c.index, i, None, c))
+
+    # A part's own name ("Table_Steel"): above the prompt's general hints, below its clauses about the part.
+    for i, (name, cat) in enumerate(parts):
+        c = _name_clause(name)
+        if not c.empty:
+            updates.append((2, c.index, i, _resolve(c, cat), c))
 
     state: list[dict] = [{"material": None, "color": None, "brightness": [], "scale": 1.0} for _ in parts]
     for _, _, i, m, c in sorted(updates, key=lambda u: (u[0], u[1])):

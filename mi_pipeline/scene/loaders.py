@@ -17,7 +17,7 @@ import numpy as np
 from mi_pipeline.camera import Camera
 from mi_pipeline.scene.conform import choose_up, clean_faces, orient, rescale, split_shell
 from mi_pipeline.scene.file_cameras import gltf_cameras, mitsuba_cameras
-from mi_pipeline.scene.mesh import Scene, SceneError, category_for, merge_parts
+from mi_pipeline.scene.mesh import Scene, SceneError, category_for, merge_parts, part_label
 
 MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
 
@@ -96,8 +96,8 @@ def load_obj(path: Path) -> Scene:
 
 
 def load_mesh_file(path: Path) -> tuple[Scene, list[Camera]]:
-    """Load a PLY / glTF / GLB / OFF / STL file with trimesh, one part per node (named ``<node>_<material>``
-    when it has a material) or per PLY face label, and its cameras."""
+    """Load a PLY / glTF / GLB / OFF / STL file with trimesh, one part per node (named by
+    :func:`~mi_pipeline.scene.mesh.part_label`) or per PLY face label, and its cameras."""
     import trimesh
 
     logging.getLogger("trimesh").setLevel(logging.ERROR)
@@ -121,11 +121,7 @@ def load_mesh_file(path: Path) -> tuple[Scene, list[Camera]]:
                     v = np.asarray(geom.vertices, np.float64) @ transform[:3, :3].T + transform[:3, 3]
             f = np.asarray(geom.faces, np.int64)
             mat = getattr(getattr(geom.visual, "material", None), "name", None)
-            # The node keeps the user's object name; its material's name tells its primitives apart
-            # (and may name what it is: "Cube.007" with "Steel").
-            label = str(node if not mat or mat == node else f"{node}_{mat}")
-            if len(items) == 1 and mat:
-                label = str(mat)
+            label = part_label(str(node), None if mat is None else str(mat), len(items) == 1)
             n = None
             if "vertex_normals" in geom._cache or getattr(geom, "_vertex_normals", None) is not None:
                 n = np.asarray(geom.vertex_normals, np.float64) @ transform[:3, :3].T

@@ -171,10 +171,21 @@ def _name_words(name: str) -> list[str]:
     return out
 
 
-def names_part(name: str) -> bool:
-    """Whether a name holds a word for a kind of part ("Floor_Parquet", "SofaBack"); a
-    modelling tool's default names ("Box001", "Cube.003", "Material.002") do not."""
-    return any(w in PART_NOUNS for w in _name_words(name))
+# Material names a modelling tool gives by itself ("Material.001", "lambert1", 3ds Max's "wire_028089177").
+_TOOL_MATERIAL = re.compile(
+    r"(default|defaultmaterial|material|mat|none|lambert|phong|blinn|standard|standardsurface|"
+    r"initialshadinggroup|principledbsdf|wire)[\W_]*[0-9a-f]*", re.IGNORECASE)
+
+
+def part_label(obj: str, material: str | None, only_object: bool = False) -> str:
+    """A part's name from its file object (OBJ group, glTF node) and material, the same rule for
+    every format: "<object>_<material>", so a material's name can say what the part is or is made
+    of ("Box001" with "Floor_Parquet", "Table" with "Steel"); the object alone when the material is
+    missing, the object's own name or a tool default ("Material.001"); the material alone when the
+    file has only one object, whose name then tells nothing apart."""
+    if not material or material == obj or _TOOL_MATERIAL.fullmatch(material):
+        return obj or material or "mesh"
+    return material if only_object or not obj else f"{obj}_{material}"
 
 
 def category_for(name: str) -> str:

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mi_pipeline.scene.mesh import names_part
+from mi_pipeline.scene.mesh import part_label
 
 
 @dataclass
@@ -105,24 +105,13 @@ def read_obj(path: str | Path) -> ObjMesh:
 
 
 def _labels(keys: list[tuple[str, str]]) -> tuple[np.ndarray, list[str]]:
-    """Per-face part index and names from (group, material) per face.
-
-    A group with one material is named after the group, or "group_material" when only the
-    material's name says what the part is (3ds Max's "Box001" with "Floor_Parquet"); when there
-    is only one group (or none), its materials name the parts; otherwise "group_material".
-    """
+    """Per-face part index and names from (group, material) per face, by :func:`part_label`;
+    keys that the rule would give one name (a group's two default materials) keep both words."""
     uniq = list(dict.fromkeys(keys))
-    groups = list(dict.fromkeys(g for g, _ in uniq))
-    mats_of = {g: {m for gg, m in uniq if gg == g} for g in groups}
-
-    def name(g: str, m: str) -> str:
-        if len(mats_of[g]) == 1 and g:
-            return f"{g}_{m}" if m and not names_part(g) and names_part(m) else g
-        if len(groups) == 1 or not g:
-            return m or g or "mesh"
-        return f"{g}_{m}" if m else g
-
-    names = [name(g, m) for g, m in uniq]
+    only = len({g for g, _ in uniq}) == 1
+    names = [part_label(g, m, only) for g, m in uniq]
+    shared = {n for n in names if names.count(n) > 1}
+    names = [(f"{g}_{m}" if g else m) if n in shared and m else n for n, (g, m) in zip(names, uniq)]
     labels = list(dict.fromkeys(names))
     lookup = {k: labels.index(n) for k, n in zip(uniq, names)}
     return np.asarray([lookup[k] for k in keys], np.int64), labels
