@@ -19,6 +19,8 @@ def test_atlases_differ_only_by_their_materials(mi, bedroom_uv):
     cfg = RelightConfig(frames=2, env_frames=1, res=(24, 24), spp=2)
     dark, bright = constant_atlas(0.3), constant_atlas(0.7)
     out = relight(bedroom_uv, {"dark": dark, "again": dark, "bright": bright}, first, bedroom_uv.target, cfg)
+    # The later atlases are swapped into the first one's scenes: the same frames as a scene of their own.
+    alone = relight(bedroom_uv, {"bright": bright}, first, bedroom_uv.target, cfg)["bright"]
     for kind, n in (("light", 2), ("envmap", 1)):
         assert len(out["dark"][kind]) == n
         for a, same, b in zip(out["dark"][kind], out["again"][kind], out["bright"][kind]):
@@ -27,3 +29,5 @@ def test_atlases_differ_only_by_their_materials(mi, bedroom_uv):
             np.testing.assert_array_equal(a, same)
             # A brighter basecolor under the same light reflects more, pixel by pixel on average.
             assert b.mean() > a.mean() + 0.05
+        for b, b_alone in zip(out["bright"][kind], alone[kind]):
+            np.testing.assert_array_equal(b, b_alone)

@@ -107,21 +107,25 @@ def relight(scene: Scene, atlases: dict[str, MaterialAtlas], first: Camera, targ
     env, env_exposure = lighting.scene_preset("envmap", scene, space)
     if env_exposure is None:
         env_exposure = lighting.auto_exposure(scene, env, env_cams[0])
+    # One scene per light; each atlas swaps its textures in, which keeps the compiled kernels.
+    first_atlas = next(iter(atlases.values()))
+    bsdf = mitsuba_scene.principled_bsdf(first_atlas.basecolor, first_atlas.roughness, first_atlas.metallic)
+    lit, env_lit = mitsuba_scene.scene(scene, bsdf, light), mitsuba_scene.scene(scene, bsdf, env)
+    params = mi.traverse(lit)
     out: dict[str, dict[str, list[np.ndarray]]] = {}
-    for name, atlas in atlases.items():
-        bsdf = mitsuba_scene.principled_bsdf(atlas.basecolor, atlas.roughness, atlas.metallic)
+    for k, (name, atlas) in enumerate(atlases.items()):
+        if k:
+            for mis in (lit, env_lit):
+                mitsuba_scene.set_atlas(mis, atlas.basecolor, atlas.roughness, atlas.metallic)
         frames: dict[str, list[np.ndarray]] = {"light": [], "envmap": []}
-        mis = mitsuba_scene.scene(scene, bsdf, light)
-        params = mi.traverse(mis)
         for i, (cam, pos) in enumerate(zip(light_cams, path)):
             # Moving the light through its parameter keeps the compiled kernel (no re-tracing per frame).
             params["light.position"] = mi.Point3f(*[float(x) for x in pos])
             params.update()
-            frame = pathtrace.trace(mis, cam, cfg.spp, seed + i, cfg.denoise, cfg.max_depth)
+            frame = pathtrace.trace(lit, cam, cfg.spp, seed + i, cfg.denoise, cfg.max_depth)
             frames["light"].append(lighting.tonemap(frame.image, light_exposure))
-        mis = mitsuba_scene.scene(scene, bsdf, env)
         for i, cam in enumerate(env_cams):
-            frame = pathtrace.trace(mis, cam, cfg.spp, seed + 1000 + i, cfg.denoise, cfg.max_depth)
+            frame = pathtrace.trace(env_lit, cam, cfg.spp, seed + 1000 + i, cfg.denoise, cfg.max_depth)
             frames["envmap"].append(lighting.tonemap(frame.image, env_exposure))
         out[name] = frames
     return out
