@@ -115,7 +115,7 @@ _NAME_STRONG = (_STRONG - _NOUNS - {"box", "block", "board", "sheet", "throw"}) 
 def _name_clause(name: str) -> _Clause:
     """What a part's own name says it is made of, as a clause: the material, colour and
     brightness words a file's object or material name holds ("Table_Steel", "Box001_Wall_White")."""
-    return _clause(-1, [w for w in _words(name.replace("_", " ")) if w not in _NOUNS or w in _NAME_STRONG], _NAME_STRONG)
+    return _clause(-1, [w for w in _words(name) if w not in _NOUNS or w in _NAME_STRONG], _NAME_STRONG)
 
 
 def _resolve(clause: _Clause, part_category: str | None) -> str | None:
