@@ -13,8 +13,8 @@ confusion of metal / not metal at 0.5 per pixel, with precision, recall and F1, 
 per-view metallic PSNR of the metric tables split into the views with and without GT metal
 (a view without metal scores by how close to 0 the prediction stays, up to the 58.92-dB cap
 for a map of zeros, so a few such views move the mean). Last, the mean per-view metallic PSNR
-with a dead zone: predicted values below tau set to 0, the rest kept (a monotone re-mapping
-the calibration could store).
+with a dead zone: predicted values below tau set to 0, the rest kept (the calibration's
+candidate curves, svbrdf/calibration.py).
 """
 
 from __future__ import annotations
@@ -30,9 +30,8 @@ from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
 from mi_pipeline.evaluate.metrics import psnr, scale_invariant
 from mi_pipeline.io.images import linear_to_srgb
 from mi_pipeline.registry import PREDICTORS
+from mi_pipeline.svbrdf.calibration import DEAD_ZONES, dead_zone
 from mi_pipeline.svbrdf.predictors import get_predictor
-
-DEAD_ZONES = (0.1, 0.3, 0.5, 0.7, 0.9)
 
 
 def part_table(root: Path, scene_id: str) -> dict[int, dict]:
@@ -87,7 +86,7 @@ def diagnose(data: Path, split: str, name: str, weights: str | None
     confusion = np.zeros((2, 2), np.int64)
     tables: dict[str, dict] = {}
     per_view: dict[bool, list[float]] = {True: [], False: []}
-    dead_zone: dict[float, list[float]] = {tau: [] for tau in DEAD_ZONES}
+    zones: dict[float, list[float]] = {tau: [] for tau in DEAD_ZONES}
     for i, (sid, _) in enumerate(ds.samples):
         view = ds.view(i)
         mask, gt = view.mask, view.gt
@@ -105,12 +104,12 @@ def diagnose(data: Path, split: str, name: str, weights: str | None
         is_metal, said_metal = truth["metallic"][mask] >= 0.5, scored["metallic"][mask] >= 0.5
         per_view[bool(is_metal.any())].append(psnr(scored["metallic"], truth["metallic"], mask))
         metal = scored["metallic"]
-        for tau, scores in dead_zone.items():
-            scores.append(psnr(np.where(metal >= tau, metal, 0.0), truth["metallic"], mask))
+        for tau, scores in zones.items():
+            scores.append(psnr(dead_zone(tau)(metal), truth["metallic"], mask))
         for a in (0, 1):
             for b in (0, 1):
                 confusion[a, b] += int(np.sum((is_metal == a) & (said_metal == b)))
-    return groups, confusion, per_view, dead_zone
+    return groups, confusion, per_view, zones
 
 
 def main() -> None:
@@ -123,7 +122,7 @@ def main() -> None:
     for name in a.predictors:
         default = PREDICTORS.get(name).weights
         weights = str(Path(a.weights_dir) / default) if a.weights_dir and default else None
-        groups, c, per_view, dead_zone = diagnose(a.data, a.split, name, weights)
+        groups, c, per_view, zones = diagnose(a.data, a.split, name, weights)
         print(f"\n### {name} on the {a.split} split of {a.data}\n")
         print("| group | pixels | basecolor dB | roughness dB | metallic dB | GT roughness mean | predicted mean | predicted spread |")
         print("|---|---|---|---|---|---|---|---|")
@@ -140,7 +139,7 @@ def main() -> None:
             f"{len(v)} views {'with' if has else 'without'} metal {np.mean(v):.2f} dB"
             for has, v in per_view.items() if v))
         print("metallic with values below tau set to 0, mean per-view PSNR: "
-              + "; ".join(f"tau {tau} {np.mean(v):.2f} dB" for tau, v in dead_zone.items()))
+              + "; ".join(f"tau {tau} {np.mean(v):.2f} dB" for tau, v in zones.items()))
 
 
 if __name__ == "__main__":

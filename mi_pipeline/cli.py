@@ -208,7 +208,7 @@ def calibrate(cfg: Annotated[CalibrateConfig, Flat]) -> None:
     print(f"calibrate: {cfg.out or cfg.weights} (curves fitted on the {cfg.split} split of {cfg.data})")
     for k, s in scores.items():
         kept = "kept" if s["kept"] else "not kept (no gain)"
-        print(f"  {k}: mean per-view PSNR {s['before']:.2f} -> {s['after']:.2f} dB on the fitting split, {kept}")
+        print(f"  {k}: mean per-view PSNR {s['before']:.2f} -> {s['after']:.2f} dB on the fitting split ({s['curve']}), {kept}")
 
 
 def demo(out: Path = Path("runs/demo")) -> None:

@@ -22,7 +22,7 @@ STEPS=${STEPS:-7000}
 MINUTES=${MINUTES:-90}
 CROP=${CROP:-192}
 LR=${LR:-1e-4}
-METAL_LOSS=${METAL_LOSS:-logmse}
+METAL_LOSS=${METAL_LOSS:-l1}
 WEIGHTS=mi_pipeline/svbrdf/weights/unet-rgb-lite.safetensors
 SHIP_TO=${SHIP_TO:-$WEIGHTS}
 mkdir -p "$RUN/previous" "$RUN/candidate"
@@ -33,18 +33,19 @@ INIT=${INIT:-$PREVIOUS}
 # 1. Randomized rooms at 256², 6 random views each, denoised 4 spp (the dataset defaults).
 "$PY" -m mi_pipeline.cli dataset --out "$DS" --scenes "$SCENES" --views-per-scene "$VIEWS" --res "$RES" "$RES" --seed "$SEED"
 
-# 2. Fine-tune: the paper's loss with the metallic L1 replaced by the per-crop log of its squared
-#    error (the per-view PSNR the tables average; the L1 never calls a pixel metal where metals are
-#    scarce, the pooled squared error leaves soft probabilities that cost the many views with little
-#    metal their dB), plus the (1 - SSIM) and edge terms on roughness; 192² crops (highlights need
-#    context), channels-last, one loader worker beside the two torch threads.
+# 2. Fine-tune: the paper's loss (basecolor and roughness L1, metallic L1) plus the (1 - SSIM) and
+#    edge terms on roughness; 192² crops (highlights need context), channels-last, one loader worker
+#    beside the two torch threads. METAL_LOSS=l2 / logmse replace the metallic L1 by its squared
+#    error / the per-crop log of it: both found metal, and lost more metallic PSNR on the views
+#    without it than they gained (model card).
 "$PY" -m mi_pipeline.cli train --data "$DS" --out "$RUN" --arch unet-rgb --preset lite --init "$INIT" --resume \
   --epochs 1000 --max-steps "$STEPS" --max-minutes "$MINUTES" --batch-size 8 --crop "$CROP" --lr "$LR" --lr-schedule cosine \
   --roughness-ssim 1 --roughness-grad 1 --metal-loss "$METAL_LOSS" --channels-last --num-workers 1 \
   --val-every 0 --log-every 25 --checkpoint-every 100 --device cpu
 
-# 3. Calibrate the candidate's roughness and metallic on the val split: isotonic curves from the
-#    network's output to the mean GT value given it, stored in the weights' metadata.
+# 3. Calibrate the candidate's roughness and metallic on the val split: the isotonic curve from the
+#    network's output to the mean GT value given it, or for the metallic a dead zone (values below
+#    tau called 0), whichever raises the split's mean per-view PSNR most; stored in the weights.
 cp "$RUN/unet-rgb-lite.safetensors" "$RUN/candidate/"
 "$PY" -m mi_pipeline.cli calibrate --data "$DS" --split val --weights "$RUN/candidate/unet-rgb-lite.safetensors" \
   | tee "$RUN/calibrate.txt"

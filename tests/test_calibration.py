@@ -7,8 +7,9 @@ import pytest
 from safetensors import safe_open
 
 from mi_pipeline.cli import main
-from mi_pipeline.svbrdf.calibration import (CalibrateConfig, Curve, apply_curves, calibrate, curves_from_json,
-                                            curves_to_json, fit_curve, pool_adjacent_violators)
+from mi_pipeline.svbrdf.calibration import (CalibrateConfig, Curve, apply_curves, calibrate, choose_curve,
+                                            curves_from_json, curves_to_json, dead_zone, fit_curve,
+                                            pool_adjacent_violators)
 from mi_pipeline.svbrdf.modelio import build_model, save_model
 from mi_pipeline.svbrdf.predictors import UNetPredictor, ViewInput
 from tests.test_svbrdf import random_view, write_dataset
@@ -66,6 +67,34 @@ def test_predictor_applies_the_stored_curve(tmp_path):
     np.testing.assert_array_equal(calibrated["roughness"], raw["roughness"])
 
 
+def test_dead_zone_is_zero_below_tau_and_the_identity_above():
+    curve = dead_zone(0.2)
+    np.testing.assert_array_equal(curve(np.array([0.0, 0.1, 0.19])), 0.0)
+    np.testing.assert_allclose(curve(np.array([0.3, 0.7, 1.0])), [0.3, 0.7, 1.0], atol=1e-7)
+    with pytest.raises(ValueError, match="tau"):
+        dead_zone(1.0)
+
+
+def test_the_per_view_metric_chooses_a_dead_zone_over_the_isotonic_curve():
+    """Eight metal-free views the network gives 0.01-0.05, and two where it misses half of the
+    metal at those scores: the isotonic curve maps them to the frequency of metal there (0.1),
+    which costs every metal-free view most of its PSNR; the dead zone calls them 0 and wins."""
+    rng = np.random.default_rng(0)
+    mask = np.ones((16, 16), bool)
+    views = []
+    for k in range(10):
+        pred = rng.uniform(0.01, 0.05, (16, 16))
+        gt = np.zeros((16, 16))
+        if k >= 8:
+            gt[:8] = 1.0
+        views.append((pred.astype(np.float32), gt.astype(np.float32), mask))
+    curve, score = choose_curve("metallic", views)
+    assert score["curve"].startswith("dead zone") and score["kept"] and score["after"] > score["before"] + 5
+    np.testing.assert_array_equal(curve(views[0][0]), 0.0)
+    # Roughness never gets a dead zone (a glossy surface's low roughness is no decision).
+    assert choose_curve("roughness", views)[1]["curve"] == "isotonic"
+
+
 def test_calibrate_fits_on_a_split_and_writes_the_weights(tmp_path):
     data = write_dataset(tmp_path / "data")  # GT roughness 0.5 and metallic 0 everywhere
     src, out = tmp_path / "w.safetensors", tmp_path / "calibrated.safetensors"
@@ -73,6 +102,7 @@ def test_calibrate_fits_on_a_split_and_writes_the_weights(tmp_path):
     scores = calibrate(CalibrateConfig(data=str(data), weights=str(src), out=str(out)))
     # A constant ground truth makes each curve that constant, which no raw network output matches.
     assert scores["roughness"]["after"] > scores["roughness"]["before"] + 20 and scores["roughness"]["kept"]
+    assert scores["roughness"]["curve"] == scores["metallic"]["curve"] == "isotonic"
     with safe_open(str(out), framework="pt") as f:
         meta, dtype = f.metadata(), f.get_tensor(next(iter(f.keys()))).dtype
     curves = curves_from_json(meta["calibration"])

@@ -9,6 +9,12 @@ pixels given that score (the Brier-optimal probability), for the roughness it st
 collapsed range back out. Being monotone, it never reorders pixels, so it cannot invent
 structure; it only re-labels the levels the network already separates.
 
+The pooled squared error is not the metric reported, a mean of per-view PSNRs: on a view
+without metal a metallic of 0.02 everywhere costs 30 dB that no pooled error sees. So the
+metallic also gets the candidates of a metal / not-metal decision, dead zones (values below
+tau called 0, the rest kept, :func:`dead_zone`), and the fitting split's per-view metric
+picks among them and the isotonic curve.
+
 A :class:`Curve` is stored as knots and applied by linear interpolation, clamped at the ends;
 the weights file carries the curves in its metadata (svbrdf/modelio.py), so every use of
 the predictor (runs, benchmarks, bench/test_split.py) sees the calibrated maps.
@@ -27,6 +33,8 @@ import numpy as np
 
 CALIBRATED = ("roughness", "metallic")  # the maps a curve may re-map (linear values in [0, 1])
 BINS = 32  # quantile bins of the prediction, and as many equal-width ones (the sparse top end)
+DEAD_ZONES = (0.05, 0.1, 0.2, 0.3, 0.5)  # the metallic's candidate decision thresholds tau
+_STEP = 1e-4  # width of a dead zone's jump from 0 back to the identity
 
 
 @dataclass(frozen=True)
@@ -85,6 +93,13 @@ def fit_curve(pred: np.ndarray, target: np.ndarray, bins: int = BINS) -> Curve:
     return Curve(tuple(float(v) for v in x), tuple(float(v) for v in y))
 
 
+def dead_zone(tau: float) -> Curve:
+    """The map 0 below ``tau`` (in (0, 1)) and the identity above it (a jump of width 1e-4 at tau)."""
+    if not 0.0 < tau < 1.0 - _STEP:
+        raise ValueError(f"a dead zone's tau must be in (0, 1), got {tau}")
+    return Curve((0.0, tau, tau + _STEP, 1.0), (0.0, 0.0, tau + _STEP, 1.0))
+
+
 def apply_curves(maps: dict[str, np.ndarray], curves: dict[str, Curve]) -> dict[str, np.ndarray]:
     """A copy of predictor ``maps`` with every map that has a curve re-mapped through it."""
     return {k: curves[k](v) if k in curves else v for k, v in maps.items()}
@@ -104,6 +119,34 @@ def curves_from_json(text: str | None) -> dict[str, Curve]:
     if unknown:
         raise ValueError(f"calibration for unknown map(s) {', '.join(unknown)}; calibrated maps: {', '.join(CALIBRATED)}")
     return {k: Curve(tuple(v["x"]), tuple(v["y"])) for k, v in raw.items()}
+
+
+def choose_curve(name: str, views: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
+                 stride: int = 1) -> tuple[Curve | None, dict]:
+    """The curve of map ``name`` over ``views`` of (H, W) prediction, GT and bool coverage mask.
+
+    The candidates are the isotonic curve (fitted on every ``stride``-th covered pixel) and, for
+    the metallic, the :data:`DEAD_ZONES`; the one with the best mean per-view PSNR (the metric
+    everything reports; the first on ties) is returned when it beats the raw map, else None.
+    Scores: {"before", "after", "kept", "curve"}, "curve" naming the best candidate.
+    """
+    from mi_pipeline.evaluate.metrics import psnr
+
+    def mean_psnr(curve: Curve | None) -> float:
+        return float(np.mean([psnr(p if curve is None else curve(p), g, m) for p, g, m in views]))
+
+    pooled = [(p[m][::stride], g[m][::stride]) for p, g, m in views]
+    candidates = [fit_curve(np.concatenate([a for a, _ in pooled]), np.concatenate([b for _, b in pooled]))]
+    labels = ["isotonic"]
+    if name == "metallic":
+        candidates += [dead_zone(tau) for tau in DEAD_ZONES]
+        labels += [f"dead zone {tau}" for tau in DEAD_ZONES]
+    after = [mean_psnr(c) for c in candidates]
+    best = int(np.argmax(after))
+    before = mean_psnr(None)
+    kept = after[best] > before
+    return (candidates[best] if kept else None), {"before": before, "after": after[best], "kept": kept,
+                                                 "curve": labels[best]}
 
 
 @dataclass(frozen=True)
@@ -134,17 +177,17 @@ class CalibrateConfig:
             raise ValueError("calibrate: name at least one map (--maps roughness metallic)")
 
 
-def calibrate(cfg: CalibrateConfig) -> dict[str, dict[str, float]]:
+def calibrate(cfg: CalibrateConfig) -> dict[str, dict]:
     """Fit ``cfg.maps``' curves on ``cfg.split`` and write the weights with them to ``cfg.out``.
 
-    Returns map -> {"before", "after", "kept"}: the split's mean per-view PSNR (dB, covered
-    pixels) of the raw and the calibrated map, and whether the curve is stored (only the curves
-    that raise it are). The file is written whole or not at all.
+    Returns map -> {"before", "after", "kept", "curve"}: the split's mean per-view PSNR (dB,
+    covered pixels) of the raw map and of the best candidate curve, whether it is stored (only
+    a curve that raises it is) and which it is ("isotonic", "dead zone TAU"). The file is
+    written whole or not at all.
     """
     from safetensors import safe_open
 
     from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
-    from mi_pipeline.evaluate.metrics import psnr
     from mi_pipeline.svbrdf.modelio import save_model
     from mi_pipeline.svbrdf.predictors import UNetPredictor
 
@@ -156,21 +199,11 @@ def calibrate(cfg: CalibrateConfig) -> dict[str, dict[str, float]]:
     for i in range(len(ds)):
         view = ds.view(i)
         views.append((predictor.predict(view), view.gt, view.mask))
-    curves = {}
+    curves, scores = {}, {}
     for k in cfg.maps:
-        sub = [(p[k][m][:: cfg.stride], g[k][m][:: cfg.stride]) for p, g, m in views]
-        curves[k] = fit_curve(np.concatenate([s[0] for s in sub]), np.concatenate([s[1] for s in sub]))
-
-    def mean_psnr(k: str, curve: Curve | None) -> float:
-        return float(np.mean([psnr(p[k] if curve is None else curve(p[k]), g[k], m) for p, g, m in views]))
-
-    scores = {}
-    for k in cfg.maps:
-        before, after = mean_psnr(k, None), mean_psnr(k, curves[k])
-        # The curves minimise the pooled squared error; one that lowers the mean per-view PSNR (the
-        # metric everything reports) is not kept.
-        scores[k] = {"before": before, "after": after, "kept": after > before}
-    curves = {k: c for k, c in curves.items() if scores[k]["kept"]}
+        curve, scores[k] = choose_curve(k, [(p[k], g[k], m) for p, g, m in views], cfg.stride)
+        if curve is not None:
+            curves[k] = curve
     with safe_open(cfg.weights, framework="pt") as f:
         half = f.get_slice(next(iter(f.keys()))).get_dtype() == "F16"  # keep the file's storage precision
     out = Path(cfg.out or cfg.weights)
