@@ -257,12 +257,12 @@ class TestPrompt:
 
     def test_clause_whose_material_the_library_lacks_is_named(self):
         """"glass table": the library has no glass, so the table keeps the default style and the
-        clause is named for a note; a known material, a colour, a bare part name or a clause
-        about an absent part (unplaced's) are not."""
-        prompt = "glass table, oak wardrobe, white curtains, the fridge, crystal chandelier"
+        clause is named for a note, as is "crystal chandelier" (the lamp); a known material, a
+        colour, a bare part name or a clause about an absent part (unplaced's) are not."""
+        prompt = "glass table, oak wardrobe, white curtains, the fridge, glass armchair, crystal chandelier"
         out = assign(prompt, PARTS, seed=0)
         assert out["table"] == assign("", PARTS, seed=0)["table"] and out["wardrobe"].material == "oak"
-        assert unmatched(prompt, PARTS) == ["glass table"]
+        assert unmatched(prompt, PARTS) == ["glass table", "crystal chandelier"]
 
     def test_a_parts_own_name_says_what_it_is_made_of(self):
         """A file's material names ("Table_Steel", "Wall_White") choose the material where the
@@ -279,6 +279,16 @@ class TestPrompt:
         assert assign("modern walnut", parts, seed=0)["Box006_Table_Steel"] == out["Box006_Table_Steel"]
         told = assign("oak table, marble floor", parts, seed=0)
         assert told["Box006_Table_Steel"].material == "oak" and told["Box001_Floor_Parquet"].material.startswith("marble")
+
+    def test_a_blender_cafe_prompt(self):
+        """Blender's names with glTF materials: "pendant lamps" are the Pendant parts (a pendant
+        is a lamp), and a later clause's colour replaces an earlier one's shade ("dark walnut
+        counter with a white marble top": the top is not darkened)."""
+        parts = [("Pendant.000_Brass", "object"), ("Counter_1_Marble", "furniture"), ("Counter_2_Wood_Dark", "furniture")]
+        prompt = "dark walnut counter with a white marble top, copper pendant lamps"
+        out = assign(prompt, parts, seed=0)
+        assert unplaced(prompt, parts) == [] and out["Pendant.000_Brass"].material == "copper"
+        assert out["Counter_1_Marble"] == Assignment("marble_white") and out["Counter_2_Wood_Dark"].material == "walnut"
 
     def test_unknown_words_and_category(self):
         out = assign("zorblax quux", PARTS, seed=0)

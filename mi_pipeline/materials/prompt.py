@@ -295,9 +295,9 @@ def assign(prompt: str, parts: list[tuple[str, str]], seed: int = 0) -> dict[str
         s = state[i]
         if m is not None:
             s["material"] = m
-        if c.colors:
-            s["color"] = c.colors[0]
-        if c.brightness:
+        if c.colors or c.brightness:
+            # A later colour replaces an earlier shade too: "dark walnut counter, white marble top".
+            s["color"] = c.colors[0] if c.colors else s["color"]
             s["brightness"] = c.brightness
         if c.scale is not None:
             s["scale"] = c.scale
