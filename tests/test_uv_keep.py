@@ -28,6 +28,17 @@ class TestCoverage:
         assert abs(c.mean() - 0.5) < 0.02 and c.max() == 1
 
 
+def test_per_face_box_uvs_overlap_by_their_area():
+    """Every face of a box on the whole [0, 1]² (Blender's default cube UVs, per face): refused by
+    the UV area alone, and the raster agrees that the charts overlap."""
+    uv = np.tile(SQUARE, (6, 1))
+    faces = np.concatenate([TWO + 4 * k for k in range(6)])
+    problem = layout_problem(uv, faces, np.ones(len(faces)))
+    assert problem.startswith("charts overlap") and "6.0x" in problem
+    counts = coverage_counts(uv, faces, 32)
+    assert (counts == 6).all()
+
+
 def room_with_uv():
     """The test room's parts (walls, a table) with a valid whole-scene layout from the planar unwrap."""
     pieces = [("walls", "wall", *P.box((0.0, 1.35, 0.0), (5.0, 2.7, 4.0))), ("table", "furniture", *P.box((1.0, 0.4, 0.5), (1.0, 0.8, 0.7)))]

@@ -66,6 +66,10 @@ def layout_problem(uv: np.ndarray, faces: np.ndarray, areas: np.ndarray, res: in
     uv_area = 0.5 * np.abs(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]))
     if areas[uv_area <= 1e-12].sum() > DEGENERATE_TOL * max(areas.sum(), 1e-12):
         return "some faces have no UV area"
+    # Charts that do not overlap fit in the unit square; more area is overlap, found without
+    # rasterizing (per-face box UVs make every triangle's box the whole square: minutes at 512²).
+    if uv_area.sum() > 1.0 + OVERLAP_TOL:
+        return f"charts overlap (their UV area is {uv_area.sum():.1f}x the unit square)"
     counts = coverage_counts(np.clip(t, 0.0, 1.0), faces, res)
     covered = (counts > 0).sum()
     if covered == 0:
