@@ -174,7 +174,7 @@ def _name_words(name: str) -> list[str]:
 # Material names a modelling tool gives by itself ("Material.001", "lambert1", 3ds Max's "wire_028089177").
 _TOOL_MATERIAL = re.compile(
     r"(default|defaultmaterial|material|mat|none|lambert|phong|blinn|standard|standardsurface|"
-    r"initialshadinggroup|principledbsdf|wire)[\W_]*[0-9a-f]*", re.IGNORECASE)
+    r"initialshadinggroup|principledbsdf|wire)[\W_]*\d*", re.IGNORECASE)
 
 
 def part_label(obj: str, material: str | None, only_object: bool = False) -> str:
