@@ -142,18 +142,22 @@ def _categories_of(materials: tuple[str, ...]) -> set[str]:
 
 def _part_tokens(name: str) -> set[str]:
     """The words of a part name that a prompt may name it by (bare numbers, such as a primitive index, not)."""
-    return {w for w in _words(name.replace("_", " ")) if not w.isdigit()}
+    return {w for w in _words(name) if not w.isdigit()}
+
+
+def _scene_tokens(parts: list[tuple[str, str]]) -> set[str]:
+    """Every word by which a prompt may name one of ``parts``."""
+    return set().union(*(_part_tokens(n) for n, _ in parts)) if parts else set()
 
 
 def _heads(clause: _Clause, parts: list[tuple[str, str]]) -> list[str]:
     """The clause's target nouns (part-name words, part nouns, generic category words), less the
     nouns that modify the next one, as in English compounds: a "floor lamp" is a lamp, a "bed
     cover" a cover, so neither clause is about the floor or the bed."""
-    tokens = set().union(*(_part_tokens(n) for n, _ in parts)) if parts else set()
-    synonyms = set().union(*vocab.NAME_SYNONYMS)
+    tokens = _scene_tokens(parts)
 
     def noun(w: str) -> bool:
-        return w in tokens or w in vocab.PART_NOUNS or w in vocab.TARGET_CATEGORIES or w in synonyms
+        return w in tokens or w in _NOUNS
 
     w = clause.words
     return [x for i, x in enumerate(w) if noun(x) and not (i + 1 < len(w) and noun(w[i + 1]))]
@@ -193,9 +197,9 @@ _FILLER = frozenset("a an the of in on at for to my our some very".split())
 def unmatched(prompt: str, parts: list[tuple[str, str]]) -> list[str]:
     """The clauses of ``prompt`` about parts of the scene whose describing words name no library
     material, colour or tag ("glass coffee table": the library has no glass), for a note to the
-    user: :func:`assign` gives those parts the default style (their words, space-separated)."""
-    tokens = set().union(*(_part_tokens(n) for n, _ in parts)) if parts else set()
-    known = tokens | _FILLER | set(vocab.PART_NOUNS) | set(vocab.TARGET_CATEGORIES) | set(vocab.STYLES) | set(vocab.SCALES)
+    user: :func:`assign` gives those parts what their names say or the default style (their words,
+    space-separated)."""
+    known = _scene_tokens(parts) | _FILLER | _NOUNS | set(vocab.STYLES) | set(vocab.SCALES)
     return [" ".join(c.words) for c in _parse(prompt or "")
             if c.empty and _targets(c, parts) != ([], []) and any(w not in known for w in c.words)]
 

@@ -122,17 +122,20 @@ def principled_bsdf(basecolor: np.ndarray, roughness: np.ndarray, metallic: np.n
     }
 
 
-def set_atlas(mi_scene: Any, basecolor: np.ndarray, roughness: np.ndarray, metallic: np.ndarray) -> None:
-    """Replace the atlas textures of a scene built with :func:`principled_bsdf` by same-sized ones.
+def set_atlas(mi_scenes: list[Any], basecolor: np.ndarray, roughness: np.ndarray, metallic: np.ndarray) -> None:
+    """Replace the atlas textures of scenes built with :func:`principled_bsdf` by same-sized ones.
 
-    Each texture is decoded exactly as a freshly loaded one (8-bit sRGB basecolor), and the
-    scene keeps its compiled kernels: a new scene would compile them again.
+    Each texture is decoded once, exactly as a freshly loaded one (8-bit sRGB basecolor), and
+    the scenes keep their compiled kernels: new scenes would compile them again.
     """
     mi = backend.mitsuba()
-    params = mi.traverse(mi_scene)
-    for key, data, srgb in (("base_color", basecolor, True), ("roughness", roughness, False), ("metallic", metallic, False)):
-        params[f"mesh.bsdf.brdf_0.{key}.data"] = mi.traverse(mi.load_dict(bitmap_texture(data, srgb)))["data"]
-    params.update()
+    data = {key: mi.traverse(mi.load_dict(bitmap_texture(a, srgb)))["data"]
+            for key, a, srgb in (("base_color", basecolor, True), ("roughness", roughness, False), ("metallic", metallic, False))}
+    for mi_scene in mi_scenes:
+        params = mi.traverse(mi_scene)
+        for key, texture in data.items():
+            params[f"mesh.bsdf.brdf_0.{key}.data"] = texture
+        params.update()
 
 
 def scene(scene: Scene, bsdf: dict | None = None, emitters: dict | None = None, integrator: dict | None = None) -> Any:

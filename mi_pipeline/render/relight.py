@@ -115,8 +115,7 @@ def relight(scene: Scene, atlases: dict[str, MaterialAtlas], first: Camera, targ
     out: dict[str, dict[str, list[np.ndarray]]] = {}
     for k, (name, atlas) in enumerate(atlases.items()):
         if k:
-            for mis in (lit, env_lit):
-                mitsuba_scene.set_atlas(mis, atlas.basecolor, atlas.roughness, atlas.metallic)
+            mitsuba_scene.set_atlas([lit, env_lit], atlas.basecolor, atlas.roughness, atlas.metallic)
         frames: dict[str, list[np.ndarray]] = {"light": [], "envmap": []}
         for i, (cam, pos) in enumerate(zip(light_cams, path)):
             # Moving the light through its parameter keeps the compiled kernel (no re-tracing per frame).
