@@ -6,7 +6,7 @@
 #
 # Usage: bash scripts/train_default.sh        (from the repository root, after `make setup`)
 # Env:   DS (dataset folder), RUN (training folder), SCENES, VIEWS, RES, SEED, STEPS, MINUTES (training
-#        time cap, counted across resumes; the lr decays over it), CROP, LR, METAL_LOSS, INIT (weights to start
+#        time cap, counted across resumes; the lr decays over it), CROP, LR, METAL_LOSS, HUE, INIT (weights to start
 #        from; default: the shipped ones), SHIP_TO (where the result goes; default: the shipped
 #        weights file). The candidate is always scored against the shipped weights as they were
 #        when the script first ran (copied to $RUN/previous/).
@@ -23,6 +23,7 @@ MINUTES=${MINUTES:-90}
 CROP=${CROP:-192}
 LR=${LR:-1e-4}
 METAL_LOSS=${METAL_LOSS:-l1}
+HUE=${HUE:-0.5}
 WEIGHTS=mi_pipeline/svbrdf/weights/unet-rgb-lite.safetensors
 SHIP_TO=${SHIP_TO:-$WEIGHTS}
 mkdir -p "$RUN/previous" "$RUN/candidate"
@@ -34,13 +35,14 @@ INIT=${INIT:-$PREVIOUS}
 "$PY" -m mi_pipeline.cli dataset --out "$DS" --scenes "$SCENES" --views-per-scene "$VIEWS" --res "$RES" "$RES" --seed "$SEED"
 
 # 2. Fine-tune: the paper's loss (basecolor and roughness L1, metallic L1) plus the (1 - SSIM) and
-#    edge terms on roughness; 192² crops (highlights need context), channels-last, one loader worker
+#    edge terms on roughness; 192² crops (highlights need context), half the samples turned to a random
+#    hue (image and basecolor alike: colour alone must not tell roughness or metal), channels-last, one loader worker
 #    beside the two torch threads. METAL_LOSS=l2 / logmse replace the metallic L1 by its squared
 #    error / the per-crop log of it: both found metal, and lost more metallic PSNR on the views
 #    without it than they gained (model card).
 "$PY" -m mi_pipeline.cli train --data "$DS" --out "$RUN" --arch unet-rgb --preset lite --init "$INIT" --resume \
   --epochs 1000 --max-steps "$STEPS" --max-minutes "$MINUTES" --batch-size 8 --crop "$CROP" --lr "$LR" --lr-schedule cosine \
-  --roughness-ssim 1 --roughness-grad 1 --metal-loss "$METAL_LOSS" --channels-last --num-workers 1 \
+  --roughness-ssim 1 --roughness-grad 1 --metal-loss "$METAL_LOSS" --hue "$HUE" --channels-last --num-workers 1 \
   --val-every 0 --log-every 25 --checkpoint-every 100 --device cpu
 
 # 3. Calibrate the candidate's roughness and metallic on the val split: the isotonic curve from the

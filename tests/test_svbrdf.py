@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import torch
 
-from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
+from mi_pipeline.dataset.torch_dataset import SVBRDFDataset, hue_rotation
 from mi_pipeline.io.images import linear_to_srgb
 from mi_pipeline.svbrdf.baseline import estimate
 from mi_pipeline.svbrdf.hyperfeatures import UNetHF
@@ -201,6 +201,31 @@ class TestInputs:
         assert 0 < flipped < 12
         crop = SVBRDFDataset(tmp_path, "train", "unet-rgb", crop=16, augment=True)
         assert crop[5]["input"].shape == (7, 16, 16) and crop[5]["target"].shape == (5, 16, 16)
+
+    def test_hue_rotation(self, tmp_path):
+        # A rotation about the grey axis: orthonormal, greys fixed, a third of a turn permutes R, G, B.
+        rot = hue_rotation(1.234)
+        np.testing.assert_allclose(rot @ rot.T, np.eye(3), atol=1e-6)
+        np.testing.assert_allclose(rot @ np.full(3, 0.4), np.full(3, 0.4), atol=1e-6)
+        np.testing.assert_allclose(hue_rotation(2 * np.pi / 3) @ [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], atol=1e-6)
+        write_dataset(tmp_path)
+        flips = SVBRDFDataset(tmp_path, "train", "unet-rgb", augment=True, seed=3)
+        turned = SVBRDFDataset(tmp_path, "train", "unet-rgb", augment=True, seed=3, hue=1.0)
+        for i in range(12):
+            a, f = turned[i], flips[i]
+            # Geometry, roughness and metallic untouched; image and basecolor turned by one rotation.
+            assert torch.equal(a["input"][3:], f["input"][3:]) and torch.equal(a["target"][3:], f["target"][3:])
+            rng = np.random.default_rng([3, 0, i])
+            rng.random()  # the flip's draw
+            assert rng.random() < 1.0
+            rot = hue_rotation(rng.uniform(0.0, 2.0 * np.pi))
+            # On [-1, 1] inputs the rotation is the same map (it fixes the grey axis), then clipped.
+            img = np.clip(np.einsum("ij,jhw->ihw", rot, f["input"][:3].numpy()), -1, 1)
+            np.testing.assert_allclose(a["input"][:3].numpy(), img, atol=1e-5)
+            base = np.clip(np.einsum("ij,jhw->ihw", rot, f["target"][:3].numpy()), 0, 1)
+            np.testing.assert_allclose(a["target"][:3].numpy(), base, atol=1e-6)
+        with pytest.raises(ValueError, match="hue must be a probability"):
+            SVBRDFDataset(tmp_path, "train", hue=1.5)
 
 
 class TestLoss:

@@ -27,6 +27,19 @@ if TYPE_CHECKING:
 KEYS = ("rgb", "basecolor", "roughness", "metallic", "depth", "normal", "mask", "part")
 
 
+def hue_rotation(angle: float) -> np.ndarray:
+    """(3, 3) float32 rotation of RGB about the grey axis (1, 1, 1) by ``angle`` radians.
+
+    Greys stay grey and luma changes little, so white highlights and shading keep their
+    values while every hue turns: applied alike to an image and its basecolor, it keeps
+    image = basecolor x shading wherever the light is uncoloured.
+    """
+    k = np.full(3, 1.0 / np.sqrt(3.0))
+    cross = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    rot = np.cos(angle) * np.eye(3) + np.sin(angle) * cross + (1.0 - np.cos(angle)) * np.outer(k, k)
+    return rot.astype(np.float32)
+
+
 def read_index(root: str | Path) -> dict:
     """Parse DIR/dataset.json, raising ValueError (one line) when it is missing or malformed."""
     path = Path(root) / INDEX
@@ -62,9 +75,11 @@ class SVBRDFDataset(Dataset):
     ``input`` is :func:`mi_pipeline.svbrdf.inputs.make_input` of ``arch`` on the full image;
     ``target`` is sRGB-encoded basecolor, roughness, metallic in [0, 1]. With ``augment``, a
     sample is mirrored left-right with probability 1/2 (normals' x negated; no vertical flips:
-    indoor images have a floor and a ceiling) and, with ``crop``, cropped at a random place;
-    without it a crop is centred. Randomness depends on (seed, epoch, index) only: call
-    :meth:`set_epoch` each epoch.
+    indoor images have a floor and a ceiling), with ``crop``, cropped at a random place
+    (without it a crop is centred), and with probability ``hue`` its image and basecolor
+    target turn by one uniform random angle about the grey axis (:func:`hue_rotation`), so
+    a material's colour stops telling its roughness or metal. Randomness depends on (seed,
+    epoch, index) only: call :meth:`set_epoch` each epoch.
     """
 
     def __init__(
@@ -76,13 +91,16 @@ class SVBRDFDataset(Dataset):
         augment: bool = False,
         seed: int = 0,
         max_cached_scenes: int = 8,
+        hue: float = 0.0,
     ) -> None:
+        if not 0.0 <= hue <= 1.0:
+            raise ValueError(f"hue must be a probability in [0, 1], got {hue}")
         self.root = Path(root)
         index = read_index(root)
         self.res = tuple(index["res"])
         self.scenes = [s for s in index["scenes"] if split is None or s["split"] == split]
         self.samples = [(s["id"], k) for s in self.scenes for k in range(s["frames"])]
-        self.arch, self.crop, self.augment, self.seed = arch, crop, augment, seed
+        self.arch, self.crop, self.augment, self.seed, self.hue = arch, crop, augment, seed, hue
         self.epoch = 0
         self._scenes = _Scenes(self.root, max_cached_scenes)
 
@@ -130,6 +148,12 @@ class SVBRDFDataset(Dataset):
             rgb, depth, mask = rgb[:, ::-1], depth[:, ::-1], mask[:, ::-1]
             normal = normal[:, ::-1] * np.array([-1.0, 1.0, 1.0], np.float32)
             target = target[:, :, ::-1]
+        # Drawn only when hue > 0, so hue = 0 keeps the stream of flips and crops.
+        if self.augment and self.hue > 0 and rng.random() < self.hue:
+            rot = hue_rotation(rng.uniform(0.0, 2.0 * np.pi))
+            rgb = np.clip((rgb.astype(np.float32) / 255.0) @ rot.T, 0.0, 1.0)
+            target = target.copy()
+            target[:3] = np.clip(np.einsum("ij,jhw->ihw", rot, target[:3]), 0.0, 1.0)
         x = make_input(rgb, depth, normal, self.arch, mask)
         m = mask[None]
         if self.crop is not None:

@@ -78,6 +78,9 @@ class TrainConfig:
     """constant, or cosine: linear warmup over the first 2% of max_steps, then cosine decay to 0 at max_steps."""
     crop: int | None = 256
     """Side of the random square training crops in pixels; None trains on whole images."""
+    hue: float = 0.0
+    """Probability of turning a training sample's image and basecolor target by one random hue
+    (a rotation about the grey axis), so that colour stops telling roughness and metal; 0 = off."""
     seed: int = 0
     """Seed of initialization, data order and augmentation."""
     resume: bool = False
@@ -110,6 +113,8 @@ class TrainConfig:
                 raise ValueError(f"train: {name.replace('_', '-')} must be >= 0, got {getattr(self, name)}")
         if not self.lr > 0:
             raise ValueError(f"train: lr must be > 0, got {self.lr}")
+        if not 0 <= self.hue <= 1:
+            raise ValueError(f"train: hue must be a probability in [0, 1], got {self.hue}")
 
 
 class SkipSampler(Sampler[int]):
@@ -239,7 +244,8 @@ def train(config: TrainConfig) -> dict:
                 f.write(msg + "\n")
 
     torch.manual_seed(config.seed)
-    train_set = SVBRDFDataset(config.data, "train", config.arch, config.crop, augment=True, seed=config.seed)
+    train_set = SVBRDFDataset(config.data, "train", config.arch, config.crop, augment=True, seed=config.seed,
+                              hue=config.hue)
     val_set = SVBRDFDataset(config.data, "val", config.arch)
     if len(train_set) == 0:
         raise ValueError(f"dataset {config.data} has no training samples")
