@@ -1,15 +1,18 @@
-"""Predictors on the shipped rooms under prompts written for this check (not the demo's, not tuned):
-per-view accuracy and the baked atlas at novel views, each predictor's margin over the baseline.
+"""Predictors on rooms and prompts written for this check (not the demo's, not tuned): per-view
+accuracy and the baked atlas at novel views, each predictor's margin over the baseline.
 
-Usage: PYTHONPATH=. .venv/bin/python bench/heldout.py [--rooms bedroom kitchen livingroom bathroom]
+Usage: PYTHONPATH=. .venv/bin/python bench/heldout.py [--rooms bedroom kitchen livingroom bathroom lounge cafe]
        [--predictors unet-rgb baseline] [--weights NAME=FILE ...] [--seed 11] [--out DIR]
 
-Per room, one run (the render generator with the room's prompt below, seed ``--seed``, 320² views)
-is generated once; each predictor then predicts, bakes a 1024² atlas and is scored by the
-`evaluate` stage (its metrics.json: mean per-view PSNR on covered pixels, atlas PSNR against the
-GT atlas from 4 novel views; no flicker). ``--weights NAME=FILE`` adds a row NAME: unet-rgb with
-those weights (e.g. a training candidate). The procedural rooms of the training data are drawn
-by `dataset.rooms` from other seeds and prompts, so these rooms' materials were never seen.
+The rooms are the four shipped ones and two written as modelling tools export them
+(`bench/tool_rooms.py`: a 3ds Max OBJ lounge and a Blender glb cafe, whose geometry the
+training generator never draws). Per room, one run (the render generator with the room's
+prompt below, seed ``--seed``, 320² views) is generated once; each predictor then predicts,
+bakes a 1024² atlas and is scored by the `evaluate` stage (its metrics.json: mean per-view PSNR
+on covered pixels, atlas PSNR against the GT atlas from 4 novel views; no flicker).
+``--weights NAME=FILE`` adds a row NAME: unet-rgb with those weights (e.g. a training
+candidate). The procedural rooms of the training data are drawn by `dataset.rooms` from other
+seeds and prompts, so these rooms' materials were never seen.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from mi_pipeline.evaluate.stage import run_evaluate
 from mi_pipeline.generate.stage import run_generate
 from mi_pipeline.render.views_stage import run_views
 from mi_pipeline.svbrdf.stage import run_predict
+from tool_rooms import WRITERS
 
 MAPS = ("basecolor", "roughness", "metallic")
 PROMPTS = {
@@ -34,12 +38,38 @@ PROMPTS = {
     "kitchen": "black slate floor, white tiled walls, stainless steel fridge and oven, oak table and chairs",
     "livingroom": "grey concrete floor, chrome floor lamp, brown leather sofa, glossy black tv stand",
     "bathroom": "white marble floor, chrome towel rail, ceramic basin, pale blue walls, cotton towel",
+    "lounge": "scandinavian living room: light oak parquet floor, white painted walls, grey wool sofa, "
+              "glass coffee table, chrome floor lamp, oak shelf, black tv",
+    "cafe": "cosy coffee shop: terracotta tiled floor, warm white walls, dark walnut counter with a white "
+            "marble top, red chairs, brass pendant lamps, black chalkboard",
 }
+SHIPPED = ("bedroom", "kitchen", "livingroom", "bathroom")
 
 
 def scores(metrics: dict) -> list[float]:
     """Per-view mean PSNR of the three maps, then the atlas's at novel views (dB)."""
     return [metrics["mean"][k]["psnr"] for k in MAPS] + [metrics["atlas"][k]["psnr"] for k in MAPS]
+
+
+def score_rooms(rooms: list[str], rows: list[tuple[str, PredictConfig]], root: Path, seed: int = 11,
+                echo: bool = False) -> dict[str, list[list[float]]]:
+    """Row name -> one :func:`scores` list per room (in ``rooms``' order); the runs go under ``root``."""
+    table: dict[str, list[list[float]]] = {name: [] for name, _ in rows}
+    for room in rooms:
+        base = root / room
+        spec = str(WRITERS[room](root / "files")) if room in WRITERS else room
+        run_views(spec, base, ViewsConfig(res=(320, 320)), progress=False)
+        run_generate(base, GenerateConfig(prompt=PROMPTS[room], seed=seed), progress=False)
+        for name, predict in rows:
+            run = root / f"{room}-{name}"
+            shutil.rmtree(run, ignore_errors=True)
+            shutil.copytree(base, run)
+            run_predict(run, predict, progress=False)
+            run_bake(run, BakeConfig(size=1024))
+            table[name].append(scores(run_evaluate(run, EvaluateConfig(flicker_frames=0))))
+            if echo:
+                print(f"{room:11s} {name:11s} " + " ".join(f"{x:11.2f}" for x in table[name][-1]), flush=True)
+    return table
 
 
 def main() -> None:
@@ -52,31 +82,21 @@ def main() -> None:
     args = ap.parse_args()
     rows = [(p, PredictConfig(predictor=p)) for p in args.predictors]
     rows += [(name, PredictConfig(weights=Path(file))) for name, file in (w.split("=", 1) for w in args.weights)]
-    root = args.out or Path(tempfile.mkdtemp())
-    evaluate = EvaluateConfig(flicker_frames=0)
     print(f"{'room':11s} {'predictor':11s} " + " ".join(f"{'view ' + k[:5]:>11s}" for k in MAPS)
           + " " + " ".join(f"{'atlas ' + k[:5]:>11s}" for k in MAPS), flush=True)
-    table: dict[str, list[list[float]]] = {name: [] for name, _ in rows}
-    for room in args.rooms:
-        base = root / room
-        run_views(room, base, ViewsConfig(res=(320, 320)), progress=False)
-        run_generate(base, GenerateConfig(prompt=PROMPTS[room], seed=args.seed), progress=False)
-        for name, predict in rows:
-            run = root / f"{room}-{name}"
-            shutil.rmtree(run, ignore_errors=True)
-            shutil.copytree(base, run)
-            run_predict(run, predict, progress=False)
-            run_bake(run, BakeConfig(size=1024))
-            row = scores(run_evaluate(run, evaluate))
-            table[name].append(row)
-            print(f"{room:11s} {name:11s} " + " ".join(f"{x:11.2f}" for x in row), flush=True)
-    print(f"\nmean over {len(args.rooms)} rooms" + (", margin over the baseline" if "baseline" in table else ""))
-    ref = np.mean(table["baseline"], axis=0) if "baseline" in table else None
-    for name, vals in table.items():
-        m = np.mean(vals, axis=0)
-        cells = [f"{x:6.2f}" + (f" ({x - r:+.2f})" if ref is not None and name != "baseline" else "")
-                 for x, r in zip(m, ref if ref is not None else m)]
-        print(f"{name:11s} " + " ".join(cells))
+    table = score_rooms(args.rooms, rows, args.out or Path(tempfile.mkdtemp()), args.seed, echo=True)
+    groups = [("the shipped rooms", [r in SHIPPED for r in args.rooms]),
+              ("the tool-written rooms", [r not in SHIPPED for r in args.rooms])]
+    for label, keep in groups:
+        if not any(keep):
+            continue
+        print(f"\nmean over {label} ({sum(keep)})" + (", margin over the baseline" if "baseline" in table else ""))
+        ref = np.mean(np.compress(keep, table["baseline"], axis=0), axis=0) if "baseline" in table else None
+        for name, vals in table.items():
+            m = np.mean(np.compress(keep, vals, axis=0), axis=0)
+            cells = [f"{x:6.2f}" + (f" ({x - r:+.2f})" if ref is not None and name != "baseline" else "")
+                     for x, r in zip(m, ref if ref is not None else m)]
+            print(f"{name:11s} " + " ".join(cells))
 
 
 if __name__ == "__main__":

@@ -27,7 +27,8 @@ def test_train_gpu_needs_a_gpu(tmp_path):
 @pytest.mark.slow
 def test_train_default_end_to_end(tmp_path):
     """Seven rooms (a val and a test room among them) at 32², two steps: every step of the recipe
-    runs, and the gate either keeps the previous weights or ships a loadable float16 unet-rgb."""
+    runs, and the gate (val split and the tool-written rooms) either keeps the previous weights or
+    ships a loadable float16 unet-rgb."""
     from mi_pipeline.svbrdf.predictors import get_predictor
 
     ship = tmp_path / "shipped.safetensors"
@@ -40,6 +41,8 @@ def test_train_default_end_to_end(tmp_path):
     assert "metal at 0.5" in (tmp_path / "run" / "diagnose-candidate.md").read_text()
     assert "curves fitted on the val split" in (tmp_path / "run" / "calibrate.txt").read_text()
     assert "| unet-rgb |" in (tmp_path / "run" / "test_split-test-candidate.md").read_text()
+    # The gate also scored both weights on the two tool-written rooms.
+    assert (tmp_path / "run" / "gate.md").read_text().count("tool-written rooms per view") == 2
     # Two steps rarely beat the shipped model: either it is kept (and said so) or shipped and loadable.
     assert ("kept the previous weights" in r.stdout) != ship.is_file()
     if ship.is_file():

@@ -1,0 +1,227 @@
+"""Two rooms written the way modelling tools export them, for checks outside the procedural generator.
+
+- :func:`write_lounge`: a living room as 3ds Max 2024 writes OBJ: Z up, centimetres, one ``g``
+  per object under the tool's default names (Box001, Cylinder001), the meaningful names on
+  the materials, relative (negative) indices, ``s`` groups, quads and n-gon caps, per-object
+  UVs in [0, 1]².
+- :func:`write_cafe`: a cafe as Blender 4's glTF exporter writes a glb: Y up, metres, a node
+  tree (an empty turned 90 degrees holding the furniture), one mesh instanced by several
+  nodes, meshes with one primitive per material, Blender's default names (Cube.004,
+  Material.001), per-face box UVs that overlap, and a camera under an empty rig.
+
+Neither room is drawn by `dataset.rooms`, so no training view ever showed their geometry,
+layout or naming. Usage: PYTHONPATH=. .venv/bin/python bench/tool_rooms.py OUT_DIR
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def write_lounge(folder: Path) -> Path:
+    """Write ``folder/lounge.obj`` and its ``lounge.mtl``; returns the OBJ's path."""
+    lines = ["# 3ds Max Wavefront OBJ Exporter v0.97b - (c)2007 guruware", "mtllib lounge.mtl"]
+    materials: list[str] = []
+
+    def obj(name: str, mat: str, verts: list, faces: list[list[int]], uvs: list | None = None) -> None:
+        """One object; ``faces`` index its own vertices from 0 and are written as negative indices."""
+        lines.append(f"g {name}")
+        lines.extend(f"v {x:.4f} {y:.4f} {z:.4f}" for x, y, z in verts)
+        uvs = uvs or [((i % 4) in (1, 2), (i % 4) >= 2) for i in range(len(verts))]
+        lines.extend(f"vt {float(u):.4f} {float(v):.4f}" for u, v in uvs)
+        lines.extend([f"usemtl {mat}", "s 1"])
+        k = len(verts)
+        lines.extend("f " + " ".join(f"{i - k}/{i - k}" for i in f) for f in faces)
+        if mat not in materials:
+            materials.append(mat)
+
+    def box(name: str, mat: str, centre: tuple, size: tuple) -> None:
+        (x, y, z), (a, b, h) = centre, (s / 2 for s in size)
+        verts = [(x + dx * a, y + dy * b, z + dz * h) for dz in (-1, 1) for dy in (-1, 1) for dx in (-1, 1)]
+        # Outward quads in 3ds Max's order: bottom, top, then the sides.
+        obj(name, mat, verts, [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [1, 3, 7, 5], [3, 2, 6, 7], [2, 0, 4, 6]])
+
+    def cylinder(name: str, mat: str, centre: tuple, r: float, h: float, n: int = 12) -> None:
+        x, y, z = centre
+        rings = [(dz, i) for dz in (0, h) for i in range(n)]
+        verts = [(x + r * math.cos(2 * math.pi * i / n), y + r * math.sin(2 * math.pi * i / n), z + dz) for dz, i in rings]
+        faces = [[i, (i + 1) % n, n + (i + 1) % n, n + i] for i in range(n)]
+        faces += [list(range(n))[::-1], list(range(n, 2 * n))]  # n-gon caps
+        obj(name, mat, verts, faces, [(i / n, dz / h) for dz, i in rings])
+
+    # A 600 x 450 cm room, 270 cm high: floor and ceiling slabs, four 12-cm walls.
+    box("Box001", "Floor_Parquet", (300, 225, -5), (624, 474, 10))
+    box("Box002", "Ceiling_Plaster", (300, 225, 275), (624, 474, 10))
+    box("Box003", "Wall_Paint", (300, -6, 135), (624, 12, 270))
+    box("Box004", "Wall_Paint", (300, 456, 135), (624, 12, 270))
+    box("Box005", "Wall_Paint", (-6, 225, 135), (12, 450, 270))
+    box("Box006", "Wall_Paint", (606, 225, 135), (12, 450, 270))
+    # Sofa (seat, back, arms), a glass coffee table on steel legs, a TV on a sideboard.
+    box("Box007", "Sofa_Fabric", (300, 400, 22), (220, 90, 44))
+    box("Box008", "Sofa_Fabric", (300, 435, 60), (220, 20, 76))
+    box("Box009", "Sofa_Fabric", (195, 400, 32), (12, 90, 64))
+    box("Box010", "Sofa_Fabric", (405, 400, 32), (12, 90, 64))
+    box("Box011", "Table_Glass", (300, 250, 42), (120, 60, 2))
+    for i, (dx, dy) in enumerate([(-55, -25), (55, -25), (-55, 25), (55, 25)]):
+        box(f"Box{12 + i:03d}", "Table_Steel", (300 + dx, 250 + dy, 20.5), (4, 4, 41))
+    box("Box016", "Sideboard_Oak", (300, 25, 25), (180, 45, 50))
+    box("Box017", "TV_Screen", (300, 20, 90), (130, 6, 75))
+    # Floor lamp (base, pole, shade), a bookshelf with books, a rug.
+    cylinder("Cylinder001", "Lamp_Chrome", (520, 380, 0), 18, 3)
+    cylinder("Cylinder002", "Lamp_Chrome", (520, 380, 3), 1.5, 150)
+    cylinder("Cylinder003", "Lampshade_Linen", (520, 380, 153), 22, 30)
+    box("Box018", "Shelf_Oak", (20, 120, 90), (30, 100, 180))
+    box("Box019", "Books", (20, 120, 120), (24, 90, 28))
+    box("Plane001", "Rug_Wool", (300, 280, 0.5), (260, 180, 1))
+
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "lounge.obj"
+    path.write_text("\n".join(lines) + "\n")
+    # 3ds Max writes the same grey Kd for every material it did not texture.
+    (folder / "lounge.mtl").write_text("".join(f"newmtl {m}\nKd 0.588 0.588 0.588\nKa 0 0 0\nKs 0 0 0\nNs 10\nillum 2\n\n"
+                                               for m in materials))
+    return path
+
+
+Geometry = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def _box(sx: float, sy: float, sz: float, cx: float = 0, cy: float = 0, cz: float = 0) -> Geometry:
+    """A box of size (sx, sy, sz) centred at (cx, cy, cz): 24 vertices (4 per face) with normals
+    and per-face UVs on the whole [0, 1]², 12 triangles."""
+    pos, nrm, uv, tri = [], [], [], []
+    for axis in range(3):
+        for sign in (-1, 1):
+            n = np.zeros(3)
+            n[axis] = sign
+            u = np.zeros(3)
+            u[(axis + 1) % 3] = 1
+            v = np.cross(n, u)
+            base = len(pos)
+            for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
+                pos.append((n + a * u + b * v) * [sx / 2, sy / 2, sz / 2] + [cx, cy, cz])
+                nrm.append(n)
+                uv.append(((a + 1) / 2, (b + 1) / 2))
+            tri += [(base, base + 1, base + 2), (base, base + 2, base + 3)]
+    return (np.array(pos, np.float32), np.array(nrm, np.float32), np.array(uv, np.float32), np.array(tri, np.uint32))
+
+
+def _join(*parts: Geometry) -> Geometry:
+    """One primitive of several boxes."""
+    offsets = np.cumsum([0] + [len(p[0]) for p in parts[:-1]])
+    return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
+            np.concatenate([p[2] for p in parts]), np.concatenate([p[3] + np.uint32(o) for p, o in zip(parts, offsets)]))
+
+
+def _y_turn(deg: float) -> list[float]:
+    """Quaternion (x, y, z, w) of a turn about +Y."""
+    a = math.radians(deg) / 2
+    return [0.0, math.sin(a), 0.0, math.cos(a)]
+
+
+def write_cafe(folder: Path) -> Path:
+    """Write ``folder/cafe.glb``; returns its path."""
+    buf = bytearray()
+    views: list[dict] = []
+    accessors: list[dict] = []
+
+    def accessor(arr: np.ndarray, target: int, kind: str) -> int:
+        buf.extend(b"\0" * (-len(buf) % 4))
+        views.append({"buffer": 0, "byteOffset": len(buf), "byteLength": arr.nbytes, "target": target})
+        buf.extend(arr.tobytes())
+        acc = {"bufferView": len(views) - 1, "componentType": 5125 if arr.dtype == np.uint32 else 5126,
+               "count": arr.size if kind == "SCALAR" else len(arr), "type": kind}
+        if kind == "VEC3":
+            acc |= {"min": arr.min(0).tolist(), "max": arr.max(0).tolist()}
+        accessors.append(acc)
+        return len(accessors) - 1
+
+    materials: list[dict] = []
+    meshes: list[dict] = []
+
+    def material(name: str, rgb: list[float], metallic: float, roughness: float) -> int:
+        materials.append({"name": name, "pbrMetallicRoughness": {"baseColorFactor": [*rgb, 1.0],
+                          "metallicFactor": metallic, "roughnessFactor": roughness}})
+        return len(materials) - 1
+
+    def mesh(name: str, prims: list[tuple[Geometry, int]]) -> int:
+        meshes.append({"name": name, "primitives": [
+            {"attributes": {"POSITION": accessor(p, 34962, "VEC3"), "NORMAL": accessor(n, 34962, "VEC3"),
+                            "TEXCOORD_0": accessor(t, 34962, "VEC2")},
+             "indices": accessor(f.reshape(-1), 34963, "SCALAR"), "material": mat}
+            for (p, n, t, f), mat in prims]})
+        return len(meshes) - 1
+
+    w, d, h, t = 7.0, 5.0, 3.0, 0.1
+    tiles = material("Tiles_Terracotta", [0.6, 0.3, 0.2], 0, 0.6)
+    wall = material("Material.001", [0.9, 0.9, 0.85], 0, 0.9)
+    marble = material("Marble", [0.9, 0.9, 0.9], 0, 0.2)
+    walnut = material("Wood_Dark", [0.2, 0.1, 0.05], 0, 0.5)
+    oak = material("Oak", [0.6, 0.45, 0.3], 0, 0.5)
+    steel = material("Metal_Black", [0.05, 0.05, 0.05], 1, 0.4)
+    red = material("Material.002", [0.7, 0.1, 0.1], 0, 0.5)
+    brass = material("Brass", [0.8, 0.6, 0.3], 1, 0.3)
+    slate = material("Chalkboard", [0.05, 0.07, 0.06], 0, 0.9)
+
+    floor = mesh("Plane", [(_box(w, 0.02, d, 0, -0.01, 0), tiles)])
+    walls = mesh("Cube", [(_join(_box(w, h, t, 0, h / 2, -d / 2 - t / 2), _box(w, h, t, 0, h / 2, d / 2 + t / 2),
+                                 _box(t, h, d, -w / 2 - t / 2, h / 2, 0), _box(t, h, d, w / 2 + t / 2, h / 2, 0),
+                                 _box(w, t, d, 0, h + t / 2, 0)), wall)])
+    counter = mesh("Counter", [(_box(2.4, 0.05, 0.7, 0, 1.075, 0), marble), (_box(2.3, 1.05, 0.6, 0, 0.525, 0), walnut)])
+    legs = _join(*[_box(0.05, 0.72, 0.05, x, 0.36, z) for x in (-0.33, 0.33) for z in (-0.33, 0.33)])
+    table = mesh("Table", [(_box(0.8, 0.04, 0.8, 0, 0.74, 0), oak), (legs, steel)])
+    chair = mesh("Cube.004", [(_join(_box(0.42, 0.04, 0.42, 0, 0.45, 0), _box(0.42, 0.45, 0.04, 0, 0.68, -0.19),
+                                     *[_box(0.04, 0.45, 0.04, x, 0.225, z) for x in (-0.19, 0.19) for z in (-0.19, 0.19)]),
+                               red)])
+    pendant = mesh("Pendant", [(_join(_box(0.01, 0.8, 0.01, 0, -0.4, 0), _box(0.3, 0.2, 0.3, 0, -0.9, 0)), brass)])
+    board = mesh("Plane.001", [(_box(1.6, 1.0, 0.02), slate)])
+
+    nodes: list[dict] = [{"name": "Floor", "mesh": floor}, {"name": "Walls", "mesh": walls},
+                         {"name": "Counter", "mesh": counter, "translation": [2.0, 0, -1.9]},
+                         {"name": "Chalkboard", "mesh": board, "translation": [2.0, 1.9, -2.48]}]
+    furniture = {"name": "Furniture", "rotation": _y_turn(90), "translation": [-1.0, 0, 0.3], "children": []}
+    nodes.append(furniture)
+    for k, (x, z) in enumerate([(-1.2, -1.4), (-1.2, 1.0), (0.9, -1.4), (0.9, 1.0)]):
+        furniture["children"].append(len(nodes))
+        nodes.append({"name": f"Table.{k:03d}" if k else "Table", "mesh": table, "translation": [x, 0, z]})
+        for j, dz in enumerate((-0.55, 0.55)):
+            furniture["children"].append(len(nodes))
+            nodes.append({"name": f"Chair.{2 * k + j:03d}", "mesh": chair, "translation": [x, 0, z + dz],
+                          "rotation": _y_turn(0 if dz > 0 else 180)})
+    for k, x in enumerate((-2.0, 0.0, 2.0)):
+        nodes.append({"name": f"Pendant.{k:03d}", "mesh": pendant, "translation": [x, h, 0.3]})
+    # An empty rig at eye height turned across the room; its camera looks down its -Z, pitched 8 degrees down.
+    rig = {"name": "CameraRig", "translation": [-2.8, 1.6, 2.1], "rotation": _y_turn(-35), "children": [len(nodes) + 1]}
+    nodes.append(rig)
+    pitch = math.radians(-8) / 2
+    nodes.append({"name": "Camera", "camera": 0, "rotation": [math.sin(pitch), 0.0, 0.0, math.cos(pitch)]})
+    children = set(furniture["children"]) | set(rig["children"])
+    buf.extend(b"\0" * (-len(buf) % 4))
+    gltf = {"asset": {"version": "2.0", "generator": "Khronos glTF Blender I/O v4.1.63"}, "scene": 0,
+            "scenes": [{"name": "Scene", "nodes": [i for i in range(len(nodes)) if i not in children]}],
+            "nodes": nodes, "meshes": meshes, "materials": materials,
+            "cameras": [{"name": "Camera", "type": "perspective",
+                         "perspective": {"aspectRatio": 1.5, "yfov": 0.75, "znear": 0.1, "zfar": 100}}],
+            "accessors": accessors, "bufferViews": views, "buffers": [{"byteLength": len(buf)}]}
+    js = json.dumps(gltf, separators=(",", ":")).encode()
+    js += b" " * (-len(js) % 4)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "cafe.glb"
+    path.write_bytes(struct.pack("<III", 0x46546C67, 2, 28 + len(js) + len(buf))
+                     + struct.pack("<II", len(js), 0x4E4F534A) + js + struct.pack("<II", len(buf), 0x004E4942) + bytes(buf))
+    return path
+
+
+WRITERS = {"lounge": write_lounge, "cafe": write_cafe}
+
+if __name__ == "__main__":
+    if len(sys.argv) != 2:
+        sys.exit(__doc__.strip().splitlines()[-1].strip())
+    for write in WRITERS.values():
+        print(write(Path(sys.argv[1])))
