@@ -253,3 +253,22 @@ def test_obj_and_gltf_name_parts_by_one_rule(tmp_path):
         scene = load(str(tmp_path / path), up="y")
         assert sorted(zip(scene.part_names, scene.part_categories)) == [
             ("Box001_Floor_Parquet", "floor"), ("Box002", "object"), ("Desk_Wood", "furniture")], path
+
+
+def test_rooms_written_as_tools_export_them(tmp_path):
+    """bench/tool_rooms.py's 3ds Max OBJ comes out in metres and Y up, and its Blender glb keeps
+    its instanced furniture as one part per node and material (no trimesh primitive index),
+    its default-named materials off the names, and its camera from under the rig."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("tool_rooms", Path(__file__).parents[1] / "bench" / "tool_rooms.py")
+    tool_rooms = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool_rooms)
+    lounge = load(str(tool_rooms.write_lounge(tmp_path)))
+    np.testing.assert_allclose(lounge.bbox[1] - lounge.bbox[0], [6.24, 2.90, 4.74], atol=1e-4)
+    assert dict(zip(lounge.part_names, lounge.part_categories))["Box001_Floor_Parquet"] == "floor"
+    cafe = load(str(tool_rooms.write_cafe(tmp_path)))
+    names = set(cafe.part_names)
+    assert {f"Table{s}_{m}" for s in ("", ".001", ".002", ".003") for m in ("Oak", "Metal_Black")} <= names
+    assert {"Counter_Marble", "Counter_Wood_Dark", "Walls", "Chair.007"} <= names and len(names) == 24
+    assert len(cafe.cameras) == 1 and cafe.cameras[0].width == 768

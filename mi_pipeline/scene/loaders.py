@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import logging
+import re
 from pathlib import Path
 
 import numpy as np
@@ -110,6 +111,7 @@ def load_mesh_file(path: Path) -> tuple[Scene, list[Camera]]:
     taken: set[str] = set()
     try:
         items = []
+        parents = loaded.graph.transforms.parents
         for node in loaded.graph.nodes_geometry:
             transform, geom_name = loaded.graph[node]
             geom = loaded.geometry.get(geom_name)
@@ -121,7 +123,10 @@ def load_mesh_file(path: Path) -> tuple[Scene, list[Camera]]:
                     v = np.asarray(geom.vertices, np.float64) @ transform[:3, :3].T + transform[:3, 3]
             f = np.asarray(geom.faces, np.int64)
             mat = getattr(getattr(geom.visual, "material", None), "name", None)
-            label = part_label(str(node), None if mat is None else str(mat), len(items) == 1)
+            # trimesh hangs each primitive of a multi-primitive glTF mesh under its node as "<node>_<k>".
+            obj, parent = str(node), str(parents.get(node))
+            obj = parent if re.fullmatch(re.escape(parent) + r"_\d+", obj) else obj
+            label = part_label(obj, None if mat is None else str(mat), len(items) == 1)
             n = None
             if "vertex_normals" in geom._cache or getattr(geom, "_vertex_normals", None) is not None:
                 n = np.asarray(geom.vertex_normals, np.float64) @ transform[:3, :3].T
