@@ -9,7 +9,8 @@ import pytest
 
 from mi_pipeline.materials import (
     CATEGORIES, LIBRARY, PART_CATEGORIES, Assignment, Material, assign, assign_from_image,
-    constant_material, fbm, get, gradient_noise, material_stats, turbulence, unmatched, unplaced, value_noise, worley,
+    constant_material, fbm, get, gradient_noise, material_stats, prompt_notes, turbulence, unmatched, unplaced,
+    value_noise, worley,
 )
 
 LISTED = ("wood", "stone", "tile", "fabric", "carpet", "concrete", "plaster", "metal", "plastic",
@@ -254,6 +255,10 @@ class TestPrompt:
         assert out["Box001_floor"].material == "oak" and out["Box001_walls"] != plain["Box001_walls"]
         assert unplaced(prompt, parts) == ["grey wool sofa", "black steel floor lamp"]
         assert unplaced("black steel floor lamp, oak floor", PARTS) == [] and unplaced("brass", parts) == []
+        # The user's note names both clauses, the scene's parts and a way to place one.
+        (note,) = prompt_notes(prompt, parts)
+        assert "'grey wool sofa'; 'black steel floor lamp'" in note and "Box001_floor" in note
+        assert "e.g. 'Box001 dark oak'" in note and prompt_notes("oak floor", parts) == []
 
     def test_clause_whose_material_the_library_lacks_is_named(self):
         """"glass table": the library has no glass, so the table keeps the default style and the
@@ -263,6 +268,8 @@ class TestPrompt:
         out = assign(prompt, PARTS, seed=0)
         assert out["table"] == assign("", PARTS, seed=0)["table"] and out["wardrobe"].material == "oak"
         assert unmatched(prompt, PARTS) == ["glass table", "crystal chandelier"]
+        assert [n.split(", so")[0] for n in prompt_notes(prompt, PARTS)] == [
+            "prompt: the library has no material, colour or tag for 'glass table'; 'crystal chandelier'"]
 
     def test_a_parts_own_name_says_what_it_is_made_of(self):
         """A file's material names ("Table_Steel", "Wall_White") choose the material where the

@@ -24,7 +24,7 @@ import numpy as np
 from mi_pipeline.atlas.rasterize import rasterize
 from mi_pipeline.camera import Camera
 from mi_pipeline.generate.protocol import ViewConditions
-from mi_pipeline.materials import Assignment, assign, assign_from_image, get, unmatched, unplaced
+from mi_pipeline.materials import Assignment, assign, assign_from_image, get, prompt_notes
 from mi_pipeline.registry import GENERATORS
 from mi_pipeline.render import groundtruth, lighting, mitsuba_scene, pathtrace
 from mi_pipeline.render.freespace import FreeSpace
@@ -73,19 +73,8 @@ class RenderGenerator:
     ) -> None:
         parts = list(zip(scene.part_names, scene.part_categories))
         self.assignment = assign_from_image(image_prompt, parts, seed) if image_prompt is not None else assign(prompt, parts, seed)
-        left_out, unknown = ([], []) if image_prompt is not None else (unplaced(prompt, parts), unmatched(prompt, parts))
-        if left_out:
-            names = scene.part_names
-            listed = ", ".join(names[:12]) + (", ..." if len(names) > 12 else "")
-            logging.getLogger("mi_pipeline").warning(
-                f"prompt: no part of this scene is named for {'; '.join(repr(c) for c in left_out)}, so "
-                f"{'it was' if len(left_out) == 1 else 'they were'} left out (parts: {listed}); name a part "
-                f"in the prompt to place one, e.g. '{names[0].split('_')[0]} dark oak'")
-        if unknown:
-            logging.getLogger("mi_pipeline").warning(
-                f"prompt: the library has no material, colour or tag for {'; '.join(repr(c) for c in unknown)}, so "
-                f"{'its parts keep' if len(unknown) == 1 else 'their parts keep'} what their names say or the default style (the library's "
-                f"materials are listed in mi_pipeline/materials/library.py)")
+        for note in [] if image_prompt is not None else prompt_notes(prompt, parts):
+            logging.getLogger("mi_pipeline").warning(note)
         self.atlas = groundtruth.bake_materials(rasterize(scene, atlas_size), material_functions(scene, self.assignment, seed))
         bsdf = mitsuba_scene.principled_bsdf(self.atlas.basecolor, self.atlas.roughness, self.atlas.metallic)
         # GT buffers look at the mesh alone, so no emitter shape can stand in front of it.

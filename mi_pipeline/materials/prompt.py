@@ -204,6 +204,23 @@ def unmatched(prompt: str, parts: list[tuple[str, str]]) -> list[str]:
             if c.empty and _targets(c, parts) != ([], []) and any(w not in known for w in c.words)]
 
 
+def prompt_notes(prompt: str, parts: list[tuple[str, str]]) -> list[str]:
+    """One line per kind of clause :func:`assign` could not use (:func:`unplaced`,
+    :func:`unmatched`), saying what happened to it and what to write instead; [] when none."""
+    notes = []
+    if left_out := unplaced(prompt, parts):
+        names = [name for name, _ in parts]
+        listed = ", ".join(names[:12]) + (", ..." if len(names) > 12 else "")
+        notes.append(f"prompt: no part of this scene is named for {'; '.join(repr(c) for c in left_out)}, so "
+                     f"{'it was' if len(left_out) == 1 else 'they were'} left out (parts: {listed}); name a part "
+                     f"in the prompt to place one, e.g. '{names[0].split('_')[0]} dark oak'")
+    if unknown := unmatched(prompt, parts):
+        notes.append(f"prompt: the library has no material, colour or tag for {'; '.join(repr(c) for c in unknown)}, "
+                     f"so {'its parts keep' if len(unknown) == 1 else 'their parts keep'} what their names say or the "
+                     "default style (the library's materials are listed in mi_pipeline/materials/library.py)")
+    return notes
+
+
 def _tint(material: str, color: str | None, brightness: list[str]) -> RGB:
     """Linear multiplier taking the material's mean basecolor to the named colour, times
     brightness words; identity where the material already is that colour."""
