@@ -8,6 +8,10 @@
   tree (an empty turned 90 degrees holding the furniture), one mesh instanced by several
   nodes, meshes with one primitive per material, Blender's default names (Cube.004,
   Material.001), per-face box UVs that overlap, and a camera under an empty rig.
+- :func:`write_den`: a study as SketchUp writes OBJ: Z up, **inches** (its header says
+  ``# File units = inches``), triangles only, the room's loose geometry in one group with
+  one material per face set, components as ``Name#k`` groups, unpainted faces on
+  ``FrontColor``, ``vn`` per face and texture coordinates in texture repeats (tiled).
 
 Neither room is drawn by `dataset.rooms`, so no training view ever showed their geometry,
 layout or naming. Usage: PYTHONPATH=. .venv/bin/python bench/tool_rooms.py OUT_DIR
@@ -218,7 +222,79 @@ def write_cafe(folder: Path) -> Path:
     return path
 
 
-WRITERS = {"lounge": write_lounge, "cafe": write_cafe}
+def write_den(folder: Path) -> Path:
+    """Write ``folder/den.obj`` and its ``den.mtl``; returns the OBJ's path."""
+    lines = ["# Alias OBJ Model File", "# Exported from SketchUp, (c) 2000-2012 Trimble Navigation Limited",
+             "# File units = inches", "", "mtllib den.mtl", ""]
+    counts = {"v": 0, "vt": 0, "vn": 0}
+    materials: list[str] = []
+
+    def group(name: str, faces: list[tuple[str, list[tuple[float, float, float]], tuple[float, float, float]]]) -> None:
+        """One group of planar polygons (material, corners, outward normal), fanned into triangles
+        as SketchUp writes them; texture coordinates repeat every 48 inches."""
+        lines.append(f"g {name}")
+        for mat, corners, normal in faces:
+            if mat not in materials:
+                materials.append(mat)
+            axis = int(np.argmax(np.abs(normal)))
+            a, b = [k for k in range(3) if k != axis]
+            base = counts["v"]
+            lines.extend(f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in corners)
+            lines.extend(f"vt {c[a] / 48:.6f} {c[b] / 48:.6f}" for c in corners)
+            lines.append(f"vn {normal[0]:.6f} {normal[1]:.6f} {normal[2]:.6f}")
+            lines.append(f"usemtl {mat}")
+            n = counts["vn"] + 1
+            for k in range(1, len(corners) - 1):
+                lines.append("f " + " ".join(f"{base + i + 1}/{counts['vt'] + i + 1}/{n}" for i in (0, k, k + 1)))
+            counts["v"] += len(corners)
+            counts["vt"] += len(corners)
+            counts["vn"] += 1
+
+    def box_faces(mat: str, lo: tuple, hi: tuple, inward: bool = False) -> list:
+        """The six quads of an axis-aligned box, normals outward (or into it, for a room's shell)."""
+        out = []
+        for axis in range(3):
+            for side in (0, 1):
+                n = [0.0, 0.0, 0.0]
+                n[axis] = (1.0 if side else -1.0) * (-1.0 if inward else 1.0)
+                a, b = [k for k in range(3) if k != axis]
+                quad = []
+                for ua, ub in ((0, 0), (1, 0), (1, 1), (0, 1)):
+                    c = [0.0, 0.0, 0.0]
+                    c[axis] = (lo, hi)[side][axis]
+                    c[a], c[b] = (lo, hi)[ua][a], (lo, hi)[ub][b]
+                    quad.append(tuple(c))
+                # Counter-clockwise seen from the side the normal points to.
+                if np.dot(np.cross(np.subtract(quad[1], quad[0]), np.subtract(quad[2], quad[0])), n) < 0:
+                    quad.reverse()
+                out.append((mat, quad, tuple(n)))
+        return out
+
+    # A 16 x 12 ft study, 8.5 ft high: the shell is loose geometry, floor, walls and ceiling painted apart.
+    w, d, h = 192.0, 144.0, 102.0
+    shell = box_faces("Wood_Floor_Dark", (0, 0, 0), (w, d, h), inward=True)
+    paint = {0: "Color_A06", 1: "Color_A06", 2: "Color_A06", 3: "Color_A06", 4: "Wood_Floor_Dark", 5: "FrontColor"}
+    group("Mesh1 Model", [(paint[i], quad, n) for i, (_, quad, n) in enumerate(shell)])
+    # Components: a desk, an office chair, a bookcase, an armchair, a floor lamp, a rug.
+    group("Desk#1", box_faces("Wood_Cherry_Original", (120, 100, 28), (180, 136, 30))
+          + sum((box_faces("Metal_Steel_Textured", (x, y, 0), (x + 2, y + 2, 28)) for x in (122, 176) for y in (102, 132)), []))
+    group("Chair#1", box_faces("Leather_Black", (138, 78, 17), (158, 96, 19)) + box_faces("Leather_Black", (138, 76, 19), (158, 78, 40))
+          + box_faces("Metal_Aluminum_Anodized", (147, 86, 0), (149, 88, 17)))
+    group("Bookcase#1", box_faces("Wood_Cherry_Original", (2, 20, 0), (14, 68, 78))
+          + box_faces("Books_Mixed", (3, 22, 40), (13, 66, 50)))
+    group("Armchair#1", box_faces("Fabric_Green", (40, 100, 0), (72, 132, 16)) + box_faces("Fabric_Green", (40, 128, 16), (72, 136, 34)))
+    group("Lamp#1", box_faces("Metal_Brass", (20, 120, 0), (30, 130, 1)) + box_faces("Metal_Brass", (24, 124, 1), (26, 126, 58))
+          + box_faces("Fabric_White", (17, 117, 58), (33, 133, 68)))
+    group("Rug#1", box_faces("Carpet_Grey", (50, 30, 0), (130, 90, 0.4)))
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "den.obj"
+    path.write_text("\n".join(lines) + "\n")
+    (folder / "den.mtl").write_text("".join(f"newmtl {m}\nKa 0.000000 0.000000 0.000000\nKd 0.600000 0.600000 0.600000\n"
+                                            f"Ks 0.330000 0.330000 0.330000\n\n" for m in materials))
+    return path
+
+
+WRITERS = {"lounge": write_lounge, "cafe": write_cafe, "den": write_den}
 
 if __name__ == "__main__":
     if len(sys.argv) != 2:

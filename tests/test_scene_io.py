@@ -272,3 +272,37 @@ def test_rooms_written_as_tools_export_them(tmp_path):
     assert {f"Table{s}_{m}" for s in ("", ".001", ".002", ".003") for m in ("Oak", "Metal_Black")} <= names
     assert {"Counter_Marble", "Counter_Wood_Dark", "Walls", "Chair.007"} <= names and len(names) == 24
     assert len(cafe.cameras) == 1 and cafe.cameras[0].width == 768
+    # SketchUp: inches as its header says (a 16 x 12 ft room, not the 1.9 m one a centimetre
+    # guess gives), default colour names on the shell categorized by shape.
+    den_file = tool_rooms.write_den(tmp_path)
+    den = load(str(den_file))
+    np.testing.assert_allclose(den.bbox[1] - den.bbox[0], [16 * 0.3048, 102 * 0.0254, 12 * 0.3048], atol=1e-4)
+    cats = dict(zip(den.part_names, den.part_categories))
+    assert cats["Mesh1_Model_Color_A06"] == "wall" and cats["Mesh1_Model"] == "ceiling"
+    assert cats["Mesh1_Model_Wood_Floor_Dark"] == "floor" and cats["Lamp_1_Metal_Brass"] == "object"
+    np.testing.assert_allclose(load(str(den_file), scale=1.0).bbox[1].max(), 192.0)
+
+
+def test_shell_categories_by_shape():
+    """Unnamed parts of a room-sized scene: a vertical part along the bounds spanning the
+    height is a wall, a horizontal one covering the bottom a floor; a box in the middle stays
+    an object, and nothing moves in a scene smaller than a room (a table's top is no ceiling)."""
+    from mi_pipeline.scene.conform import shell_categories
+    from mi_pipeline.scene.mesh import Scene
+
+    def quad(corners):
+        return np.array(corners, float), np.array([[0, 1, 2], [0, 2, 3]])
+
+    def scene(size):
+        pieces = [quad([[0, 0, 0], [size, 0, 0], [size, 0, size], [0, 0, size]]),  # floor
+                  quad([[0, 0, 0], [0, size, 0], [0, size, size], [0, 0, size]]),  # wall at x = 0
+                  quad([[0.4 * size, 0.3 * size, 0.5 * size], [0.6 * size, 0.3 * size, 0.5 * size],
+                        [0.6 * size, 0.5 * size, 0.5 * size], [0.4 * size, 0.5 * size, 0.5 * size]])]
+        v = np.concatenate([p[0] for p in pieces])
+        f = np.concatenate([p[1] + 4 * i for i, p in enumerate(pieces)])
+        return Scene(v, f, np.repeat(np.arange(3), 2), ["Color_A06", "FrontColor", "Mesh3"], ["object"] * 3)
+
+    room, note = shell_categories(scene(3.0))
+    assert room.part_categories == ["floor", "wall", "object"] and "Color_A06 as floor" in note
+    table = scene(1.0)
+    assert shell_categories(table) == (table, None)

@@ -93,18 +93,24 @@ def unit_scale(extent: float) -> tuple[float, str | None]:
     return 1.0, None
 
 
-def rescale(scene: Scene, cameras: list[Camera], scale: float | None) -> tuple[Scene, list[Camera], str | None]:
-    """Scale to meters by ``scale``, or by :func:`unit_scale` when None; returns a note when it scaled."""
+def rescale(scene: Scene, cameras: list[Camera], scale: float | None,
+            stated: float | None = None) -> tuple[Scene, list[Camera], str | None]:
+    """Scale to meters by ``scale``, else by the metres per unit the file ``stated``, else by
+    :func:`unit_scale`; returns a note when it scaled."""
     lo, hi = scene.bbox
     extent = float(np.max(hi - lo))
-    if scale is None:
-        factor, unit = unit_scale(extent)
-        note = None if unit is None else (f"the scene is {extent:.0f} units across: taken as {unit}, "
-                                          f"scaled by {factor:g} to meters (pass --scale 1 to keep the file's units)")
-    else:
+    if scale is not None:
         if not (np.isfinite(scale) and scale > 0):
             raise ValueError(f"scale must be a positive number, got {scale}")
         factor, note = float(scale), None
+    elif stated is not None:
+        factor = stated
+        note = None if factor == 1.0 else (f"the file states its units: scaled by {factor:g} to meters "
+                                           "(pass --scale 1 to keep the file's units)")
+    else:
+        factor, unit = unit_scale(extent)
+        note = None if unit is None else (f"the scene is {extent:.0f} units across: taken as {unit}, "
+                                          f"scaled by {factor:g} to meters (pass --scale 1 to keep the file's units)")
     if factor == 1.0:
         return scene, cameras, note
     out, moved = _transform(scene, cameras, factor * np.eye(3))
@@ -192,3 +198,45 @@ def split_shell(scene: Scene, cover: float = 0.9, band: float = 0.05) -> tuple[S
         return scene, None
     note = f"the enclosing part {', '.join(split)} split into floor, walls and ceiling parts"
     return replace(scene, face_part=face_part, part_names=names, part_categories=cats), note
+
+
+def shell_categories(scene: Scene, band: float = 0.05, room_m: float = 2.0) -> tuple[Scene, str | None]:
+    """Call the room's floor, walls and ceiling so where their names say nothing.
+
+    A tool's own names (SketchUp's "Color_A06", "FrontColor") leave a room's shell parts in
+    category "object", out of reach of a prompt's "white walls". In a room-sized scene (every
+    side at least ``room_m`` metres), an "object" part is a **wall** when 90 % of its area is
+    vertical faces (|n_y| < 0.1) within ``band`` of the scene's horizontal bounds and it spans
+    80 % of the scene's height; a **floor** / **ceiling** when 90 % of its area lies in the
+    lowest / highest ``band`` of the height and its horizontal faces cover half the footprint.
+    Winding does not matter. Returns the scene (unchanged when no part moved) and a note.
+    """
+    lo, hi = scene.bbox
+    extent = hi - lo
+    if np.any(extent < room_m):
+        return scene, None
+    centres = scene.vertices[scene.faces].mean(axis=1)
+    ny = np.abs(scene.face_normals()[:, 1])
+    areas = scene.face_areas()
+    near_side = np.zeros(len(centres), bool)
+    for axis in (0, 2):
+        near_side |= np.minimum(centres[:, axis] - lo[axis], hi[axis] - centres[:, axis]) < band * extent[axis]
+    low, high = centres[:, 1] < lo[1] + band * extent[1], centres[:, 1] > hi[1] - band * extent[1]
+    footprint = extent[0] * extent[2]
+    cats, moved = list(scene.part_categories), []
+    for p, name in enumerate(scene.part_names):
+        faces = scene.face_part == p
+        total = areas[faces].sum()
+        if scene.part_categories[p] != "object" or total <= 0:
+            continue
+        ys = scene.vertices[np.unique(scene.faces[faces]), 1]
+        if areas[faces & (ny < 0.1) & near_side].sum() >= 0.9 * total and np.ptp(ys) >= 0.8 * extent[1]:
+            cats[p] = "wall"
+        for mask, cat in ((low, "floor"), (high, "ceiling")):
+            if areas[faces & mask].sum() >= 0.9 * total and areas[faces & mask & (ny > 0.9)].sum() >= 0.5 * footprint:
+                cats[p] = cat
+        if cats[p] != "object":
+            moved.append(f"{name} as {cats[p]}")
+    if not moved:
+        return scene, None
+    return replace(scene, part_categories=cats), f"parts whose names say nothing taken by their shape: {', '.join(moved)}"

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from mi_pipeline.camera import Camera
-from mi_pipeline.scene.conform import choose_up, clean_faces, orient, rescale, split_shell
+from mi_pipeline.scene.conform import choose_up, clean_faces, orient, rescale, shell_categories, split_shell
 from mi_pipeline.scene.file_cameras import gltf_cameras, mitsuba_cameras
 from mi_pipeline.scene.mesh import Scene, SceneError, category_for, merge_parts, part_label
 
@@ -29,10 +29,10 @@ def load(spec: str, seed: int = 0, up: str = "auto", scale: float | None = None)
     A file is brought to the project's frame: ``up`` names its up axis ('y' or 'z'; Z-up
     files are rotated to Y up; 'auto': Z when its furniture rests on the lowest Z,
     :func:`~mi_pipeline.scene.conform.choose_up`), ``scale`` multiplies its units into meters (None:
-    a room-scale file of hundreds or thousands of units is taken as centimetres or
-    millimetres), zero-area and duplicate faces are dropped, and a single part enclosing
-    the whole room is split into floor, walls and ceiling; each change is logged as one
-    warning line. Shipped scenes ignore ``up`` and ``scale``.
+    the unit an OBJ states, as SketchUp's "# File units = inches", else a room-scale file of
+    hundreds or thousands of units is taken as centimetres or millimetres), zero-area and duplicate faces are dropped, a single part enclosing
+    the whole room is split into floor, walls and ceiling, and shell parts whose names say
+    nothing get those categories by their shape; each change is logged as one warning line. Shipped scenes ignore ``up`` and ``scale``.
     """
     from mi_pipeline.scene.procedural import SCENES
 
@@ -42,20 +42,22 @@ def load(spec: str, seed: int = 0, up: str = "auto", scale: float | None = None)
     if not path.exists():
         raise SceneError(f"{spec}: no such file, and not a shipped scene ({', '.join(SCENES)})")
     suffix = path.suffix.lower()
+    stated = None
     if suffix == ".xml":
         scene, cameras = load_mitsuba_xml(path)
     elif suffix == ".obj":
-        scene, cameras = load_obj(path), []
+        (scene, stated), cameras = load_obj(path), []
     elif suffix in MESH_SUFFIXES:
         scene, cameras = load_mesh_file(path)
     else:
         raise SceneError(f"{spec}: unknown scene format '{suffix}' (use one of {', '.join(MESH_SUFFIXES + ('.xml',))})")
     up, hint = choose_up(scene, up)
     scene, cameras = orient(scene, cameras, up)
-    scene, cameras, note = rescale(scene, cameras, scale)
+    scene, cameras, note = rescale(scene, cameras, scale, stated)
     scene, cleaned = clean_faces(scene)
     scene, shell = split_shell(scene)
-    for line in (hint, note, cleaned, shell):
+    scene, shaped = shell_categories(scene)
+    for line in (hint, note, cleaned, shell, shaped):
         if line:
             logging.getLogger("mi_pipeline").warning(f"{path.name}: {line}")
     return _with_auto_view(scene, cameras)
@@ -70,9 +72,9 @@ def _sanitize(name: str, taken: set[str]) -> str:
     return out
 
 
-def load_obj(path: Path) -> Scene:
+def load_obj(path: Path) -> tuple[Scene, float | None]:
     """Load an OBJ file with its ``vt`` / ``vn``: one part per ``o`` object / ``g`` group
-    (per ``usemtl`` material within one group)."""
+    (per ``usemtl`` material within one group), and the metres per unit the file states (or None)."""
     from mi_pipeline.scene.obj import read_obj
 
     try:
@@ -93,7 +95,7 @@ def load_obj(path: Path) -> Scene:
                       normals=mesh.normals, uv=uv, name=path.stem)
     except SceneError as e:
         raise SceneError(f"{path}: {e}") from None
-    return scene
+    return scene, mesh.unit_m
 
 
 def load_mesh_file(path: Path) -> tuple[Scene, list[Camera]]:

@@ -171,10 +171,11 @@ def _name_words(name: str) -> list[str]:
     return out
 
 
-# Material names a modelling tool gives by itself ("Material.001", "lambert1", 3ds Max's "wire_028089177").
+# Material names a modelling tool gives by itself ("Material.001", "lambert1", 3ds Max's "wire_028089177",
+# SketchUp's "FrontColor").
 _TOOL_MATERIAL = re.compile(
     r"(default|defaultmaterial|material|mat|none|lambert|phong|blinn|standard|standardsurface|"
-    r"initialshadinggroup|principledbsdf|wire)[\W_]*\d*", re.IGNORECASE)
+    r"initialshadinggroup|principledbsdf|wire|frontcolor|backcolor)[\W_]*\d*", re.IGNORECASE)
 
 
 def part_label(obj: str, material: str | None, only_object: bool = False) -> str:
