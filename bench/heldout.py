@@ -1,12 +1,12 @@
 """Predictors on rooms and prompts written for this check (not the demo's, not tuned): per-view
 accuracy and the baked atlas at novel views, each predictor's margin over the baseline.
 
-Usage: PYTHONPATH=. .venv/bin/python bench/heldout.py [--rooms bedroom kitchen livingroom bathroom lounge cafe]
+Usage: PYTHONPATH=. .venv/bin/python bench/heldout.py [--rooms bedroom kitchen livingroom bathroom lounge cafe den]
        [--predictors unet-rgb baseline] [--weights NAME=FILE ...] [--seed 11] [--out DIR]
 
-The rooms are the four shipped ones and two written as modelling tools export them
-(`bench/tool_rooms.py`: a 3ds Max OBJ lounge and a Blender glb cafe, whose geometry the
-training generator never draws). Per room, one run (the render generator with the room's
+The rooms are the four shipped ones and three written as modelling tools export them
+(`bench/tool_rooms.py`: a 3ds Max OBJ lounge, a Blender glb cafe and a SketchUp OBJ den,
+whose geometry the training generator never draws). Per room, one run (the render generator with the room's
 prompt below, seed ``--seed``, 320² views) is generated once; each predictor then predicts,
 bakes a 1024² atlas and is scored by the `evaluate` stage (its metrics.json: mean per-view PSNR
 on covered pixels, atlas PSNR against the GT atlas from 4 novel views; no flicker).
@@ -42,6 +42,8 @@ PROMPTS = {
               "glass coffee table, chrome floor lamp, oak shelf, black tv",
     "cafe": "cosy coffee shop: terracotta tiled floor, warm white walls, dark walnut counter with a white "
             "marble top, red chairs, brass pendant lamps, black chalkboard",
+    "den": "a writer's study: dark stained wood floor, deep green walls, cherry desk with steel legs, black "
+           "leather office chair, brass floor lamp with a white shade, grey wool rug, green velvet armchair",
 }
 SHIPPED = ("bedroom", "kitchen", "livingroom", "bathroom")
 
