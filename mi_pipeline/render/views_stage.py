@@ -69,8 +69,8 @@ def run_views(scene_spec: str, out: str | Path, cfg: ViewsConfig = ViewsConfig()
             if space.inside_solid(c.origin):
                 raise SceneError(f"camera '{c.name}' at {c.origin.round(3).tolist()} is inside the scene's geometry")
         efficiency = texel_efficiency(scene.uv, scene.faces)
-        if progress:
-            print(f"uv: {uv_method}, texel efficiency {100 * efficiency:.0f}%", file=sys.stderr)
+        # Said with or without progress: like the loader's notes, it tells what became of the file.
+        print(f"uv: {uv_method}, texel efficiency {100 * efficiency:.0f}%", file=sys.stderr)
         write_scene(tmp / "scene", scene)
         (tmp / "cameras.json").write_text(json.dumps(cameras_to_json(cams), indent=2))
         for c in tqdm(cams, desc="views", disable=not progress, leave=False):
