@@ -271,6 +271,32 @@ class TestPrompt:
         assert [n.split(", so")[0] for n in prompt_notes(prompt, PARTS)] == [
             "prompt: the library has no material, colour or tag for 'glass table'; 'crystal chandelier'"]
 
+    def test_an_objects_parts_named_for_materials(self):
+        """SketchUp-style parts of one chair and one lamp, named for their materials: a clause
+        naming one of those materials is about its parts only; a vaguer clause's colour does not
+        tint a material a weightier clause names; colour words in part names name no part."""
+        parts = [("Chair_1_Leather_Black", "furniture"), ("Chair_1_Metal_Aluminum_Anodized", "furniture"),
+                 ("Lamp_1_Metal_Brass", "object"), ("Lamp_1_Fabric_White", "object"),
+                 ("Counter_Wood_Dark", "furniture"), ("Floor_Tiles", "floor")]
+        prompt = "black leather office chair, brass floor lamp with a white shade, dark walnut floor"
+        out, plain = assign(prompt, parts, seed=0), assign("", parts, seed=0)
+        assert out["Chair_1_Leather_Black"].material == "leather_black"
+        assert out["Chair_1_Metal_Aluminum_Anodized"].material == "aluminium"
+        assert out["Lamp_1_Metal_Brass"] == Assignment("brass")
+        assert out["Lamp_1_Fabric_White"] == plain["Lamp_1_Fabric_White"]
+        assert out["Floor_Tiles"].material == "walnut" and out["Counter_Wood_Dark"] == plain["Counter_Wood_Dark"]
+        assert unplaced(prompt, parts) == ["a white shade"]
+
+    def test_a_colour_far_from_the_materials(self):
+        """"green velvet": the library's velvet is red, with a green mean of about 0.015; its tint
+        still brings the mean to the named green (it was capped at 5x, a grey)."""
+        from mi_pipeline.materials.vocab import COLORS
+
+        (a,) = assign("green velvet armchair", [("armchair", "soft")], seed=0).values()
+        mean, _ = material_stats(LIBRARY[a.material])
+        assert a.material == "velvet"
+        np.testing.assert_allclose(mean * np.asarray(a.tint), COLORS["green"], rtol=0.02)
+
     def test_a_parts_own_name_says_what_it_is_made_of(self):
         """A file's material names ("Table_Steel", "Wall_White") choose the material where the
         prompt is silent about the part; its general hints do not override them, a clause naming

@@ -17,7 +17,7 @@ import numpy as np
 from mi_pipeline.io.images import srgb_to_linear
 
 from . import vocab
-from .library import LIBRARY, material_stats
+from .library import LIBRARY, material_stats, tint_to
 from .prompt import Assignment
 
 _RGB_TO_XYZ = np.array([[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]])
@@ -70,9 +70,7 @@ def _pick(category: str, target_lin: np.ndarray, target_rough: float) -> Assignm
         cost = np.linalg.norm(linear_to_lab(mean) - target_lab) / 100.0 + 0.5 * abs(rough - target_rough)
         if cost < best_cost:
             best, best_cost = name, cost
-    mean, _ = material_stats(LIBRARY[best])
-    tint = np.clip(target_lin / np.maximum(mean, 1e-3), 0.02, 5.0)
-    return Assignment(best, tuple(float(v) for v in tint), 1.0)
+    return Assignment(best, tuple(float(v) for v in tint_to(LIBRARY[best], target_lin)), 1.0)
 
 
 def assign_from_image(image: np.ndarray, parts: list[tuple[str, str]], seed: int = 0,

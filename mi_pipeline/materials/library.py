@@ -273,3 +273,16 @@ def material_stats(material: Material) -> tuple[np.ndarray, float]:
     nrm = np.repeat(np.eye(3, dtype=np.float32)[[1, 2, 0]], len(a), axis=0)
     base, rough, _ = material.evaluate(pts, nrm, seed=0)
     return base.mean(axis=0), float(rough.mean())
+
+
+# Per-channel tint bounds: wide enough to turn a near-black channel into a colour (a red
+# velvet's green mean is 0.015; "green velvet" needs about 17x of it), narrow enough to
+# keep a tint finite where a channel is 0.
+TINT_RANGE = (0.02, 25.0)
+
+
+def tint_to(material: Material, target: np.ndarray) -> np.ndarray:
+    """(3,) linear multiplier taking ``material``'s mean basecolor to the linear RGB ``target``
+    (3,), per channel, within :data:`TINT_RANGE`."""
+    mean, _ = material_stats(material)
+    return np.clip(np.asarray(target, np.float64) / np.maximum(mean, 1e-3), *TINT_RANGE)

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import vocab
-from .library import LIBRARY, material_stats
+from .library import LIBRARY, TINT_RANGE, material_stats, tint_to
 
 RGB = tuple[float, float, float]
 
@@ -153,8 +153,10 @@ def _scene_tokens(parts: list[tuple[str, str]]) -> set[str]:
 def _heads(clause: _Clause, parts: list[tuple[str, str]]) -> list[str]:
     """The clause's target nouns (part-name words, part nouns, generic category words), less the
     nouns that modify the next one, as in English compounds: a "floor lamp" is a lamp, a "bed
-    cover" a cover, so neither clause is about the floor or the bed."""
-    tokens = _scene_tokens(parts)
+    cover" a cover, so neither clause is about the floor or the bed. A colour or shade word in a
+    part's name ("Counter_Wood_Dark", "Lamp_Fabric_White") names no part: "dark walnut floor" is
+    about the floor."""
+    tokens = _scene_tokens(parts) - _DESCRIPTIVE
 
     def noun(w: str) -> bool:
         return w in tokens or w in _NOUNS
@@ -227,12 +229,11 @@ def _tint(material: str, color: str | None, brightness: list[str]) -> RGB:
     words = _MATERIAL_WORDS[material]
     tint = np.ones(3)
     if color is not None and color not in words:
-        mean, _ = material_stats(LIBRARY[material])
-        tint = np.asarray(vocab.COLORS[color]) / np.maximum(mean, 1e-3)
+        tint = tint_to(LIBRARY[material], np.asarray(vocab.COLORS[color]))
     for b in brightness:
         if b not in words:
             tint = tint * vocab.BRIGHTNESS[b]
-    return tuple(float(v) for v in np.clip(tint, 0.02, 5.0))
+    return tuple(float(v) for v in np.clip(tint, *TINT_RANGE))
 
 
 def _closest(materials: tuple[str, ...], color: str, preferred: str) -> str:
@@ -289,6 +290,11 @@ def assign(prompt: str, parts: list[tuple[str, str]], seed: int = 0) -> dict[str
                 cat = LIBRARY[material].category
                 fit = [i for i in by_name if cat in _categories_of(vocab.SUITED[parts[i][1]])]
                 by_name = fit or by_name
+                # One object's parts named for their materials ("Chair_Leather", "Chair_Metal"): a
+                # clause naming one of those materials is about its parts, not the others.
+                own = {i: _resolve(_name_clause(parts[i][0]), parts[i][1]) for i in by_name}
+                if any(m is not None and LIBRARY[m].category == cat for m in own.values()):
+                    by_name = [i for i in by_name if own[i] is None or LIBRARY[own[i]].category == cat]
             for prio, idx in ((4, by_name), (3, by_cat)):
                 for i in idx:
                     m = _resolve(c, parts[i][1]) if material is not None else None
@@ -311,15 +317,21 @@ def assign(prompt: str, parts: list[tuple[str, str]], seed: int = 0) -> dict[str
         if not c.empty:
             updates.append((2, c.index, i, _resolve(c, cat), c))
 
-    state: list[dict] = [{"material": None, "color": None, "brightness": [], "scale": 1.0} for _ in parts]
-    for _, _, i, m, c in sorted(updates, key=lambda u: (u[0], u[1])):
+    state: list[dict] = [{"material": None, "color": None, "brightness": [], "color_prio": 0, "scale": 1.0}
+                         for _ in parts]
+    for prio, _, i, m, c in sorted(updates, key=lambda u: (u[0], u[1])):
         s = state[i]
         if m is not None:
             s["material"] = m
+            if not (c.colors or c.brightness) and s["color_prio"] < prio:
+                # A material a weightier clause names comes in its own colour, not in a vaguer
+                # clause's: "white" as a general hint leaves a "brass floor lamp" brass.
+                s["color"], s["brightness"] = None, []
         if c.colors or c.brightness:
             # A later colour replaces an earlier shade too: "dark walnut counter, white marble top".
             s["color"] = c.colors[0] if c.colors else s["color"]
             s["brightness"] = c.brightness
+            s["color_prio"] = prio
         if c.scale is not None:
             s["scale"] = c.scale
 

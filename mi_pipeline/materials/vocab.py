@@ -70,7 +70,8 @@ PART_NOUNS: dict[str, str] = {w: cat for cat, words in (
     ("appliance", ("fridge", "oven", "stove", "microwave", "tv", "television", "washer", "hood")),
     ("furniture", ("table", "chair", "desk", "cabinet", "shelf", "shelve", "bookshelf", "counter", "wardrobe", "drawer",
                    "stool", "bench", "nightstand", "dresser", "sideboard", "bookcase")),
-    ("object", ("lamp", "lampshade", "light", "pendant", "chandelier", "sconce", "vase", "bowl", "plant", "book", "cup", "bottle", "pot", "mirror")),
+    ("object", ("lamp", "lampshade", "shade", "light", "pendant", "chandelier", "sconce", "vase", "bowl", "plant", "book", "cup", "bottle", "pot", "mirror",
+                "chalkboard", "blackboard", "whiteboard")),
 ) for w in words}
 
 # Generic target words -> part categories.
@@ -88,7 +89,7 @@ TARGET_CATEGORIES: dict[str, tuple[str, ...]] = {
 NAME_SYNONYMS: tuple[frozenset[str], ...] = tuple(frozenset(s.split()) for s in (
     "counter countertop worktop benchtop", "sofa couch settee", "curtain drape", "tap faucet",
     "cupboard cabinet", "rug mat", "wardrobe closet", "nightstand bedside", "chair seat",
-    "lamp pendant chandelier sconce",
+    "lamp pendant chandelier sconce", "lampshade shade",
 ))
 
 # Materials that make sense per part category, most typical first (tie-breaks, compatibility).
