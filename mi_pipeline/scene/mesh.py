@@ -194,9 +194,10 @@ def category_for(name: str) -> str:
 
     Whole words count, not substrings (a "Laptop" has no tap, a "FloorLamp" is no floor), and
     the last word that names a category wins, as the head of an English compound does: a
-    "FloorLamp" is a lamp (object), a "Room_floor" a floor, a "Door_Handle" a handle.
+    "FloorLamp" is a lamp (object), a "Room_floor" a floor, a "Door_Handle" a handle. A door
+    of an appliance or a piece of furniture is that thing's ("oven_door", "Cabinet_Door").
     """
-    for w in reversed(_name_words(name)):
-        if w in PART_NOUNS:
-            return PART_NOUNS[w]
-    return "object"
+    words = [w for w in _name_words(name) if w in PART_NOUNS]
+    if len(words) > 1 and words[-1] == "door" and PART_NOUNS[words[-2]] in ("appliance", "furniture"):
+        return PART_NOUNS[words[-2]]
+    return PART_NOUNS[words[-1]] if words else "object"
