@@ -171,6 +171,29 @@ def test_schedules(tmp_path, mi):
         assert np.degrees(np.arccos(np.clip(c.forward @ to_t / np.linalg.norm(to_t), -1, 1))) < 10.0
 
 
+def test_closed_rooms(tmp_path, mi):
+    """A closed room has a front wall and a ceiling, is a room to FreeSpace, is lit from inside
+    with an exposure from its first view, and every camera stands in its free space; closed = 0
+    draws the open rooms of before."""
+    from mi_pipeline.dataset.layout import read_transforms
+    from mi_pipeline.dataset.rooms import random_room
+    from mi_pipeline.render.freespace import FreeSpace
+
+    room, open_room = random_room(3, closed=1.0), random_room(3, closed=0.0)
+    assert room.lighting == "interior" and room.exposure is None and set(room.emitters) >= {"ceiling", "lamp_0"}
+    assert room.scene.part_names[-1] == "ceiling" and room.scene.part_categories[-1] == "ceiling"
+    space = FreeSpace(room.scene)
+    assert space.is_room and space.free(room.scene.first_view.origin[None])[0]
+    assert open_room.lighting in ("room", "envmap") and "ceiling" not in open_room.scene.part_names
+    assert not FreeSpace(open_room.scene).is_room
+    generate_dataset(config(tmp_path, scenes=1, closed=1.0, views_per_scene=3))
+    light = json.loads((tmp_path / scene_id(0) / "lighting.json").read_text())
+    assert light["preset"] == "interior" and 0 < light["exposure"] < 100
+    _, cams = read_transforms(tmp_path / scene_id(0))
+    shut = FreeSpace(random_room(scene_seed(0, 0), 1.0).scene)
+    assert shut.free(np.stack([c.origin for c in cams])).all()
+
+
 def test_resume_and_determinism(dataset, tmp_path):
     import shutil
 
@@ -258,7 +281,7 @@ def test_gt_matches_materials(dataset):
     root, _ = dataset
     doc, cams = read_transforms(root / scene_id(0))
     f = read_frame(root / scene_id(0), doc["frames"][0], cams[0])
-    room = random_room(scene_seed(0, 0))
+    room = random_room(scene_seed(0, 0), config(root).closed)
     scene, _ = unwrap(room.scene)
     geometry = mitsuba_scene.scene(scene)
     cam = cams[0]
@@ -282,7 +305,7 @@ def test_gt_matches_materials(dataset):
 
 def test_bad_arguments(tmp_path):
     for kwargs in ({"scenes": 0}, {"views_per_scene": 0}, {"res": (0, 8)}, {"scenes": "2"}, {"sequence": 1},
-                   {"schedule": "spiral"}):
+                   {"schedule": "spiral"}, {"closed": 1.5}):
         with pytest.raises(ValueError, match="dataset: "):
             config(tmp_path, **kwargs)
     assert not any(tmp_path.iterdir())

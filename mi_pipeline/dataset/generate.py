@@ -52,6 +52,9 @@ class DatasetConfig:
     """Image size W H in pixels."""
     seed: int = 0
     """Dataset seed (rooms, materials, lights, cameras, path-tracing noise)."""
+    closed: float = 0.5
+    """Share of rooms closed by a front wall and a ceiling and lit from inside, as `run` lights a
+    user's closed room (the rooms modelling tools write have ceilings); 0: every room open."""
     spp: int = pathtrace.FRAME_SPP
     """Path-tracing samples per pixel."""
     denoise: bool = True
@@ -80,6 +83,8 @@ class DatasetConfig:
             raise ValueError("dataset: a sequence needs at least 2 frames")
         if len(self.res) != 2 or any(not isinstance(v, (int, np.integer)) or v < 8 for v in self.res):
             raise ValueError(f"dataset: res must be two integers W H >= 8, got {self.res!r}")
+        if not 0.0 <= self.closed <= 1.0:
+            raise ValueError(f"dataset: closed must be a share in [0, 1], got {self.closed!r}")
         if self.schedule not in ("random", "paper"):
             raise ValueError(f"dataset: schedule must be random or paper, got {self.schedule!r}")
         if not str(self.out):
@@ -175,13 +180,15 @@ def render_scene(index: int, cfg: DatasetConfig) -> RenderedScene:
     from mi_pipeline.scene.unwrap import unwrap
 
     room_seed = scene_seed(cfg.seed, index)
-    room = random_room(room_seed)
+    room = random_room(room_seed, cfg.closed)
     scene, _ = unwrap(room.scene)
     atlas = bake_materials(rasterize(scene, cfg.atlas_size), room.materials())
     w, h = cfg.res
     geometry = mitsuba_scene.scene(scene)
     cams = schedule_cameras(geometry, scene, cfg.mode, cfg.frames_per_scene, w, h, room_seed)
-    frames = render_frames(scene, atlas, room.emitters, room.exposure, cams,
+    # A closed room's exposure comes from its first view, as the render generator's does.
+    exposure = room.exposure if room.exposure is not None else lighting.auto_exposure(scene, room.emitters, cams[0])
+    frames = render_frames(scene, atlas, room.emitters, exposure, cams,
                            [room_seed + v for v in range(len(cams))], cfg.spp, cfg.denoise, cfg.max_depth, geometry)
     emitters, environment = lighting.describe(room.emitters)
     parts = []
@@ -195,7 +202,7 @@ def render_scene(index: int, cfg: DatasetConfig) -> RenderedScene:
             "lighting": room.lighting, "dataset_seed": cfg.seed, "room_seed": room_seed, "mode": cfg.mode,
             "spp": cfg.spp, "denoised_images": cfg.denoise, "max_depth": cfg.max_depth,
             "generator": f"mi_pipeline {__version__}"}
-    light = {"preset": room.lighting, "exposure": room.exposure, "emitters": emitters}
+    light = {"preset": room.lighting, "exposure": exposure, "emitters": emitters}
     return RenderedScene(index, scene, atlas, frames, light, environment, parts, info)
 
 
@@ -310,7 +317,7 @@ def dataset_card(index: dict, cfg: DatasetConfig) -> str:
         args += ["--schedule", "paper"]
     else:
         args += ["--sequence", str(cfg.sequence)]
-    args += ["--res", *map(str, cfg.res), "--seed", str(cfg.seed), "--spp", str(cfg.spp),
+    args += ["--res", *map(str, cfg.res), "--seed", str(cfg.seed), "--closed", str(cfg.closed), "--spp", str(cfg.spp),
              "--max-depth", str(cfg.max_depth), "--atlas-size", str(cfg.atlas_size)]
     args += [] if cfg.denoise else ["--no-denoise"]
     args += ["--webdataset"] if cfg.webdataset else []
@@ -323,7 +330,9 @@ def dataset_card(index: dict, cfg: DatasetConfig) -> str:
         "## Content", "",
         f"- Room types: {', '.join(f'{k} {v}' for k, v in sorted(kinds.items()))}.",
         f"- Lighting: {', '.join(f'{k} {v}' for k, v in sorted(lights.items()))} (`room`: an area light and two"
-        " point lamps at random places and strengths; `envmap`: a procedural sky with a random sun).",
+        " point lamps at random places and strengths; `envmap`: a procedural sky with a random sun; `interior`: a room"
+        " closed by a front wall and a ceiling, lit by a ceiling panel and lamps in its free space at random"
+        " strengths, exposed from its first view).",
         "- Materials: mi_pipeline's procedural PBR library (random material per part, tints, pattern scales).",
         f"- Path tracing: Mitsuba 3 `path`, {cfg.spp} spp, max depth {cfg.max_depth}; images "
         f"{'denoised with Intel Open Image Denoise' if cfg.denoise else 'raw'}, HDR EXRs raw.", "",

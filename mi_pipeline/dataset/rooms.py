@@ -4,12 +4,15 @@ A room sample is one of the shipped procedural scenes (random type and seed) wit
 library materials per part (random tints and pattern scales, metals included), random
 lighting (the ``room`` preset with moved, rescaled lamps, or a sky with a random sun) and
 random cameras (jittered first views, orbits around the room's target, and in-room views
-looking at furniture), never inside geometry. Everything follows from one integer seed.
+looking at furniture), never inside geometry. A share of the rooms is closed (a front wall
+and a ceiling, :func:`close_room`) and lit from inside as ``run`` lights a user's closed
+room (:func:`~mi_pipeline.render.lighting.interior`, rescaled at random, auto exposure):
+the rooms modelling tools write have ceilings. Everything follows from one integer seed.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -41,9 +44,10 @@ class Room:
         kind: its room type (a key of SCENES).
         assignments: part name -> material assignment.
         material_seed: the seed passed to every material's evaluation.
-        lighting: "room" or "envmap".
+        lighting: "room", "envmap" or "interior" (a closed room lit from inside).
         emitters: Mitsuba emitter dicts.
-        exposure: the tonemap exposure shared by all views of the room.
+        exposure: the tonemap exposure shared by all views of the room; None: choose it
+            from the first view (:func:`~mi_pipeline.render.lighting.auto_exposure`).
     """
 
     scene: Scene
@@ -52,7 +56,7 @@ class Room:
     material_seed: int
     lighting: str
     emitters: dict[str, Any]
-    exposure: float
+    exposure: float | None
 
     def materials(self) -> dict[int, MaterialFn]:
         """Part id (index + 1) -> material function, for ``bake_materials``."""
@@ -124,14 +128,61 @@ def random_lighting(bbox_min: np.ndarray, bbox_max: np.ndarray, rng: np.random.G
     return "envmap", {"sky": {"type": "envmap", "bitmap": mi.Bitmap(sky), "scale": scale}}, 1.0
 
 
-def random_room(seed: int) -> Room:
-    """The randomized room of ``seed`` (type, geometry seed, materials, lighting)."""
+def close_room(scene: Scene) -> Scene:
+    """A procedural room closed on its open sides: a front wall (joining ``walls``) and a
+    ceiling slab (a new ``ceiling`` part), with the first view moved in behind the front wall
+    at eye height (1.6 m), looking at the same target."""
+    from mi_pipeline.scene import primitives as P
+    from mi_pipeline.scene.procedural import ROOM_HALF, ROOM_HEIGHT, WALL
+
+    r, h, t = ROOM_HALF, ROOM_HEIGHT, WALL
+    added = [(scene.part_names.index("walls"), P.box((0.0, h / 2, r + t / 2), (2 * r + 2 * t, h, t))),
+             (len(scene.part_names), P.box((0.0, h + t / 2, 0.0), (2 * r + 2 * t, t, 2 * r + 2 * t)))]
+    verts, faces, parts, normals = [scene.vertices], [scene.faces], [scene.face_part], [scene.normals]
+    offset = len(scene.vertices)
+    for part, (v, f, n) in added:
+        verts.append(v)
+        faces.append(np.asarray(f) + offset)
+        parts.append(np.full(len(f), part))
+        normals.append(n)
+        offset += len(v)
+    first = scene.first_view
+    view = look_at(np.array([first.origin[0], 1.6, r - 0.35]), scene.target, fov_x_deg=first.fov_x_deg,
+                   width=first.width, height=first.height, name=first.name)
+    return replace(scene, vertices=np.concatenate(verts), faces=np.concatenate(faces), face_part=np.concatenate(parts),
+                   normals=None if scene.normals is None else np.concatenate(normals),
+                   part_names=[*scene.part_names, "ceiling"], part_categories=[*scene.part_categories, "ceiling"],
+                   first_view=view)
+
+
+def interior_lighting(scene: Scene, rng: np.random.Generator) -> dict[str, Any]:
+    """The interior lights ``run`` gives a closed room (a ceiling panel and lamps in free
+    space), the panel and each lamp rescaled and tinted at random."""
+    emitters = lighting.interior(FreeSpace(scene))
+    panel = emitters["ceiling"]["emitter"]["radiance"]
+    panel["value"] = [v * float(np.exp(rng.uniform(-0.5, 0.6))) for v in panel["value"]]
+    for name, em in emitters.items():
+        if name.startswith("lamp_"):
+            color = np.clip(1.0 + rng.normal(0.0, 0.12, 3), 0.6, 1.4) * np.exp(rng.uniform(-0.7, 0.7))
+            em["intensity"]["value"] = [float(v * c) for v, c in zip(em["intensity"]["value"], color)]
+    return emitters
+
+
+def random_room(seed: int, closed: float = 0.0) -> Room:
+    """The randomized room of ``seed`` (type, geometry seed, materials, lighting), closed and
+    lit from inside with probability ``closed`` (drawn from a stream of its own, so closed = 0
+    gives the open rooms of before)."""
     rng = np.random.default_rng([seed, 0x5CE2E])
     kind = ROOM_TYPES[int(rng.integers(len(ROOM_TYPES)))]
     scene = SCENES[kind](int(rng.integers(2**31)))
+    shut = closed > 0 and np.random.default_rng([seed, 0xC105ED]).random() < closed
+    scene = close_room(scene) if shut else scene
     parts = list(zip(scene.part_names, scene.part_categories))
     assignments = random_assignments(parts, rng)
-    name, emitters, exposure = random_lighting(*scene.bbox, rng)
+    if shut:
+        name, emitters, exposure = "interior", interior_lighting(scene, rng), None
+    else:
+        name, emitters, exposure = random_lighting(*scene.bbox, rng)
     return Room(scene, kind, assignments, int(rng.integers(2**31)), name, emitters, exposure)
 
 
@@ -161,7 +212,8 @@ def random_cameras(mi_scene: Any, scene: Scene, n: int, width: int, height: int,
                    max_tries: int = 40, space: FreeSpace | None = None) -> list[Camera]:
     """``n`` valid random cameras named "00".."NN" of ``width`` x ``height`` pixels.
 
-    A candidate is kept when its centre is not inside geometry, at least 60% of its pixels
+    A candidate is kept when its centre is not inside geometry (in a closed room: inside
+    the room's free space), at least 60% of its pixels
     see a surface, and its median depth is over 0.5 m (not pressed against a wall).
     ``mi_scene`` holds the scene's geometry (no emitter shapes); ``space`` is its
     :class:`FreeSpace` (built when None).
@@ -176,7 +228,7 @@ def random_cameras(mi_scene: Any, scene: Scene, n: int, width: int, height: int,
                 cam = _propose(scene, k, 32, 32, rng)
             except ValueError:  # a degenerate look_at
                 continue
-            if space.inside_solid(cam.origin):
+            if space.inside_solid(cam.origin) or (space.is_room and not space.free(cam.origin[None])[0]):
                 continue
             depth = render_gbuffers(mi_scene, scene, cam).depth
             if (depth > 0).mean() >= 0.6 and np.median(depth[depth > 0]) > 0.5:
