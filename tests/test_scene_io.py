@@ -121,8 +121,11 @@ def test_xatlas_failure_falls_back(bedroom_uv, monkeypatch, tmp_path):
     uv_area = 0.5 * np.abs(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])).sum()
     covered = rasterize(s, 512).inside.mean()
     assert covered <= uv_area * 1.15 + 0.02
+    # The second call reads the cache (xatlas is not asked again) and names the method that made it.
+    monkeypatch.setattr(U, "xatlas_unwrap", lambda *a, **k: pytest.fail("the cached layout was recomputed"))
+    monkeypatch.setattr(U, "planar_unwrap", lambda *a, **k: pytest.fail("the cached layout was recomputed"))
     s2, method2 = U.unwrap(bedroom(0))
-    assert method2 == "cache:planar" and np.array_equal(s2.uv, s.uv)
+    assert method2 == "planar" and np.array_equal(s2.uv, s.uv)
 
 
 def test_xatlas_hang_is_contained(box_room):

@@ -185,8 +185,8 @@ def unwrap(scene: Scene, resolution: int = 1024, timeout_s: float = 30.0, use_ca
     ``uv="keep"`` keeps a loaded file's texture coordinates when they form one valid
     layout (method 'file'), or, when only each part's own layout is valid (one [0, 1]²
     layout per material), repacks the parts side by side ('file-repacked'); otherwise,
-    and with ``uv="xatlas"``, the scene is unwrapped: 'xatlas', 'planar' (its fallback)
-    or 'cache:...'. A rejected file layout adds "(file UVs not used: REASON)". xatlas runs
+    and with ``uv="xatlas"``, the scene is unwrapped: 'xatlas' or 'planar' (its fallback),
+    read from the on-disk cache when it holds this geometry. A rejected file layout adds "(file UVs not used: REASON)". xatlas runs
     in a child process killed after ``timeout_s`` seconds and is not tried above
     ``xatlas_max_faces`` faces (it takes minutes there): the planar fallback finishes a
     million faces in well under a minute.
@@ -217,7 +217,8 @@ def _atlas_unwrap(scene: Scene, resolution: int, timeout_s: float, use_cache: bo
     path = cache_dir() / "uv" / f"{key}.npz"
     if use_cache and path.is_file():
         with np.load(path) as z:
-            return scene.with_uv(scene.vertices[z["vmap"]], z["faces"], z["uv"], z["vmap"]), f"cache:{z['method']}"
+            # The method that made the cached layout: what a run records does not depend on the cache.
+            return scene.with_uv(scene.vertices[z["vmap"]], z["faces"], z["uv"], z["vmap"]), str(z["method"])
     result = xatlas_unwrap(scene.vertices, scene.faces, resolution, timeout_s) if try_xatlas else None
     method = "xatlas"
     if result is None:
