@@ -259,7 +259,7 @@ def test_obj_and_gltf_name_parts_by_one_rule(tmp_path):
             ("Box001_Floor_Parquet", "floor"), ("Box002", "object"), ("Desk_Wood", "furniture")], path
 
 
-def test_rooms_written_as_tools_export_them(tmp_path):
+def test_rooms_written_as_tools_export_them(tmp_path, caplog):
     """bench/tool_rooms.py's 3ds Max OBJ comes out in metres and Y up, and its Blender glb keeps
     its instanced furniture as one part per node and material (no trimesh primitive index),
     its default-named materials off the names, and its camera from under the rig."""
@@ -279,7 +279,9 @@ def test_rooms_written_as_tools_export_them(tmp_path):
     # SketchUp: inches as its header says (a 16 x 12 ft room, not the 1.9 m one a centimetre
     # guess gives), default colour names on the shell categorized by shape.
     den_file = tool_rooms.write_den(tmp_path)
-    den = load(str(den_file))
+    with caplog.at_level("WARNING", logger="mi_pipeline"):
+        den = load(str(den_file))
+    assert "the file states its units are inches: scaled by 0.0254" in caplog.text
     np.testing.assert_allclose(den.bbox[1] - den.bbox[0], [16 * 0.3048, 102 * 0.0254, 12 * 0.3048], atol=1e-4)
     cats = dict(zip(den.part_names, den.part_categories))
     assert cats["Mesh1_Model_Color_A06"] == "wall" and cats["Mesh1_Model"] == "ceiling"

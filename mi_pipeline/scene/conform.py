@@ -11,6 +11,7 @@ import numpy as np
 
 from mi_pipeline.camera import Camera
 from mi_pipeline.scene.mesh import Scene
+from mi_pipeline.scene.obj import UNIT_METRES
 
 AXES = ("y", "z")  # the up axes a file may have
 UP_CHOICES = ("auto", *AXES)
@@ -94,9 +95,9 @@ def unit_scale(extent: float) -> tuple[float, str | None]:
 
 
 def rescale(scene: Scene, cameras: list[Camera], scale: float | None,
-            stated: float | None = None) -> tuple[Scene, list[Camera], str | None]:
-    """Scale to meters by ``scale``, else by the metres per unit the file ``stated``, else by
-    :func:`unit_scale`; returns a note when it scaled."""
+            stated: str | None = None) -> tuple[Scene, list[Camera], str | None]:
+    """Scale to meters by ``scale``, else by the unit the file ``stated`` (a name of
+    :data:`~mi_pipeline.scene.obj.UNIT_METRES`), else by :func:`unit_scale`; returns a note when it scaled."""
     lo, hi = scene.bbox
     extent = float(np.max(hi - lo))
     if scale is not None:
@@ -104,8 +105,8 @@ def rescale(scene: Scene, cameras: list[Camera], scale: float | None,
             raise ValueError(f"scale must be a positive number, got {scale}")
         factor, note = float(scale), None
     elif stated is not None:
-        factor = stated
-        note = None if factor == 1.0 else (f"the file states its units: scaled by {factor:g} to meters "
+        factor = UNIT_METRES[stated]
+        note = None if factor == 1.0 else (f"the file states its units are {stated}: scaled by {factor:g} to meters "
                                            "(pass --scale 1 to keep the file's units)")
     else:
         factor, unit = unit_scale(extent)

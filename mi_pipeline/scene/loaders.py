@@ -72,9 +72,9 @@ def _sanitize(name: str, taken: set[str]) -> str:
     return out
 
 
-def load_obj(path: Path) -> tuple[Scene, float | None]:
+def load_obj(path: Path) -> tuple[Scene, str | None]:
     """Load an OBJ file with its ``vt`` / ``vn``: one part per ``o`` object / ``g`` group
-    (per ``usemtl`` material within one group), and the metres per unit the file states (or None)."""
+    (per ``usemtl`` material within one group), and the unit the file states (or None)."""
     from mi_pipeline.scene.obj import read_obj
 
     try:
@@ -95,7 +95,7 @@ def load_obj(path: Path) -> tuple[Scene, float | None]:
                       normals=mesh.normals, uv=uv, name=path.stem)
     except SceneError as e:
         raise SceneError(f"{path}: {e}") from None
-    return scene, mesh.unit_m
+    return scene, mesh.unit
 
 
 def load_mesh_file(path: Path) -> tuple[Scene, list[Camera]]:

@@ -29,8 +29,8 @@ class ObjMesh:
         normals: (V, 3) float64 unit vertex normals (``vn``), or None when some face has none.
         face_label: (F,) int64 index into ``labels``.
         labels: part names: the group / object name, or the material where one group holds several.
-        unit_m: metres per file unit where a comment states the unit (SketchUp writes
-            ``# File units = inches``), else None.
+        unit: the unit a comment states (SketchUp writes ``# File units = inches``), one of
+            :data:`UNIT_METRES`' names, else None.
     """
 
     vertices: np.ndarray
@@ -39,11 +39,11 @@ class ObjMesh:
     normals: np.ndarray | None
     face_label: np.ndarray
     labels: list[str]
-    unit_m: float | None = None
+    unit: str | None = None
 
 
 # Metres per unit of the names a "# File units = ..." comment uses.
-_UNITS = {"inches": 0.0254, "feet": 0.3048, "yards": 0.9144, "millimeters": 0.001, "millimetres": 0.001,
+UNIT_METRES = {"inches": 0.0254, "feet": 0.3048, "yards": 0.9144, "millimeters": 0.001, "millimetres": 0.001,
           "centimeters": 0.01, "centimetres": 0.01, "meters": 1.0, "metres": 1.0}
 _UNIT_LINE = re.compile(r"#\s*file units\s*=\s*(\w+)", re.IGNORECASE)
 
@@ -65,13 +65,14 @@ def read_obj(path: str | Path) -> ObjMesh:
     corners: list[tuple[int, int, int]] = []
     keys: list[tuple[str, str]] = []
     group, material = "", ""
-    unit_m = None
+    unit = None
     lines = text.replace("\\\r\n", " ").replace("\\\n", " ").splitlines()
     for no, line in enumerate(lines, start=1):
         parts = line.split()
         if not parts or parts[0].startswith("#"):
             if stated := _UNIT_LINE.match(line.strip()):
-                unit_m = _UNITS.get(stated.group(1).lower(), unit_m)
+                named = stated.group(1).lower()
+                unit = named if named in UNIT_METRES else unit
             continue
         tag = parts[0]
         try:
@@ -99,7 +100,7 @@ def read_obj(path: str | Path) -> ObjMesh:
         except ValueError as e:
             raise ValueError(f"line {no} ({tag}): {e}") from None
     if not corners:
-        return ObjMesh(np.zeros((0, 3)), np.zeros((0, 3), np.int64), None, None, np.zeros(0, np.int64), [], unit_m)
+        return ObjMesh(np.zeros((0, 3)), np.zeros((0, 3), np.int64), None, None, np.zeros(0, np.int64), [], unit)
     c = np.asarray(corners, np.int64)
     if c[:, 0].min() < 0 or c[:, 0].max() >= len(pos) or c[:, 1].max() >= len(tex) or c[:, 2].max() >= len(nrm):
         raise ValueError("a face refers to a vertex, texture coordinate or normal that does not exist")
@@ -114,7 +115,7 @@ def read_obj(path: str | Path) -> ObjMesh:
         n = np.asarray(nrm, np.float64)[triples[:, keep.index(2)]]
         length = np.linalg.norm(n, axis=1, keepdims=True)
         normals = None if np.any(length < 1e-12) else n / length
-    return ObjMesh(vertices, inverse.reshape(-1, 3), uv, normals, *_labels(keys), unit_m)
+    return ObjMesh(vertices, inverse.reshape(-1, 3), uv, normals, *_labels(keys), unit)
 
 
 def _labels(keys: list[tuple[str, str]]) -> tuple[np.ndarray, list[str]]:
