@@ -275,6 +275,9 @@ def assign(prompt: str, parts: list[tuple[str, str]], seed: int = 0) -> dict[str
     {part_name: Assignment}; deterministic for a given prompt, parts and seed.
     """
     vocab.check_parts(parts)
+    # What each part's own name says it is made of, read once: a clause and its material.
+    named = [_name_clause(name) for name, _ in parts]
+    own = [None if c.empty else _resolve(c, cat) for c, (_, cat) in zip(named, parts)]
     clauses = _parse(prompt or "")
     # Updates: (priority, clause index, part index, material or None, clause).
     updates: list[tuple[int, int, int, str | None, _Clause]] = []
@@ -292,8 +295,7 @@ def assign(prompt: str, parts: list[tuple[str, str]], seed: int = 0) -> dict[str
                 by_name = fit or by_name
                 # One object's parts named for their materials ("Chair_Leather", "Chair_Metal"): a
                 # clause naming one of those materials is about its parts, not the others.
-                own = {i: _resolve(_name_clause(parts[i][0]), parts[i][1]) for i in by_name}
-                if any(m is not None and LIBRARY[m].category == cat for m in own.values()):
+                if any(own[i] is not None and LIBRARY[own[i]].category == cat for i in by_name):
                     by_name = [i for i in by_name if own[i] is None or LIBRARY[own[i]].category == cat]
             for prio, idx in ((4, by_name), (3, by_cat)):
                 for i in idx:
@@ -312,10 +314,9 @@ def assign(prompt: str, parts: list[tuple[str, str]], seed: int = 0) -> dict[str
                 updates.append((1, c.index, i, None, c))
 
     # A part's own name ("Table_Steel"): above the prompt's general hints, below its clauses about the part.
-    for i, (name, cat) in enumerate(parts):
-        c = _name_clause(name)
+    for i, c in enumerate(named):
         if not c.empty:
-            updates.append((2, c.index, i, _resolve(c, cat), c))
+            updates.append((2, c.index, i, own[i], c))
 
     state: list[dict] = [{"material": None, "color": None, "brightness": [], "color_prio": 0, "scale": 1.0}
                          for _ in parts]
