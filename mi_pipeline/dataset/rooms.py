@@ -27,7 +27,7 @@ from mi_pipeline.render.freespace import FreeSpace
 from mi_pipeline.render.gbuffers import render_gbuffers
 from mi_pipeline.render.groundtruth import MaterialFn
 from mi_pipeline.scene.mesh import Scene
-from mi_pipeline.scene.procedural import SCENES
+from mi_pipeline.scene.procedural import ROOM_HALF, SCENES, closure
 
 ROOM_TYPES = tuple(sorted(SCENES))
 METALS = tuple(sorted(n for n, m in LIBRARY.items() if m.metallic >= 0.5))
@@ -132,12 +132,8 @@ def close_room(scene: Scene) -> Scene:
     """A procedural room closed on its open sides: a front wall (joining ``walls``) and a
     ceiling slab (a new ``ceiling`` part), with the first view moved in behind the front wall
     at eye height (1.6 m), looking at the same target."""
-    from mi_pipeline.scene import primitives as P
-    from mi_pipeline.scene.procedural import ROOM_HALF, ROOM_HEIGHT, WALL
-
-    r, h, t = ROOM_HALF, ROOM_HEIGHT, WALL
-    added = [(scene.part_names.index("walls"), P.box((0.0, h / 2, r + t / 2), (2 * r + 2 * t, h, t))),
-             (len(scene.part_names), P.box((0.0, h + t / 2, 0.0), (2 * r + 2 * t, t, 2 * r + 2 * t)))]
+    front, ceiling = closure()
+    added = [(scene.part_names.index("walls"), front), (len(scene.part_names), ceiling)]
     verts, faces, parts, normals = [scene.vertices], [scene.faces], [scene.face_part], [scene.normals]
     offset = len(scene.vertices)
     for part, (v, f, n) in added:
@@ -147,7 +143,7 @@ def close_room(scene: Scene) -> Scene:
         normals.append(n)
         offset += len(v)
     first = scene.first_view
-    view = look_at(np.array([first.origin[0], 1.6, r - 0.35]), scene.target, fov_x_deg=first.fov_x_deg,
+    view = look_at(np.array([first.origin[0], 1.6, ROOM_HALF - 0.35]), scene.target, fov_x_deg=first.fov_x_deg,
                    width=first.width, height=first.height, name=first.name)
     return replace(scene, vertices=np.concatenate(verts), faces=np.concatenate(faces), face_part=np.concatenate(parts),
                    normals=None if scene.normals is None else np.concatenate(normals),

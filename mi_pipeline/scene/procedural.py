@@ -84,6 +84,15 @@ class _Builder:
         return s
 
 
+def closure() -> tuple[P.Mesh, P.Mesh]:
+    """The front wall and the ceiling slab that close a shell on its open sides (as boxes of
+    the shell's thickness, joining its walls at the corners)."""
+    h, r, t = ROOM_HEIGHT, ROOM_HALF, WALL
+    front = P.box((0.0, h / 2, r + t / 2), (2 * r + 2 * t, h, t))
+    ceiling = P.box((0.0, h + t / 2, 0.0), (2 * r + 2 * t, t, 2 * r + 2 * t))
+    return front, ceiling
+
+
 def bedroom(seed: int = 0) -> Scene:
     """A bedroom: bed, pillows, blanket, nightstands, lamp, wardrobe, rug, vase, frame."""
     b = _Builder(seed)
