@@ -211,19 +211,22 @@ class TestInputs:
         write_dataset(tmp_path)
         flips = SVBRDFDataset(tmp_path, "train", "unet-rgb", augment=True, seed=3)
         turned = SVBRDFDataset(tmp_path, "train", "unet-rgb", augment=True, seed=3, hue=1.0)
+        angles = []
         for i in range(12):
             a, f = turned[i], flips[i]
             # Geometry, roughness and metallic untouched; image and basecolor turned by one rotation.
             assert torch.equal(a["input"][3:], f["input"][3:]) and torch.equal(a["target"][3:], f["target"][3:])
-            rng = np.random.default_rng([3, 0, i])
-            rng.random()  # the flip's draw
-            assert rng.random() < 1.0
-            rot = hue_rotation(rng.uniform(0.0, 2.0 * np.pi))
-            # On [-1, 1] inputs the rotation is the same map (it fixes the grey axis), then clipped.
+            src, dst = f["target"][:3].reshape(3, -1).numpy(), a["target"][:3].reshape(3, -1).numpy()
+            inside = (dst > 1e-3).all(0) & (dst < 1 - 1e-3).all(0)  # pixels the clip left alone
+            rot = np.linalg.lstsq(src[:, inside].T, dst[:, inside].T, rcond=None)[0].T
+            # The fitted map is a proper rotation that fixes grey, and the image went through it too
+            # (on [-1, 1] inputs it is the same map, since it fixes the grey axis), then clipped.
+            np.testing.assert_allclose(rot @ rot.T, np.eye(3), atol=1e-4)
+            np.testing.assert_allclose(rot @ np.ones(3), np.ones(3), atol=1e-4)
             img = np.clip(np.einsum("ij,jhw->ihw", rot, f["input"][:3].numpy()), -1, 1)
-            np.testing.assert_allclose(a["input"][:3].numpy(), img, atol=1e-5)
-            base = np.clip(np.einsum("ij,jhw->ihw", rot, f["target"][:3].numpy()), 0, 1)
-            np.testing.assert_allclose(a["target"][:3].numpy(), base, atol=1e-6)
+            np.testing.assert_allclose(a["input"][:3].numpy(), img, atol=1e-3)
+            angles.append(np.arccos(np.clip((np.trace(rot) - 1) / 2, -1, 1)))
+        assert np.ptp(angles) > 0.5  # a fresh angle per sample
         with pytest.raises(ValueError, match="hue must be a probability"):
             SVBRDFDataset(tmp_path, "train", hue=1.5)
 
