@@ -1,6 +1,7 @@
 """Accuracy of every predictor on a dataset's held-out test split (the issue's metric table).
 
 Usage: .venv/bin/python bench/test_split.py --data DIR [--split test] [--weights-dir DIR] [--weights NAME=FILE ...]
+                                            [--json FILE]
 PSNR and SSIM per map on the covered pixels of each view, averaged over views;
 basecolor is scale-invariant (prediction scaled by the ratio of GT and predicted
 per-channel means) and compared in sRGB, as in the paper.
@@ -9,6 +10,7 @@ per-channel means) and compared in sRGB, as in the paper.
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +56,7 @@ def main() -> None:
     ap.add_argument("--weights-dir", help="folder holding unet-rgb-lite.safetensors etc. (default: shipped weights)")
     ap.add_argument("--predictors", nargs="+", default=["unet-rgb", "unet-rgb-nogeom", "baseline", "oracle"])
     ap.add_argument("--weights", nargs="+", default=[], metavar="NAME=FILE", help="weights file of a predictor")
+    ap.add_argument("--json", type=Path, help="also write the figures there (predictor -> map -> psnr, ssim)")
     args = ap.parse_args()
     pairs = dict(w.split("=", 1) for w in args.weights)
     res = evaluate(args.data, args.split, args.predictors, args.weights_dir, pairs)
@@ -64,6 +67,8 @@ def main() -> None:
     for name, r in res.items():
         cells = [f"{r[k]['psnr']:.2f} | {r[k]['ssim']:.3f}" for k in MAPS]
         print(f"| {name} | " + " | ".join(cells) + " |")
+    if args.json is not None:
+        args.json.write_text(json.dumps(res, indent=1))
 
 
 if __name__ == "__main__":

@@ -56,7 +56,7 @@ cp "$RUN/unet-rgb-lite.safetensors" "$RUN/candidate/"
 for split in test val; do
   for w in previous candidate; do
     "$PY" bench/test_split.py --data "$DS" --split "$split" --weights-dir "$RUN/$w" --predictors unet-rgb \
-      | tee "$RUN/test_split-$split-$w.md"
+      --json "$RUN/test_split-$split-$w.json" | tee "$RUN/test_split-$split-$w.md"
   done
 done
 "$PY" bench/test_split.py --data "$DS" --split test --predictors baseline oracle | tee "$RUN/test_split-test-others.md"
@@ -66,21 +66,21 @@ done
   | tee "$RUN/diagnose-previous.md"
 
 # 5. Ship the candidate as float16 with its curves (replacing the old file) only where it is at least
-#    as good as the previous default on every map of the val split (the split its curves were fitted
+#    as good as the previous default on every map of the val split (as step 4 scored it; the split its curves were fitted
 #    on, so this favours it slightly) and on every per-view map of the rooms written as modelling
 #    tools export them (bench/tool_rooms.py: geometry the training generator never draws; a fine-tune
 #    that passed the val split lost 1.6-2.0 dB of roughness on two of them). The test split stays for reporting.
 "$PY" -c "
+import json
 import sys
 from pathlib import Path
 sys.path.insert(0, 'bench')
 from heldout import MAPS, score_rooms
 from tool_rooms import WRITERS
-from test_split import evaluate
 from mi_pipeline.configs import PredictConfig
 from mi_pipeline.svbrdf.modelio import load_model, save_model
 names = ('previous', 'candidate')
-val = {w: evaluate('$DS', 'val', ['unet-rgb'], '$RUN/' + w)['unet-rgb'] for w in names}
+val = {w: json.loads(Path('$RUN/test_split-val-' + w + '.json').read_text())['unet-rgb'] for w in names}
 rows = [(w, PredictConfig(weights=Path('$RUN', w, 'unet-rgb-lite.safetensors'))) for w in names]
 rooms = score_rooms(list(WRITERS), rows, Path('$RUN/tool-rooms'))
 tool = {w: {k: sum(r[i] for r in rooms[w]) / len(rooms[w]) for i, k in enumerate(MAPS)} for w in names}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -41,6 +42,9 @@ def test_train_default_end_to_end(tmp_path):
     assert "metal at 0.5" in (tmp_path / "run" / "diagnose-candidate.md").read_text()
     assert "curves fitted on the val split" in (tmp_path / "run" / "calibrate.txt").read_text()
     assert "| unet-rgb |" in (tmp_path / "run" / "test_split-test-candidate.md").read_text()
+    # The gate reads the val figures step 4 wrote beside its table.
+    val = json.loads((tmp_path / "run" / "test_split-val-candidate.json").read_text())["unet-rgb"]
+    assert f"| {val['basecolor']['psnr']:.2f} |" in (tmp_path / "run" / "test_split-val-candidate.md").read_text()
     # The gate also scored both weights on the two tool-written rooms.
     assert (tmp_path / "run" / "gate.md").read_text().count("tool-written rooms per view") == 2
     # Two steps rarely beat the shipped model: either it is kept (and said so) or shipped and loadable.
