@@ -194,6 +194,27 @@ def test_closed_rooms(tmp_path, mi):
     assert shut.free(np.stack([c.origin for c in cams])).all()
 
 
+def test_styled_rooms():
+    """A styled room gives each part a material suited to its category (or the coherent style's
+    default), so no fabric or wall turns metal; styled = 0 draws the rooms of before, whose
+    parts do leave their categories (fabrics and walls turn metal at times)."""
+    from mi_pipeline.dataset.rooms import random_room
+    from mi_pipeline.materials import LIBRARY
+    from mi_pipeline.materials.vocab import DEFAULTS, SUITED
+
+    metals, off_category = 0, 0
+    for seed in range(12):
+        styled, plain = random_room(seed, styled=1.0), random_room(seed, styled=0.0)
+        assert styled.styled and not plain.styled and styled.kind == plain.kind
+        for name, cat in zip(styled.scene.part_names, styled.scene.part_categories):
+            allowed = {*SUITED.get(cat, ()), *DEFAULTS.get(cat, ())}
+            assert not allowed or styled.assignments[name].material in allowed, (name, cat)
+            off_category += bool(allowed) and plain.assignments[name].material not in allowed
+            metals += cat in ("soft", "wall") and LIBRARY[plain.assignments[name].material].metallic >= 0.5
+        assert random_room(seed).assignments == plain.assignments
+    assert off_category > 0 and metals > 0
+
+
 def test_resume_and_determinism(dataset, tmp_path):
     import shutil
 

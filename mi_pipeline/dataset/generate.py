@@ -55,6 +55,10 @@ class DatasetConfig:
     closed: float = 0.5
     """Share of rooms closed by a front wall and a ceiling and lit from inside, as `run` lights a
     user's closed room (the rooms modelling tools write have ceilings); 0: every room open."""
+    styled: float = 0.7
+    """Share of rooms whose parts keep to materials suited to their categories (matte walls and
+    fabrics, metal on fixtures), as rooms described by a prompt do; the rest mix in metals, glossy
+    and arbitrary materials anywhere, so appearance rather than category tells them. 0: none."""
     spp: int = pathtrace.FRAME_SPP
     """Path-tracing samples per pixel."""
     denoise: bool = True
@@ -83,8 +87,9 @@ class DatasetConfig:
             raise ValueError("dataset: a sequence needs at least 2 frames")
         if len(self.res) != 2 or any(not isinstance(v, (int, np.integer)) or v < 8 for v in self.res):
             raise ValueError(f"dataset: res must be two integers W H >= 8, got {self.res!r}")
-        if not 0.0 <= self.closed <= 1.0:
-            raise ValueError(f"dataset: closed must be a share in [0, 1], got {self.closed!r}")
+        for name, share in (("closed", self.closed), ("styled", self.styled)):
+            if not 0.0 <= share <= 1.0:
+                raise ValueError(f"dataset: {name} must be a share in [0, 1], got {share!r}")
         if self.schedule not in ("random", "paper"):
             raise ValueError(f"dataset: schedule must be random or paper, got {self.schedule!r}")
         if not str(self.out):
@@ -180,7 +185,7 @@ def render_scene(index: int, cfg: DatasetConfig) -> RenderedScene:
     from mi_pipeline.scene.unwrap import unwrap
 
     room_seed = scene_seed(cfg.seed, index)
-    room = random_room(room_seed, cfg.closed)
+    room = random_room(room_seed, cfg.closed, cfg.styled)
     scene, _ = unwrap(room.scene)
     atlas = bake_materials(rasterize(scene, cfg.atlas_size), room.materials())
     w, h = cfg.res
@@ -199,7 +204,7 @@ def render_scene(index: int, cfg: DatasetConfig) -> RenderedScene:
                       "metallic": float(mat.metallic), "roughness_range": list(mat.roughness),
                       "tint": list(a.tint), "pattern_scale": a.scale})
     info = {"scene_id": scene_id(index), "index": index, "split": split_of(index), "kind": room.kind,
-            "lighting": room.lighting, "dataset_seed": cfg.seed, "room_seed": room_seed, "mode": cfg.mode,
+            "lighting": room.lighting, "styled": room.styled, "dataset_seed": cfg.seed, "room_seed": room_seed, "mode": cfg.mode,
             "spp": cfg.spp, "denoised_images": cfg.denoise, "max_depth": cfg.max_depth,
             "generator": f"mi_pipeline {__version__}"}
     light = {"preset": room.lighting, "exposure": exposure, "emitters": emitters}
@@ -317,7 +322,8 @@ def dataset_card(index: dict, cfg: DatasetConfig) -> str:
         args += ["--schedule", "paper"]
     else:
         args += ["--sequence", str(cfg.sequence)]
-    args += ["--res", *map(str, cfg.res), "--seed", str(cfg.seed), "--closed", str(cfg.closed), "--spp", str(cfg.spp),
+    args += ["--res", *map(str, cfg.res), "--seed", str(cfg.seed), "--closed", str(cfg.closed),
+             "--styled", str(cfg.styled), "--spp", str(cfg.spp),
              "--max-depth", str(cfg.max_depth), "--atlas-size", str(cfg.atlas_size)]
     args += [] if cfg.denoise else ["--no-denoise"]
     args += ["--webdataset"] if cfg.webdataset else []
@@ -333,7 +339,9 @@ def dataset_card(index: dict, cfg: DatasetConfig) -> str:
         " point lamps at random places and strengths; `envmap`: a procedural sky with a random sun; `interior`: a room"
         " closed by a front wall and a ceiling, lit by a ceiling panel and lamps in its free space at random"
         " strengths, exposed from its first view).",
-        "- Materials: mi_pipeline's procedural PBR library (random material per part, tints, pattern scales).",
+        f"- Materials: mi_pipeline's procedural PBR library (random material per part, tints, pattern scales); "
+        f"{sum(bool(s.get('styled')) for s in index['scenes'])} rooms styled (each part a material suited to its"
+        " category), the others with metals, glossy and arbitrary materials on any part.",
         f"- Path tracing: Mitsuba 3 `path`, {cfg.spp} spp, max depth {cfg.max_depth}; images "
         f"{'denoised with Intel Open Image Denoise' if cfg.denoise else 'raw'}, HDR EXRs raw.", "",
         "## Layout", "",

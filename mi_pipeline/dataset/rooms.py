@@ -1,7 +1,8 @@
 """Randomized procedural rooms for ground-truth training data.
 
 A room sample is one of the shipped procedural scenes (random type and seed) with random
-library materials per part (random tints and pattern scales, metals included), random
+library materials per part (random tints and pattern scales, metals included; in a share of
+the rooms only materials suited to each part's category, as a prompt would give), random
 lighting (the ``room`` preset with moved, rescaled lamps, or a sky with a random sun) and
 random cameras (jittered first views, orbits around the room's target, and in-room views
 looking at furniture), never inside geometry. A share of the rooms is closed (a front wall
@@ -48,6 +49,7 @@ class Room:
         emitters: Mitsuba emitter dicts.
         exposure: the tonemap exposure shared by all views of the room; None: choose it
             from the first view (:func:`~mi_pipeline.render.lighting.auto_exposure`).
+        styled: whether its materials keep to their categories (:func:`random_assignments`).
     """
 
     scene: Scene
@@ -57,6 +59,7 @@ class Room:
     lighting: str
     emitters: dict[str, Any]
     exposure: float | None
+    styled: bool = False
 
     def materials(self) -> dict[int, MaterialFn]:
         """Part id (index + 1) -> material function, for ``bake_materials``."""
@@ -77,13 +80,16 @@ class Room:
                 "materials": {k: v.material for k, v in self.assignments.items()}}
 
 
-def random_assignments(parts: list[tuple[str, str]], rng: np.random.Generator) -> dict[str, Assignment]:
+def random_assignments(parts: list[tuple[str, str]], rng: np.random.Generator,
+                       styled: bool = False) -> dict[str, Assignment]:
     """A seeded coherent style, then per part a chance of another material, random tints and scales.
 
-    The draws favour what a predictor learns least from a coherent style alone: an object
-    or furniture part becomes a metal with probability 1/4 (a floor, wall or ceiling 1/50),
-    a glossy dielectric (roughness at most 0.45) with 3/20, anything in the library with
-    1/10, another material suited to its category with 1/5.
+    Unstyled, the draws favour what a predictor learns least from a coherent style alone: an
+    object or furniture part becomes a metal with probability 1/4 (a floor, wall or ceiling
+    1/50), a glossy dielectric (roughness at most 0.45) with 3/20, anything in the library
+    with 1/10, another material suited to its category with 1/5. Styled, a part only changes
+    to another material suited to its category (probability 3/10), as in a room described by
+    a prompt: matte walls and fabrics, metal where fixtures and appliances have it.
     """
     base = assign("", parts, int(rng.integers(2**31)))
     names = sorted(LIBRARY)
@@ -92,7 +98,11 @@ def random_assignments(parts: list[tuple[str, str]], rng: np.random.Generator) -
         a = base[name]
         material, u = a.material, rng.random()
         metal = 0.02 if cat in SHELL_CATEGORIES else 0.25
-        if u < metal:
+        if styled:
+            if u < 0.3:
+                options = SUITED.get(cat, names)
+                material = options[int(rng.integers(len(options)))]
+        elif u < metal:
             material = METALS[int(rng.integers(len(METALS)))]
         elif u < metal + 0.15:
             material = GLOSSY[int(rng.integers(len(GLOSSY)))]
@@ -164,22 +174,24 @@ def interior_lighting(scene: Scene, rng: np.random.Generator) -> dict[str, Any]:
     return emitters
 
 
-def random_room(seed: int, closed: float = 0.0) -> Room:
+def random_room(seed: int, closed: float = 0.0, styled: float = 0.0) -> Room:
     """The randomized room of ``seed`` (type, geometry seed, materials, lighting), closed and
-    lit from inside with probability ``closed`` (drawn from a stream of its own, so closed = 0
-    gives the open rooms of before)."""
+    lit from inside with probability ``closed``, its materials styled (see
+    :func:`random_assignments`) with probability ``styled``; both drawn from streams of their
+    own, so 0 gives the open, unstyled rooms of before."""
     rng = np.random.default_rng([seed, 0x5CE2E])
     kind = ROOM_TYPES[int(rng.integers(len(ROOM_TYPES)))]
     scene = SCENES[kind](int(rng.integers(2**31)))
     shut = closed > 0 and np.random.default_rng([seed, 0xC105ED]).random() < closed
+    style = styled > 0 and np.random.default_rng([seed, 0x57E1ED]).random() < styled
     scene = close_room(scene) if shut else scene
     parts = list(zip(scene.part_names, scene.part_categories))
-    assignments = random_assignments(parts, rng)
+    assignments = random_assignments(parts, rng, style)
     if shut:
         name, emitters, exposure = "interior", interior_lighting(scene, rng), None
     else:
         name, emitters, exposure = random_lighting(*scene.bbox, rng)
-    return Room(scene, kind, assignments, int(rng.integers(2**31)), name, emitters, exposure)
+    return Room(scene, kind, assignments, int(rng.integers(2**31)), name, emitters, exposure, style)
 
 
 def _propose(scene: Scene, k: int, width: int, height: int, rng: np.random.Generator) -> Camera:
