@@ -1,4 +1,4 @@
-"""Two rooms written the way modelling tools export them, for checks outside the procedural generator.
+"""Three rooms written the way modelling tools export them, for checks outside the procedural generator.
 
 - :func:`write_lounge`: a living room as 3ds Max 2024 writes OBJ: Z up, centimetres, one ``g``
   per object under the tool's default names (Box001, Cylinder001), the meaningful names on
@@ -13,7 +13,7 @@
   one material per face set, components as ``Name#k`` groups, unpainted faces on
   ``FrontColor``, ``vn`` per face and texture coordinates in texture repeats (tiled).
 
-Neither room is drawn by `dataset.rooms`, so no training view ever showed their geometry,
+None of them is drawn by `dataset.rooms`, so no training view ever showed their geometry,
 layout or naming. Usage: PYTHONPATH=. .venv/bin/python bench/tool_rooms.py OUT_DIR
 """
 

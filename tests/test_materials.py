@@ -217,6 +217,14 @@ class TestPrompt:
         out = assign("large checkerboard floor, black marble tables", PARTS)
         assert out["floor"].material == "tile_checker" and out["floor"].scale == 2.0
         assert out["table"].material == "marble_black"
+        # A Revit export names its fridge for what it is: the fridge clause finds it, and it is an appliance.
+        from mi_pipeline.scene.mesh import category_for
+
+        fridge = "Specialty_Equipment_M_Refrigerator__322330_"
+        assert category_for(fridge) == "appliance"
+        out = assign("stainless steel fridge, white quartz worktop",
+                     [(fridge, "appliance"), ("Counter_Top", "furniture"), ("Cabinet", "furniture")])
+        assert out[fridge].material == "steel_brushed" and out["Counter_Top"].material == "granite"
 
     def test_name_beats_category(self):
         out = assign("oak furniture, white lacquered wardrobe", PARTS)

@@ -67,7 +67,8 @@ PART_NOUNS: dict[str, str] = {w: cat for cat, words in (
     ("soft", ("bed", "sofa", "couch", "armchair", "cushion", "pillow", "curtain", "rug", "carpet", "blanket", "towel",
               "mattress")),
     ("metal_fixture", ("faucet", "tap", "handle", "rail", "knob", "pipe")),
-    ("appliance", ("fridge", "oven", "stove", "microwave", "tv", "television", "washer", "hood")),
+    ("appliance", ("fridge", "refrigerator", "freezer", "dishwasher", "oven", "stove", "cooktop", "microwave", "tv",
+                   "television", "washer", "hood")),
     ("furniture", ("table", "chair", "desk", "cabinet", "shelf", "shelve", "bookshelf", "counter", "wardrobe", "drawer",
                    "stool", "bench", "nightstand", "dresser", "sideboard", "bookcase")),
     ("object", ("lamp", "lampshade", "shade", "light", "pendant", "chandelier", "sconce", "vase", "bowl", "plant", "book", "cup", "bottle", "pot", "mirror",
@@ -87,7 +88,7 @@ TARGET_CATEGORIES: dict[str, tuple[str, ...]] = {
 
 # Words that mean the same part name.
 NAME_SYNONYMS: tuple[frozenset[str], ...] = tuple(frozenset(s.split()) for s in (
-    "counter countertop worktop benchtop", "sofa couch settee", "curtain drape", "tap faucet",
+    "counter countertop worktop benchtop", "fridge refrigerator", "sofa couch settee", "curtain drape", "tap faucet",
     "cupboard cabinet", "rug mat", "wardrobe closet", "nightstand bedside", "chair seat",
     "lamp pendant chandelier sconce", "lampshade shade",
 ))
