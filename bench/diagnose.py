@@ -12,9 +12,12 @@ material's roughness range tops out at 0.45), part category and lighting preset.
 confusion of metal / not metal at 0.5 per pixel, with precision, recall and F1, and the
 per-view metallic PSNR of the metric tables split into the views with and without GT metal
 (a view without metal scores by how close to 0 the prediction stays, up to the 58.92-dB cap
-for a map of zeros, so a few such views move the mean). Last, the mean per-view metallic PSNR
+for a map of zeros, so a few such views move the mean). Then the mean per-view metallic PSNR
 with a dead zone: predicted values below tau set to 0, the rest kept (the calibration's
-candidate curves, svbrdf/calibration.py).
+candidate curves, svbrdf/calibration.py). Last, per lighting preset, the basecolor's colour
+cast: each view's predicted mean over its covered pixels divided by the GT mean, per channel,
+averaged over views, with its red / blue ratio. The scale-invariant metric does not see a cast
+(it rescales each channel); relit frames do.
 """
 
 from __future__ import annotations
@@ -75,10 +78,12 @@ class Groups:
 
 
 def diagnose(data: Path, split: str, name: str, weights: str | None
-             ) -> tuple[dict[str, Groups], np.ndarray, dict[bool, list[float]], dict[float, list[float]]]:
+             ) -> tuple[dict[str, Groups], np.ndarray, dict[bool, list[float]], dict[float, list[float]],
+                        dict[str, list[np.ndarray]]]:
     """Groups by material class / category / lighting, the 2x2 metal confusion [[TN, FP], [FN, TP]]
     (pixels), the per-view metallic PSNRs of the views with (True) and without (False) GT metal,
-    and per dead zone tau of ``DEAD_ZONES`` every view's metallic PSNR with values below tau set to 0."""
+    per dead zone tau of ``DEAD_ZONES`` every view's metallic PSNR with values below tau set to 0,
+    and per lighting preset every view's (3,) predicted / GT mean linear basecolor."""
     ds = SVBRDFDataset(data, split=split)
     lighting = {s["id"]: s["lighting"] for s in ds.scenes}
     predictor = get_predictor(name, weights=weights)
@@ -87,6 +92,7 @@ def diagnose(data: Path, split: str, name: str, weights: str | None
     tables: dict[str, dict] = {}
     per_view: dict[bool, list[float]] = {True: [], False: []}
     zones: dict[float, list[float]] = {tau: [] for tau in DEAD_ZONES}
+    casts: dict[str, list[np.ndarray]] = defaultdict(list)
     for i, (sid, _) in enumerate(ds.samples):
         view = ds.view(i)
         mask, gt = view.mask, view.gt
@@ -101,6 +107,7 @@ def diagnose(data: Path, split: str, name: str, weights: str | None
             groups["material class"].add(material_class(info), sel, scored, truth)
             groups["part category"].add(info["category"], sel, scored, truth)
         groups["lighting"].add(lighting[sid], mask, scored, truth)
+        casts[lighting[sid]].append(pred["basecolor"][mask].mean(axis=0) / np.maximum(gt["basecolor"][mask].mean(axis=0), 1e-6))
         is_metal, said_metal = truth["metallic"][mask] >= 0.5, scored["metallic"][mask] >= 0.5
         per_view[bool(is_metal.any())].append(psnr(scored["metallic"], truth["metallic"], mask))
         metal = scored["metallic"]
@@ -109,7 +116,7 @@ def diagnose(data: Path, split: str, name: str, weights: str | None
         for a in (0, 1):
             for b in (0, 1):
                 confusion[a, b] += int(np.sum((is_metal == a) & (said_metal == b)))
-    return groups, confusion, per_view, zones
+    return groups, confusion, per_view, zones, dict(casts)
 
 
 def main() -> None:
@@ -122,7 +129,7 @@ def main() -> None:
     for name in a.predictors:
         default = PREDICTORS.get(name).weights
         weights = str(Path(a.weights_dir) / default) if a.weights_dir and default else None
-        groups, c, per_view, zones = diagnose(a.data, a.split, name, weights)
+        groups, c, per_view, zones, casts = diagnose(a.data, a.split, name, weights)
         print(f"\n### {name} on the {a.split} split of {a.data}\n")
         print("| group | pixels | basecolor dB | roughness dB | metallic dB | GT roughness mean | predicted mean | predicted spread |")
         print("|---|---|---|---|---|---|---|---|")
@@ -140,6 +147,9 @@ def main() -> None:
             for has, v in per_view.items() if v))
         print("metallic with values below tau set to 0, mean per-view PSNR: "
               + "; ".join(f"tau {tau} {np.mean(v):.2f} dB" for tau, v in zones.items()))
+        print("basecolor colour cast, predicted / GT mean per channel (R G B, red / blue): " + "; ".join(
+            f"{light} {' '.join(f'{x:.2f}' for x in np.mean(r, axis=0))}, {np.mean([x[0] / x[2] for x in r]):.2f}"
+            for light, r in sorted(casts.items())))
 
 
 if __name__ == "__main__":

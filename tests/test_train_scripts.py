@@ -39,7 +39,8 @@ def test_train_default_end_to_end(tmp_path):
     r = subprocess.run(["bash", str(REPO / "scripts" / "train_default.sh")], cwd=REPO, env=env, capture_output=True,
                        text=True, timeout=900)
     assert r.returncode == 0, r.stderr[-2000:]
-    assert "metal at 0.5" in (tmp_path / "run" / "diagnose-candidate.md").read_text()
+    diagnosis = (tmp_path / "run" / "diagnose-candidate.md").read_text()
+    assert "metal at 0.5" in diagnosis and "basecolor colour cast" in diagnosis
     assert "curves fitted on the val split" in (tmp_path / "run" / "calibrate.txt").read_text()
     assert "| unet-rgb |" in (tmp_path / "run" / "test_split-test-candidate.md").read_text()
     # The gate reads the val figures step 4 wrote beside its table.
