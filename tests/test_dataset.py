@@ -194,7 +194,7 @@ def test_closed_rooms(tmp_path, mi):
     assert shut.free(np.stack([c.origin for c in cams])).all()
 
 
-def test_styled_rooms():
+def test_styled_rooms(tmp_path, mi):
     """A styled room gives each part a material suited to its category (or the coherent style's
     default), so no fabric or wall turns metal; styled = 0 draws the rooms of before, whose
     parts do leave their categories (fabrics and walls turn metal at times)."""
@@ -213,6 +213,10 @@ def test_styled_rooms():
             metals += cat in ("soft", "wall") and LIBRARY[plain.assignments[name].material].metallic >= 0.5
         assert random_room(seed).assignments == plain.assignments
     assert off_category > 0 and metals > 0
+    # The index and the dataset card count the styled rooms.
+    generate_dataset(config(tmp_path, scenes=1, styled=1.0, views_per_scene=1))
+    assert json.loads((tmp_path / "dataset.json").read_text())["scenes"][0]["styled"] is True
+    assert "1 of 1 rooms styled" in (tmp_path / "README.md").read_text()
 
 
 def test_resume_and_determinism(dataset, tmp_path):

@@ -292,7 +292,7 @@ def write_index(root: Path, cfg: DatasetConfig) -> dict:
             doc = json.loads((folder / TRANSFORMS).read_text())
             meta = doc["mi_pipeline"]
             scenes.append({"id": scene_id(i), "split": meta["split"], "frames": len(doc["frames"]),
-                           "kind": meta["kind"], "lighting": meta["lighting"]})
+                           "kind": meta["kind"], "lighting": meta["lighting"], "styled": bool(meta.get("styled"))})
     config = {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(cfg).items()
               if k not in ("out", "workers", "ray", "progress")}
     index = {"version": VERSION, "layout": "mi_pipeline multiview (nerfstudio transforms.json per scene)",
@@ -340,7 +340,7 @@ def dataset_card(index: dict, cfg: DatasetConfig) -> str:
         " closed by a front wall and a ceiling, lit by a ceiling panel and lamps in its free space at random"
         " strengths, exposed from its first view).",
         f"- Materials: mi_pipeline's procedural PBR library (random material per part, tints, pattern scales); "
-        f"{sum(bool(s.get('styled')) for s in index['scenes'])} rooms styled (each part a material suited to its"
+        f"{sum(s['styled'] for s in index['scenes'])} of {len(index['scenes'])} rooms styled (each part a material suited to its"
         " category), the others with metals, glossy and arbitrary materials on any part.",
         f"- Path tracing: Mitsuba 3 `path`, {cfg.spp} spp, max depth {cfg.max_depth}; images "
         f"{'denoised with Intel Open Image Denoise' if cfg.denoise else 'raw'}, HDR EXRs raw.", "",

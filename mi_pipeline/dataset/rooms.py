@@ -76,7 +76,7 @@ class Room:
 
     def info(self) -> dict:
         """JSON-able description (room type, lighting, materials)."""
-        return {"kind": self.kind, "lighting": self.lighting, "exposure": self.exposure,
+        return {"kind": self.kind, "lighting": self.lighting, "exposure": self.exposure, "styled": self.styled,
                 "materials": {k: v.material for k, v in self.assignments.items()}}
 
 
