@@ -1,51 +1,48 @@
-"""What a run's predictor says per part category: GT and predicted mean roughness and metallic.
+"""What a run's predictor says per part category: accuracy, GT and predicted mean roughness.
 
 Usage: PYTHONPATH=. .venv/bin/python bench/categories.py RUN [RUN ...]
 
 For each run (a run directory with predicted maps and GT buffers in ``views/NN/``, e.g. the
 runs ``bench/heldout.py --out DIR`` or ``scripts/train_default.sh``'s gate leave behind), the
-pixels of every view are pooled per part category (``scene/parts.json``): the table gives
-their count, the GT and predicted mean roughness and metallic, and the predicted roughness's
-spread within the category. A predictor that answers with its training set's prior shows it
-here as a category mean far from the GT one.
+pixels of every view are pooled per part category (``scene/parts.json``) and scored as
+``bench/diagnose.py`` scores a dataset split's groups (its ``Groups``): pixels, basecolor
+(scale-invariant, sRGB), roughness and metallic PSNR, the GT and predicted mean roughness and
+the predicted spread. A predictor that answers with its training set's prior shows it here as
+a category mean far from the GT one.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
-from mi_pipeline.io.images import read_png
+from diagnose import Groups
+from mi_pipeline.evaluate.metrics import scale_invariant
+from mi_pipeline.io.images import linear_to_srgb, read_png
 from mi_pipeline.io.views import read_gt, read_maps
 
 
-def category_means(run: Path) -> dict[str, dict[str, float]]:
-    """category -> pixels, GT / predicted mean roughness and metallic, predicted roughness spread,
-    over the covered pixels of the run's views (largest category first)."""
+def category_groups(run: Path) -> Groups:
+    """The run's covered pixels of every view, grouped by part category."""
     parts = {p["id"]: p["category"] for p in json.loads((run / "scene" / "parts.json").read_text())["parts"]}
-    acc: dict[str, dict[str, list[np.ndarray]]] = defaultdict(lambda: defaultdict(list))
-    views = sorted(d for d in (run / "views").iterdir() if d.is_dir())
-    for d in views:
+    groups = Groups()
+    for d in sorted(d for d in (run / "views").iterdir() if d.is_dir()):
         gt, pred = read_gt(d), read_maps(d)
         if gt is None:
             raise SystemExit(f"{d}: no GT buffers (a run of the render generator has them)")
         part = read_png(d / "part.png", as_float=False).astype(np.int64)
+        mask = part > 0
+        # Maps as the metric scores them: (H, W) roughness and metallic, basecolor sRGB, scale-invariant.
+        truth = {k: np.asarray(gt[k], np.float32).reshape(part.shape) for k in ("roughness", "metallic")}
+        scored = {k: np.asarray(pred[k], np.float32).reshape(part.shape) for k in ("roughness", "metallic")}
+        truth["basecolor"] = linear_to_srgb(gt["basecolor"])
+        scored["basecolor"] = linear_to_srgb(scale_invariant(pred["basecolor"], gt["basecolor"], mask))
         for pid, cat in parts.items():
-            sel = part == pid
-            if sel.any():
-                for k in ("roughness", "metallic"):
-                    acc[cat][f"gt_{k}"].append(np.asarray(gt[k], np.float32).reshape(sel.shape)[sel])
-                    acc[cat][k].append(np.asarray(pred[k], np.float32).reshape(sel.shape)[sel])
-    out = {}
-    for cat, a in acc.items():
-        v = {k: np.concatenate(x) for k, x in a.items()}
-        out[cat] = {"pixels": float(len(v["roughness"])), "spread": float(v["roughness"].std()),
-                    **{k: float(x.mean()) for k, x in v.items()}}
-    return dict(sorted(out.items(), key=lambda kv: -kv[1]["pixels"]))
+            groups.add(cat, part == pid, scored, truth)
+    return groups
 
 
 def main() -> None:
@@ -53,11 +50,11 @@ def main() -> None:
     ap.add_argument("runs", nargs="+", type=Path)
     for run in ap.parse_args().runs:
         print(f"\n### {run}\n")
-        print("| category | pixels | GT roughness | predicted | spread | GT metallic | predicted |")
-        print("|---|---|---|---|---|---|---|")
-        for cat, m in category_means(run).items():
-            print(f"| {cat} | {int(m['pixels'])} | {m['gt_roughness']:.2f} | {m['roughness']:.2f} | {m['spread']:.2f} | "
-                  f"{m['gt_metallic']:.2f} | {m['metallic']:.2f} |")
+        print("| category | pixels | basecolor dB | roughness dB | metallic dB | GT roughness mean | predicted mean | predicted spread |")
+        print("|---|---|---|---|---|---|---|---|")
+        for row in sorted(category_groups(run).rows(), key=lambda r: -r[1]):
+            print(f"| {row[0]} | {int(row[1])} | {row[2]:.2f} | {row[3]:.2f} | {row[4]:.2f} | {row[5]:.2f} | "
+                  f"{row[6]:.2f} | {row[7]:.2f} |")
 
 
 if __name__ == "__main__":

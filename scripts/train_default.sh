@@ -66,8 +66,8 @@ done
   | tee "$RUN/diagnose-previous.md"
 
 # 5. Ship the candidate as float16 with its curves (replacing the old file) only where it is at least
-#    as good as the previous default on every map of the val split (as step 4 scored it; the split its curves were fitted
-#    on, so this favours it slightly) and on every per-view map of the rooms written as modelling
+#    as good as the previous default on every map of the val split (as step 4 scored it; the split
+#    its curves were fitted on, so this favours it slightly) and on every per-view map of the rooms written as modelling
 #    tools export them (bench/tool_rooms.py: geometry the training generator never draws; a fine-tune
 #    that passed the val split lost 1.6-2.0 dB of roughness on two of them). The test split stays for reporting.
 "$PY" -c "

@@ -202,7 +202,7 @@ def test_styled_rooms(tmp_path, mi):
     from mi_pipeline.materials import LIBRARY
     from mi_pipeline.materials.vocab import DEFAULTS, SUITED
 
-    metals, off_category = 0, 0
+    metals, off_category, unstyled = 0, 0, 0
     for seed in range(12):
         styled, plain = random_room(seed, styled=1.0), random_room(seed, styled=0.0)
         assert styled.styled and not plain.styled and styled.kind == plain.kind
@@ -211,8 +211,13 @@ def test_styled_rooms(tmp_path, mi):
             assert not allowed or styled.assignments[name].material in allowed, (name, cat)
             off_category += bool(allowed) and plain.assignments[name].material not in allowed
             metals += cat in ("soft", "wall") and LIBRARY[plain.assignments[name].material].metallic >= 0.5
-        assert random_room(seed).assignments == plain.assignments
-    assert off_category > 0 and metals > 0
+        # The style is drawn from a stream of its own: a room left unstyled by styled = 0.5 is the
+        # styled = 0 room, materials and lights alike.
+        half = random_room(seed, styled=0.5)
+        if not half.styled:
+            unstyled += 1
+            assert half.assignments == plain.assignments and half.emitters == plain.emitters
+    assert off_category > 0 and metals > 0 and unstyled > 0
     # The index and the dataset card count the styled rooms.
     generate_dataset(config(tmp_path, scenes=1, styled=1.0, views_per_scene=1))
     assert json.loads((tmp_path / "dataset.json").read_text())["scenes"][0]["styled"] is True

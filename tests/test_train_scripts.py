@@ -46,7 +46,7 @@ def test_train_default_end_to_end(tmp_path):
     # The gate reads the val figures step 4 wrote beside its table.
     val = json.loads((tmp_path / "run" / "test_split-val-candidate.json").read_text())["unet-rgb"]
     assert f"| {val['basecolor']['psnr']:.2f} |" in (tmp_path / "run" / "test_split-val-candidate.md").read_text()
-    # The gate also scored both weights on the two tool-written rooms.
+    # The gate also scored both weights on the tool-written rooms.
     assert (tmp_path / "run" / "gate.md").read_text().count("tool-written rooms per view") == 2
     # Two steps rarely beat the shipped model: either it is kept (and said so) or shipped and loadable.
     assert ("kept the previous weights" in r.stdout) != ship.is_file()

@@ -44,7 +44,7 @@ class ObjMesh:
 
 # Metres per unit of the names a "# File units = ..." comment uses.
 UNIT_METRES = {"inches": 0.0254, "feet": 0.3048, "yards": 0.9144, "millimeters": 0.001, "millimetres": 0.001,
-          "centimeters": 0.01, "centimetres": 0.01, "meters": 1.0, "metres": 1.0}
+               "centimeters": 0.01, "centimetres": 0.01, "meters": 1.0, "metres": 1.0}
 _UNIT_LINE = re.compile(r"#\s*file units\s*=\s*(\w+)", re.IGNORECASE)
 
 
