@@ -28,6 +28,8 @@ from mi_pipeline.atlas.stage import run_bake
 from mi_pipeline.configs import BakeConfig, EvaluateConfig, GenerateConfig, PredictConfig, ViewsConfig
 from mi_pipeline.evaluate.stage import run_evaluate
 from mi_pipeline.generate.stage import run_generate
+from mi_pipeline.render.relight import RelightConfig
+from mi_pipeline.render.relight_stage import run_relight
 from mi_pipeline.render.views_stage import run_views
 from mi_pipeline.svbrdf.stage import run_predict
 from tool_rooms import WRITERS
@@ -49,13 +51,16 @@ SHIPPED = ("bedroom", "kitchen", "livingroom", "bathroom")
 
 
 def scores(metrics: dict) -> list[float]:
-    """Per-view mean PSNR of the three maps, then the atlas's at novel views (dB)."""
-    return [metrics["mean"][k]["psnr"] for k in MAPS] + [metrics["atlas"][k]["psnr"] for k in MAPS]
+    """Per-view mean PSNR of the three maps, then the atlas's at novel views (dB); then, where the run
+    was relit, the relit frames' PSNR (dB) and FLIP against the GT frames."""
+    out = [metrics["mean"][k]["psnr"] for k in MAPS] + [metrics["atlas"][k]["psnr"] for k in MAPS]
+    return out + ([metrics["relit"]["psnr"], metrics["relit"]["flip"]] if "relit" in metrics else [])
 
 
 def score_rooms(rooms: list[str], rows: list[tuple[str, PredictConfig]], root: Path, seed: int = 11,
-                echo: bool = False) -> dict[str, list[list[float]]]:
-    """Row name -> one :func:`scores` list per room (in ``rooms``' order); the runs go under ``root``."""
+                echo: bool = False, relight: RelightConfig | None = None) -> dict[str, list[list[float]]]:
+    """Row name -> one :func:`scores` list per room (in ``rooms``' order); the runs go under ``root``.
+    With ``relight``, each run is also relit (atlas and GT alike) and its relit error scored."""
     table: dict[str, list[list[float]]] = {name: [] for name, _ in rows}
     for room in rooms:
         base = root / room
@@ -68,6 +73,8 @@ def score_rooms(rooms: list[str], rows: list[tuple[str, PredictConfig]], root: P
             shutil.copytree(base, run)
             run_predict(run, predict, progress=False)
             run_bake(run, BakeConfig(size=1024))
+            if relight is not None:
+                run_relight(run, relight)
             table[name].append(scores(run_evaluate(run, EvaluateConfig(flicker_frames=0))))
             if echo:
                 print(f"{room:11s} {name:11s} " + " ".join(f"{x:11.2f}" for x in table[name][-1]), flush=True)

@@ -65,35 +65,8 @@ done
 "$PY" bench/diagnose.py --data "$DS" --split test --weights-dir "$RUN/previous" --predictors unet-rgb \
   | tee "$RUN/diagnose-previous.md"
 
-# 5. Ship the candidate as float16 with its curves (replacing the old file) only where it is at least
-#    as good as the previous default on every map of the val split (as step 4 scored it; the split
-#    its curves were fitted on, so this favours it slightly) and on every per-view map of the rooms written as modelling
-#    tools export them (bench/tool_rooms.py: geometry the training generator never draws; a fine-tune
-#    that passed the val split lost 1.6-2.0 dB of roughness on two of them). The test split stays for reporting.
-"$PY" -c "
-import json
-import sys
-from pathlib import Path
-sys.path.insert(0, 'bench')
-from heldout import MAPS, score_rooms
-from tool_rooms import WRITERS
-from mi_pipeline.configs import PredictConfig
-from mi_pipeline.svbrdf.modelio import load_model, save_model
-names = ('previous', 'candidate')
-val = {w: json.loads(Path('$RUN/test_split-val-' + w + '.json').read_text())['unet-rgb'] for w in names}
-rows = [(w, PredictConfig(weights=Path('$RUN', w, 'unet-rgb-lite.safetensors'))) for w in names]
-rooms = score_rooms(list(WRITERS), rows, Path('$RUN/tool-rooms'))
-tool = {w: {k: sum(r[i] for r in rooms[w]) / len(rooms[w]) for i, k in enumerate(MAPS)} for w in names}
-for w in names:
-    print(f'{w}: tool-written rooms per view ' + ' / '.join(f'{tool[w][k]:.2f}' for k in MAPS) + ' dB')
-worse = [f'val {k}' for k in MAPS if val['candidate'][k]['psnr'] < val['previous'][k]['psnr']]
-worse += [f'tool-room {k}' for k in MAPS if tool['candidate'][k] < tool['previous'][k]]
-if worse:
-    print('kept the previous weights: the candidate is worse in ' + ', '.join(worse))
-else:
-    model, meta = load_model('$RUN/candidate/unet-rgb-lite.safetensors', 'unet-rgb')
-    save_model(model, '$SHIP_TO', 'unet-rgb', half=True,
-               metadata={k: meta[k] for k in ('calibration', 'calibration_fit') if k in meta})
-    print('shipped $SHIP_TO')
-" | tee "$RUN/gate.md"
+# 5. Ship the candidate as float16 with its curves only where it is at least as good as the previous
+#    default on every map of the val split (step 4's figures), on every per-view map of the rooms written
+#    as modelling tools export them and on their relit frames (bench/gate.py says why each).
+"$PY" bench/gate.py "$RUN" "$SHIP_TO" | tee "$RUN/gate.md"
 echo "scores in $RUN/*.md"

@@ -1,4 +1,5 @@
-"""scripts/train_default.sh runs end to end at a tiny size; scripts/train_gpu.sh refuses to run without a GPU."""
+"""scripts/train_default.sh runs end to end at a tiny size and its gate keeps what it must; scripts/train_gpu.sh
+refuses to run without a GPU."""
 
 from __future__ import annotations
 
@@ -25,6 +26,28 @@ def test_train_gpu_needs_a_gpu(tmp_path):
     assert not (tmp_path / "venv").exists() and not (tmp_path / "out").exists()
 
 
+def test_gate_rule(monkeypatch):
+    """bench/gate.py keeps the previous weights when the candidate loses any val map, or the tool rooms'
+    mean of any per-view map or of the relit PSNR; a tie passes, and the atlas and FLIP are only reported."""
+    monkeypatch.syspath_prepend(str(REPO / "bench"))
+    import gate
+
+    val = {w: {k: {"psnr": 20.0} for k in gate.MAPS} for w in gate.NAMES}
+    row = [20.0, 14.0, 18.0, 21.0, 15.0, 19.0, 17.0, 0.3]
+    tool = {w: [list(row), list(row)] for w in gate.NAMES}
+    assert gate.worse(val, tool) == []
+    # A room 1 dB worse and another 1.5 dB better: the mean over rooms is better.
+    tool["candidate"][0][1] -= 1.0
+    tool["candidate"][1][1] += 1.5
+    # Worse atlas and FLIP are not gated.
+    tool["candidate"][0][3] -= 2.0
+    tool["candidate"][1][7] += 0.2
+    assert gate.worse(val, tool) == []
+    tool["candidate"][1][6] -= 0.01
+    val["candidate"]["metallic"]["psnr"] -= 0.01
+    assert gate.worse(val, tool) == ["val metallic", "tool-room relit PSNR"]
+
+
 @pytest.mark.slow
 def test_train_default_end_to_end(tmp_path):
     """Seven rooms (a val and a test room among them) at 32², two steps: every step of the recipe
@@ -47,7 +70,8 @@ def test_train_default_end_to_end(tmp_path):
     val = json.loads((tmp_path / "run" / "test_split-val-candidate.json").read_text())["unet-rgb"]
     assert f"| {val['basecolor']['psnr']:.2f} |" in (tmp_path / "run" / "test_split-val-candidate.md").read_text()
     # The gate also scored both weights on the tool-written rooms.
-    assert (tmp_path / "run" / "gate.md").read_text().count("tool-written rooms per view") == 2
+    gate = (tmp_path / "run" / "gate.md").read_text()
+    assert gate.count("tool-written rooms per view") == 2 and gate.count("| mean |") == 2
     # Two steps rarely beat the shipped model: either it is kept (and said so) or shipped and loadable.
     assert ("kept the previous weights" in r.stdout) != ship.is_file()
     if ship.is_file():
