@@ -346,3 +346,28 @@ def test_ray_missing(tmp_path, monkeypatch):
     with pytest.raises(ImportError, match=r"pip install 'mi_pipeline\[ray\]'"):
         generate_dataset(config(tmp_path, scenes=1, ray="auto"))
     assert not any(tmp_path.iterdir())
+
+
+def test_diagnose_the_oracle(dataset, monkeypatch):
+    """bench/diagnose.py on the oracle: every covered pixel falls in one material class, one part
+    category and one lighting group, nothing is confused for metal or not, the GT mean roughness is
+    the predicted one, and there is no colour cast (predicted / GT mean exactly 1 per channel)."""
+    from pathlib import Path
+
+    from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
+
+    monkeypatch.syspath_prepend(str(Path(__file__).parents[1] / "bench"))
+    import diagnose
+
+    root, index = dataset
+    split = index["scenes"][0]["split"]
+    ds = SVBRDFDataset(root, split=split)
+    covered = sum(int(ds.view(i).mask.sum()) for i in range(len(ds)))
+    groups, confusion, _, _, casts = diagnose.diagnose(root, split, "oracle", None)
+    for g in groups.values():
+        rows = g.rows()
+        assert sum(r[1] for r in rows) == covered
+        for _, _, _, _, _, gt_r, pred_r, _ in rows:
+            assert pred_r == pytest.approx(gt_r, abs=1e-6)
+    assert confusion[0, 1] == confusion[1, 0] == 0 and confusion.sum() == covered
+    assert casts and all(np.allclose(np.mean(c, axis=0), 1.0, atol=1e-6) for c in casts.values())
