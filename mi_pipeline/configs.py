@@ -54,7 +54,7 @@ class ViewsConfig:
     uv: Literal["keep", "xatlas"] = "keep"
     """keep: a file's UV layout when its charts form one non-overlapping layout in [0, 1]² (per-part layouts are repacked); xatlas: always unwrap."""
     up: Literal["auto", "y", "z"] = "auto"
-    """The file's up axis (z: Blender / 3ds Max exports, turned to Y up; auto: z when most of its furniture rests on the lowest Z)."""
+    """The file's up axis (z: Blender / 3ds Max exports, turned to Y up; auto: z when its parts named floor or ceiling face Z, or its furniture rests along Z)."""
     scale: float | None = None
     """Meters per file unit (default: detect centimetres or millimetres from a room-scale extent; 1 keeps the file's units)."""
 

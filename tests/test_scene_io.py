@@ -236,6 +236,55 @@ def test_up_axis_is_found_from_the_furniture(name):
     assert choose_up(z_up, "z") == ("z", None) and choose_up(room, "y") == ("y", None)
 
 
+def boxes_scene(boxes: list[tuple[str, str, tuple, tuple]]) -> "Scene":
+    """A scene of axis-aligned boxes (name, category, (x0, y0, z0), (x1, y1, z1)), one part each."""
+    import trimesh
+
+    from mi_pipeline.scene.mesh import Scene
+
+    verts, faces, part = [], [], []
+    for i, (_, _, lo, hi) in enumerate(boxes):
+        m = trimesh.creation.box(bounds=[lo, hi])
+        faces.append(m.faces + sum(len(v) for v in verts))
+        verts.append(m.vertices)
+        part += [i] * len(m.faces)
+    return Scene(np.concatenate(verts).astype(np.float32), np.concatenate(faces).astype(np.int32), np.array(part, np.int32),
+                 [b[0] for b in boxes], [b[1] for b in boxes])
+
+
+def test_up_axis_from_what_stands_on_what():
+    """A Z-up bathroom whose vanity hangs on the wall: two parts stand on the floor, four stand on
+    the vanity and on each other, and that is what turns it (the floor alone could not)."""
+    from mi_pipeline.scene.conform import choose_up, resting_parts
+
+    scene = boxes_scene([
+        ("Slab", "object", (0, 0, -0.1), (3, 3, 0)), ("Cabinet", "object", (0.2, 2.1, 0.1), (1.8, 2.6, 0.8)),
+        ("Top", "object", (0.25, 2.15, 0.8), (1.75, 2.6, 0.84)), ("Basin", "object", (0.5, 2.2, 0.84), (0.9, 2.5, 0.98)),
+        ("Tap", "object", (1.2, 2.5, 0.84), (1.23, 2.53, 1.06)), ("Bottle", "object", (0.6, 2.3, 0.98), (0.66, 2.36, 1.2)),
+        ("WC", "object", (2.2, 1.0, 0), (2.6, 1.6, 0.4)), ("Mat", "object", (0.8, 1.2, 0), (1.4, 1.7, 0.01))])
+    assert resting_parts(scene) == {"y": 1, "z": 6}
+    axis, note = choose_up(scene, "auto")
+    assert axis == "z" and note.startswith("6 parts rest on something along Z and 1 along Y")
+
+
+def test_up_axis_from_the_parts_named_floor_and_ceiling():
+    """Three cabinets hung on one wall of a Z-up room start at its lowest Y, not its lowest Z: the
+    furniture says Y up, and the slabs named Floor and Ceiling, which face Z, overrule it."""
+    from dataclasses import replace
+
+    from mi_pipeline.scene.conform import choose_up
+
+    scene = boxes_scene([("Floor", "floor", (0, 0, -0.1), (4, 3, 0)), ("Ceiling", "ceiling", (0, 0, 2.5), (4, 3, 2.6))]
+                        + [(f"Cabinet{i}", "object", (0.2 + i, 0, 0.4 + 0.3 * i), (0.8 + i, 0.4, 1.0 + 0.3 * i))
+                           for i in range(3)])
+    axis, note = choose_up(scene, "auto")
+    assert axis == "z" and note.startswith("its parts named floor or ceiling face Z: taken as Z-up")
+    axis, note = choose_up(scene, "y")
+    assert axis == "y" and "--views.up z" in note
+    unnamed = replace(scene, part_categories=["object"] * 5)
+    assert choose_up(unnamed, "auto") == ("y", None)
+
+
 def test_obj_and_gltf_name_parts_by_one_rule(tmp_path):
     """3ds Max names objects Box001 and puts the meaning on the material: an OBJ group and a glTF
     node are both named "<object>_<material>", the object alone when the material is a tool's

@@ -34,37 +34,67 @@ def _transform(scene: Scene, cameras: list[Camera], m: np.ndarray) -> tuple[Scen
 
 
 def resting_parts(scene: Scene) -> dict[str, int]:
-    """How many parts (enclosing shells aside) start at one common level near the scene's lowest
-    Y and near its lowest Z: {"y": n, "z": n}. Furniture rests on the floor, so the up axis is
-    the one with the most."""
+    """How many parts (enclosing shells aside) rest on something along Y and along Z: {"y": n, "z": n}.
+
+    A part rests when it starts at the one level near the scene's lowest coordinate where most
+    parts start (the floor), or on top of another part: its minimum within 1 % of the span of
+    the other's maximum, its centre over the other's footprint and its footprint no larger (a
+    basin on a vanity top, a lamp on a nightstand). Furniture stands on the floor and things
+    stand on furniture, so the up axis is the one with the most; a bathroom's wall-hung
+    furniture leaves few parts on the floor, but what stands on it still counts.
+    """
     lo, hi = scene.bbox
     span = np.maximum(hi - lo, 1e-9)
-    mins = []
-    for p in range(len(scene.part_names)):
-        v = scene.vertices[scene.faces[scene.face_part == p].ravel()]
-        if len(v) and not np.all((v.max(axis=0) - v.min(axis=0)) >= 0.9 * span):
-            mins.append(v.min(axis=0))
+    boxes = [b for b in _bounds(scene) if b is not None and not np.all(b[1] - b[0] >= 0.9 * span)]
+    if not boxes:
+        return {"y": 0, "z": 0}
+    mins, maxs = np.array([b[0] for b in boxes]), np.array([b[1] for b in boxes])
     resting = {}
     for axis, name in ((1, "y"), (2, "z")):
-        m = np.array([x[axis] for x in mins])
-        # The most parts starting at one level in the lowest fifth (a floor slab may lie below it).
+        tol = 0.01 * span[axis]
+        m = mins[:, axis]
+        # The level in the lowest fifth where most parts start (a floor slab may lie below it).
         levels = m[m <= lo[axis] + 0.2 * span[axis]]
-        resting[name] = max((int(np.sum(np.abs(m - c) <= 0.01 * span[axis])) for c in levels), default=0)
+        floor = max(levels, key=lambda c: int(np.sum(np.abs(m - c) <= tol)), default=np.inf)
+        across = [a for a in range(3) if a != axis]
+        centre = 0.5 * (mins + maxs)[:, across]
+        area = np.prod((maxs - mins)[:, across], axis=1)
+        # on[i, j]: part i stands on part j.
+        on = ((np.abs(m[:, None] - maxs[None, :, axis]) <= tol)
+              & np.all((centre[:, None] >= mins[None][..., across]) & (centre[:, None] <= maxs[None][..., across]), axis=-1)
+              & (area[:, None] <= area[None, :]) & ~np.eye(len(boxes), dtype=bool))
+        resting[name] = int(np.sum((np.abs(m - floor) <= tol) | on.any(axis=1)))
     return resting
+
+
+def named_facing(scene: Scene) -> dict[str, float]:
+    """The share of the area of the parts named as floors or ceilings whose faces look along Y
+    and along Z (|n| > 0.9 on that axis): {"y": share, "z": share}, zeros without such parts."""
+    faces = np.isin(scene.face_part, [p for p, c in enumerate(scene.part_categories) if c in ("floor", "ceiling")])
+    normals, areas = np.abs(scene.face_normals()[faces]), scene.face_areas()[faces]
+    total = max(float(areas.sum()), 1e-12)
+    return {name: float(areas[normals[:, axis] > 0.9].sum()) / total for axis, name in ((1, "y"), (2, "z"))}
 
 
 def choose_up(scene: Scene, up: str) -> tuple[str, str | None]:
     """The up axis to load ``scene`` with ('y' or 'z') for the option ``up``, and a note or None.
 
-    ``up`` 'auto': Z when at least 3 parts and twice as many rest on the lowest Z as on the
-    lowest Y (:func:`resting_parts`), else Y; the note says when a file is turned. 'y' / 'z':
-    as given, with a note naming the other option when the parts say otherwise as clearly.
+    The evidence, first that which decides: the parts named as floors or ceilings, when 3/4 of
+    their area faces one axis (:func:`named_facing`: a Rhino glTF written without its Z-to-Y
+    mapping is Z up whatever glTF says); else the parts resting on something, when at least 3
+    and twice as many rest along one axis as along the other (:func:`resting_parts`).
+    ``up`` 'auto': Z when the evidence says so, else Y; the note says when a file is turned.
+    'y' / 'z': as given, with a note naming the other option when the evidence says otherwise.
     """
     if up not in UP_CHOICES:
         raise ValueError(f"unknown up axis {up!r} (use one of {', '.join(UP_CHOICES)})")
-    n = resting_parts(scene)
-    clear = next((a for a, b in (("y", "z"), ("z", "y")) if n[a] >= 3 and n[a] >= 2 * n[b]), None)
-    evidence = f"{n['z']} parts rest on the lowest Z and {n['y']} on the lowest Y"
+    facing = named_facing(scene)
+    clear = next((a for a in AXES if facing[a] >= 0.75), None)
+    evidence = f"its parts named floor or ceiling face {(clear or '').upper()}"
+    if clear is None:
+        n = resting_parts(scene)
+        clear = next((a for a, b in (("y", "z"), ("z", "y")) if n[a] >= 3 and n[a] >= 2 * n[b]), None)
+        evidence = f"{n['z']} parts rest on something along Z and {n['y']} along Y"
     if up == "auto":
         if clear == "z":
             return "z", f"{evidence}: taken as Z-up and turned to Y up (pass --views.up y to keep its axes)"

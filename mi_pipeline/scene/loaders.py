@@ -27,7 +27,7 @@ def load(spec: str, seed: int = 0, up: str = "auto", scale: float | None = None)
     """A shipped scene name (see ``mi-pipeline scene list``) or a scene file path.
 
     A file is brought to the project's frame: ``up`` names its up axis ('y' or 'z'; Z-up
-    files are rotated to Y up; 'auto': Z when its furniture rests on the lowest Z,
+    files are rotated to Y up; 'auto': Z when its floors face Z or its furniture rests along Z,
     :func:`~mi_pipeline.scene.conform.choose_up`), ``scale`` multiplies its units into meters (None:
     the unit an OBJ states, as SketchUp's "# File units = inches", else a room-scale file of
     hundreds or thousands of units is taken as centimetres or millimetres), zero-area and duplicate faces are dropped, a single part enclosing
