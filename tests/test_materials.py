@@ -166,7 +166,7 @@ class TestLibrary:
 PARTS = [("floor", "floor"), ("wall_north", "wall"), ("wall_east", "wall"), ("ceiling", "ceiling"),
          ("bed", "furniture"), ("table", "furniture"), ("wardrobe", "furniture"),
          ("bed_cover", "soft"), ("curtains", "soft"), ("vase", "object"), ("lamp", "object"),
-         ("door_handle", "metal_fixture"), ("fridge", "appliance")]
+         ("door_handle", "metal_fixture"), ("fridge", "appliance"), ("basin", "sanitary")]
 
 
 class TestPrompt:
@@ -371,4 +371,4 @@ class TestImagePrompt:
 
 def test_part_categories_listed():
     assert set(PART_CATEGORIES) == {"floor", "wall", "ceiling", "furniture", "soft", "metal_fixture",
-                                    "object", "appliance"}
+                                    "object", "appliance", "sanitary"}

@@ -137,7 +137,7 @@ _MATERIALS: list[Material] = [
        [_s(25, 25, 28), _s(45, 45, 50), _s(200, 200, 200)], (0.08, 0.25), 0.35, "marble", sharp=14.0),
     _m("marble_green", "stone", "marble green verde emerald polished stone",
        [_s(20, 60, 45), _s(40, 90, 65), _s(190, 210, 195)], (0.08, 0.25), 0.3, "marble"),
-    _m("granite", "stone", "granite quartz speckled countertop grey gray stone",
+    _m("granite", "stone", "granite quartz terrazzo speckled countertop grey gray stone",
        [_s(60, 60, 62), _s(120, 118, 115), _s(190, 185, 180), _s(28, 28, 28)], (0.15, 0.45), 0.006,
        "granite"),
     _m("slate", "stone", "slate flagstone grey gray dark rustic stone",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 PART_CATEGORIES: tuple[str, ...] = (
-    "floor", "wall", "ceiling", "furniture", "soft", "metal_fixture", "object", "appliance",
+    "floor", "wall", "ceiling", "furniture", "soft", "metal_fixture", "object", "appliance", "sanitary",
 )
 
 
@@ -71,6 +71,7 @@ PART_NOUNS: dict[str, str] = {w: cat for cat, words in (
                    "television", "washer", "hood")),
     ("furniture", ("table", "chair", "desk", "cabinet", "shelf", "shelve", "bookshelf", "counter", "wardrobe", "drawer",
                    "stool", "bench", "nightstand", "dresser", "sideboard", "bookcase")),
+    ("sanitary", ("basin", "washbasin", "sink", "toilet", "wc", "bathtub", "tub", "bidet", "urinal")),
     ("object", ("lamp", "lampshade", "shade", "light", "pendant", "chandelier", "sconce", "vase", "bowl", "plant", "book", "cup", "bottle", "pot", "mirror",
                 "chalkboard", "blackboard", "whiteboard")),
 ) for w in words}
@@ -117,6 +118,8 @@ SUITED: dict[str, tuple[str, ...]] = {
                "marble_white", "paper", "cardboard", "rubber", "oak", "walnut", "leather_brown"),
     "appliance": ("plastic_white", "steel_brushed", "steel_polished", "plastic_black_matte",
                   "aluminium", "chrome", "iron_cast"),
+    "sanitary": ("ceramic_glazed", "plastic_white", "marble_white", "stoneware", "concrete_polished",
+                 "steel_polished", "steel_brushed", "granite", "marble_black", "copper", "brass"),
 }
 
 # Seeded default picks per part category (repeats weight the draw).
@@ -133,6 +136,7 @@ DEFAULTS: dict[str, tuple[str, ...]] = {
     "object": ("ceramic_glazed", "ceramic_glazed_blue", "stoneware", "plastic_red", "plastic_blue",
                "plastic_white", "brass", "copper"),
     "appliance": ("plastic_white", "steel_brushed", "plastic_black_matte"),
+    "sanitary": ("ceramic_glazed", "ceramic_glazed", "ceramic_glazed", "plastic_white"),
 }
 
 # Style words -> preferred materials for seeded defaults.

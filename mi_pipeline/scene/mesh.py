@@ -11,9 +11,6 @@ import numpy as np
 from mi_pipeline.camera import Camera
 from mi_pipeline.materials.vocab import PART_NOUNS
 
-# Part categories understood by material matching and lighting.
-CATEGORIES = ("floor", "wall", "ceiling", "furniture", "soft", "metal_fixture", "object", "appliance")
-
 
 class SceneError(ValueError):
     """A scene cannot be loaded or is malformed; the message is one line for the user."""
@@ -28,7 +25,7 @@ class Scene:
         faces: (F, 3) int32 vertex indices, counter-clockwise seen from the front.
         face_part: (F,) int32 index into ``part_names`` for each face.
         part_names: unique part names; part id in G-buffers is index + 1 (0 = no surface).
-        part_categories: one of :data:`CATEGORIES` per part.
+        part_categories: one of :data:`~mi_pipeline.materials.vocab.PART_CATEGORIES` per part.
         normals: (V, 3) float32 unit shading normals, or None (flat shading).
         uv: (V, 2) float32 atlas coordinates in [0, 1] (v = 0 is the top image row), or None;
             before unwrapping, a loaded file's own texture coordinates (see scene.unwrap).

@@ -175,17 +175,17 @@ def bathroom(seed: int = 0) -> Scene:
     tub = [P.box((tx, 0.04, -1.2), (0.8, 0.08, 1.6)), P.box((tx - 0.37, 0.3, -1.2), (0.06, 0.6, 1.6)),
            P.box((tx + 0.37, 0.3, -1.2), (0.06, 0.6, 1.6)), P.box((tx, 0.3, -1.97), (0.8, 0.6, 0.06)),
            P.box((tx, 0.3, -0.43), (0.8, 0.6, 0.06))]
-    b.add("bathtub", "object", P.concat(tub))
+    b.add("bathtub", "sanitary", P.concat(tub))
     b.add("tub_faucet", "metal_fixture", P.concat([P.cylinder((tx, 0.6, -1.9), 0.015, 0.2, 12), P.box((tx, 0.8, -1.84), (0.03, 0.03, 0.14))]))
     cx = 0.5 + b.j()
     b.add("sink_cabinet", "furniture", P.box((cx, 0.4, -1.72), (0.9, 0.8, 0.55)))
     basin = [(0.0, 0.0), (0.1, 0.0), (0.2, 0.08), (0.24, 0.15)]
-    b.add("basin", "object", P.lathe((cx, 0.8, -1.7), basin, 32))
+    b.add("basin", "sanitary", P.lathe((cx, 0.8, -1.7), basin, 32))
     b.add("sink_faucet", "metal_fixture", P.concat([P.cylinder((cx, 0.8, -1.93), 0.012, 0.25, 12), P.box((cx, 1.04, -1.87), (0.025, 0.025, 0.12))]))
     b.add("mirror", "object", P.box((cx, 1.6, -1.985), (0.8, 0.8, 0.01)))
     toilet = [P.box((1.45, 0.2, -0.9), (0.4, 0.4, 0.55)), P.cylinder((1.45, 0.4, -0.85), 0.22, 0.05, 24),
               P.box((1.45, 0.65, -1.17), (0.42, 0.5, 0.16))]
-    b.add("toilet", "object", P.concat(toilet))
+    b.add("toilet", "sanitary", P.concat(toilet))
     b.add("towel_rail", "metal_fixture", P.box((1.93, 1.1, 0.2), (0.025, 0.025, 0.7)))
     b.add("towel", "soft", P.box((1.9, 0.85, 0.2), (0.04, 0.5, 0.5)))
     b.add("bath_mat", "soft", P.box((tx + 0.7, 0.006, -0.5), (0.5, 0.012, 0.8)))
