@@ -258,14 +258,19 @@ def test_up_axis_from_what_stands_on_what():
     the vanity and on each other, and that is what turns it (the floor alone could not)."""
     from mi_pipeline.scene.conform import choose_up, resting_parts
 
-    scene = boxes_scene([
+    boxes = [
         ("Slab", "object", (0, 0, -0.1), (3, 3, 0)), ("Cabinet", "object", (0.2, 2.1, 0.1), (1.8, 2.6, 0.8)),
         ("Top", "object", (0.25, 2.15, 0.8), (1.75, 2.6, 0.84)), ("Basin", "object", (0.5, 2.2, 0.84), (0.9, 2.5, 0.98)),
         ("Tap", "object", (1.2, 2.5, 0.84), (1.23, 2.53, 1.06)), ("Bottle", "object", (0.6, 2.3, 0.98), (0.66, 2.36, 1.2)),
-        ("WC", "object", (2.2, 1.0, 0), (2.6, 1.6, 0.4)), ("Mat", "object", (0.8, 1.2, 0), (1.4, 1.7, 0.01))])
+        ("WC", "object", (2.2, 1.0, 0), (2.6, 1.6, 0.4)), ("Mat", "object", (0.8, 1.2, 0), (1.4, 1.7, 0.01))]
+    scene = boxes_scene(boxes)
     assert resting_parts(scene) == {"y": 1, "z": 6}
     axis, note = choose_up(scene, "auto")
     assert axis == "z" and note.startswith("6 parts rest on something along Z and 1 along Y")
+    # With the vanity's contents gone, the floor alone leans Z without settling it: kept, and said so.
+    bare = boxes_scene([b for b in boxes if b[0] not in ("Top", "Basin", "Tap", "Bottle")])
+    axis, note = choose_up(bare, "auto")
+    assert axis == "y" and note.startswith("2 parts rest on something along Z and 1 along Y: too close to call")
 
 
 def test_up_axis_from_the_parts_named_floor_and_ceiling():

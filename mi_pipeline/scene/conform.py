@@ -83,21 +83,24 @@ def choose_up(scene: Scene, up: str) -> tuple[str, str | None]:
     their area faces one axis (:func:`named_facing`: a Rhino glTF written without its Z-to-Y
     mapping is Z up whatever glTF says); else the parts resting on something, when at least 3
     and twice as many rest along one axis as along the other (:func:`resting_parts`).
-    ``up`` 'auto': Z when the evidence says so, else Y; the note says when a file is turned.
+    ``up`` 'auto': Z when the evidence says so, else Y; the note says when a file is turned, and
+    when more parts rest along Z than along Y but not clearly so (Y is kept).
     'y' / 'z': as given, with a note naming the other option when the evidence says otherwise.
     """
     if up not in UP_CHOICES:
         raise ValueError(f"unknown up axis {up!r} (use one of {', '.join(UP_CHOICES)})")
     facing = named_facing(scene)
     clear = next((a for a in AXES if facing[a] >= 0.75), None)
-    evidence = f"its parts named floor or ceiling face {(clear or '').upper()}"
+    evidence, leaning = f"its parts named floor or ceiling face {(clear or '').upper()}", None
     if clear is None:
         n = resting_parts(scene)
         clear = next((a for a, b in (("y", "z"), ("z", "y")) if n[a] >= 3 and n[a] >= 2 * n[b]), None)
-        evidence = f"{n['z']} parts rest on something along Z and {n['y']} along Y"
+        evidence, leaning = f"{n['z']} parts rest on something along Z and {n['y']} along Y", n["z"] > n["y"]
     if up == "auto":
         if clear == "z":
             return "z", f"{evidence}: taken as Z-up and turned to Y up (pass --views.up y to keep its axes)"
+        if clear is None and leaning:
+            return "y", f"{evidence}: too close to call, kept Y up (pass --views.up z if the file is Z-up)"
         return "y", None
     if clear is not None and clear != up:
         return up, f"{evidence}: the file looks {clear.upper()}-up; pass --views.up {clear} if it is"
