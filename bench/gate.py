@@ -3,11 +3,15 @@
 The candidate ships (float16, with its calibration curves, replacing the old file) only where it is at
 least as good as the previous default on every map of the val split (as step 4 scored it:
 RUN/test_split-val-{previous,candidate}.json; the split its curves were fitted on, so this favours it
-slightly), on every per-view map of the rooms written as modelling tools export them
-(`bench/tool_rooms.py`: geometry the training generator never draws; a fine-tune that passed the val
-split lost 1.6-2.0 dB of roughness on two of them) and on their relit frames (the atlas and the GT
-relit alike, PSNR against the GT frames: what a user sees). Tool-room figures are means over the rooms;
-each room's are printed too. The test split stays for reporting.
+slightly), and, within ``MARGIN_DB``, on every per-view map of the rooms written as modelling tools
+export them (`bench/tool_rooms.py`: geometry the training generator never draws; a fine-tune that
+passed the val split lost 1.6-2.0 dB of roughness on two of them) and on their relit frames (the atlas
+and the GT relit alike, PSNR against the GT frames: what a user sees). Tool-room figures are means
+over the rooms; each room's are printed too. The test split stays for reporting.
+
+The margin: three rooms under one generator seed do not resolve smaller differences. The same two
+weights scored under seeds 11 and 12 gave mean per-view basecolor differences of -0.06 and +0.30 dB
+(the model card), so a tool-room mean up to 0.1 dB below the previous weights' is a tie, not a loss.
 
 Usage: PYTHONPATH=. .venv/bin/python bench/gate.py RUN SHIP_TO
 RUN holds previous/ and candidate/ weights and step 4's figures; the tool-room runs go to RUN/tool-rooms.
@@ -32,15 +36,16 @@ NAMES = ("previous", "candidate")
 COLUMNS = [f"view {k}" for k in MAPS] + [f"atlas {k}" for k in MAPS] + ["relit PSNR", "relit FLIP"]
 GATED = {"view basecolor": 0, "view roughness": 1, "view metallic": 2, "relit PSNR": 6}
 RELIGHT = RelightConfig(frames=8, env_frames=4)
+MARGIN_DB = 0.1  # how far below the previous weights a tool-room mean may be (see above)
 
 
 def worse(val: dict[str, dict], tool: dict[str, list[list[float]]]) -> list[str]:
     """What the candidate is worse at than the previous weights: each val map (``val``: name -> map ->
     {"psnr": dB}, as bench/test_split.py --json writes it) and each gated column of the tool rooms'
-    means (``tool``: name -> one score_rooms row per room)."""
+    means (``tool``: name -> one score_rooms row per room) by more than ``MARGIN_DB``."""
     out = [f"val {k}" for k in MAPS if val["candidate"][k]["psnr"] < val["previous"][k]["psnr"]]
     mean = {w: np.mean(tool[w], axis=0) for w in NAMES}
-    return out + [f"tool-room {c}" for c, i in GATED.items() if mean["candidate"][i] < mean["previous"][i]]
+    return out + [f"tool-room {c}" for c, i in GATED.items() if mean["candidate"][i] < mean["previous"][i] - MARGIN_DB]
 
 
 def main() -> None:

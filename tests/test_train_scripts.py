@@ -28,7 +28,8 @@ def test_train_gpu_needs_a_gpu(tmp_path):
 
 def test_gate_rule(monkeypatch):
     """bench/gate.py keeps the previous weights when the candidate loses any val map, or the tool rooms'
-    mean of any per-view map or of the relit PSNR; a tie passes, and the atlas and FLIP are only reported."""
+    mean of a per-view map or of the relit PSNR by more than its margin; a tie passes, and the atlas
+    and FLIP are only reported."""
     monkeypatch.syspath_prepend(str(REPO / "bench"))
     import gate
 
@@ -39,13 +40,15 @@ def test_gate_rule(monkeypatch):
     # A room 1 dB worse and another 1.5 dB better: the mean over rooms is better.
     tool["candidate"][0][1] -= 1.0
     tool["candidate"][1][1] += 1.5
-    # Worse atlas and FLIP are not gated.
+    # Worse atlas and FLIP are not gated; a mean within the margin is a tie.
     tool["candidate"][0][3] -= 2.0
     tool["candidate"][1][7] += 0.2
+    tool["candidate"][0][0] -= 1.9 * gate.MARGIN_DB
     assert gate.worse(val, tool) == []
-    tool["candidate"][1][6] -= 0.01
+    tool["candidate"][1][0] -= 0.2 * gate.MARGIN_DB
+    tool["candidate"][1][6] -= 2.2 * gate.MARGIN_DB
     val["candidate"]["metallic"]["psnr"] -= 0.01
-    assert gate.worse(val, tool) == ["val metallic", "tool-room relit PSNR"]
+    assert gate.worse(val, tool) == ["val metallic", "tool-room view basecolor", "tool-room relit PSNR"]
 
 
 @pytest.mark.slow
