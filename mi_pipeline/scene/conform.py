@@ -59,11 +59,13 @@ def resting_parts(scene: Scene) -> dict[str, int]:
         across = [a for a in range(3) if a != axis]
         centre = 0.5 * (mins + maxs)[:, across]
         area = np.prod((maxs - mins)[:, across], axis=1)
-        # on[i, j]: part i stands on part j.
-        on = ((np.abs(m[:, None] - maxs[None, :, axis]) <= tol)
-              & np.all((centre[:, None] >= mins[None][..., across]) & (centre[:, None] <= maxs[None][..., across]), axis=-1)
-              & (area[:, None] <= area[None, :]) & ~np.eye(len(boxes), dtype=bool))
-        resting[name] = int(np.sum((np.abs(m - floor) <= tol) | on.any(axis=1)))
+        stands = np.abs(m - floor) <= tol
+        for i in np.flatnonzero(~stands):  # one row at a time: files may hold thousands of parts
+            under = ((np.abs(m[i] - maxs[:, axis]) <= tol) & (area[i] <= area)
+                     & np.all((centre[i] >= mins[:, across]) & (centre[i] <= maxs[:, across]), axis=1))
+            under[i] = False
+            stands[i] = under.any()
+        resting[name] = int(stands.sum())
     return resting
 
 
@@ -91,8 +93,10 @@ def choose_up(scene: Scene, up: str) -> tuple[str, str | None]:
         raise ValueError(f"unknown up axis {up!r} (use one of {', '.join(UP_CHOICES)})")
     facing = named_facing(scene)
     clear = next((a for a in AXES if facing[a] >= 0.75), None)
-    evidence, leaning = f"its parts named floor or ceiling face {(clear or '').upper()}", None
-    if clear is None:
+    leaning = False  # more parts rest along Z than along Y, not clearly
+    if clear is not None:
+        evidence = f"its parts named floor or ceiling face {clear.upper()}"
+    else:
         n = resting_parts(scene)
         clear = next((a for a, b in (("y", "z"), ("z", "y")) if n[a] >= 3 and n[a] >= 2 * n[b]), None)
         evidence, leaning = f"{n['z']} parts rest on something along Z and {n['y']} along Y", n["z"] > n["y"]
