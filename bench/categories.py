@@ -19,9 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from diagnose import Groups
-from mi_pipeline.evaluate.metrics import scale_invariant
-from mi_pipeline.io.images import linear_to_srgb, read_png
+from diagnose import Groups, metric_maps
+from mi_pipeline.io.images import read_png
 from mi_pipeline.io.views import read_gt, read_maps
 
 
@@ -34,12 +33,7 @@ def category_groups(run: Path) -> Groups:
         if gt is None:
             raise SystemExit(f"{d}: no GT buffers (a run of the render generator has them)")
         part = read_png(d / "part.png", as_float=False).astype(np.int64)
-        mask = part > 0
-        # Maps as the metric scores them: (H, W) roughness and metallic, basecolor sRGB, scale-invariant.
-        truth = {k: np.asarray(gt[k], np.float32).reshape(part.shape) for k in ("roughness", "metallic")}
-        scored = {k: np.asarray(pred[k], np.float32).reshape(part.shape) for k in ("roughness", "metallic")}
-        truth["basecolor"] = linear_to_srgb(gt["basecolor"])
-        scored["basecolor"] = linear_to_srgb(scale_invariant(pred["basecolor"], gt["basecolor"], mask))
+        scored, truth = metric_maps(pred, gt, part > 0)
         for pid, cat in parts.items():
             groups.add(cat, part == pid, scored, truth)
     return groups

@@ -47,6 +47,17 @@ def material_class(part: dict) -> str:
     return f"{'metal' if part['metallic'] >= 0.5 else 'dielectric'} {'glossy' if part['roughness_range'][1] <= 0.45 else 'rough'}"
 
 
+def metric_maps(pred: dict, gt: dict, mask: np.ndarray) -> tuple[dict, dict]:
+    """(scored, truth): predicted and GT maps as the per-view metric compares them, (H, W)
+    roughness and metallic, (H, W, 3) sRGB basecolor, the prediction's scale-invariant over ``mask``."""
+    shape = mask.shape
+    scored = {k: np.asarray(pred[k], np.float32).reshape(shape) for k in ("roughness", "metallic")}
+    truth = {k: np.asarray(gt[k], np.float32).reshape(shape) for k in ("roughness", "metallic")}
+    scored["basecolor"] = linear_to_srgb(scale_invariant(pred["basecolor"], gt["basecolor"], mask))
+    truth["basecolor"] = linear_to_srgb(gt["basecolor"])
+    return scored, truth
+
+
 class Groups:
     """Per-group pooled squared errors and sums over pixels."""
 
@@ -97,9 +108,7 @@ def diagnose(data: Path, split: str, name: str, weights: str | None
         view = ds.view(i)
         mask, gt = view.mask, view.gt
         pred = predictor.predict(view)
-        scored = {"basecolor": linear_to_srgb(scale_invariant(pred["basecolor"], gt["basecolor"], mask)),
-                  "roughness": np.asarray(pred["roughness"], np.float32), "metallic": np.asarray(pred["metallic"], np.float32)}
-        truth = {**gt, "basecolor": linear_to_srgb(gt["basecolor"])}
+        scored, truth = metric_maps(pred, gt, mask)
         parts = tables.setdefault(sid, part_table(data, sid))
         part = ds.raw(i)["part"].astype(int)
         for pid, info in parts.items():

@@ -6,7 +6,7 @@ RUN/test_split-val-{previous,candidate}.json; the split its curves were fitted o
 slightly), and, within ``MARGIN_DB``, on every per-view map of the rooms written as modelling tools
 export them (`bench/tool_rooms.py`: geometry the training generator never draws; a fine-tune that
 passed the val split lost 1.6-2.0 dB of roughness on two of them) and on their relit frames (the atlas
-and the GT relit alike, PSNR against the GT frames: what a user sees). Tool-room figures are means
+and the GT relit alike with the demo's turntable settings, PSNR against the GT frames: what a user sees). Tool-room figures are means
 over the rooms; each room's are printed too. The test split stays for reporting.
 
 The margin: three rooms under one generator seed do not resolve smaller differences. The same two
@@ -26,16 +26,15 @@ from pathlib import Path
 import numpy as np
 
 from heldout import MAPS, score_rooms
+from mi_pipeline.cli import DEMO_RELIGHT
 from mi_pipeline.configs import PredictConfig
-from mi_pipeline.render.relight import RelightConfig
 from mi_pipeline.svbrdf.modelio import load_model, save_model
 from tool_rooms import WRITERS
 
 NAMES = ("previous", "candidate")
 # Columns of a score_rooms row with relighting: per-view maps, atlas maps, relit PSNR and FLIP.
 COLUMNS = [f"view {k}" for k in MAPS] + [f"atlas {k}" for k in MAPS] + ["relit PSNR", "relit FLIP"]
-GATED = {"view basecolor": 0, "view roughness": 1, "view metallic": 2, "relit PSNR": 6}
-RELIGHT = RelightConfig(frames=8, env_frames=4)
+GATED = ("view basecolor", "view roughness", "view metallic", "relit PSNR")
 MARGIN_DB = 0.1  # how far below the previous weights a tool-room mean may be (see above)
 
 
@@ -45,7 +44,8 @@ def worse(val: dict[str, dict], tool: dict[str, list[list[float]]]) -> list[str]
     means (``tool``: name -> one score_rooms row per room) by more than ``MARGIN_DB``."""
     out = [f"val {k}" for k in MAPS if val["candidate"][k]["psnr"] < val["previous"][k]["psnr"]]
     mean = {w: np.mean(tool[w], axis=0) for w in NAMES}
-    return out + [f"tool-room {c}" for c, i in GATED.items() if mean["candidate"][i] < mean["previous"][i] - MARGIN_DB]
+    i = {c: COLUMNS.index(c) for c in GATED}
+    return out + [f"tool-room {c}" for c in GATED if mean["candidate"][i[c]] < mean["previous"][i[c]] - MARGIN_DB]
 
 
 def main() -> None:
@@ -56,17 +56,17 @@ def main() -> None:
     val = {w: json.loads((args.run / f"test_split-val-{w}.json").read_text())["unet-rgb"] for w in NAMES}
     rows = [(w, PredictConfig(weights=args.run / w / "unet-rgb-lite.safetensors")) for w in NAMES]
     rooms = list(WRITERS)
-    tool = score_rooms(rooms, rows, args.run / "tool-rooms", relight=RELIGHT)
+    tool = score_rooms(rooms, rows, args.run / "tool-rooms", relight=DEMO_RELIGHT)
+    mean = {w: np.mean(tool[w], axis=0) for w in NAMES}
     print("| room | weights | " + " | ".join(COLUMNS) + " |\n" + "|---" * (2 + len(COLUMNS)) + "|")
     for i, room in enumerate(rooms + ["mean"]):
         for w in NAMES:
-            row = tool[w][i] if room != "mean" else np.mean(tool[w], axis=0)
+            row = tool[w][i] if room != "mean" else mean[w]
             print(f"| {room} | {w} | " + " | ".join(f"{x:.3f}" if c == "relit FLIP" else f"{x:.2f}"
                                                     for c, x in zip(COLUMNS, row)) + " |")
     for w in NAMES:
-        m = np.mean(tool[w], axis=0)
-        print(f"{w}: tool-written rooms per view " + " / ".join(f"{x:.2f}" for x in m[:3])
-              + f" dB, relit {m[6]:.2f} dB")
+        print(f"{w}: tool-written rooms per view " + " / ".join(f"{x:.2f}" for x in mean[w][:3])
+              + f" dB, relit {mean[w][COLUMNS.index('relit PSNR')]:.2f} dB")
     losses = worse(val, tool)
     if losses:
         print("kept the previous weights: the candidate is worse in " + ", ".join(losses))

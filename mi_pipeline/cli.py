@@ -27,6 +27,8 @@ RunArg = Annotated[Path, Positional, tyro.conf.arg(metavar="RUN")]
 SceneArg = Annotated[str, Positional, tyro.conf.arg(metavar="SCENE")]
 
 DEMO_PROMPT = "white marble floor, walnut furniture, blue linen bed, golden vase, sage walls"
+# Shorter turntables than a full run's: each relit frame is two 384² renders (atlas and GT) of about 0.5 s.
+DEMO_RELIGHT = RelightConfig(frames=8, env_frames=4)
 
 
 def _print_outputs(run: Path) -> None:
@@ -224,10 +226,9 @@ def demo(out: Path = Path("runs/demo")) -> None:
     if not weights_file(predict_cfg).is_file():
         print("demo: no trained unet-rgb weights shipped; predicting with the baseline")
         predict_cfg = PredictConfig(predictor="baseline")
-    # Shorter turntables and flicker fly-through than a full run's: each relit frame is two
-    # 384² renders (atlas and GT) of about 0.5 s, each flicker pair six FLIPs at 256².
+    # A shorter flicker fly-through than a full run's: each pair is six FLIPs at 256².
     cfg = RunConfig(generate=GenerateConfig(prompt=DEMO_PROMPT), predict=predict_cfg, views=ViewsConfig(res=(320, 320)),
-                    bake=BakeConfig(size=1024), relight=RelightConfig(frames=8, env_frames=4),
+                    bake=BakeConfig(size=1024), relight=DEMO_RELIGHT,
                     evaluate=EvaluateConfig(flicker_frames=12))
     run_all("bedroom", out, cfg)
     _print_outputs(out)

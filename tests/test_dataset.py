@@ -351,7 +351,9 @@ def test_ray_missing(tmp_path, monkeypatch):
 def test_diagnose_the_oracle(dataset, monkeypatch):
     """bench/diagnose.py on the oracle: every covered pixel falls in one material class, one part
     category and one lighting group, nothing is confused for metal or not, the GT mean roughness is
-    the predicted one, and there is no colour cast (predicted / GT mean exactly 1 per channel)."""
+    the predicted one, and there is no colour cast (predicted / GT mean exactly 1 per channel).
+    The oracle's basecolor tinted by (1.2, 1, 0.8): the cast is that tint (red / blue 1.5), which
+    the scale-invariant basecolor PSNR does not see."""
     from pathlib import Path
 
     from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
@@ -371,3 +373,17 @@ def test_diagnose_the_oracle(dataset, monkeypatch):
             assert pred_r == pytest.approx(gt_r, abs=1e-6)
     assert confusion[0, 1] == confusion[1, 0] == 0 and confusion.sum() == covered
     assert casts and all(np.allclose(np.mean(c, axis=0), 1.0, atol=1e-6) for c in casts.values())
+
+    tint = np.array([1.2, 1.0, 0.8], np.float32)
+    oracle = diagnose.get_predictor("oracle")
+
+    class Tinted:
+        def predict(self, view):
+            return {**oracle.predict(view), "basecolor": oracle.predict(view)["basecolor"] * tint}
+
+    monkeypatch.setattr(diagnose, "get_predictor", lambda name, weights=None: Tinted())
+    groups, _, _, _, casts = diagnose.diagnose(root, split, "tinted", None)
+    for c in casts.values():
+        np.testing.assert_allclose(np.mean(c, axis=0), tint, rtol=1e-5)
+        assert np.mean([x[0] / x[2] for x in c]) == pytest.approx(1.5, rel=1e-5)
+    assert min(r[2] for t in groups.values() for r in t.rows()) > 50  # basecolor dB, scale-invariant

@@ -239,18 +239,10 @@ def test_up_axis_is_found_from_the_furniture(name):
 
 def boxes_scene(boxes: list[tuple[str, str, tuple, tuple]]) -> "Scene":
     """A scene of axis-aligned boxes (name, category, (x0, y0, z0), (x1, y1, z1)), one part each."""
-    import trimesh
+    from mi_pipeline.scene import primitives as P
+    from mi_pipeline.scene.mesh import merge_parts
 
-    from mi_pipeline.scene.mesh import Scene
-
-    verts, faces, part = [], [], []
-    for i, (_, _, lo, hi) in enumerate(boxes):
-        m = trimesh.creation.box(bounds=[lo, hi])
-        faces.append(m.faces + sum(len(v) for v in verts))
-        verts.append(m.vertices)
-        part += [i] * len(m.faces)
-    return Scene(np.concatenate(verts).astype(np.float32), np.concatenate(faces).astype(np.int32), np.array(part, np.int32),
-                 [b[0] for b in boxes], [b[1] for b in boxes])
+    return merge_parts([(name, cat, *P.box((np.add(lo, hi)) / 2, np.subtract(hi, lo))) for name, cat, lo, hi in boxes])
 
 
 def test_up_axis_from_what_stands_on_what():

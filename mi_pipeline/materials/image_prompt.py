@@ -95,10 +95,11 @@ def assign_from_image(image: np.ndarray, parts: list[tuple[str, str]], seed: int
     order = list(np.argsort(-area, kind="stable"))
     chroma = np.hypot(centres_lab[:, 1], centres_lab[:, 2])
     ranked = [colours[order[r % len(order)]] for r in range(6)]
+    brightest = colours[int(np.argmax(centres_lab[:, 0]))]
     targets = {
-        "wall": ranked[0], "floor": ranked[1], "ceiling": colours[int(np.argmax(centres_lab[:, 0]))],
-        "furniture": ranked[2], "soft": ranked[3], "object": colours[int(np.argmax(chroma))],
-        "appliance": ranked[4], "metal_fixture": ranked[5], "sanitary": colours[int(np.argmax(centres_lab[:, 0]))],
+        "wall": ranked[0], "floor": ranked[1], "ceiling": brightest, "furniture": ranked[2], "soft": ranked[3],
+        "object": colours[int(np.argmax(chroma))], "appliance": ranked[4], "metal_fixture": ranked[5],
+        "sanitary": brightest,
     }
     target_rough = 0.85 - 0.7 * gloss_cue(img[::step, ::step])
     picks = {cat: _pick(cat, targets[cat], target_rough) for cat in {c for _, c in parts}}
