@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
-from mi_pipeline.evaluate.metrics import psnr, scale_invariant
+from mi_pipeline.evaluate.metrics import QUANTIZATION_MSE, psnr, scale_invariant
 from mi_pipeline.io.images import linear_to_srgb
 from mi_pipeline.registry import PREDICTORS
 from mi_pipeline.svbrdf.calibration import DEAD_ZONES, dead_zone
@@ -81,7 +81,8 @@ class Groups:
         out = []
         for g, a in sorted(self.acc.items()):
             n = a["n"]
-            ps = {k: 10 * np.log10(n / max(a[f"se_{k}"], 1e-12)) for k in ("basecolor", "roughness", "metallic")}
+            # The MSE floored at 8-bit quantization noise, as the per-view PSNR is (at most PSNR_MAX_DB).
+            ps = {k: 10 * np.log10(1.0 / max(a[f"se_{k}"] / n, QUANTIZATION_MSE)) for k in ("basecolor", "roughness", "metallic")}
             mean_p = a["pred_r"] / n
             spread = np.sqrt(max(a["pred_r2"] / n - mean_p**2, 0.0))
             out.append((g, n, ps["basecolor"], ps["roughness"], ps["metallic"], a["gt_r"] / n, mean_p, spread))
