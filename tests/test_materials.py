@@ -372,3 +372,8 @@ class TestImagePrompt:
 def test_part_categories_listed():
     assert set(PART_CATEGORIES) == {"floor", "wall", "ceiling", "furniture", "soft", "metal_fixture",
                                     "object", "appliance", "sanitary"}
+    # PARTS holds every category, so the prompt and image-prompt tests above reach each one's
+    # tables (an image prompt needs a colour target per category).
+    assert {c for _, c in PARTS} == set(PART_CATEGORIES)
+    from mi_pipeline.materials.vocab import DEFAULTS, SUITED
+    assert set(DEFAULTS) == set(SUITED) == set(PART_CATEGORIES)
