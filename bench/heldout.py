@@ -57,6 +57,11 @@ def scores(metrics: dict) -> list[float]:
     return out + ([metrics["relit"]["psnr"], metrics["relit"]["flip"]] if "relit" in metrics else [])
 
 
+def room_spec(room: str, root: Path) -> str:
+    """What `views` reads for ``room``: a shipped room's name, or a tool room's file written under ``root``/files."""
+    return str(WRITERS[room](root / "files")) if room in WRITERS else room
+
+
 def score_rooms(rooms: list[str], rows: list[tuple[str, PredictConfig]], root: Path, seed: int = 11,
                 echo: bool = False, relight: RelightConfig | None = None) -> dict[str, list[list[float]]]:
     """Row name -> one :func:`scores` list per room (in ``rooms``' order); the runs go under ``root``.
@@ -64,8 +69,7 @@ def score_rooms(rooms: list[str], rows: list[tuple[str, PredictConfig]], root: P
     table: dict[str, list[list[float]]] = {name: [] for name, _ in rows}
     for room in rooms:
         base = root / room
-        spec = str(WRITERS[room](root / "files")) if room in WRITERS else room
-        run_views(spec, base, ViewsConfig(res=(320, 320)), progress=False)
+        run_views(room_spec(room, root), base, ViewsConfig(res=(320, 320)), progress=False)
         run_generate(base, GenerateConfig(prompt=PROMPTS[room], seed=seed), progress=False)
         for name, predict in rows:
             run = root / f"{room}-{name}"

@@ -82,20 +82,29 @@ def test_recovers_roughness_and_metallic_of_each_part(two_parts):
     assert fit.loss[-1] < 0.5 * fit.loss[0]
 
 
-def test_unseen_texels_are_unchanged(two_parts):
-    from mi_pipeline.refine.optimize import FitView, fit_atlas
+def test_a_seen_part_is_corrected_on_all_its_texels_and_unseen_parts_are_unchanged(two_parts):
+    from mi_pipeline.refine.optimize import R_MIN, FitView, corrected_texels, fit_atlas
 
     scene, part, light, cams = two_parts
     rng = np.random.default_rng(0)
     start = MaterialAtlas(rng.random((S, S, 3), dtype=np.float32), rng.random((S, S), dtype=np.float32),
                           rng.random((S, S), dtype=np.float32))
-    seen = part == 2
+    # Half of the cube's texels seen, none of the floor's.
+    seen = (part == 2) & (np.cumsum(part == 2).reshape(S, S) <= (part == 2).sum() // 2)
+    hidden = (part == 2) & ~seen
+    assert seen.any() and hidden.any()
+    np.testing.assert_array_equal(corrected_texels(seen, part), part == 2)
     views = [FitView(c, np.full((48, 48, 3), 0.3, np.float32), np.ones((48, 48), bool)) for c in cams[:1]]
     fit = fit_atlas(scene, start, seen, part, views, light, iters=2)
+    np.testing.assert_array_equal(fit.changed, part == 2)
     for name in ("basecolor", "roughness", "metallic"):
         a, b = getattr(fit.atlas, name), getattr(start, name)
-        np.testing.assert_array_equal(a[~seen], b[~seen])
-        assert not np.array_equal(a[seen], b[seen]), name
+        np.testing.assert_array_equal(a[part != 2], b[part != 2])
+        assert not np.array_equal(a[hidden], b[hidden]), name
+    # The cube's correction is one level for the whole part: its hidden texels moved as its seen ones did.
+    shift = fit.atlas.roughness - start.roughness
+    inside = (fit.atlas.roughness > R_MIN + 1e-4) & (fit.atlas.roughness < 1.0 - 1e-4)  # not clamped
+    assert np.ptp(shift[(part == 2) & inside]) < 1e-5
 
 
 def test_loss_gradient_of_one_texel_matches_central_differences(mi):
@@ -187,16 +196,29 @@ def baked_run(mi, tmp_path_factory):
     return run
 
 
+def unseen_parts(run) -> np.ndarray:
+    """(S, S) bool texels of the parts no view of ``run`` saw (refine leaves their bytes alone)."""
+    from mi_pipeline.atlas.rasterize import rasterize
+    from mi_pipeline.io.images import read_png
+    from mi_pipeline.io.rundir import RunDir
+    from mi_pipeline.io.scene_files import read_scene
+    from mi_pipeline.refine.optimize import corrected_texels
+
+    seen = read_png(run / "atlas" / "coverage.png") > 0.5
+    part = rasterize(read_scene(RunDir(run).scene_dir), seen.shape[0]).part
+    return (part > 0) & ~corrected_texels(seen, part)
+
+
 def test_stage_writes_refined_maps_and_later_stages_use_them(baked_run):
     from mi_pipeline.io.images import read_png
     from mi_pipeline.io.rundir import RunDir
 
     assert cli.main(["refine", str(baked_run), "--iters", "2", "--size", "24", "--spp", "1"]) == 0
-    seen = read_png(baked_run / "atlas" / "coverage.png") > 0.5
+    kept = unseen_parts(baked_run)
     for name in ("basecolor", "roughness", "metallic"):
         old = read_png(baked_run / "atlas" / f"{name}.png", as_float=False)
         new = read_png(baked_run / "refine" / f"{name}.png", as_float=False)
-        np.testing.assert_array_equal(new[~seen], old[~seen])
+        np.testing.assert_array_equal(new[kept], old[kept])
     info = json.loads((baked_run / "refine" / "refine.json").read_text())
     assert info["iters"] == 2 and len(info["loss"]) == 2 and info["lighting"]["mode"] == "known"
     assert cli.main(["export", str(baked_run)]) == 0
@@ -227,6 +249,6 @@ def test_images_generation_is_refined_under_an_estimated_lighting(baked_run, tmp
     assert info["mode"] == "estimate" and info["env_res"] == [8, 4] and len(info["exposure"]) == summary["views"]
     assert info["exposure"][0] == 1.0  # the first view's exposure is the scale the lights carry
     assert read_exr(run / "refine" / "envmap.exr").shape == (4, 8, 3)
-    seen = read_png(run / "atlas" / "coverage.png") > 0.5
+    kept = unseen_parts(run)
     old, new = (read_png(run / d / "roughness.png", as_float=False) for d in ("atlas", "refine"))
-    np.testing.assert_array_equal(new[~seen], old[~seen])
+    np.testing.assert_array_equal(new[kept], old[kept])

@@ -7,7 +7,9 @@ BSDF and emitter parameters need gradients, so the projective (visibility) terms
 ``prb_projective`` would cost without helping.
 
 What is optimised, per part of the scene (the predictor's spatial detail inside a part is
-kept, its level is corrected; every unseen texel keeps its baked value):
+kept, its level is corrected): a part some view saw is corrected on all its texels, the
+ones no view saw too (the bake filled them from the part's seen texels, so they carry the
+same error of level); the texels of parts no view saw keep their baked values:
 
 - roughness ``r = clip(r0 + dr[part], 0.03, 1)``;
 - metallic ``m = m0 + sigmoid(logit(m0) + k dm[part]) - sigmoid(logit(m0))`` (``m0`` clamped
@@ -24,8 +26,9 @@ A metallic logit has to climb by ~8 to turn a dielectric prediction into metal, 
 few dozen noisy gradient steps do not do. So after a quarter of the iterations a per-part
 search (:mod:`mi_pipeline.refine.search`) renders a grid of roughness levels, dielectric
 and metal, each with all parts set to it at once, and moves each part to the candidate
-its own pixels fit best (basecolor gain re-fitted for a metal), when that beats its
-current state; gradient steps then go on from there.
+its own pixels fit best with its basecolor gain fitted (to the whole radiance for a metal,
+to what is left without the specular lobes for a dielectric), when that beats its current
+state so fitted; gradient steps then go on from there.
 
 Loss: squared error of the compressed radiance ``x / (1 + x)`` on the views' covered
 pixels, with a *decorrelated* gradient: the residual comes from one render and the
@@ -89,7 +92,8 @@ class FitResult:
     """The refined atlas and how the fit went.
 
     Attributes:
-        atlas: refined maps (unseen texels are the input's values exactly).
+        atlas: refined maps (texels outside ``changed`` are the input's values exactly).
+        changed: (S, S) bool texels the fit may have moved: those of the parts some view saw.
         loss: mean data loss per iteration (over the views), length = iterations; the coarse
             iterations' is that of the half-size views (averaged targets: a lower noise floor).
         seconds_per_iter: wall time per iteration (all views), the search included.
@@ -101,6 +105,7 @@ class FitResult:
     """
 
     atlas: MaterialAtlas
+    changed: np.ndarray
     loss: list[float]
     seconds_per_iter: float
     corrections: dict[int, dict[str, Any]]
@@ -163,6 +168,14 @@ def _part_mean(values: np.ndarray, part: np.ndarray, seen: np.ndarray, n_parts: 
     return np.bincount(part[seen], values[seen], n_parts) / np.maximum(n, 1)
 
 
+def corrected_texels(seen: np.ndarray, part: np.ndarray) -> np.ndarray:
+    """(S, S) bool texels the fit corrects: every texel of a part with a texel in (S, S) bool ``seen``.
+
+    ``part``: (S, S) int part id per texel (0 outside charts, never corrected).
+    """
+    return np.isin(part, np.unique(part[seen])) & (part > 0)
+
+
 def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.ndarray, views: list[FitView],
               emitters: dict, iters: int = 40, spp: int = 4, lr: float = 0.05, prior: float = 0.05,
               max_depth: int = 5, metallic_step: float = 1.0, seed: int = 0, estimate: bool = False,
@@ -172,7 +185,8 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
 
     Args:
         scene: the UV-mapped scene. atlas: the baked maps, (S, S[, 3]).
-        seen: (S, S) bool texels some view saw (only they change).
+        seen: (S, S) bool texels some view saw (the part means and the basecolor rescale read
+            them; every texel of their parts changes).
         part: (S, S) int part id per texel (0 outside charts).
         views: the images to fit.
         emitters: Mitsuba emitter dicts of their lighting; with ``estimate``, those of
@@ -194,15 +208,18 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
     s = atlas.roughness.shape[0]
     n_parts = int(part.max()) + 1
     seen = np.asarray(seen, bool)
+    changed = corrected_texels(seen, part)
     mis = mitsuba_scene.scene(scene, fit_bsdf(atlas), emitters, {"type": "prb", "max_depth": int(max_depth)})
     params = mi.traverse(mis)
     kb, kr, km = (_key(params, f"{n}.data") for n in ("base_color", "roughness", "metallic"))
+    ks = _key(params, ".specular")
+    specular = float(params[ks][0])
     lights = LightingFit.bind(params) if estimate else None
-    # Per-texel constants: the baked values, the part index and the seen mask.
-    seen_f = seen.ravel()
+    # Per-texel constants: the baked values, the part index and the texels to correct.
+    changed_f = changed.ravel()
     idx = mi.UInt32(part.astype(np.uint32).ravel())
     idx3 = mi.UInt32((np.repeat(part.ravel(), 3) * 3 + np.tile(np.arange(3), s * s)).astype(np.uint32))
-    seen1, seen3 = mi.Bool(seen_f), mi.Bool(np.repeat(seen_f, 3))
+    changed1, changed3 = mi.Bool(changed_f), mi.Bool(np.repeat(changed_f, 3))
     r0 = mi.Float(atlas.roughness.astype(np.float32).ravel())
     b0 = mi.Float(atlas.basecolor.astype(np.float32).ravel())
     # Seen basecolor summed per part and channel: the gains' mean-preserving rescale needs no texel pass.
@@ -234,18 +251,20 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
                 for c in range(3)]
         return gain * dr.select(chan == 0, kept[0], dr.select(chan == 1, kept[1], kept[2]))
 
-    def apply(r_level: float | None = None, m_level: float | None = None) -> None:
-        """Write the maps (and lights) into the scene; ``r_level`` / ``m_level`` set every seen part's mean roughness / metallic."""
+    def apply(r_level: float | None = None, m_level: float | None = None, diffuse: bool = False) -> None:
+        """Write the maps (and lights) into the scene; ``r_level`` / ``m_level`` set every seen part's mean roughness /
+        metallic; ``diffuse`` turns every dielectric's specular lobe off (the light its basecolor scales)."""
         if r_level is None:
             r_shift = dr.gather(mi.Float, opt["dr"], idx)
         else:
             r_shift = mi.Float((r_level - _part_mean(atlas.roughness, part, seen, n_parts))[part.ravel()].astype(np.float32))
-        r = dr.select(seen1, _clamp(dr, r0 + r_shift, R_MIN, 1.0), r0)
+        r = dr.select(changed1, _clamp(dr, r0 + r_shift, R_MIN, 1.0), r0)
         moved = 1.0 / (1.0 + dr.exp(-(metal["logit"] + metallic_step * dr.gather(mi.Float, opt["dm"], idx)))) - metal["sig"]
         m = metal["m0"] + moved if m_level is None else mi.Float(np.full(s * s, m_level, np.float32))
-        m = dr.select(seen1, _clamp(dr, m, 0.0, 1.0), metal["m0"])
-        b = dr.select(seen3, _clamp(dr, b0 * dr.gather(mi.Float, gains(), idx3), 0.0, 1.0), b0)
+        m = dr.select(changed1, _clamp(dr, m, 0.0, 1.0), metal["m0"])
+        b = dr.select(changed3, _clamp(dr, b0 * dr.gather(mi.Float, gains(), idx3), 0.0, 1.0), b0)
         params[kr], params[km], params[kb] = mi.TensorXf(r, (s, s, 1)), mi.TensorXf(m, (s, s, 1)), mi.TensorXf(b, (s, s, 3))
+        params[ks] = 0.0 if diffuse else specular
         if lights is not None:
             lights.apply(opt, params)
         params.update()
@@ -306,29 +325,40 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
         msk = [v.mask for v in views]
         seed_s = 104729 * (seed + 1)
 
-        def score(metal_: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            # A metal's highlights are its evidence and its noisiest pixels: twice the samples.
-            spp_s = 2 * spp if metal_ else spp
-            pair = list(zip(render_views(spp_s, seed_s), render_views(spp_s, seed_s + 50000)))
-            return part_scores(tgt, msk, pix, pair, n_parts)
+        def pair(spp_: int) -> list[tuple[np.ndarray, np.ndarray]]:
+            return list(zip(render_views(spp_, seed_s), render_views(spp_, seed_s + 50000)))
 
-        apply()
-        best, dielectric_fitted, _ = score(False)
+        def score(r_level: float | None = None, m_level: float | None = None) -> tuple[np.ndarray, ...]:
+            """Each part's (loss, loss with its basecolor gain fitted, that gain) under the candidate."""
+            apply(r_level, m_level)
+            if m_level == 1.0:
+                # A metal's highlights are its evidence and its noisiest pixels: twice the samples.
+                return part_scores(tgt, msk, pix, pair(2 * spp), n_parts)
+            renders = pair(spp)
+            apply(r_level, m_level, diffuse=True)
+            specular_light = [(a - da, b - db) for (a, b), (da, db) in zip(renders, pair(spp))]
+            loss, fitted_all, _ = part_scores(tgt, msk, pix, renders, n_parts)
+            _, fitted, gain = part_scores(tgt, msk, pix, renders, n_parts, fixed=specular_light)
+            # The metal search is judged against the dielectric with its whole radiance scaled, as a metal's is.
+            dielectric_fitted[:] = np.minimum(dielectric_fitted, fitted_all)
+            return loss, fitted, gain
+
+        dielectric_fitted = np.full(n_parts, np.inf)
+        # A level is judged with each part's basecolor gain fitted to it: a predicted basecolor that is too dark
+        # or too bright would otherwise pick the roughness whose shading makes up for it.
+        _, best, _ = score()
         choice: dict[int, tuple[float, float, np.ndarray]] = {}
         # Under an estimated environment map alone (no point or area light) a highlight's width says nothing
         # about roughness: a map of a few texels blurs every light, so the dielectric levels are not tried.
         for r_level in ROUGHNESS_LEVELS if lights is None or lights.keys else ():
-            apply(r_level, 0.0)
-            loss, fitted, _ = score(False)
-            dielectric_fitted = np.minimum(dielectric_fitted, fitted)
-            for p in np.nonzero(loss < ROUGHNESS_MARGIN * best)[0]:
-                best[p] = loss[p] / ROUGHNESS_MARGIN
-                choice[int(p)] = (r_level, 0.0, np.ones(3))
+            _, fitted, gain = score(r_level, 0.0)
+            for p in np.nonzero(fitted < ROUGHNESS_MARGIN * best)[0]:
+                best[p] = fitted[p] / ROUGHNESS_MARGIN
+                choice[int(p)] = (r_level, 0.0, gain[p])
         # Metal against dielectric, both with their gain fitted (a fair match).
         metal_best = METAL_MARGIN * dielectric_fitted
         for r_level in METAL_ROUGHNESS_LEVELS:
-            apply(r_level, 1.0)
-            _, fitted, gain = score(True)
+            _, fitted, gain = score(r_level, 1.0)
             for p in np.nonzero(fitted < metal_best)[0]:
                 metal_best[p] = fitted[p]
                 choice[int(p)] = (r_level, 1.0, gain[p])
@@ -339,7 +369,7 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
                 continue
             d_r[p], d_m[p] = r_level - r_mean[p], 0.0
             g[3 * p:3 * p + 3] += np.log(gain)
-            m_base[seen & (part == p)] = m_level
+            m_base[part == p] = m_level
             searched[p] = (r_level, m_level)
         set_metallic_base(m_base)
         opt["dr"], opt["dm"], opt["g"] = mi.Float(d_r), mi.Float(d_m), mi.Float(g.astype(np.float32))
@@ -390,4 +420,4 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
     with dr.suspend_grad():
         exposures = [float(exposure(i).array[0]) for i in range(len(views))]
     envmap, powers = lights.result(opt) if lights is not None else (None, {})
-    return FitResult(out, losses, seconds, corrections, exposures, envmap, powers)
+    return FitResult(out, changed, losses, seconds, corrections, exposures, envmap, powers)

@@ -2,7 +2,10 @@
 
 A candidate is rendered for every view with all parts set to it at once; each part then
 scores it on the pixels it covers, as rendered and after fitting its own basecolor gain (so
-that a metal is not judged by the dielectric's colour but by how its shading matches).
+that a candidate is not judged by the predicted colour but by how its shading matches). A
+metal's whole reflection scales with its basecolor; a dielectric's specular does not, so its
+gain applies to its diffuse light only (a render with the specular lobes turned off), its
+reflection of the room is kept as rendered.
 """
 
 from __future__ import annotations
@@ -16,7 +19,8 @@ def compress(x: np.ndarray) -> np.ndarray:
 
 
 def part_scores(targets: list[np.ndarray], masks: list[np.ndarray], parts: list[np.ndarray],
-                renders: list[tuple[np.ndarray, np.ndarray]], n_parts: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                renders: list[tuple[np.ndarray, np.ndarray]], n_parts: int,
+                fixed: list[tuple[np.ndarray, np.ndarray]] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Each part's loss under one candidate as rendered, and after the basecolor gain that minimises it.
 
     Args:
@@ -27,26 +31,30 @@ def part_scores(targets: list[np.ndarray], masks: list[np.ndarray], parts: list[
             error is estimated by the product of their residuals, which has no noise bias
             (a noisier candidate is not penalised for its variance).
         n_parts: number of part ids.
+        fixed: per view two independent renders (H, W, 3) of the light the gain does not scale
+            (a dielectric's specular); None: the gain scales all of it (a metal).
 
     Returns:
         loss: (n_parts,) summed squared error of compressed radiance (0 for parts with no pixel);
         fitted: the same with each part's radiance scaled by ``gain``;
-        gain: (n_parts, 3) least-squares linear gain of each part's radiance per channel
-        (1 where a part has no pixel). Right for a metal, whose whole reflection scales with
-        its basecolor; a dielectric's specular does not, so among dielectrics a gain would
-        favour whichever roughness puts more of its light in the diffuse lobe.
+        gain: (n_parts, 3) least-squares linear gain per channel of each part's radiance less
+        ``fixed`` (1 where a part has no pixel).
     """
+    fixed = fixed or [(np.zeros_like(a), np.zeros_like(b)) for a, b in renders]
     tx, xx = np.zeros((n_parts, 3)), np.zeros((n_parts, 3))
-    for t, m, p, (a, b) in zip(targets, masks, parts, renders):
+    for t, m, p, (a, b), (fa, fb) in zip(targets, masks, parts, renders, fixed):
         ids = p[m]
+        t_m, fa_m, fb_m = t[m], fa[m], fb[m]
+        scaled_a, scaled_b = a[m] - fa_m, b[m] - fb_m
         for c in range(3):
-            tx[:, c] += np.bincount(ids, t[m][:, c] * 0.5 * (a[m][:, c] + b[m][:, c]), n_parts)
-            xx[:, c] += np.bincount(ids, a[m][:, c] * b[m][:, c], n_parts)
+            tx[:, c] += np.bincount(ids, (t_m[:, c] - 0.5 * (fa_m[:, c] + fb_m[:, c])) * 0.5 * (scaled_a[:, c] + scaled_b[:, c]), n_parts)
+            xx[:, c] += np.bincount(ids, scaled_a[:, c] * scaled_b[:, c], n_parts)
     gain = np.clip(np.where(xx > 0, tx / np.maximum(xx, 1e-12), 1.0), 0.05, 20.0)
     loss, fitted = np.zeros(n_parts), np.zeros(n_parts)
-    for t, m, p, (a, b) in zip(targets, masks, parts, renders):
+    for t, m, p, (a, b), (fa, fb) in zip(targets, masks, parts, renders, fixed):
         ids = p[m]
         ct = compress(t[m])
         for out, g in ((loss, 1.0), (fitted, gain[ids])):
-            out += np.bincount(ids, ((compress(g * a[m]) - ct) * (compress(g * b[m]) - ct)).sum(-1), n_parts)
+            xa, xb = g * (a[m] - fa[m]) + fa[m], g * (b[m] - fb[m]) + fb[m]
+            out += np.bincount(ids, ((compress(xa) - ct) * (compress(xb) - ct)).sum(-1), n_parts)
     return loss, fitted, gain

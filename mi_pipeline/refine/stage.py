@@ -1,7 +1,7 @@
 """The ``refine`` stage: RUN/refine/ holds the baked atlas fitted to the views' images.
 
-Writes refine/basecolor.png (sRGB), roughness.png, metallic.png (texels no view saw are
-byte-identical to atlas/), refine.json (loss per iteration, seconds, the lighting used and
+Writes refine/basecolor.png (sRGB), roughness.png, metallic.png (the texels of parts no view
+saw are byte-identical to atlas/; the gutters are filled again from the charts), refine.json (loss per iteration, seconds, the lighting used and
 the per-part corrections) and, with an estimated lighting, envmap.exr (the fitted map,
 linear). ``export``, ``relight`` and ``evaluate`` use RUN/refine/ when it exists.
 """
@@ -17,6 +17,7 @@ import numpy as np
 from tqdm import tqdm
 
 from mi_pipeline.configs import RefineConfig
+from mi_pipeline.atlas.gutter import push_pull
 from mi_pipeline.io.cameras import read_cameras_file
 from mi_pipeline.io.images import linear_to_srgb, read_exr, read_png, read_rgb, srgb_to_linear, to_uint8, write_exr, write_png
 from mi_pipeline.io.rundir import RunDir, RunError, hash_inputs
@@ -124,26 +125,27 @@ def run_refine(run_root: str | Path, cfg: RefineConfig = RefineConfig(), progres
         baked = read_maps(run.root / "atlas")
         atlas = MaterialAtlas(baked["basecolor"], baked["roughness"], baked["metallic"])
         seen = read_png(run.root / "atlas" / "coverage.png") > 0.5
-        part = rasterize(scene, atlas.roughness.shape[0]).part
+        texels = rasterize(scene, atlas.roughness.shape[0])
         bar = tqdm(total=cfg.iters, desc="refine", disable=not progress, leave=False)
 
         def tick(it: int, loss: float) -> None:
             bar.set_postfix(loss=f"{loss:.5f}")
             bar.update(1)
 
-        fit = fit_atlas(scene, atlas, seen, part, fit_views(run, cfg.size), emitters, cfg.iters, cfg.spp, cfg.lr,
+        fit = fit_atlas(scene, atlas, seen, texels.part, fit_views(run, cfg.size), emitters, cfg.iters, cfg.spp, cfg.lr,
                         cfg.prior, cfg.max_depth, cfg.metallic_step, cfg.seed, mode == "estimate", cfg.light_lr,
                         cfg.search, cfg.coarse, tick)
         bar.close()
         out = tmp / "refine"
         out.mkdir()
-        # Unseen texels keep the baked file's bytes (an sRGB decode / encode round trip could move them by one).
+        # Texels the fit left alone keep the baked file's bytes (an sRGB decode / encode round trip could move
+        # them by one); the gutters take the refined charts' values, so bilinear lookups and mipmaps read them.
         for name, value, color in (("basecolor", fit.atlas.basecolor, True), ("roughness", fit.atlas.roughness, False),
                                    ("metallic", fit.atlas.metallic, False)):
             old = read_png(run.root / "atlas" / f"{name}.png", as_float=False)
-            new = to_uint8(linear_to_srgb(value) if color else value)
-            keep = seen[..., None] if old.ndim == 3 else seen
-            write_png(out / f"{name}.png", np.where(keep, new, old))
+            new = to_uint8(push_pull(linear_to_srgb(value) if color else value, texels.inside))
+            kept = texels.inside & ~fit.changed
+            write_png(out / f"{name}.png", np.where(kept[..., None] if old.ndim == 3 else kept, old, new))
         summary = {"iters": cfg.iters, "seconds": round(time.perf_counter() - t0, 2),
                    "cpu_seconds": round(time.process_time() - cpu0, 2),
                    "seconds_per_iter": round(fit.seconds_per_iter, 3), "views": len(read_cameras_file(run.cameras_path)),
