@@ -60,6 +60,28 @@ def test_free_space_ignores_winding(mi, inward):
     assert not space.free(np.array([[0.0, 1.5, 9.0]]))[0]  # outside the room is not free
 
 
+def test_a_room_open_above_gets_its_cameras_inside(mi):
+    """Walls and a floor without a ceiling (Apple RoomPlan, many architectural exports): a walled room, not a
+    closed one, so the cameras stand inside it, below the walls' top, and the lights stay the open-scene preset's."""
+    from mi_pipeline.render.freespace import FreeSpace, auto_first_view
+
+    v, f, n = P.box(*ROOM)
+    side = {"floor": [4, 5], "walls": [0, 1, 2, 3, 8, 9, 10, 11]}
+    pieces = [(k, k.rstrip("s"), v, f[rows], n) for k, rows in side.items()]
+    scene = merge_parts(pieces + [(k, "furniture", *P.box(c, s)) for k, (c, s) in FURNITURE.items()], name="open_above")
+    space = FreeSpace(scene)
+    assert space.is_walled and not space.is_room
+    assert space.free(np.array([[0.0, 1.5, 0.0]]))[0]
+    # Just above the walls every ray going down still hits the room, yet a camera there is outside it.
+    assert not space.free(np.array([[0.0, 2.8, 0.0], [0.0, 1.5, 9.0]])).any()
+    cam, _, kind = auto_first_view(scene)
+    assert kind == "room" and inside_box(cam.origin, ROOM) and cam.origin[1] < 2.7
+    # A room missing one wall as well (a cut-away) is neither.
+    cut = merge_parts([("floor", "floor", v, f[[4, 5]], n), ("walls", "wall", v, f[[0, 1, 2, 3, 8, 9]], n)], name="cut")
+    space = FreeSpace(cut)
+    assert not space.is_walled and not space.is_room
+
+
 def test_fly_through_from_a_view_near_a_wall(mi):
     from mi_pipeline.camera import NoFreePath, fly_through, look_at
     from mi_pipeline.render.freespace import FreeSpace

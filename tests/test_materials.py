@@ -253,6 +253,18 @@ class TestPrompt:
         out = assign("blue linen bed cover", PARTS, seed=0)
         assert out["bed_cover"].material == "linen" and out["bed"].material != "linen"
 
+    def test_parts_numbered_as_roomplan_names_them(self):
+        """Apple RoomPlan names objects by category and index ("Sofa0", "Chair1"); the noun heads the name, so
+        "sofa" names Sofa0, while a "FloorLamp1" is still no floor and "Box002" stays one object."""
+        parts = [("Floor0", "floor"), ("Wall0", "wall"), ("Sofa0", "soft"), ("Chair0", "furniture"), ("Chair1", "furniture"),
+                 ("Table0", "furniture"), ("FloorLamp1", "object"), ("Box002", "object")]
+        prompt = "a mustard velvet sofa, black steel chairs, a walnut table, a grey concrete floor, a cardboard box"
+        out, plain = assign(prompt, parts, seed=0), assign("", parts, seed=0)
+        assert out["Sofa0"].material == "velvet" and out["Table0"].material == "walnut"
+        assert LIBRARY[out["Chair0"].material].category == LIBRARY[out["Chair1"].material].category == "metal"
+        assert out["Floor0"].material.startswith("concrete") and out["FloorLamp1"] == plain["FloorLamp1"]
+        assert out["Box002"] == plain["Box002"] and unplaced(prompt, parts) == []
+
     def test_clause_about_an_absent_part_is_left_out(self):
         """A modelling tool's names (Box001...) match no noun of the prompt: those clauses change
         nothing (before, the steel lamp became a general hint and every object turned steel)."""

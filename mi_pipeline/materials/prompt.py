@@ -141,8 +141,11 @@ def _categories_of(materials: tuple[str, ...]) -> set[str]:
 
 
 def _part_tokens(name: str) -> set[str]:
-    """The words of a part name that a prompt may name it by (bare numbers, such as a primitive index, not)."""
-    return {w for w in _words(name) if not w.isdigit()}
+    """The words of a part name that a prompt may name it by (bare numbers, such as a primitive index, not): each
+    word, and the part noun heading it when split at case changes and digits ("Sofa0": "sofa"; "FloorLamp": "lamp",
+    not "floor"; "Box002" alone)."""
+    heads = ([w for w in vocab.name_words(chunk) if w in vocab.PART_NOUNS] for chunk in re.split(r"[\W_]+", name))
+    return {w for w in _words(name) if not w.isdigit()} | {nouns[-1] for nouns in heads if nouns}
 
 
 def _scene_tokens(parts: list[tuple[str, str]]) -> set[str]:

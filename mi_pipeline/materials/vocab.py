@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 PART_CATEGORIES: tuple[str, ...] = (
@@ -68,13 +70,25 @@ PART_NOUNS: dict[str, str] = {w: cat for cat, words in (
               "mattress")),
     ("metal_fixture", ("faucet", "tap", "handle", "rail", "knob", "pipe")),
     ("appliance", ("fridge", "refrigerator", "freezer", "dishwasher", "oven", "stove", "cooktop", "microwave", "tv",
-                   "television", "washer", "hood")),
+                   "television", "washer", "dryer", "hood")),
     ("furniture", ("table", "chair", "desk", "cabinet", "shelf", "shelve", "bookshelf", "counter", "wardrobe", "drawer",
-                   "stool", "bench", "nightstand", "dresser", "sideboard", "bookcase")),
+                   "stool", "bench", "nightstand", "dresser", "sideboard", "bookcase", "storage")),
     ("sanitary", ("basin", "washbasin", "sink", "toilet", "wc", "bathtub", "tub", "bidet", "urinal")),
     ("object", ("lamp", "lampshade", "shade", "light", "pendant", "chandelier", "sconce", "vase", "bowl", "plant", "book", "cup", "bottle", "pot", "mirror",
                 "chalkboard", "blackboard", "whiteboard")),
 ) for w in words}
+
+def name_words(name: str) -> list[str]:
+    """Lower-case words of an object name, split at case changes, digits and punctuation, crudely
+    singular: "FloorLamp_Pole.001" -> ["floor", "lamp", "pole"]."""
+    words = re.findall(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+", name)
+    out = []
+    for w in (w.lower() for w in words):
+        if w not in PART_NOUNS and len(w) > 3 and w.endswith("s") and w[:-1] in PART_NOUNS:
+            w = w[:-1]
+        out.append(w)
+    return out
+
 
 # Generic target words -> part categories.
 TARGET_CATEGORIES: dict[str, tuple[str, ...]] = {

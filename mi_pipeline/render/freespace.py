@@ -6,6 +6,10 @@ answers. "Inside a solid" is decided by crossing parity: a point lies inside a c
 surface when most rays from it cross that surface an odd number of times. The enclosing
 shell of a room (a component spanning the whole scene) is the one surface whose inside is
 free space; in an object scene, inside any surface is inside geometry.
+
+A room is closed (walls, floor and ceiling all round: no outside light reaches in) or walled
+(walls and a floor but open above, as Apple's RoomPlan and many architectural exports leave
+it): cameras stand inside either, and only a closed room is lit from inside alone.
 """
 
 from __future__ import annotations
@@ -86,6 +90,9 @@ class FreeSpace:
         mi_scene: a Mitsuba scene of ``scene`` as one mesh (built when None).
         margin: clearance a free camera keeps from any surface, meters.
         n_dirs: rays per probed point.
+
+    Attributes:
+        is_room: a closed room (module docstring); ``is_walled``: a room closed or open above.
     """
 
     def __init__(self, scene: Scene, mi_scene: Any | None = None, margin: float = 0.3, n_dirs: int = 64):
@@ -108,7 +115,9 @@ class FreeSpace:
         np.maximum.at(c_hi, self.labels, fv.max(axis=1))
         span = (c_hi - c_lo) / np.maximum(self.hi - self.lo, 1e-12)
         self.shell = np.all(span >= 0.9, axis=1)
-        self.is_room = self._classify()
+        # Directions not pointing up: what walls and a floor must stop in a room open above.
+        self.level = self.dirs[:, 1] <= 0.0
+        self.is_room, self.is_walled = self._classify()
 
     def probe(self, points: np.ndarray, max_crossings: int = 48) -> Probe:
         """Cast rays from (P, 3) points in the ``n_dirs`` sphere directions, following each through every surface."""
@@ -141,7 +150,7 @@ class FreeSpace:
     def solid(self, probe: Probe) -> np.ndarray:
         """(P,) True where a probed point lies inside a solid (a room's enclosing shell excepted)."""
         inside = probe.odd > 0.5
-        if self.is_room:
+        if self.is_walled:
             inside = inside & ~self.shell[None, :]
         return inside.any(axis=1)
 
@@ -149,10 +158,18 @@ class FreeSpace:
         """(P,) True where a camera may stand: outside solids, ``margin`` from surfaces, inside a room's enclosure."""
         pts = np.asarray(points, np.float64).reshape(-1, 3)
         p = self.probe(pts)
-        ok = ~self.solid(p) & (p.clearance >= (self.margin if margin is None else margin))
+        margin = self.margin if margin is None else margin
+        ok = ~self.solid(p) & (p.clearance >= margin)
         if self.is_room:
             ok &= p.hit_fraction >= ENCLOSED_HITS
+        elif self.is_walled:
+            # Below the walls' top too: just above an open room, the rays going down still all hit it.
+            ok &= (self.level_hit_fraction(p) >= ENCLOSED_HITS) & (pts[:, 1] <= self.hi[1] - margin)
         return ok
+
+    def level_hit_fraction(self, probe: Probe) -> np.ndarray:
+        """(P,) fraction of the probe's rays not pointing up that hit something (walls and floor enclose a point)."""
+        return np.isfinite(probe.t[:, self.level]).mean(axis=1)
 
     def free_around(self, origin: np.ndarray) -> FreeTest:
         """:meth:`free` for camera paths around a (3,) ``origin`` (a given view's centre): the
@@ -166,16 +183,20 @@ class FreeSpace:
         """True when the (3,) point lies inside a solid object (not free space)."""
         return bool(self.solid(self.probe(np.asarray(point, np.float64)[None]))[0])
 
-    def _classify(self) -> bool:
-        """A room: room-sized, and most interior grid points outside solids have almost all their rays hit geometry."""
+    def _classify(self) -> tuple[bool, bool]:
+        """(closed room, walled room): room-sized, and most interior grid points outside solids have almost all
+        their rays (closed) or almost all their rays not pointing up (walled; a closed room is walled too) hit geometry."""
         size = self.hi - self.lo
         if size[1] < ROOM_MIN_HEIGHT or min(size[0], size[2]) < ROOM_MIN_WIDTH:
-            return False
+            return False, False
         p = self.probe(_grid(self.lo, self.hi, (5, 4, 5), inset=0.15))
-        enclosed = p.hit_fraction >= ENCLOSED_HITS
         out = ~((p.odd > 0.5) & ~self.shell[None, :]).any(axis=1)
+        if not out.any():
+            return False, False
         # Most of the space outside solids is enclosed (not just a cavity under a table).
-        return bool(out.any() and enclosed[out].mean() >= 0.5)
+        closed = bool((p.hit_fraction >= ENCLOSED_HITS)[out].mean() >= 0.5)
+        walled = closed or bool((self.level_hit_fraction(p) >= ENCLOSED_HITS)[out].mean() >= 0.5)
+        return closed, walled
 
 
 def _grid(lo: np.ndarray, hi: np.ndarray, counts: tuple[int, int, int], inset: float) -> np.ndarray:
@@ -314,11 +335,11 @@ def axis_target(mi_scene: Any, cam: Camera, fallback: np.ndarray) -> np.ndarray:
 def auto_first_view(scene: Scene, mi_scene: Any | None = None) -> tuple[Camera, np.ndarray, str]:
     """The automatic first view and target of a scene without cameras, and its kind ('room' or 'object').
 
-    A room (see :class:`FreeSpace`) gets a view from inside its free space; an object (or a
-    room without free space) is framed from outside by :func:`~mi_pipeline.camera.frame_bounds`.
+    A room, closed or walled (see :class:`FreeSpace`), gets a view from inside its free space; an
+    object (or a room without free space) is framed from outside by :func:`~mi_pipeline.camera.frame_bounds`.
     """
     space = FreeSpace(scene, mi_scene)
-    if space.is_room:
+    if space.is_walled:
         found = room_first_view(space)
         if found is not None:
             return found[0], found[1], "room"

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from mi_pipeline.camera import Camera
-from mi_pipeline.materials.vocab import PART_NOUNS
+from mi_pipeline.materials.vocab import PART_NOUNS, name_words
 
 
 class SceneError(ValueError):
@@ -156,18 +156,6 @@ def merge_parts(parts: list[tuple[str, str, np.ndarray, np.ndarray, np.ndarray |
     )
 
 
-def _name_words(name: str) -> list[str]:
-    """Lower-case words of an object name, split at case changes, digits and punctuation, crudely
-    singular: "FloorLamp_Pole.001" -> ["floor", "lamp", "pole"]."""
-    words = re.findall(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+", name)
-    out = []
-    for w in (w.lower() for w in words):
-        if w not in PART_NOUNS and len(w) > 3 and w.endswith("s") and w[:-1] in PART_NOUNS:
-            w = w[:-1]
-        out.append(w)
-    return out
-
-
 # Material names a modelling tool gives by itself ("Material.001", "lambert1", 3ds Max's "wire_028089177",
 # SketchUp's "FrontColor").
 _TOOL_MATERIAL = re.compile(
@@ -194,7 +182,7 @@ def category_for(name: str) -> str:
     "FloorLamp" is a lamp (object), a "Room_floor" a floor, a "Door_Handle" a handle. A door
     of an appliance or a piece of furniture is that thing's ("oven_door", "Cabinet_Door").
     """
-    words = [w for w in _name_words(name) if w in PART_NOUNS]
+    words = [w for w in name_words(name) if w in PART_NOUNS]
     if len(words) > 1 and words[-1] == "door" and PART_NOUNS[words[-2]] in ("appliance", "furniture"):
         return PART_NOUNS[words[-2]]
     return PART_NOUNS[words[-1]] if words else "object"
