@@ -3,10 +3,11 @@
 Usage: PYTHONPATH=. .venv/bin/python bench/consensus.py [--scenes bedroom kitchen] [--prompts demo|heldout]
        [--predictors unet-rgb baseline] [--settings off/part median/part ...] [--flicker-frames 40] [--out DIR]
 Per room and predictor, one run (the render generator, 320^2 views; the demo's prompt, or
-with ``--prompts heldout`` each room's prompt of `bench/heldout.py`, which also offers the
-rooms written as modelling tools export them) is generated and predicted once, then baked into a 1024^2 atlas with every consensus
-setting and scored each time by the `evaluate` stage (its metrics.json: atlas PSNR per map
-against the GT atlas from 4 novel views, mean FLIP flicker along a fly-through).
+with ``--prompts heldout`` each room's prompt of `bench/heldout.py`, whose rooms include those
+written as modelling tools export them) is generated and predicted once, then baked into a
+1024^2 atlas with each consensus setting and scored each time by the `evaluate` stage (its
+metrics.json: atlas PSNR per map against the GT atlas from 4 novel views, mean FLIP flicker
+along a fly-through).
 """
 
 from __future__ import annotations

@@ -252,3 +252,24 @@ def test_images_generation_is_refined_under_an_estimated_lighting(baked_run, tmp
     kept = unseen_parts(run)
     old, new = (read_png(run / d / "roughness.png", as_float=False) for d in ("atlas", "refine"))
     np.testing.assert_array_equal(new[kept], old[kept])
+
+
+def test_a_dielectrics_gain_scales_its_diffuse_light_and_keeps_its_reflection():
+    """Targets g * D + S (diffuse light D scaled by the albedo's gain g, specular reflection S kept): given S as the
+    fixed light, the search recovers g per part and channel and fits the target exactly; scaling all of D + S
+    cannot."""
+    from mi_pipeline.refine.search import part_scores
+
+    rng = np.random.default_rng(3)
+    parts = [rng.integers(1, 3, (16, 16)) for _ in range(2)]
+    diffuse = [rng.uniform(0.1, 1.0, (16, 16, 3)) for _ in parts]
+    reflection = [rng.uniform(0.0, 2.0, (16, 16, 3)) for _ in parts]
+    g = np.array([[1.0, 1.0, 1.0], [0.5, 0.8, 1.3], [1.6, 0.7, 0.9]])
+    targets = [g[p] * d + s for p, d, s in zip(parts, diffuse, reflection)]
+    masks = [np.ones((16, 16), bool) for _ in parts]
+    renders = [(d + s, d + s) for d, s in zip(diffuse, reflection)]
+    loss, fitted, gain = part_scores(targets, masks, parts, renders, 3, fixed=[(s, s) for s in reflection])
+    np.testing.assert_allclose(gain[1:], g[1:], rtol=1e-9)
+    assert np.all(fitted[1:] < 1e-12) and np.all(loss[1:] > 1e-2)
+    _, fitted_all, _ = part_scores(targets, masks, parts, renders, 3)
+    assert np.all(fitted_all[1:] > 1e-3)

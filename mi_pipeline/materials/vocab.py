@@ -78,6 +78,7 @@ PART_NOUNS: dict[str, str] = {w: cat for cat, words in (
                 "chalkboard", "blackboard", "whiteboard")),
 ) for w in words}
 
+
 def name_words(name: str) -> list[str]:
     """Lower-case words of an object name, split at case changes, digits and punctuation, crudely
     singular: "FloorLamp_Pole.001" -> ["floor", "lamp", "pole"]."""

@@ -328,37 +328,35 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
         def pair(spp_: int) -> list[tuple[np.ndarray, np.ndarray]]:
             return list(zip(render_views(spp_, seed_s), render_views(spp_, seed_s + 50000)))
 
-        def score(r_level: float | None = None, m_level: float | None = None) -> tuple[np.ndarray, ...]:
-            """Each part's (loss, loss with its basecolor gain fitted, that gain) under the candidate."""
+        def score(r_level: float | None = None, m_level: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+            """Each part's loss with its basecolor gain fitted under the candidate, and that gain."""
             apply(r_level, m_level)
             if m_level == 1.0:
                 # A metal's highlights are its evidence and its noisiest pixels: twice the samples.
-                return part_scores(tgt, msk, pix, pair(2 * spp), n_parts)
+                return part_scores(tgt, msk, pix, pair(2 * spp), n_parts)[1:]
             renders = pair(spp)
             apply(r_level, m_level, diffuse=True)
             specular_light = [(a - da, b - db) for (a, b), (da, db) in zip(renders, pair(spp))]
-            loss, fitted_all, _ = part_scores(tgt, msk, pix, renders, n_parts)
-            _, fitted, gain = part_scores(tgt, msk, pix, renders, n_parts, fixed=specular_light)
             # The metal search is judged against the dielectric with its whole radiance scaled, as a metal's is.
-            dielectric_fitted[:] = np.minimum(dielectric_fitted, fitted_all)
-            return loss, fitted, gain
+            dielectric_fitted[:] = np.minimum(dielectric_fitted, part_scores(tgt, msk, pix, renders, n_parts)[1])
+            return part_scores(tgt, msk, pix, renders, n_parts, fixed=specular_light)[1:]
 
         dielectric_fitted = np.full(n_parts, np.inf)
         # A level is judged with each part's basecolor gain fitted to it: a predicted basecolor that is too dark
         # or too bright would otherwise pick the roughness whose shading makes up for it.
-        _, best, _ = score()
+        best, _ = score()
         choice: dict[int, tuple[float, float, np.ndarray]] = {}
         # Under an estimated environment map alone (no point or area light) a highlight's width says nothing
         # about roughness: a map of a few texels blurs every light, so the dielectric levels are not tried.
         for r_level in ROUGHNESS_LEVELS if lights is None or lights.keys else ():
-            _, fitted, gain = score(r_level, 0.0)
+            fitted, gain = score(r_level, 0.0)
             for p in np.nonzero(fitted < ROUGHNESS_MARGIN * best)[0]:
                 best[p] = fitted[p] / ROUGHNESS_MARGIN
                 choice[int(p)] = (r_level, 0.0, gain[p])
         # Metal against dielectric, both with their gain fitted (a fair match).
         metal_best = METAL_MARGIN * dielectric_fitted
         for r_level in METAL_ROUGHNESS_LEVELS:
-            _, fitted, gain = score(r_level, 1.0)
+            fitted, gain = score(r_level, 1.0)
             for p in np.nonzero(fitted < metal_best)[0]:
                 metal_best[p] = fitted[p]
                 choice[int(p)] = (r_level, 1.0, gain[p])
