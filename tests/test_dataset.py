@@ -185,7 +185,7 @@ def test_closed_rooms(tmp_path, mi):
     space = FreeSpace(room.scene)
     assert space.is_room and space.free(room.scene.first_view.origin[None])[0]
     assert open_room.lighting in ("room", "envmap") and "ceiling" not in open_room.scene.part_names
-    assert not FreeSpace(open_room.scene).is_room
+    assert not FreeSpace(open_room.scene).is_walled
     generate_dataset(config(tmp_path, scenes=1, closed=1.0, views_per_scene=3))
     light = json.loads((tmp_path / scene_id(0) / "lighting.json").read_text())
     assert light["preset"] == "interior" and 0 < light["exposure"] < 100

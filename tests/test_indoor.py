@@ -64,6 +64,7 @@ def test_a_room_open_above_gets_its_cameras_inside(mi):
     """Walls and a floor without a ceiling (Apple RoomPlan, many architectural exports): a walled room, not a
     closed one, so the cameras stand inside it, below the walls' top, and the lights stay the open-scene preset's."""
     from mi_pipeline.render.freespace import FreeSpace, auto_first_view
+    from mi_pipeline.scene.procedural import SCENES
 
     v, f, n = P.box(*ROOM)
     side = {"floor": [4, 5], "walls": [0, 1, 2, 3, 8, 9, 10, 11]}
@@ -76,10 +77,11 @@ def test_a_room_open_above_gets_its_cameras_inside(mi):
     assert not space.free(np.array([[0.0, 2.8, 0.0], [0.0, 1.5, 9.0]])).any()
     cam, _, kind = auto_first_view(scene)
     assert kind == "room" and inside_box(cam.origin, ROOM) and cam.origin[1] < 2.7
-    # A room missing one wall as well (a cut-away) is neither.
-    cut = merge_parts([("floor", "floor", v, f[[4, 5]], n), ("walls", "wall", v, f[[0, 1, 2, 3, 8, 9]], n)], name="cut")
-    space = FreeSpace(cut)
-    assert not space.is_walled and not space.is_room
+    # The shipped rooms are cut-aways, their front wall missing and their floor reaching past the opening: neither,
+    # though almost every ray going down hits that floor (their views look in from outside).
+    for name in SCENES:
+        space = FreeSpace(SCENES[name](0))
+        assert not space.is_walled and not space.is_room, name
 
 
 def test_fly_through_from_a_view_near_a_wall(mi):

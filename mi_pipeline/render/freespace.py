@@ -25,6 +25,8 @@ from mi_pipeline.scene.mesh import Scene
 
 # A point is enclosed when at least this fraction of its rays hits geometry.
 ENCLOSED_HITS = 0.9
+# Rays with |direction y| at most this are near-horizontal: walls stop them all in a walled room.
+LEVEL_DY = 0.25
 # A room is at least this tall and this wide in both horizontal directions (meters).
 ROOM_MIN_HEIGHT, ROOM_MIN_WIDTH = 1.8, 1.5
 
@@ -115,8 +117,9 @@ class FreeSpace:
         np.maximum.at(c_hi, self.labels, fv.max(axis=1))
         span = (c_hi - c_lo) / np.maximum(self.hi - self.lo, 1e-12)
         self.shell = np.all(span >= 0.9, axis=1)
-        # Directions not pointing up: what walls and a floor must stop in a room open above.
-        self.level = self.dirs[:, 1] <= 0.0
+        # Near-horizontal directions (within about 15 degrees): what walls must stop in a room open above. Rays
+        # pointing down are no evidence: a cut-away room's floor, reaching past its missing wall, stops them too.
+        self.level = np.abs(self.dirs[:, 1]) <= LEVEL_DY
         self.is_room, self.is_walled = self._classify()
 
     def probe(self, points: np.ndarray, max_crossings: int = 48) -> Probe:
@@ -168,7 +171,7 @@ class FreeSpace:
         return ok
 
     def level_hit_fraction(self, probe: Probe) -> np.ndarray:
-        """(P,) fraction of the probe's rays not pointing up that hit something (walls and floor enclose a point)."""
+        """(P,) fraction of the probe's near-horizontal rays that hit something (walls enclose the point)."""
         return np.isfinite(probe.t[:, self.level]).mean(axis=1)
 
     def free_around(self, origin: np.ndarray) -> FreeTest:
@@ -185,7 +188,7 @@ class FreeSpace:
 
     def _classify(self) -> tuple[bool, bool]:
         """(closed room, walled room): room-sized, and most interior grid points outside solids have almost all
-        their rays (closed) or almost all their rays not pointing up (walled; a closed room is walled too) hit geometry."""
+        their rays (closed) or almost all their near-horizontal rays (walled; a closed room is walled too) hit geometry."""
         size = self.hi - self.lo
         if size[1] < ROOM_MIN_HEIGHT or min(size[0], size[2]) < ROOM_MIN_WIDTH:
             return False, False
