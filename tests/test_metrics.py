@@ -112,6 +112,9 @@ class TestFlip:
         gt = smooth_image()
         err, mean = flip(gt, gt)
         assert err.shape == gt.shape[:2] and mean == 0.0 and np.all(err == 0)
+        # Identical images skip the evaluator; its own answer next to them agrees.
+        near = np.nextafter(gt, np.float32(1.0)).astype(np.float32)
+        assert not np.array_equal(near, gt) and flip(gt, near)[1] < 1e-4
 
     def test_black_white_large(self) -> None:
         black, white = np.zeros((16, 16, 3), np.float32), np.ones((16, 16, 3), np.float32)

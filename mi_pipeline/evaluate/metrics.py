@@ -85,10 +85,14 @@ def flip(
     ref, test: (H, W, 3) or (H, W) sRGB-encoded display values in [0, 1] (one channel is
     repeated to three); ppd: pixels per degree of the viewing setup. Returns the error map
     (H, W) float32 in [0, 1] and its mean over the mask (the whole image when None).
+    Identical images have no error and are not evaluated (a metal-free metallic map along
+    a fly-through: a third of the flicker measurement's FLIP calls).
     """
     import flip_evaluator
 
     r, t, m = _check_pair(ref, test, mask)
+    if np.array_equal(np.clip(r, 0, 1), np.clip(t, 0, 1)):
+        return np.zeros(m.shape, np.float32), 0.0
     if r.ndim == 2:
         r, t = np.repeat(r[..., None], 3, axis=2), np.repeat(t[..., None], 3, axis=2)
     if r.shape[2] != 3:
