@@ -25,7 +25,7 @@ $(SETUP_STAMP): pyproject.toml Makefile
 	test -x $(PY) || python3 -m venv $(VENV)
 	$(PIP) install -q --upgrade pip
 	$(PIP) install -q torch==2.13.0
-	$(PIP) install -q -e '.[dev,diffusion,meshlab,ray]'
+	$(PIP) install -q -e '.[dev,diffusion,meshlab,ray,usd]'
 	touch $@
 
 demo: setup

@@ -132,9 +132,10 @@ def unit_scale(extent: float) -> tuple[float, str | None]:
 
 
 def rescale(scene: Scene, cameras: list[Camera], scale: float | None,
-            stated: str | None = None) -> tuple[Scene, list[Camera], str | None]:
+            stated: str | float | None = None) -> tuple[Scene, list[Camera], str | None]:
     """Scale to meters by ``scale``, else by the unit the file ``stated`` (a name of
-    :data:`~mi_pipeline.scene.obj.UNIT_METRES`), else by :func:`unit_scale`; returns a note when it scaled."""
+    :data:`~mi_pipeline.scene.obj.UNIT_METRES`, or meters per unit as USD states them), else by
+    :func:`unit_scale`; returns a note when it scaled."""
     lo, hi = scene.bbox
     extent = float(np.max(hi - lo))
     if scale is not None:
@@ -142,8 +143,9 @@ def rescale(scene: Scene, cameras: list[Camera], scale: float | None,
             raise ValueError(f"scale must be a positive number, got {scale}")
         factor, note = float(scale), None
     elif stated is not None:
-        factor = UNIT_METRES[stated]
-        note = None if factor == 1.0 else (f"the file states its units are {stated}: scaled by {factor:g} to meters "
+        factor = float(stated) if isinstance(stated, float) else UNIT_METRES[stated]
+        said = f"{factor:g} meters per unit" if isinstance(stated, float) else f"its units are {stated}"
+        note = None if factor == 1.0 else (f"the file states {said}: scaled by {factor:g} to meters "
                                            "(pass --scale 1 to keep the file's units)")
     else:
         factor, unit = unit_scale(extent)

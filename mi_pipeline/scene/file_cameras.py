@@ -47,7 +47,7 @@ def _node_matrix(node: dict) -> np.ndarray:
     return m
 
 
-def _rigid(m: np.ndarray) -> np.ndarray:
+def rigid(m: np.ndarray) -> np.ndarray:
     """``m`` with its rotation columns normalized (a node's scale does not scale a camera)."""
     out = np.array(m, np.float64)
     out[:3, :3] /= np.linalg.norm(out[:3, :3], axis=0, keepdims=True)
@@ -79,7 +79,7 @@ def gltf_cameras(path: str | Path) -> list[Camera]:
     for k, (_, world, persp) in enumerate(sorted(found, key=lambda t: t[0])):
         aspect = float(persp.get("aspectRatio") or 1.0)
         width = max(1, int(round(GLTF_HEIGHT * aspect)))
-        out.append(from_gltf(_rigid(world), float(persp["yfov"]), width, GLTF_HEIGHT, f"{k:02d}"))
+        out.append(from_gltf(rigid(world), float(persp["yfov"]), width, GLTF_HEIGHT, f"{k:02d}"))
     return out
 
 
@@ -100,5 +100,5 @@ def mitsuba_cameras(mscene: Any) -> list[Camera]:
         m = np.asarray(sensor.world_transform().matrix, np.float64).reshape(4, 4)
         w, h = (int(x) for x in sensor.film().size())
         fov = float(np.asarray(params["x_fov"]).reshape(-1)[0])
-        out.append(Camera(_rigid(m), fov, w, h, f"{len(out):02d}"))
+        out.append(Camera(rigid(m), fov, w, h, f"{len(out):02d}"))
     return out

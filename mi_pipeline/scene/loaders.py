@@ -1,7 +1,7 @@
-"""Load scenes from files (OBJ, PLY, GLB/glTF, Mitsuba XML) or shipped names.
+"""Load scenes from files (OBJ, PLY, GLB/glTF, USD, Mitsuba XML) or shipped names.
 
 Part names come from object / group / node / material names, PLY face labels or Mitsuba
-shape ids; cameras from glTF camera nodes and Mitsuba sensors. :func:`load` brings a file
+shape ids; cameras from glTF camera nodes, USD cameras and Mitsuba sensors. :func:`load` brings a file
 to Y up and meters (see :mod:`mi_pipeline.scene.conform`). Any reader failure becomes a
 :class:`SceneError` with one line naming the file and the problem.
 """
@@ -18,18 +18,21 @@ import numpy as np
 from mi_pipeline.camera import Camera
 from mi_pipeline.scene.conform import choose_up, clean_faces, orient, rescale, shell_categories, split_shell
 from mi_pipeline.scene.file_cameras import gltf_cameras, mitsuba_cameras
-from mi_pipeline.scene.mesh import Scene, SceneError, category_for, merge_parts, part_label
+from mi_pipeline.scene.mesh import Scene, SceneError, category_for, merge_parts, part_label, unique_name
+from mi_pipeline.scene.usd import USD_SUFFIXES, load_usd
 
 MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
+SCENE_SUFFIXES = MESH_SUFFIXES + USD_SUFFIXES + (".xml",)
 
 
 def load(spec: str, seed: int = 0, up: str = "auto", scale: float | None = None) -> Scene:
     """A shipped scene name (see ``mi-pipeline scene list``) or a scene file path.
 
     A file is brought to the project's frame: ``up`` names its up axis ('y' or 'z'; Z-up
-    files are rotated to Y up; 'auto': Z when its floors face Z or its furniture rests along Z,
-    :func:`~mi_pipeline.scene.conform.choose_up`), ``scale`` multiplies its units into meters (None:
-    the unit an OBJ states, as SketchUp's "# File units = inches", else a room-scale file of
+    files are rotated to Y up; 'auto': the axis a USD stage states, else Z when its floors face Z
+    or its furniture rests along Z, :func:`~mi_pipeline.scene.conform.choose_up`), ``scale``
+    multiplies its units into meters (None: the unit an OBJ or a USD stage states, as SketchUp's
+    "# File units = inches" or ``metersPerUnit``, else a room-scale file of
     hundreds or thousands of units is taken as centimetres or millimetres), zero-area and duplicate faces are dropped, a single part enclosing
     the whole room is split into floor, walls and ceiling, and shell parts whose names say
     nothing get those categories by their shape; each change is logged as one warning line. Shipped scenes ignore ``up`` and ``scale``.
@@ -49,8 +52,12 @@ def load(spec: str, seed: int = 0, up: str = "auto", scale: float | None = None)
         (scene, stated), cameras = load_obj(path), []
     elif suffix in MESH_SUFFIXES:
         scene, cameras = load_mesh_file(path)
+    elif suffix in USD_SUFFIXES:
+        scene, cameras, stated_up, stated = load_usd(path)
+        # A stage states its up axis (glTF's Y is only a convention exporters may ignore).
+        up = stated_up if up == "auto" and stated_up else up
     else:
-        raise SceneError(f"{spec}: unknown scene format '{suffix}' (use one of {', '.join(MESH_SUFFIXES + ('.xml',))})")
+        raise SceneError(f"{spec}: unknown scene format '{suffix}' (use one of {', '.join(SCENE_SUFFIXES)})")
     up, hint = choose_up(scene, up)
     scene, cameras = orient(scene, cameras, up)
     scene, cameras, note = rescale(scene, cameras, scale, stated)
@@ -61,15 +68,6 @@ def load(spec: str, seed: int = 0, up: str = "auto", scale: float | None = None)
         if line:
             logging.getLogger("mi_pipeline").warning(f"{path.name}: {line}")
     return _with_auto_view(scene, cameras)
-
-
-def _sanitize(name: str, taken: set[str]) -> str:
-    base = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name).strip("_") or "part"
-    out, k = base, 1
-    while out in taken:
-        k += 1
-        out = f"{base}_{k}"
-    return out
 
 
 def load_obj(path: Path) -> tuple[Scene, str | None]:
@@ -86,7 +84,7 @@ def load_obj(path: Path) -> tuple[Scene, str | None]:
     taken: set[str] = set()
     names = []
     for label in mesh.labels:
-        names.append(_sanitize(label, taken))
+        names.append(unique_name(label, taken))
         taken.add(names[-1])
     try:
         # OBJ texture coordinates have v up; the project's v = 0 is the top image row.
@@ -137,7 +135,7 @@ def load_mesh_file(path: Path) -> tuple[Scene, list[Camera]]:
             t = None if t is None or len(t) != len(v) else np.column_stack([t[:, 0], 1.0 - t[:, 1]]).astype(np.float64)
             groups = _face_groups(path, geom, label)
             for sub, fs in groups:
-                name = _sanitize(sub, taken)
+                name = unique_name(sub, taken)
                 taken.add(name)
                 if len(groups) == 1:
                     pieces.append((name, category_for(name), v, fs, n))
@@ -212,7 +210,7 @@ def load_mitsuba_xml(path: Path) -> tuple[Scene, list[Camera]]:
         params = mi.traverse(shape)
         v = np.asarray(params["vertex_positions"]).reshape(-1, 3)
         f = np.asarray(params["faces"]).reshape(-1, 3).astype(np.int64)
-        name = _sanitize(shape.id() or "shape", taken)
+        name = unique_name(shape.id() or "shape", taken)
         taken.add(name)
         n = np.asarray(params["vertex_normals"]).reshape(-1, 3) if shape.has_vertex_normals() else None
         pieces.append((name, category_for(name), v, f, n))

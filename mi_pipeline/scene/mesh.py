@@ -163,6 +163,16 @@ _TOOL_MATERIAL = re.compile(
     r"initialshadinggroup|principledbsdf|wire|frontcolor|backcolor)[\W_]*\d*", re.IGNORECASE)
 
 
+def unique_name(name: str, taken: set[str]) -> str:
+    """``name`` with characters other than letters, digits, "-", "_" and "." replaced, numbered past those ``taken``."""
+    base = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name).strip("_") or "part"
+    out, k = base, 1
+    while out in taken:
+        k += 1
+        out = f"{base}_{k}"
+    return out
+
+
 def part_label(obj: str, material: str | None, only_object: bool = False) -> str:
     """A part's name from its file object (OBJ group, glTF node) and material, the same rule for
     every format: "<object>_<material>", so a material's name can say what the part is or is made
