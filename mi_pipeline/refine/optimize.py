@@ -65,6 +65,8 @@ ROUGHNESS_LEVELS = (0.1, 0.25, 0.45, 0.7, 0.95)
 """Mean roughness of a part tried by the per-part search as a dielectric."""
 METAL_ROUGHNESS_LEVELS = (0.15, 0.35)
 """... and as a metal (rough metals look like dark dielectrics; the search does not tell them apart)."""
+SEARCH_ALONE = 2
+"""The search tries each roughness level on this many of the largest parts (by pixel share) alone, then on the rest."""
 ROUGHNESS_MARGIN = 0.97
 """A part moves to another roughness level only where that cuts its loss below this fraction of its current loss:
 a wall's or a fabric's loss hardly depends on roughness, and the scores' noise would pick a level at random."""
@@ -251,16 +253,21 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
                 for c in range(3)]
         return gain * dr.select(chan == 0, kept[0], dr.select(chan == 1, kept[1], kept[2]))
 
-    def apply(r_level: float | None = None, m_level: float | None = None, diffuse: bool = False) -> None:
+    def apply(r_level: float | None = None, m_level: float | None = None, diffuse: bool = False,
+              only: np.ndarray | None = None) -> None:
         """Write the maps (and lights) into the scene; ``r_level`` / ``m_level`` set every seen part's mean roughness /
-        metallic; ``diffuse`` turns every dielectric's specular lobe off (the light its basecolor scales)."""
-        if r_level is None:
-            r_shift = dr.gather(mi.Float, opt["dr"], idx)
-        else:
-            r_shift = mi.Float((r_level - _part_mean(atlas.roughness, part, seen, n_parts))[part.ravel()].astype(np.float32))
-        r = dr.select(changed1, _clamp(dr, r0 + r_shift, R_MIN, 1.0), r0)
+        metallic, or only those of the parts ``only`` (n_parts,) bool marks (the others keep their state);
+        ``diffuse`` turns every dielectric's specular lobe off (the light its basecolor scales)."""
+        r_shift = dr.gather(mi.Float, opt["dr"], idx)
         moved = 1.0 / (1.0 + dr.exp(-(metal["logit"] + metallic_step * dr.gather(mi.Float, opt["dm"], idx)))) - metal["sig"]
-        m = metal["m0"] + moved if m_level is None else mi.Float(np.full(s * s, m_level, np.float32))
+        m = metal["m0"] + moved
+        chosen = mi.Bool(np.ones(s * s, bool) if only is None else only[part.ravel()])
+        if r_level is not None:
+            level = mi.Float((r_level - _part_mean(atlas.roughness, part, seen, n_parts))[part.ravel()].astype(np.float32))
+            r_shift = dr.select(chosen, level, r_shift)
+        if m_level is not None:
+            m = dr.select(chosen, mi.Float(np.full(s * s, m_level, np.float32)), m)
+        r = dr.select(changed1, _clamp(dr, r0 + r_shift, R_MIN, 1.0), r0)
         m = dr.select(changed1, _clamp(dr, m, 0.0, 1.0), metal["m0"])
         b = dr.select(changed3, _clamp(dr, b0 * dr.gather(mi.Float, gains(), idx3), 0.0, 1.0), b0)
         params[kr], params[km], params[kb] = mi.TensorXf(r, (s, s, 1)), mi.TensorXf(m, (s, s, 1)), mi.TensorXf(b, (s, s, 3))
@@ -328,14 +335,15 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
         def pair(spp_: int) -> list[tuple[np.ndarray, np.ndarray]]:
             return list(zip(render_views(spp_, seed_s), render_views(spp_, seed_s + 50000)))
 
-        def score(r_level: float | None = None, m_level: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        def score(r_level: float | None = None, m_level: float | None = None,
+                  only: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
             """Each part's loss with its basecolor gain fitted under the candidate, and that gain."""
-            apply(r_level, m_level)
+            apply(r_level, m_level, only=only)
             if m_level == 1.0:
                 # A metal's highlights are its evidence and its noisiest pixels: twice the samples.
                 return part_scores(tgt, msk, pix, pair(2 * spp), n_parts)[1:]
             renders = pair(spp)
-            apply(r_level, m_level, diffuse=True)
+            apply(r_level, m_level, diffuse=True, only=only)
             specular_light = [(a - da, b - db) for (a, b), (da, db) in zip(renders, pair(spp))]
             # The metal search is judged against the dielectric with its whole radiance scaled, as a metal's is.
             dielectric_fitted[:] = np.minimum(dielectric_fitted, part_scores(tgt, msk, pix, renders, n_parts)[1])
@@ -348,8 +356,15 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
         choice: dict[int, tuple[float, float, np.ndarray]] = {}
         # Under an estimated environment map alone (no point or area light) a highlight's width says nothing
         # about roughness: a map of a few texels blurs every light, so the dielectric levels are not tried.
+        # The largest parts are tried alone, the others together: a glossy floor set to a level with the walls
+        # it reflects would be judged by a room of that gloss.
+        alone = np.argsort(-share)[:SEARCH_ALONE]
+        groups = [np.isin(np.arange(n_parts), [k]) for k in alone] + [~np.isin(np.arange(n_parts), alone)]
         for r_level in ROUGHNESS_LEVELS if lights is None or lights.keys else ():
-            fitted, gain = score(r_level, 0.0)
+            fitted, gain = np.zeros(n_parts), np.ones((n_parts, 3))
+            for group in groups:
+                fitted_g, gain_g = score(r_level, 0.0, group)
+                fitted[group], gain[group] = fitted_g[group], gain_g[group]
             for p in np.nonzero(fitted < ROUGHNESS_MARGIN * best)[0]:
                 best[p] = fitted[p] / ROUGHNESS_MARGIN
                 choice[int(p)] = (r_level, 0.0, gain[p])
