@@ -25,7 +25,8 @@ same error of level); the texels of parts no view saw keep their baked values:
 A metallic logit has to climb by ~8 to turn a dielectric prediction into metal, which a
 few dozen noisy gradient steps do not do. So after a quarter of the iterations a per-part
 search (:mod:`mi_pipeline.refine.search`) renders a grid of roughness levels, dielectric
-and metal, each with all parts set to it at once, and moves each part to the candidate
+and metal, each with all parts set to it at once (a dielectric level on the largest parts
+alone first, :data:`SEARCH_ALONE`), and moves each part to the candidate
 its own pixels fit best with its basecolor gain fitted (to the whole radiance for a metal,
 to what is left without the specular lobes for a dielectric), when that beats its current
 state so fitted; gradient steps then go on from there.
@@ -358,8 +359,10 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
         # about roughness: a map of a few texels blurs every light, so the dielectric levels are not tried.
         # The largest parts are tried alone, the others together: a glossy floor set to a level with the walls
         # it reflects would be judged by a room of that gloss.
-        alone = np.argsort(-share)[:SEARCH_ALONE]
-        groups = [np.isin(np.arange(n_parts), [k]) for k in alone] + [~np.isin(np.arange(n_parts), alone)]
+        ids = np.arange(n_parts)
+        alone = np.argsort(-share[1:])[:SEARCH_ALONE] + 1
+        rest = (ids > 0) & ~np.isin(ids, alone)
+        groups = [ids == k for k in alone] + ([rest] if rest.any() else [])
         for r_level in ROUGHNESS_LEVELS if lights is None or lights.keys else ():
             fitted, gain = np.zeros(n_parts), np.ones((n_parts, 3))
             for group in groups:
