@@ -3,9 +3,8 @@
 Every visible ``UsdGeom.Mesh`` (instance proxies included, ``guide`` purpose left out) becomes
 one part per material subset (``GeomSubset`` of family ``materialBind``), named by
 :func:`~mi_pipeline.scene.mesh.part_label` from the mesh's object (:func:`object_name`) and its
-bound material;
-polygons are fanned into triangles; points go to the world frame of the stage; ``st`` texture
-coordinates (vertex or face-varying, indexed or not) are kept. Perspective
+bound material; polygons are fanned into triangles; points go to the world frame of the stage;
+``st`` texture coordinates (vertex or face-varying, indexed or not) are kept. Perspective
 ``UsdGeom.Camera`` prims become cameras. The stage's ``upAxis`` and ``metersPerUnit``, where
 authored, are returned for :func:`~mi_pipeline.scene.loaders.load` to apply.
 """
