@@ -100,6 +100,29 @@ def test_heat_map_colours_and_error():
     np.testing.assert_allclose(abs_error(pred, gt, mask), [[0.5, 0.5], [0.5, 0.0]], atol=1e-6)
 
 
+def test_the_3d_view_opens_at_the_first_view():
+    """model-viewer's orbit about the point the first view looks at, at its depth: a camera 3 m in front of the
+    target (+Z) is at azimuth 0 and polar 90 degrees; one to the target's +X at azimuth 90; the centre pixel decides."""
+    import re
+
+    from mi_pipeline.camera import look_at
+    from mi_pipeline.evaluate.report import viewer_camera
+
+    def orbit(origin, target, depth):
+        cam = look_at(np.array(origin), np.array(target), fov_x_deg=60.0, width=64, height=32)
+        attrs = dict(re.findall(r'([a-z-]+)="([^"]*)"', viewer_camera(cam, depth)))
+        return [float(v[:-3] if v.endswith("deg") else v[:-1]) for v in attrs["camera-orbit"].split()], attrs
+
+    depth = np.zeros((32, 64), np.float32)
+    depth[16, 32] = 3.0
+    (theta, phi, radius), attrs = orbit((0.0, 1.6, 3.0), (0.0, 1.6, 0.0), depth)
+    assert (theta, phi, radius) == pytest.approx((0.0, 90.0, 3.0), abs=1e-3)
+    assert attrs["camera-target"] == "0.0000m 1.6000m 0.0000m" and attrs["min-camera-orbit"] == "auto auto 0m"
+    assert float(attrs["field-of-view"][:-3]) == pytest.approx(2 * np.degrees(np.arctan(np.tan(np.radians(30)) / 2)), abs=0.01)
+    (theta, phi, radius), _ = orbit((2.0, 3.6, 0.0), (0.0, 1.6, 0.0), np.full((32, 64), 2.0 * np.sqrt(2), np.float32))
+    assert (theta, phi, radius) == pytest.approx((90.0, 45.0, 2.0 * np.sqrt(2)), abs=1e-3)
+
+
 @pytest.mark.skipif(shutil.which("chromium") is None, reason="Debian's chromium is not installed")
 def test_report_in_headless_chromium(tiny_run, tmp_path):
     """Images decode, no console error, the WebGL canvas shows the model, and the switches change what it shows."""

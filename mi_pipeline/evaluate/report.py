@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mi_pipeline.camera import Camera
+from mi_pipeline.io.cameras import read_cameras_file
 from mi_pipeline.io.images import linear_to_srgb, read_exr, read_png, to_uint8, write_png
 from mi_pipeline.io.rundir import RunDir
 
@@ -85,6 +87,22 @@ class _Images:
         return self._cell(a, full, name, width)
 
 
+def viewer_camera(cam: Camera, depth: np.ndarray) -> str:
+    """model-viewer attributes opening the 3D view at ``cam`` (the run's first view, Y up, meters): its orbit
+    (azimuth from +Z towards +X, polar angle from +Y, radius) about the point on its axis at the (H, W) camera-z
+    ``depth`` of its centre pixel (the view's median depth where that pixel is empty), and its vertical field of
+    view. The orbit may come as close as it likes: inside a room the view stands inside its walls."""
+    h, w = depth.shape
+    z = float(depth[h // 2, w // 2]) if depth[h // 2, w // 2] > 0 else float(np.median(depth[depth > 0])) if (depth > 0).any() else 1.0
+    target = cam.origin + cam.forward * z
+    x, y, zz = cam.origin - target
+    theta, phi = np.degrees(np.arctan2(x, zz)), np.degrees(np.arccos(np.clip(y / z, -1.0, 1.0)))
+    fov = cam.fov_y_deg
+    return (f'camera-orbit="{theta:.3f}deg {phi:.3f}deg {z:.4f}m" camera-target="{target[0]:.4f}m {target[1]:.4f}m '
+            f'{target[2]:.4f}m" field-of-view="{fov:.2f}deg" max-field-of-view="{max(fov, 45.0):.2f}deg" '
+            'min-camera-orbit="auto auto 0m"')
+
+
 def _viewer(run: RunDir, has_gt: bool, folder: Path) -> str:
     """The 3D view: model-viewer with switches between atlases and maps, its state recorded on <body> for tests."""
     shutil.copyfile(VIEWER_JS, folder / ASSETS / VIEWER_JS.name)
@@ -96,9 +114,11 @@ def _viewer(run: RunDir, has_gt: bool, folder: Path) -> str:
     labels = {"pred": "predicted", "gt": "ground truth"}
     atlas_buttons = "".join(f'<button data-atlas="{a}">{labels[a]} atlas</button>' for a in atlases)
     map_buttons = "".join(f'<button data-map="{m}">{m}</button>' for m in ("pbr", *MAPS))
+    first = read_cameras_file(run.cameras_path)[0]
+    camera = viewer_camera(first, read_exr(run.view_dir(first.name) / "depth.exr"))
     return f"""<h2>3D</h2>
 <script type="module" src="{ASSETS}/{VIEWER_JS.name}"></script>
-<model-viewer id="mv" camera-controls environment-image="neutral" exposure="1"
+<model-viewer id="mv" camera-controls environment-image="neutral" exposure="1" {camera}
  interaction-prompt="none" style="width:720px;height:480px;background:#222"></model-viewer>
 <p class=switch>{atlas_buttons} &nbsp; {map_buttons}</p>
 <p id="viewer-note" class=na>pbr: the atlas under an environment light; one map: that map alone, unlit. Drag to turn, scroll to zoom.</p>
