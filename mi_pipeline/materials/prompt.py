@@ -144,7 +144,7 @@ def _part_tokens(name: str) -> set[str]:
     """The words of a part name that a prompt may name it by (bare numbers, such as a primitive index, not): each
     word, and the part noun heading it when split at case changes and digits ("Sofa0": "sofa"; "FloorLamp": "lamp",
     not "floor"; "Box002" alone)."""
-    heads = ([w for w in vocab.name_words(chunk) if w in vocab.PART_NOUNS] for chunk in re.split(r"[\W_]+", name))
+    heads = (vocab.part_nouns(chunk) for chunk in re.split(r"[\W_]+", name))
     return {w for w in _words(name) if not w.isdigit()} | {nouns[-1] for nouns in heads if nouns}
 
 

@@ -91,6 +91,12 @@ def name_words(name: str) -> list[str]:
     return out
 
 
+def part_nouns(name: str) -> list[str]:
+    """The words of ``name`` (:func:`name_words`) that name a kind of part, in order: the last heads the
+    compound ("FloorLamp" -> ["floor", "lamp"], a lamp)."""
+    return [w for w in name_words(name) if w in PART_NOUNS]
+
+
 # Generic target words -> part categories.
 TARGET_CATEGORIES: dict[str, tuple[str, ...]] = {
     "floor": ("floor",), "flooring": ("floor",), "ground": ("floor",),

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from mi_pipeline.camera import Camera
-from mi_pipeline.materials.vocab import PART_NOUNS, name_words
+from mi_pipeline.materials.vocab import PART_NOUNS, part_nouns
 
 
 class SceneError(ValueError):
@@ -192,7 +192,7 @@ def category_for(name: str) -> str:
     "FloorLamp" is a lamp (object), a "Room_floor" a floor, a "Door_Handle" a handle. A door
     of an appliance or a piece of furniture is that thing's ("oven_door", "Cabinet_Door").
     """
-    words = [w for w in name_words(name) if w in PART_NOUNS]
+    words = part_nouns(name)
     if len(words) > 1 and words[-1] == "door" and PART_NOUNS[words[-2]] in ("appliance", "furniture"):
         return PART_NOUNS[words[-2]]
     return PART_NOUNS[words[-1]] if words else "object"

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from mi_pipeline.camera import Camera, from_gltf
-from mi_pipeline.materials.vocab import PART_NOUNS, name_words
+from mi_pipeline.materials.vocab import part_nouns
 from mi_pipeline.optional import require
 from mi_pipeline.scene.file_cameras import GLTF_HEIGHT, rigid
 from mi_pipeline.scene.mesh import Scene, SceneError, category_for, merge_parts, part_label, unique_name
@@ -127,7 +127,7 @@ def object_name(prim: Any) -> str:
     from pxr import UsdGeom
 
     own, parent = prim.GetName(), prim.GetParent()
-    if any(w in PART_NOUNS for w in name_words(own)):
+    if part_nouns(own):
         return own
     if parent and not parent.IsPseudoRoot() and parent.IsA(UsdGeom.Xform) and len(parent.GetChildren()) == 1:
         return parent.GetName()
