@@ -262,12 +262,16 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
         r_shift = dr.gather(mi.Float, opt["dr"], idx)
         moved = 1.0 / (1.0 + dr.exp(-(metal["logit"] + metallic_step * dr.gather(mi.Float, opt["dm"], idx)))) - metal["sig"]
         m = metal["m0"] + moved
-        chosen = mi.Bool(np.ones(s * s, bool) if only is None else only[part.ravel()])
+
+        def candidate(level: Any, current: Any) -> Any:
+            return level if only is None else dr.select(mi.Bool(only[part.ravel()]), level, current)
+
+        # Only the search passes levels: the gradient steps' calls build no per-texel masks.
         if r_level is not None:
             level = mi.Float((r_level - _part_mean(atlas.roughness, part, seen, n_parts))[part.ravel()].astype(np.float32))
-            r_shift = dr.select(chosen, level, r_shift)
+            r_shift = candidate(level, r_shift)
         if m_level is not None:
-            m = dr.select(chosen, mi.Float(np.full(s * s, m_level, np.float32)), m)
+            m = candidate(mi.Float(np.full(s * s, m_level, np.float32)), m)
         r = dr.select(changed1, _clamp(dr, r0 + r_shift, R_MIN, 1.0), r0)
         m = dr.select(changed1, _clamp(dr, m, 0.0, 1.0), metal["m0"])
         b = dr.select(changed3, _clamp(dr, b0 * dr.gather(mi.Float, gains(), idx3), 0.0, 1.0), b0)

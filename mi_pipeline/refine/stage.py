@@ -1,9 +1,10 @@
 """The ``refine`` stage: RUN/refine/ holds the baked atlas fitted to the views' images.
 
 Writes refine/basecolor.png (sRGB), roughness.png, metallic.png (the texels of parts no view
-saw are byte-identical to atlas/; the gutters are filled again from the charts), refine.json (loss per iteration, seconds, the lighting used and
-the per-part corrections) and, with an estimated lighting, envmap.exr (the fitted map,
-linear). ``export``, ``relight`` and ``evaluate`` use RUN/refine/ when it exists.
+saw are byte-identical to atlas/; the gutters are filled again from the charts), refine.json
+(loss per iteration, seconds, the lighting used and the per-part corrections) and, with an
+estimated lighting, envmap.exr (the fitted map, linear). ``export``, ``relight`` and
+``evaluate`` use RUN/refine/ when it exists.
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from mi_pipeline.configs import RefineConfig
 from mi_pipeline.atlas.gutter import push_pull
+from mi_pipeline.configs import RefineConfig
 from mi_pipeline.io.cameras import read_cameras_file
 from mi_pipeline.io.images import linear_to_srgb, read_exr, read_png, read_rgb, srgb_to_linear, to_uint8, write_exr, write_png
 from mi_pipeline.io.rundir import RunDir, RunError, hash_inputs
