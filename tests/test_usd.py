@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from mi_pipeline import cli
+from mi_pipeline.io.cameras import read_cameras_file
 from mi_pipeline.scene.loaders import load
 from mi_pipeline.scene.mesh import SceneError
 
@@ -76,8 +77,11 @@ def test_roomplan_like_stage_loads_upright_in_meters(tmp_path):
     np.testing.assert_allclose(lo, [0.0, 0.0, -4.5], atol=1e-5)
     np.testing.assert_allclose(hi, [5.0, 0.8, 0.0], atol=1e-5)
     faces_per_part = np.bincount(scene.face_part, minlength=4)
-    # The pentagon fans into 3 triangles; the table's top quad is Wood, its 5 other quads Steel.
+    # The pentagon fans into 3 triangles; the table's top quad is Wood, its 5 other quads Steel, each subset with
+    # only its own corners (the top's 4, all 8 for the sides).
     assert faces_per_part.tolist() == [3, 12, 2, 10]
+    assert [len(np.unique(scene.faces[scene.face_part == k])) for k in (2, 3)] == [4, 8]
+    assert len(scene.vertices) == 5 + 8 + 4 + 8
     # The floor's face-varying st: the corner at (500, 400) cm has st (1, 0.8), v = 1 - t in the project.
     at = np.flatnonzero(np.all(np.abs(scene.vertices - [5.0, 0.0, -4.0]) < 1e-5, axis=1))
     floor_vertices = np.unique(scene.faces[scene.face_part == 0])
@@ -94,7 +98,10 @@ def test_roomplan_like_stage_loads_upright_in_meters(tmp_path):
 def test_views_of_a_usd_room_and_a_bad_stage(tmp_path, capsys):
     room = write_room(tmp_path / "Room.usda")
     assert cli.main(["views", str(room), "--out", str(tmp_path / "run"), "--res", "32", "32"]) == 0
-    assert (tmp_path / "run" / "views" / "00" / "depth.exr").is_file()
+    # The stage's camera is the run's first view, in meters and Y up.
+    first = read_cameras_file(tmp_path / "run" / "cameras.json")[0]
+    np.testing.assert_allclose(first.origin, [2.5, 1.6, 3.0], atol=1e-5)
+    np.testing.assert_allclose(first.forward, [0.0, 0.0, -1.0], atol=1e-5)
     bad = tmp_path / "bad.usda"
     bad.write_text("#usda 1.0\ndef Mesh \"Floor\" {\n")
     with pytest.raises(SceneError, match=r"bad\.usda: cannot read \.usda file"):

@@ -18,7 +18,7 @@ import numpy as np
 from mi_pipeline.camera import Camera
 from mi_pipeline.scene.conform import choose_up, clean_faces, orient, rescale, shell_categories, split_shell
 from mi_pipeline.scene.file_cameras import gltf_cameras, mitsuba_cameras
-from mi_pipeline.scene.mesh import Scene, SceneError, category_for, merge_parts, part_label, unique_name
+from mi_pipeline.scene.mesh import Scene, SceneError, category_for, merge_parts, own_vertices, part_label, unique_name
 from mi_pipeline.scene.usd import USD_SUFFIXES, load_usd
 
 MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
@@ -142,9 +142,9 @@ def load_mesh_file(path: Path) -> tuple[Scene, list[Camera]]:
                     uvs.append(t)
                     continue
                 # Each labelled piece keeps only its own vertices.
-                used, local = np.unique(fs, return_inverse=True)
-                pieces.append((name, category_for(name), v[used], local.reshape(-1, 3), None if n is None else n[used]))
-                uvs.append(None if t is None else t[used])
+                local, v_own, n_own, t_own = own_vertices(fs, v, n, t)
+                pieces.append((name, category_for(name), v_own, local, n_own))
+                uvs.append(t_own)
     except Exception as e:
         raise SceneError(f"{path}: malformed mesh data: {_reason(e)}") from None
     if not pieces:

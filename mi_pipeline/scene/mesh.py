@@ -163,6 +163,13 @@ _TOOL_MATERIAL = re.compile(
     r"initialshadinggroup|principledbsdf|wire|frontcolor|backcolor)[\W_]*\d*", re.IGNORECASE)
 
 
+def own_vertices(faces: np.ndarray, *per_vertex: np.ndarray | None) -> tuple:
+    """A piece of a mesh with only the vertices its (T, 3) ``faces`` use: the faces re-indexed, then each
+    (V, ...) per-vertex array (positions, normals, uvs; None stays None) cut to those vertices."""
+    used, local = np.unique(faces, return_inverse=True)
+    return (local.reshape(-1, 3), *(None if a is None else a[used] for a in per_vertex))
+
+
 def unique_name(name: str, taken: set[str]) -> str:
     """``name`` with characters other than letters, digits, "-", "_" and "." replaced, numbered past those ``taken``."""
     base = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name).strip("_") or "part"

@@ -21,7 +21,7 @@ from mi_pipeline.camera import Camera, from_gltf
 from mi_pipeline.materials.vocab import part_nouns
 from mi_pipeline.optional import require
 from mi_pipeline.scene.file_cameras import GLTF_HEIGHT, rigid
-from mi_pipeline.scene.mesh import Scene, SceneError, category_for, merge_parts, part_label, unique_name
+from mi_pipeline.scene.mesh import Scene, SceneError, category_for, merge_parts, own_vertices, part_label, unique_name
 
 USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
 
@@ -69,7 +69,7 @@ def _material_name(binding: Any) -> str | None:
 
 
 def _mesh_pieces(mesh: Any, world: np.ndarray) -> list[tuple[str | None, np.ndarray, np.ndarray, np.ndarray | None]]:
-    """(material name, world vertices (V, 3), triangles (T, 3), uv (V, 2) or None) per material subset of ``mesh``."""
+    """(material name, triangles (T, 3), world vertices (V, 3), uv (V, 2) or None) per material subset of ``mesh``."""
     from pxr import UsdShade
 
     points = np.asarray(mesh.GetPointsAttr().Get() or [], np.float64).reshape(-1, 3)
@@ -94,16 +94,17 @@ def _mesh_pieces(mesh: Any, world: np.ndarray) -> list[tuple[str | None, np.ndar
     binding = UsdShade.MaterialBindingAPI(mesh.GetPrim())
     subsets = binding.GetMaterialBindSubsets()
     if not subsets:
-        return [(_material_name(binding), v, faces, uv)]
+        return [(_material_name(binding), faces, v, uv)]
     out, covered = [], np.zeros(len(counts), bool)
     for subset in subsets:
         polys = np.zeros(len(counts), bool)
         polys[np.asarray(subset.GetIndicesAttr().Get() or [], np.int64)] = True
         covered |= polys
-        out.append((_material_name(UsdShade.MaterialBindingAPI(subset.GetPrim())), v, faces[polys[poly]], uv))
+        out.append((_material_name(UsdShade.MaterialBindingAPI(subset.GetPrim())), polys[poly]))
     if not covered.all():
-        out.append((_material_name(binding), v, faces[~covered[poly]], uv))
-    return [piece for piece in out if len(piece[2])]
+        out.append((_material_name(binding), ~covered[poly]))
+    # Each subset keeps only its own vertices.
+    return [(name, *own_vertices(faces[tris], v, uv)) for name, tris in out if tris.any()]
 
 
 def _camera(cam: Any, world: np.ndarray, name: str) -> Camera | None:
@@ -161,7 +162,7 @@ def load_usd(path: Path) -> tuple[Scene, list[Camera], str | None, float | None]
             meshes.append(prim)
     try:
         for prim in meshes:
-            for material, v, f, uv in _mesh_pieces(UsdGeom.Mesh(prim), _world(cache, prim)):
+            for material, f, v, uv in _mesh_pieces(UsdGeom.Mesh(prim), _world(cache, prim)):
                 # Instances share their prototype's names: repeats are numbered.
                 name = unique_name(part_label(object_name(prim), material, len(meshes) == 1), taken)
                 taken.add(name)
