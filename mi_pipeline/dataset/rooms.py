@@ -227,6 +227,7 @@ def random_cameras(mi_scene: Any, scene: Scene, n: int, width: int, height: int,
     :class:`FreeSpace` (built when None).
     """
     space = space if space is not None else FreeSpace(scene, mi_scene)
+    inside = space.enclosure_test
     rng = np.random.default_rng([seed, 0xCA3])
     cams: list[Camera] = []
     k = 0
@@ -236,7 +237,7 @@ def random_cameras(mi_scene: Any, scene: Scene, n: int, width: int, height: int,
                 cam = _propose(scene, k, 32, 32, rng)
             except ValueError:  # a degenerate look_at
                 continue
-            if space.inside_solid(cam.origin) or (space.is_walled and not space.free(cam.origin[None])[0]):
+            if space.inside_solid(cam.origin) or (inside is not None and not inside(cam.origin[None])[0]):
                 continue
             depth = render_gbuffers(mi_scene, scene, cam).depth
             if (depth > 0).mean() >= 0.6 and np.median(depth[depth > 0]) > 0.5:

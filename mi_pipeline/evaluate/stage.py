@@ -180,7 +180,7 @@ def atlas_metrics(atlas: AtlasScene, n_views: int = 4, name: str = "atlas") -> d
 
     first = atlas.first
     rows = []
-    free = atlas.space.free if atlas.space.is_walled else None
+    free = atlas.space.enclosure_test
     for cam in turntable(first, atlas.scene.target, n_views, 60.0, first.width, first.height, free):
         s = atlas.lookup(cam)
         seen = s["coverage"] > 0.5

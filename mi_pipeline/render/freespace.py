@@ -170,6 +170,12 @@ class FreeSpace:
             ok &= (self.level_hit_fraction(p) >= ENCLOSED_HITS) & (pts[:, 1] <= self.hi[1] - margin)
         return ok
 
+    @property
+    def enclosure_test(self) -> FreeTest | None:
+        """What turntables and scattered cameras keep to: :meth:`free` inside a room (closed or walled), None
+        (anywhere) in an object scene or a cut-away room, whose views look in from outside."""
+        return self.free if self.is_walled else None
+
     def level_hit_fraction(self, probe: Probe) -> np.ndarray:
         """(P,) fraction of the probe's near-horizontal rays that hit something (walls enclose the point)."""
         return np.isfinite(probe.t[:, self.level]).mean(axis=1)

@@ -96,7 +96,7 @@ def relight(scene: Scene, atlases: dict[str, MaterialAtlas], first: Camera, targ
 
     mi = backend.mitsuba()
     space = FreeSpace(scene)
-    free = space.free if space.is_walled else None
+    free = space.enclosure_test
     lo, hi = scene.bbox
     intensity = 1.2 * float(np.linalg.norm(hi - lo)) ** 2 / 4.0
     light_cams = turntable(first, target, cfg.frames, cfg.sweep_deg, *cfg.res, free)
