@@ -121,6 +121,10 @@ def test_the_3d_view_opens_at_the_first_view():
     assert float(attrs["field-of-view"][:-3]) == pytest.approx(2 * np.degrees(np.arctan(np.tan(np.radians(30)) / 2)), abs=0.01)
     (theta, phi, radius), _ = orbit((2.0, 3.6, 0.0), (0.0, 1.6, 0.0), np.full((32, 64), 2.0 * np.sqrt(2), np.float32))
     assert (theta, phi, radius) == pytest.approx((90.0, 45.0, 2.0 * np.sqrt(2)), abs=1e-3)
+    # Nothing at the centre (a view through a doorway): the view's median depth.
+    depth = np.where(np.arange(64)[None, :] < 40, 2.0, 5.0).astype(np.float32).repeat(32, 0)
+    depth[16, 32] = 0.0
+    assert orbit((0.0, 1.6, 3.0), (0.0, 1.6, 0.0), depth)[0][2] == pytest.approx(2.0, abs=1e-4)
 
 
 @pytest.mark.skipif(shutil.which("chromium") is None, reason="Debian's chromium is not installed")

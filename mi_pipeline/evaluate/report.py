@@ -90,10 +90,12 @@ class _Images:
 def viewer_camera(cam: Camera, depth: np.ndarray) -> str:
     """model-viewer attributes opening the 3D view at ``cam`` (the run's first view, Y up, meters): its orbit
     (azimuth from +Z towards +X, polar angle from +Y, radius) about the point on its axis at the (H, W) camera-z
-    ``depth`` of its centre pixel (the view's median depth where that pixel is empty), and its vertical field of
-    view. The orbit may come as close as it likes: inside a room the view stands inside its walls."""
+    ``depth`` of its centre pixel (the view's median depth where that pixel is empty, 1 m in an empty view), and
+    its vertical field of view. The orbit may come as close as it likes: inside a room the view stands inside its walls."""
     h, w = depth.shape
-    z = float(depth[h // 2, w // 2]) if depth[h // 2, w // 2] > 0 else float(np.median(depth[depth > 0])) if (depth > 0).any() else 1.0
+    z = float(depth[h // 2, w // 2])
+    if not z > 0:
+        z = float(np.median(depth[depth > 0])) if (depth > 0).any() else 1.0
     target = cam.origin + cam.forward * z
     x, y, zz = cam.origin - target
     theta, phi = np.degrees(np.arctan2(x, zz)), np.degrees(np.arccos(np.clip(y / z, -1.0, 1.0)))
