@@ -110,3 +110,59 @@ def test_views_of_a_usd_room_and_a_bad_stage(tmp_path, capsys):
     assert cli.main(["views", str(bad), "--out", str(tmp_path / "run2")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "bad.usda" in err[0] and not (tmp_path / "run2" / "views").exists()
+
+
+def signed_volume(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """The volume a closed triangle mesh encloses, positive when its faces wind counter-clockwise seen from outside."""
+    a, b, c = (vertices[faces[:, k]] for k in range(3))
+    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+
+
+def test_point_instancer_animation_and_winding(tmp_path):
+    """Houdini / Omniverse scatter chairs with a PointInstancer; an animated export is read at its first
+    frame; a left-handed mesh and a mirrored one still face outwards."""
+    from pxr import Gf, Usd, UsdGeom, Vt
+
+    from mi_pipeline.scene.usd import load_usd
+
+    path = tmp_path / "Scatter.usda"
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    # A 1-m box is 100 units: the stage says nothing of units, so the loader's frame is the file's.
+    scatter = UsdGeom.PointInstancer.Define(stage, "/World/Scatter")
+    UsdGeom.Xform.Define(stage, "/World/Scatter/Protos")
+    chair = UsdGeom.Xform.Define(stage, "/World/Scatter/Protos/Chair")
+    chair.AddTranslateOp().Set(Gf.Vec3d(0, 10, 0))  # the prototype root's own transform comes first
+    box_mesh(stage, "/World/Scatter/Protos/Chair/Seat", (40, 40, 40), (0, 0, 0))
+    scatter.CreatePrototypesRel().SetTargets([chair.GetPath()])
+    scatter.CreateProtoIndicesAttr([0, 0, 0])
+    scatter.CreatePositionsAttr(Vt.Vec3fArray([(100, 0, 0), (200, 0, 0), (300, 0, 0)]))
+    scatter.CreateOrientationsAttr(Vt.QuathArray([Gf.Quath(1, 0, 0, 0)] * 3))
+    scatter.DeactivateId(2)
+    floor = box_mesh(stage, "/World/Floor", (500, 1, 500), (0, -1, 0))
+    move = UsdGeom.Xformable(floor).AddTranslateOp()
+    move.Set(Gf.Vec3d(-50, 0, 0), 1.0)
+    move.Set(Gf.Vec3d(900, 0, 0), 24.0)
+    left = box_mesh(stage, "/World/Left", (10, 10, 10), (0, 100, 0))
+    left.CreateOrientationAttr(UsdGeom.Tokens.leftHanded)
+    left.CreateFaceVertexIndicesAttr([i for q in [(0, 2, 3, 1), (4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2),
+                                                   (1, 3, 7, 5)] for i in q])
+    mirrored = box_mesh(stage, "/World/Mirror", (10, 10, 10), (0, 100, 0))
+    UsdGeom.Xformable(mirrored).AddScaleOp().Set(Gf.Vec3f(-1, 1, 1))
+    stage.GetRootLayer().Save()
+
+    scene, cameras, up, meters = load_usd(path)
+    assert (up, meters, cameras) == ("y", None, [])
+    names = scene.part_names
+    # Two active instances of the chair (the third is deactivated), none at the prototype's own place.
+    assert sorted(n for n in names if n.startswith("Chair")) == ["Chair", "Chair_2"]
+    for k, x0 in enumerate((100, 200)):
+        v = scene.vertices[np.unique(scene.faces[scene.face_part == names.index(["Chair", "Chair_2"][k])])]
+        np.testing.assert_allclose(v.min(axis=0), [x0, 10, 0], atol=1e-4)
+        np.testing.assert_allclose(v.max(axis=0), [x0 + 40, 50, 40], atol=1e-4)
+    # The floor stands where its first time sample puts it.
+    floor_v = scene.vertices[np.unique(scene.faces[scene.face_part == names.index("Floor")])]
+    assert floor_v[:, 0].min() == pytest.approx(-50.0)
+    for name in names:
+        faces = scene.faces[scene.face_part == names.index(name)]
+        assert signed_volume(scene.vertices, faces) > 0, name

@@ -4,8 +4,10 @@ Every visible ``UsdGeom.Mesh`` (instance proxies included, ``guide`` purpose lef
 one part per material subset (``GeomSubset`` of family ``materialBind``), named by
 :func:`~mi_pipeline.scene.mesh.part_label` from the mesh's object (:func:`object_name`) and its
 bound material; polygons are fanned into triangles; points go to the world frame of the stage;
-``st`` texture coordinates (vertex or face-varying, indexed or not) are kept. Perspective
-``UsdGeom.Camera`` prims become cameras. The stage's ``upAxis`` and ``metersPerUnit``, where
+``st`` texture coordinates (vertex or face-varying, indexed or not) are kept. Each instance of a
+``UsdGeom.PointInstancer`` (Houdini's and Omniverse's scattered copies) adds its prototype's meshes
+where it stands; a prototype is not drawn at its own place. The stage is read at its earliest time
+sample (an animated export's first frame). Perspective ``UsdGeom.Camera`` prims become cameras. The stage's ``upAxis`` and ``metersPerUnit``, where
 authored, are returned for :func:`~mi_pipeline.scene.loaders.load` to apply.
 """
 
@@ -31,6 +33,52 @@ def _world(cache: Any, prim: Any) -> np.ndarray:
     return np.asarray(cache.GetLocalToWorldTransform(prim), np.float64).T
 
 
+def _is_drawn_mesh(prim: Any) -> bool:
+    """A mesh prim that renders (its purpose is not ``guide``); visibility is the caller's test."""
+    from pxr import UsdGeom
+
+    return prim.IsA(UsdGeom.Mesh) and UsdGeom.Imageable(prim).ComputePurpose() != UsdGeom.Tokens.guide
+
+
+def _prototype_meshes(root: Any, time: Any) -> list[Any]:
+    """The drawn mesh prims at and below a prototype's root prim, left out where a prim from the mesh
+    up to the root is invisible (what holds the prototype, e.g. a hidden library scope, does not count)."""
+    from pxr import Usd, UsdGeom
+
+    def visible(prim: Any) -> bool:
+        while prim and prim != root.GetParent():
+            if UsdGeom.Imageable(prim).GetVisibilityAttr().Get(time) == UsdGeom.Tokens.invisible:
+                return False
+            prim = prim.GetParent()
+        return True
+
+    return [prim for prim in Usd.PrimRange(root, Usd.TraverseInstanceProxies()) if _is_drawn_mesh(prim) and visible(prim)]
+
+
+def _instanced_meshes(instancer: Any, cache: Any, time: Any) -> list[tuple[Any, np.ndarray]]:
+    """(mesh prim, (4, 4) column-vector local-to-world matrix) of every mesh of every active instance
+    of a ``UsdGeom.PointInstancer`` at ``time``."""
+    from pxr import UsdGeom
+
+    stage = instancer.GetPrim().GetStage()
+    protos = [stage.GetPrimAtPath(p) for p in instancer.GetPrototypesRel().GetForwardedTargets()]
+    indices = np.asarray(instancer.GetProtoIndicesAttr().Get(time) or [], np.int64)
+    if indices.size and (indices.min() < 0 or indices.max() >= len(protos)):
+        raise ValueError(f"{instancer.GetPath()}: protoIndices name prototypes it does not have")
+    # Per instance: the prototype root's own transform, then the instance's, in the instancer's frame.
+    xforms = instancer.ComputeInstanceTransformsAtTime(time, time, UsdGeom.PointInstancer.IncludeProtoXform,
+                                                       UsdGeom.PointInstancer.IgnoreMask)
+    if len(xforms) != len(indices):
+        raise ValueError(f"{instancer.GetPath()}: its positions and protoIndices do not match")
+    active = np.asarray(instancer.ComputeMaskAtTime(time) or [True] * len(indices), bool)
+    to_world = np.asarray(cache.GetLocalToWorldTransform(instancer.GetPrim()), np.float64)
+    below = {k: [(m, np.asarray(cache.ComputeRelativeTransform(m, proto)[0], np.float64))
+                 for m in _prototype_meshes(proto, time)] for k, proto in enumerate(protos) if proto}
+    # Row-vector matrices compose left to right: mesh in prototype, prototype in instancer, instancer in world.
+    return [(mesh, (rel @ np.asarray(xform, np.float64) @ to_world).T)
+            for k, xform, on in zip(indices, xforms, active) if on for mesh, rel in below.get(int(k), [])]
+
+
 def fan(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Triangles fanning (F,) polygons of ``counts`` corners: (T, 3) corner indices into the flat
     face-vertex list, and (T,) the polygon each came from. Polygons of fewer than 3 corners give none."""
@@ -43,7 +91,7 @@ def fan(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.stack([s, s + k + 1, s + k + 2], axis=1), poly
 
 
-def _st(mesh: Any, n_points: int, n_corners: int) -> tuple[np.ndarray | None, str]:
+def _st(mesh: Any, n_points: int, n_corners: int, time: Any) -> tuple[np.ndarray | None, str]:
     """The mesh's texture coordinates, flattened ((N, 2), v up as USD stores them) and their interpolation
     ('vertex' or 'faceVarying'); (None, '') when it has none the loader can use."""
     from pxr import UsdGeom
@@ -52,7 +100,7 @@ def _st(mesh: Any, n_points: int, n_corners: int) -> tuple[np.ndarray | None, st
                     if p.GetTypeName().role == "TextureCoordinate" or p.GetPrimvarName() in ("st", "UVMap")), None)
     if primvar is None or not primvar.HasValue():
         return None, ""
-    values = primvar.ComputeFlattened()
+    values = primvar.ComputeFlattened(time)
     if values is None:
         return None, ""
     st = np.asarray(values, np.float64).reshape(-1, 2)
@@ -68,21 +116,24 @@ def _material_name(binding: Any) -> str | None:
     return material.GetPrim().GetName() if material else None
 
 
-def _mesh_pieces(mesh: Any, world: np.ndarray) -> list[tuple[str | None, np.ndarray, np.ndarray, np.ndarray | None]]:
-    """(material name, triangles (T, 3), world vertices (V, 3), uv (V, 2) or None) per material subset of ``mesh``."""
+def _mesh_pieces(mesh: Any, world: np.ndarray, time: Any
+                 ) -> list[tuple[str | None, np.ndarray, np.ndarray, np.ndarray | None]]:
+    """(material name, triangles (T, 3), world vertices (V, 3), uv (V, 2) or None) per material subset of
+    ``mesh`` at ``time``."""
     from pxr import UsdShade
 
-    points = np.asarray(mesh.GetPointsAttr().Get() or [], np.float64).reshape(-1, 3)
-    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get() or [], np.int64)
-    corners = np.asarray(mesh.GetFaceVertexIndicesAttr().Get() or [], np.int64)
+    points = np.asarray(mesh.GetPointsAttr().Get(time) or [], np.float64).reshape(-1, 3)
+    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(time) or [], np.int64)
+    corners = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(time) or [], np.int64)
     if len(points) == 0 or len(counts) == 0:
         return []
     if counts.sum() != len(corners) or (len(corners) and (corners.min() < 0 or corners.max() >= len(points))):
         raise ValueError(f"{mesh.GetPath()}: face vertex counts and indices do not match its {len(points)} points")
     tri, poly = fan(counts)
-    if mesh.GetOrientationAttr().Get() == "leftHanded":
+    # Left-handed polygons, or a mirroring transform, wind the other way round.
+    if (mesh.GetOrientationAttr().Get() == "leftHanded") != (np.linalg.det(world[:3, :3]) < 0):
         tri = tri[:, ::-1]
-    st, mode = _st(mesh, len(points), len(corners))
+    st, mode = _st(mesh, len(points), len(corners), time)
     v = points @ world[:3, :3].T + world[:3, 3]
     if mode == "faceVarying":
         # One vertex per polygon corner: a corner's texture coordinate is its own.
@@ -107,14 +158,14 @@ def _mesh_pieces(mesh: Any, world: np.ndarray) -> list[tuple[str | None, np.ndar
     return [(name, *own_vertices(faces[tris], v, uv)) for name, tris in out if tris.any()]
 
 
-def _camera(cam: Any, world: np.ndarray, name: str) -> Camera | None:
-    """A perspective ``UsdGeom.Camera`` as a camera (it looks down its local -Z with +Y up, as glTF's do)."""
+def _camera(cam: Any, world: np.ndarray, name: str, time: Any) -> Camera | None:
+    """A perspective ``UsdGeom.Camera`` at ``time`` as a camera (it looks down its local -Z with +Y up, as glTF's do)."""
     from pxr import UsdGeom
 
-    if cam.GetProjectionAttr().Get() != UsdGeom.Tokens.perspective:
+    if cam.GetProjectionAttr().Get(time) != UsdGeom.Tokens.perspective:
         return None
-    focal = float(cam.GetFocalLengthAttr().Get())
-    h_ap, v_ap = float(cam.GetHorizontalApertureAttr().Get()), float(cam.GetVerticalApertureAttr().Get())
+    focal = float(cam.GetFocalLengthAttr().Get(time))
+    h_ap, v_ap = float(cam.GetHorizontalApertureAttr().Get(time)), float(cam.GetVerticalApertureAttr().Get(time))
     if not (focal > 0 and h_ap > 0 and v_ap > 0):
         return None
     width = max(1, int(round(GLTF_HEIGHT * h_ap / v_ap)))
@@ -147,22 +198,29 @@ def load_usd(path: Path) -> tuple[Scene, list[Camera], str | None, float | None]
         raise SceneError(f"{path}: cannot read {path.suffix} file: {str(e).strip().splitlines()[-1]}") from None
     if stage is None:
         raise SceneError(f"{path}: cannot read {path.suffix} file")
-    cache = UsdGeom.XformCache(Usd.TimeCode.Default())
+    # The earliest time sample, or the default value where nothing is animated.
+    time = Usd.TimeCode.EarliestTime()
+    cache = UsdGeom.XformCache(time)
     pieces, uvs, cameras = [], [], []
     taken: set[str] = set()
-    meshes = []
-    for prim in stage.Traverse(Usd.TraverseInstanceProxies()):
-        imageable = UsdGeom.Imageable(prim)
-        if not imageable or imageable.ComputeVisibility() == UsdGeom.Tokens.invisible:
-            continue
-        if prim.IsA(UsdGeom.Camera):
-            cam = _camera(UsdGeom.Camera(prim), _world(cache, prim), f"{len(cameras):02d}")
-            cameras += [cam] if cam is not None else []
-        elif prim.IsA(UsdGeom.Mesh) and imageable.ComputePurpose() != UsdGeom.Tokens.guide:
-            meshes.append(prim)
+    meshes: list[tuple[Any, np.ndarray]] = []
+    walk = iter(Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies()))
     try:
-        for prim in meshes:
-            for material, f, v, uv in _mesh_pieces(UsdGeom.Mesh(prim), _world(cache, prim)):
+        for prim in walk:
+            imageable = UsdGeom.Imageable(prim)
+            if not imageable or imageable.ComputeVisibility() == UsdGeom.Tokens.invisible:
+                continue
+            if prim.IsA(UsdGeom.PointInstancer):
+                # Its prototypes are drawn where its instances stand, not where they are authored.
+                walk.PruneChildren()
+                meshes += _instanced_meshes(UsdGeom.PointInstancer(prim), cache, time)
+            elif prim.IsA(UsdGeom.Camera):
+                cam = _camera(UsdGeom.Camera(prim), _world(cache, prim), f"{len(cameras):02d}", time)
+                cameras += [cam] if cam is not None else []
+            elif _is_drawn_mesh(prim):
+                meshes.append((prim, _world(cache, prim)))
+        for prim, world in meshes:
+            for material, f, v, uv in _mesh_pieces(UsdGeom.Mesh(prim), world, time):
                 # Instances share their prototype's names: repeats are numbered.
                 name = unique_name(part_label(object_name(prim), material, len(meshes) == 1), taken)
                 taken.add(name)
