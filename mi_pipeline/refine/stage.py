@@ -144,7 +144,9 @@ def run_refine(run_root: str | Path, cfg: RefineConfig = RefineConfig(), progres
         for name, value, color in (("basecolor", fit.atlas.basecolor, True), ("roughness", fit.atlas.roughness, False),
                                    ("metallic", fit.atlas.metallic, False)):
             old = read_png(run.root / "atlas" / f"{name}.png", as_float=False)
-            new = to_uint8(push_pull(linear_to_srgb(value) if color else value, texels.inside))
+            # Filled in linear values, as the bake fills its gutters, then encoded.
+            filled = push_pull(value, texels.inside)
+            new = to_uint8(linear_to_srgb(filled) if color else filled)
             kept = texels.inside & ~fit.changed
             write_png(out / f"{name}.png", np.where(kept[..., None] if old.ndim == 3 else kept, old, new))
         summary = {"iters": cfg.iters, "seconds": round(time.perf_counter() - t0, 2),
