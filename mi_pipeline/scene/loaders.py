@@ -18,7 +18,8 @@ import numpy as np
 from mi_pipeline.camera import Camera
 from mi_pipeline.scene.conform import choose_up, clean_faces, orient, rescale, shell_categories, split_shell
 from mi_pipeline.scene.file_cameras import gltf_cameras, mitsuba_cameras
-from mi_pipeline.scene.mesh import Scene, SceneError, category_for, merge_parts, own_vertices, part_label, unique_name
+from mi_pipeline.scene.mesh import (Scene, SceneError, category_for, merge_parts, object_in_context, own_vertices,
+                                    part_label, unique_name)
 from mi_pipeline.scene.usd import USD_SUFFIXES, load_usd
 
 MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
@@ -96,6 +97,15 @@ def load_obj(path: Path) -> tuple[Scene, str | None]:
     return scene, mesh.unit
 
 
+def _ancestors(node: str, parents: dict, root: str) -> list[str]:
+    """The names of ``node``'s ancestors in a trimesh scene graph, nearest first, its root frame left out."""
+    out, up = [], parents.get(node)
+    while up is not None and up != root and up not in out:
+        out.append(str(up))
+        up = parents.get(up)
+    return out
+
+
 def load_mesh_file(path: Path) -> tuple[Scene, list[Camera]]:
     """Load a PLY / glTF / GLB / OFF / STL file with trimesh, one part per node (named by
     :func:`~mi_pipeline.scene.mesh.part_label`) or per PLY face label, and its cameras."""
@@ -126,6 +136,7 @@ def load_mesh_file(path: Path) -> tuple[Scene, list[Camera]]:
             # trimesh hangs each primitive of a multi-primitive glTF mesh under its node as "<node>_<k>".
             obj, parent = str(node), str(parents.get(node))
             obj = parent if re.fullmatch(re.escape(parent) + r"_\d+", obj) else obj
+            obj = object_in_context(obj, _ancestors(obj, parents, loaded.graph.base_frame))
             label = part_label(obj, None if mat is None else str(mat), len(items) == 1)
             n = None
             if "vertex_normals" in geom._cache or getattr(geom, "_vertex_normals", None) is not None:

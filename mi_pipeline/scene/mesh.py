@@ -160,7 +160,18 @@ def merge_parts(parts: list[tuple[str, str, np.ndarray, np.ndarray, np.ndarray |
 # SketchUp's "FrontColor").
 _TOOL_MATERIAL = re.compile(
     r"(default|defaultmaterial|material|mat|none|lambert|phong|blinn|standard|standardsurface|"
-    r"initialshadinggroup|principledbsdf|wire|frontcolor|backcolor)[\W_]*\d*", re.IGNORECASE)
+    r"initialshadinggroup|principledbsdf|wire|frontcolor|backcolor|omnipbr|omnisurface|aistandardsurface|"
+    r"usdpreviewsurface)[\W_]*\d*", re.IGNORECASE)
+
+
+def object_in_context(name: str, ancestors: list[str]) -> str:
+    """An object's name, prefixed by its nearest ancestor's (nearest first in ``ancestors``) that names a
+    kind of part when its own names none: a chair modelled as ``Chair/Seat`` and ``Chair/Leg_0`` gives
+    ``Chair_Seat`` and ``Chair_Leg_0``, parts of a chair; ``Sofa0`` or a ``Wall`` keep their names."""
+    if part_nouns(name):
+        return name
+    holder = next((a for a in ancestors if part_nouns(a)), None)
+    return name if holder is None else f"{holder}_{name}"
 
 
 def own_vertices(faces: np.ndarray, *per_vertex: np.ndarray | None) -> tuple:

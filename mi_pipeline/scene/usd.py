@@ -23,7 +23,8 @@ from mi_pipeline.camera import Camera, from_gltf
 from mi_pipeline.materials.vocab import part_nouns
 from mi_pipeline.optional import require
 from mi_pipeline.scene.file_cameras import GLTF_HEIGHT, rigid
-from mi_pipeline.scene.mesh import Scene, SceneError, category_for, merge_parts, own_vertices, part_label, unique_name
+from mi_pipeline.scene.mesh import (Scene, SceneError, category_for, merge_parts, object_in_context, own_vertices,
+                                    part_label, unique_name)
 
 USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
 
@@ -175,15 +176,20 @@ def _camera(cam: Any, world: np.ndarray, name: str, time: Any) -> Camera | None:
 def object_name(prim: Any) -> str:
     """The name a part takes from a mesh prim: its own where it names a kind of part (RoomPlan's ``Sofa0``
     under ``Sofa_grp``), else its parent's when the parent is a transform holding only this mesh (Blender
-    writes ``/root/Sofa/Cube_001``: the object, then its mesh data)."""
+    writes ``/root/Sofa/Cube_001``: the object, then its mesh data); either prefixed by the nearest
+    ancestor naming a kind of part when it names none (:func:`~mi_pipeline.scene.mesh.object_in_context`)."""
     from pxr import UsdGeom
 
-    own, parent = prim.GetName(), prim.GetParent()
-    if part_nouns(own):
-        return own
-    if parent and not parent.IsPseudoRoot() and parent.IsA(UsdGeom.Xform) and len(parent.GetChildren()) == 1:
-        return parent.GetName()
-    return own
+    own, parent = prim, prim.GetParent()
+    if not part_nouns(own.GetName()) and parent and not parent.IsPseudoRoot() and parent.IsA(UsdGeom.Xform) \
+            and len(parent.GetChildren()) == 1:
+        own = parent
+    ancestors = []
+    up = own.GetParent()
+    while up and not up.IsPseudoRoot():
+        ancestors.append(up.GetName())
+        up = up.GetParent()
+    return object_in_context(own.GetName(), ancestors)
 
 
 def load_usd(path: Path) -> tuple[Scene, list[Camera], str | None, float | None]:
