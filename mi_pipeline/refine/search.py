@@ -40,21 +40,25 @@ def part_scores(targets: list[np.ndarray], masks: list[np.ndarray], parts: list[
         gain: (n_parts, 3) least-squares linear gain per channel of each part's radiance less
         ``fixed`` (1 where a part has no pixel).
     """
-    fixed = fixed or [(np.zeros_like(a), np.zeros_like(b)) for a, b in renders]
+    def fixed_at(i: int, m: np.ndarray) -> tuple[np.ndarray | float, np.ndarray | float]:
+        """View ``i``'s fixed light on the pixels ``m``: two (N, 3) renders, or 0 for a metal."""
+        return (0.0, 0.0) if fixed is None else (fixed[i][0][m], fixed[i][1][m])
+
     tx, xx = np.zeros((n_parts, 3)), np.zeros((n_parts, 3))
-    for t, m, p, (a, b), (fa, fb) in zip(targets, masks, parts, renders, fixed):
+    for i, (t, m, p, (a, b)) in enumerate(zip(targets, masks, parts, renders)):
         ids = p[m]
-        t_m, fa_m, fb_m = t[m], fa[m], fb[m]
-        scaled_a, scaled_b = a[m] - fa_m, b[m] - fb_m
+        fa, fb = fixed_at(i, m)
+        t_m, scaled_a, scaled_b = t[m] - 0.5 * (fa + fb), a[m] - fa, b[m] - fb
         for c in range(3):
-            tx[:, c] += np.bincount(ids, (t_m[:, c] - 0.5 * (fa_m[:, c] + fb_m[:, c])) * 0.5 * (scaled_a[:, c] + scaled_b[:, c]), n_parts)
+            tx[:, c] += np.bincount(ids, t_m[:, c] * 0.5 * (scaled_a[:, c] + scaled_b[:, c]), n_parts)
             xx[:, c] += np.bincount(ids, scaled_a[:, c] * scaled_b[:, c], n_parts)
     gain = np.clip(np.where(xx > 0, tx / np.maximum(xx, 1e-12), 1.0), 0.05, 20.0)
     loss, fitted = np.zeros(n_parts), np.zeros(n_parts)
-    for t, m, p, (a, b), (fa, fb) in zip(targets, masks, parts, renders, fixed):
+    for i, (t, m, p, (a, b)) in enumerate(zip(targets, masks, parts, renders)):
         ids = p[m]
+        fa, fb = fixed_at(i, m)
         ct = compress(t[m])
         for out, g in ((loss, 1.0), (fitted, gain[ids])):
-            xa, xb = g * (a[m] - fa[m]) + fa[m], g * (b[m] - fb[m]) + fb[m]
+            xa, xb = g * (a[m] - fa) + fa, g * (b[m] - fb) + fb
             out += np.bincount(ids, ((compress(xa) - ct) * (compress(xb) - ct)).sum(-1), n_parts)
     return loss, fitted, gain
