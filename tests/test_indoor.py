@@ -103,6 +103,34 @@ def test_fly_through_from_a_view_near_a_wall(mi):
     assert np.linalg.norm(np.diff(origins, axis=0), axis=1).max() > 1e-3
 
 
+def test_fly_through_from_a_view_in_front_of_a_doorway(mi):
+    """A user's camera just inside a room's door (Omniverse scenes put it there) sees the opening behind it:
+    fewer of its rays hit than a closed room asks, so the fly-through asks its paths only as much enclosure
+    as the view has, and still never leaves through the door."""
+    from mi_pipeline.camera import fly_through, look_at
+    from mi_pipeline.render.freespace import ENCLOSED_HITS, FreeSpace
+
+    slabs = {"floor": ((0.0, -0.05, 0.0), (5.0, 0.1, 4.0)), "ceiling": ((0.0, 2.75, 0.0), (5.0, 0.1, 4.0)),
+             "wall_back": ((0.0, 1.35, -2.05), (5.0, 2.7, 0.1)), "wall_left": ((-2.55, 1.35, 0.0), (0.1, 2.7, 4.0)),
+             "wall_right": ((2.55, 1.35, 0.0), (0.1, 2.7, 4.0)),
+             # The front wall (z = 2) with a door 1 m wide and 2.2 m high in its middle.
+             "wall_a": ((-1.5, 1.35, 2.05), (2.0, 2.7, 0.1)), "wall_b": ((1.5, 1.35, 2.05), (2.0, 2.7, 0.1)),
+             "lintel": ((0.0, 2.45, 2.05), (1.0, 0.5, 0.1))}
+    scene = merge_parts([(k, k.split("_")[0], *P.box(c, s)) for k, (c, s) in slabs.items()], name="door_room")
+    space = FreeSpace(scene)
+    assert space.is_room
+    first = look_at((0.0, 1.6, 1.6), (0.0, 1.0, -1.0), fov_x_deg=60.0, width=32, height=32)
+    target = np.array([0.0, 1.0, -1.0])
+    share = float(space.enclosure(space.probe(first.origin[None]))[0])
+    assert share < ENCLOSED_HITS and not space.free(first.origin[None])[0]
+    free = space.free_around(first.origin)
+    path = fly_through(first, target, 20, free=free)
+    origins = np.stack([c.origin for c in path])
+    assert (origins[:, 2] < 2.0).all() and np.linalg.norm(np.diff(origins, axis=0), axis=1).max() > 1e-3
+    # Through the door and outside, the room encloses a camera less than it does the view.
+    assert not free(np.array([[0.0, 1.6, 2.6], [0.0, 1.6, 3.5]])).any()
+
+
 def test_object_is_framed_from_outside(mi):
     from mi_pipeline.render.freespace import auto_first_view
 

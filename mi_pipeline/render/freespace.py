@@ -157,18 +157,27 @@ class FreeSpace:
             inside = inside & ~self.shell[None, :]
         return inside.any(axis=1)
 
-    def free(self, points: np.ndarray, margin: float | None = None) -> np.ndarray:
-        """(P,) True where a camera may stand: outside solids, ``margin`` from surfaces, inside a room's enclosure."""
+    def free(self, points: np.ndarray, margin: float | None = None, enclosed: float = ENCLOSED_HITS) -> np.ndarray:
+        """(P,) True where a camera may stand: outside solids, ``margin`` from surfaces, inside a room's
+        enclosure (at least ``enclosed`` of the rays that tell it, :meth:`enclosure`, hit)."""
         pts = np.asarray(points, np.float64).reshape(-1, 3)
         p = self.probe(pts)
         margin = self.margin if margin is None else margin
         ok = ~self.solid(p) & (p.clearance >= margin)
-        if self.is_room:
-            ok &= p.hit_fraction >= ENCLOSED_HITS
-        elif self.is_walled:
+        share = self.enclosure(p)
+        if share is not None:
+            ok &= share >= enclosed
+        if self.is_walled and not self.is_room:
             # Below the walls' top too: just above an open room, the rays going down still all hit it.
-            ok &= (self.level_hit_fraction(p) >= ENCLOSED_HITS) & (pts[:, 1] <= self.hi[1] - margin)
+            ok &= pts[:, 1] <= self.hi[1] - margin
         return ok
+
+    def enclosure(self, probe: Probe) -> np.ndarray | None:
+        """(P,) how enclosed the probe's points are: the fraction of all their rays that hit in a closed
+        room, of their near-horizontal ones in a walled one; None in an object scene or a cut-away."""
+        if self.is_room:
+            return probe.hit_fraction
+        return self.level_hit_fraction(probe) if self.is_walled else None
 
     @property
     def enclosure_test(self) -> FreeTest | None:
@@ -182,11 +191,14 @@ class FreeSpace:
 
     def free_around(self, origin: np.ndarray) -> FreeTest:
         """:meth:`free` for camera paths around a (3,) ``origin`` (a given view's centre): the
-        clearance asked is lowered to half the origin's own where that is below the margin, so
-        that a path can start from a view standing close to a wall."""
-        clearance = float(self.probe(np.asarray(origin, np.float64)[None]).clearance[0])
-        margin = min(self.margin, 0.5 * clearance)
-        return lambda points: self.free(points, margin)
+        clearance asked is lowered to half the origin's own where that is below the margin, and
+        the enclosure asked to the origin's own where that is below :data:`ENCLOSED_HITS`, so
+        that a path can start from a view standing close to a wall or in front of a doorway."""
+        p = self.probe(np.asarray(origin, np.float64)[None])
+        margin = min(self.margin, 0.5 * float(p.clearance[0]))
+        share = self.enclosure(p)
+        enclosed = ENCLOSED_HITS if share is None else min(ENCLOSED_HITS, float(share[0]))
+        return lambda points: self.free(points, margin, enclosed)
 
     def inside_solid(self, point: np.ndarray) -> bool:
         """True when the (3,) point lies inside a solid object (not free space)."""
