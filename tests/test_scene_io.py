@@ -308,8 +308,9 @@ def test_obj_and_gltf_name_parts_by_one_rule(tmp_path):
 
 def test_a_chair_modelled_as_child_objects_is_a_chair(tmp_path):
     """Blender and Omniverse build a chair from child objects (an empty ``Chair`` holding ``Seat`` and
-    ``Leg.001``): the parts take the nearest ancestor naming a kind of part, a named part keeps its own
-    name, and a tool's default material name (Omniverse's ``OmniPBR_01``) is left off."""
+    ``Leg.001``): the parts take the nearest ancestor naming a kind of part, a piece of a thing (a shade)
+    the nearest naming a whole thing, a named thing keeps its own name, and a tool's default material
+    name (Omniverse's ``OmniPBR_01``) is left off."""
     import trimesh
     from trimesh.visual.material import PBRMaterial
     from trimesh.visual.texture import TextureVisuals
@@ -319,16 +320,22 @@ def test_a_chair_modelled_as_child_objects_is_a_chair(tmp_path):
     gltf = trimesh.Scene()
     gltf.graph.update(frame_to="Chair", frame_from=gltf.graph.base_frame)
     gltf.graph.update(frame_to="Group", frame_from="Chair")
-    for i, (name, parent) in enumerate((("Seat", "Chair"), ("Leg.001", "Group"), ("Cushion", "Chair"), ("Cube", None))):
+    gltf.graph.update(frame_to="PendantLamp", frame_from=gltf.graph.base_frame)
+    for i, (name, parent) in enumerate((("Seat", "Chair"), ("Leg.001", "Group"), ("Cushion", "Chair"), ("Cube", None),
+                                        ("Shade", "PendantLamp"), ("Vase", "PendantLamp"))):
         mesh = trimesh.Trimesh([[i, 0, 0], [i + 1, 0, 0], [i, 1, 0]], [[0, 1, 2]], process=False)
         mesh.visual = TextureVisuals(uv=np.zeros((3, 2)), material=PBRMaterial(name="OmniPBR_01"))
         gltf.add_geometry(mesh, node_name=name, geom_name=f"{name}_mesh", parent_node_name=parent)
     gltf.export(tmp_path / "chair.glb")
     scene = load(str(tmp_path / "chair.glb"), up="y")
+    # A piece of a thing is that thing's (the chair's cushion, the lamp's shade); a thing stands on its own.
     assert sorted(zip(scene.part_names, scene.part_categories)) == [
-        ("Chair_Leg.001", "furniture"), ("Chair_Seat", "furniture"), ("Cube", "object"), ("Cushion", "soft")]
+        ("Chair_Cushion", "soft"), ("Chair_Leg.001", "furniture"), ("Chair_Seat", "furniture"), ("Cube", "object"),
+        ("PendantLamp_Shade", "object"), ("Vase", "object")]
     assert object_in_context("Sofa0", ["Sofa_grp", "Room"]) == "Sofa0"
     assert object_in_context("Cube_001", ["Arch_grp", "Room"]) == "Cube_001"
+    assert object_in_context("Door", ["Handle_grp", "Kitchen_Cabinet", "Room"]) == "Kitchen_Cabinet_Door"
+    assert object_in_context("Door", ["Room"]) == "Door"
 
 
 def test_rooms_written_as_tools_export_them(tmp_path, caplog):

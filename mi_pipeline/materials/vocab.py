@@ -115,6 +115,10 @@ NAME_SYNONYMS: tuple[frozenset[str], ...] = tuple(frozenset(s.split()) for s in 
     "lamp pendant chandelier sconce", "lampshade shade",
 ))
 
+# Part nouns that name a piece of a larger thing (a lamp's shade, a sofa's cushion, a cabinet's door): an
+# object so named under one naming a whole thing is that thing's piece (mesh.object_in_context).
+COMPONENT_NOUNS = frozenset("shade lampshade cushion pillow mattress handle knob drawer door".split())
+
 # Materials that make sense per part category, most typical first (tie-breaks, compatibility).
 SUITED: dict[str, tuple[str, ...]] = {
     "floor": ("wood_planks", "parquet", "weathered_planks", "tile_white", "tile_checker",

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from mi_pipeline.camera import Camera
-from mi_pipeline.materials.vocab import PART_NOUNS, part_nouns
+from mi_pipeline.materials.vocab import COMPONENT_NOUNS, PART_NOUNS, part_nouns
 
 
 class SceneError(ValueError):
@@ -165,12 +165,20 @@ _TOOL_MATERIAL = re.compile(
 
 
 def object_in_context(name: str, ancestors: list[str]) -> str:
-    """An object's name, prefixed by its nearest ancestor's (nearest first in ``ancestors``) that names a
-    kind of part when its own names none: a chair modelled as ``Chair/Seat`` and ``Chair/Leg_0`` gives
-    ``Chair_Seat`` and ``Chair_Leg_0``, parts of a chair; ``Sofa0`` or a ``Wall`` keep their names."""
-    if part_nouns(name):
+    """An object's name in the hierarchy holding it (``ancestors``, nearest first): prefixed by the nearest
+    ancestor's that names a kind of part when its own names none (``Chair/Seat`` and ``Chair/Leg_0`` give
+    ``Chair_Seat`` and ``Chair_Leg_0``, a chair's parts), or by the nearest naming a whole thing when its
+    own names a piece of one (:data:`~mi_pipeline.materials.vocab.COMPONENT_NOUNS`: ``PendantLamp/Shade``
+    gives ``PendantLamp_Shade``, a lamp); other names stand (``Sofa0`` under ``Sofa_grp``)."""
+    nouns = part_nouns(name)
+    if nouns and nouns[-1] not in COMPONENT_NOUNS:
         return name
-    holder = next((a for a in ancestors if part_nouns(a)), None)
+
+    def fits(ancestor: str) -> bool:
+        heads = part_nouns(ancestor)
+        return bool(heads) and (not nouns or heads[-1] not in COMPONENT_NOUNS)
+
+    holder = next((a for a in ancestors if fits(a)), None)
     return name if holder is None else f"{holder}_{name}"
 
 
