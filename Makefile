@@ -3,7 +3,7 @@ SHELL := /bin/bash
 VENV ?= .venv
 PY := $(VENV)/bin/python
 PIP := $(VENV)/bin/pip
-APT_PACKAGES := libllvm19 assimp-testmodels ffmpeg chromium xvfb libgl1-mesa-dri libglx-mesa0
+APT_PACKAGES := libllvm19 assimp-testmodels assimp-utils ffmpeg chromium xvfb libgl1-mesa-dri libglx-mesa0
 SETUP_STAMP := $(VENV)/.setup-stamp
 APT_STAMP := .cache/apt-stamp
 DEMO_OUT ?= runs/demo
@@ -25,7 +25,7 @@ $(SETUP_STAMP): pyproject.toml Makefile
 	test -x $(PY) || python3 -m venv $(VENV)
 	$(PIP) install -q --upgrade pip
 	$(PIP) install -q torch==2.13.0
-	$(PIP) install -q -e '.[dev,diffusion,meshlab,ray,usd]'
+	$(PIP) install -q -e '.[dev,diffusion,meshlab,ray,usd,fbx]'
 	touch $@
 
 demo: setup

@@ -1,0 +1,99 @@
+"""Read Autodesk FBX files (3ds Max, Maya, Blender, Revit, Unity and Unreal exports) with Assimp (``assimp-py``).
+
+Every node's meshes are placed by the node's world transform (its ancestors' transforms
+composed, the pivot helpers Assimp inserts included); Assimp splits an object's mesh per
+material, so each piece is one part, named by :func:`~mi_pipeline.scene.mesh.part_label` from
+the node (in its hierarchy, :func:`~mi_pipeline.scene.mesh.object_in_context`) and its
+material. Faces are triangulated; a mirroring transform (negative scale, common in FBX) turns
+their winding back; the first UV set is kept. Assimp's Python binding exposes neither the
+file's cameras nor its unit and up-axis settings, so :func:`~mi_pipeline.scene.loaders.load`
+guesses both, as for an OBJ without a units line.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mi_pipeline.optional import require
+from mi_pipeline.scene.mesh import Scene, SceneError, category_for, merge_parts, object_in_context, part_label, unique_name
+
+FBX_SUFFIXES = (".fbx",)
+# Nodes Assimp adds for FBX pivots and pre-rotations ("Box001_$AssimpFbx$_PreRotation"), and its root.
+_HELPER = "$AssimpFbx$"
+_ROOTS = ("RootNode", "")
+
+
+def _meshes_by_node(root: Any) -> list[tuple[str, list[str], np.ndarray, list[int]]]:
+    """(node name, ancestors' names nearest first, (4, 4) column-vector node-to-world matrix, mesh indices) of
+    every node holding meshes; Assimp's helper nodes and root are left out of the names."""
+    out = []
+    stack = [(root, [], np.eye(4))]
+    while stack:
+        node, names, parent = stack.pop()
+        # Assimp's matrices are row-major with the translation in the last column: they act on column vectors.
+        world = parent @ np.asarray(node.transformation, np.float64).reshape(4, 4)
+        if node.mesh_indices:
+            out.append((node.name, names, world, list(node.mesh_indices)))
+        named = names if _HELPER in node.name or node.name in _ROOTS else [node.name, *names]
+        stack += [(child, named, world) for child in reversed(node.children)]
+    return out
+
+
+def _triangles(mesh: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray | None] | None:
+    """(V, 3) vertices, (T, 3) triangles and (V, 2) uv (v down, None without UVs) of an Assimp mesh, or
+    None when it holds lines or points (Assimp sorts each mesh to one primitive type)."""
+    v = np.asarray(mesh.vertices, np.float64).reshape(-1, 3)
+    idx = np.asarray(mesh.indices, np.int64)
+    if mesh.num_faces == 0 or len(idx) != 3 * mesh.num_faces or len(v) == 0:
+        return None
+    faces = idx.reshape(-1, 3)
+    if faces.min() < 0 or faces.max() >= len(v):
+        raise ValueError(f"mesh {mesh.name!r}: face indices past its {len(v)} vertices")
+    uv = None
+    if mesh.texcoords and mesh.num_uv_components and mesh.num_uv_components[0] >= 2:
+        st = np.asarray(mesh.texcoords[0], np.float64).reshape(len(v), -1)
+        # FBX's v runs up from the image's bottom row; the project's v = 0 is the top row.
+        uv = np.column_stack([st[:, 0], 1.0 - st[:, 1]])
+    return v, faces, uv
+
+
+def load_fbx(path: Path) -> Scene:
+    """The scene of an FBX file in its own frame and units (see the module docstring for what is read)."""
+    assimp = require("assimp_py", "fbx", "reading FBX files")
+    try:
+        loaded = assimp.import_file(str(path), assimp.Process_Triangulate | assimp.Process_SortByPType
+                                    | assimp.Process_JoinIdenticalVertices)
+    except RuntimeError as e:
+        reason = str(e).strip().splitlines()[-1] if str(e).strip() else "Assimp could not read it"
+        raise SceneError(f"{path}: cannot read {path.suffix} file: {reason}") from None
+    materials = [m.get("NAME") for m in loaded.materials]
+    nodes = _meshes_by_node(loaded.root_node)
+    pieces, uvs = [], []
+    taken: set[str] = set()
+    try:
+        for name, ancestors, world, indices in nodes:
+            for k in indices:
+                mesh = loaded.meshes[k]
+                tri = _triangles(mesh)
+                if tri is None:
+                    continue
+                v, faces, uv = tri
+                if np.linalg.det(world[:3, :3]) < 0:
+                    faces = faces[:, ::-1]
+                material = materials[mesh.material_index] if 0 <= mesh.material_index < len(materials) else None
+                obj = object_in_context(name or mesh.name, ancestors)
+                label = unique_name(part_label(obj, material, len(nodes) == 1 and len(indices) == 1), taken)
+                taken.add(label)
+                pieces.append((label, category_for(label), v @ world[:3, :3].T + world[:3, 3], faces, None))
+                uvs.append(uv)
+    except (ValueError, IndexError) as e:
+        raise SceneError(f"{path}: malformed mesh data: {e}") from None
+    if not pieces:
+        raise SceneError(f"{path}: the file holds no mesh with faces")
+    try:
+        return merge_parts(pieces, name=path.stem, uvs=uvs)
+    except SceneError as e:
+        raise SceneError(f"{path}: {e}") from None
