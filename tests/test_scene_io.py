@@ -334,8 +334,11 @@ def test_a_chair_modelled_as_child_objects_is_a_chair(tmp_path):
         ("PendantLamp_Shade", "object"), ("Vase", "object")]
     assert object_in_context("Sofa0", ["Sofa_grp", "Room"]) == "Sofa0"
     assert object_in_context("Cube_001", ["Arch_grp", "Room"]) == "Cube_001"
-    assert object_in_context("Door", ["Handle_grp", "Kitchen_Cabinet", "Room"]) == "Kitchen_Cabinet_Door"
+    assert object_in_context("Door", ["Drawer_3", "Kitchen_Cabinet", "Room"]) == "Kitchen_Cabinet_Door"
     assert object_in_context("Door", ["Room"]) == "Door"
+    # A handle or a bed's pillow is made otherwise than what holds it: "an oak cabinet" does not reach it.
+    assert object_in_context("Handle", ["Kitchen_Cabinet"]) == "Handle"
+    assert object_in_context("Pillow_L", ["Bed"]) == "Pillow_L"
 
 
 def test_rooms_written_as_tools_export_them(tmp_path, caplog):

@@ -115,9 +115,10 @@ NAME_SYNONYMS: tuple[frozenset[str], ...] = tuple(frozenset(s.split()) for s in 
     "lamp pendant chandelier sconce", "lampshade shade",
 ))
 
-# Part nouns that name a piece of a larger thing (a lamp's shade, a sofa's cushion, a cabinet's door): an
-# object so named under one naming a whole thing is that thing's piece (mesh.object_in_context).
-COMPONENT_NOUNS = frozenset("shade lampshade cushion pillow mattress handle knob drawer door".split())
+# Part nouns that name a piece of a larger thing made like it (a lamp's shade, a sofa's cushion, a cabinet's
+# door or drawer): an object so named under one naming a whole thing is that thing's piece, and the prompt's
+# words for the thing reach it (mesh.object_in_context). A handle, a knob or a bed's pillow is made otherwise.
+COMPONENT_NOUNS = frozenset("shade lampshade cushion drawer door".split())
 
 # Materials that make sense per part category, most typical first (tie-breaks, compatibility).
 SUITED: dict[str, tuple[str, ...]] = {

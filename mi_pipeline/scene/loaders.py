@@ -17,10 +17,10 @@ import numpy as np
 
 from mi_pipeline.camera import Camera
 from mi_pipeline.scene.conform import choose_up, clean_faces, orient, rescale, shell_categories, split_shell
+from mi_pipeline.scene.fbx import FBX_SUFFIXES, load_fbx
 from mi_pipeline.scene.file_cameras import gltf_cameras, mitsuba_cameras
 from mi_pipeline.scene.mesh import (Scene, SceneError, category_for, merge_parts, object_in_context, own_vertices,
                                     part_label, unique_name)
-from mi_pipeline.scene.fbx import FBX_SUFFIXES, load_fbx
 from mi_pipeline.scene.usd import USD_SUFFIXES, load_usd
 
 MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
