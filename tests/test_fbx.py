@@ -80,7 +80,8 @@ def test_a_3ds_max_room_loads_in_meters_with_its_objects_named(tmp_path):
     # The mirrored chair stands at +1 m with its back on the far side of x, and every part faces out.
     volumes = part_volumes(scene)
     assert all(v > 0 for v in volumes.values()), volumes
-    back = scene.vertices[np.unique(scene.faces[scene.face_part == scene.part_names.index("Chair_02_Back.001_Steel_Black")])]
+    back_part = scene.part_names.index("Chair_02_Back.001_Steel_Black")
+    back = scene.vertices[np.unique(scene.faces[scene.face_part == back_part])]
     np.testing.assert_allclose([back[:, 0].min(), back[:, 0].max()], [0.68, 1.12], atol=1e-5)
     # The UVs come through: u = (x + 300 cm) / 600 cm on the floor.
     floor = np.unique(scene.faces[scene.face_part == scene.part_names.index("Floor_Parquet")])

@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 
 from mi_pipeline.optional import require
-from mi_pipeline.scene.mesh import Scene, SceneError, category_for, merge_parts, object_in_context, part_label, unique_name
+from mi_pipeline.scene.mesh import (Scene, SceneError, category_for, merge_parts, object_in_context, part_label,
+                                    unique_name)
 
 FBX_SUFFIXES = (".fbx",)
 # Nodes Assimp adds for FBX pivots and pre-rotations ("Box001_$AssimpFbx$_PreRotation"), and its root.

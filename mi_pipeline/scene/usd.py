@@ -7,8 +7,9 @@ bound material; polygons are fanned into triangles; points go to the world frame
 ``st`` texture coordinates (vertex or face-varying, indexed or not) are kept. Each instance of a
 ``UsdGeom.PointInstancer`` (Houdini's and Omniverse's scattered copies) adds its prototype's meshes
 where it stands; a prototype is not drawn at its own place. The stage is read at its earliest time
-sample (an animated export's first frame). Perspective ``UsdGeom.Camera`` prims become cameras. The stage's ``upAxis`` and ``metersPerUnit``, where
-authored, are returned for :func:`~mi_pipeline.scene.loaders.load` to apply.
+sample (an animated export's first frame). Perspective ``UsdGeom.Camera`` prims become cameras.
+The stage's ``upAxis`` and ``metersPerUnit``, where authored, are returned for
+:func:`~mi_pipeline.scene.loaders.load` to apply.
 """
 
 from __future__ import annotations
@@ -53,7 +54,8 @@ def _prototype_meshes(root: Any, time: Any) -> list[Any]:
             prim = prim.GetParent()
         return True
 
-    return [prim for prim in Usd.PrimRange(root, Usd.TraverseInstanceProxies()) if _is_drawn_mesh(prim) and visible(prim)]
+    return [prim for prim in Usd.PrimRange(root, Usd.TraverseInstanceProxies())
+            if _is_drawn_mesh(prim) and visible(prim)]
 
 
 def _instanced_meshes(instancer: Any, cache: Any, time: Any) -> list[tuple[Any, np.ndarray]]:
@@ -160,7 +162,8 @@ def _mesh_pieces(mesh: Any, world: np.ndarray, time: Any
 
 
 def _camera(cam: Any, world: np.ndarray, name: str, time: Any) -> Camera | None:
-    """A perspective ``UsdGeom.Camera`` at ``time`` as a camera (it looks down its local -Z with +Y up, as glTF's do)."""
+    """A perspective ``UsdGeom.Camera`` at ``time`` as a camera (it looks down its local -Z with +Y up, as
+    glTF's do)."""
     from pxr import UsdGeom
 
     if cam.GetProjectionAttr().Get(time) != UsdGeom.Tokens.perspective:
