@@ -100,7 +100,7 @@ def test_views_of_an_fbx_room_and_a_bad_file(tmp_path, capsys):
     capsys.readouterr()
     assert cli.main(["views", str(bad), "--out", str(tmp_path / "run2")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "bad.fbx" in err[0] and not (tmp_path / "run2" / "views").exists()
+    assert len(err) == 1 and err[0].count("bad.fbx") == 1 and not (tmp_path / "run2" / "views").exists()
 
 
 @needs_models

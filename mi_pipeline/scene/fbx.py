@@ -12,6 +12,7 @@ guesses both, as for an OBJ without a units line.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -68,8 +69,9 @@ def load_fbx(path: Path) -> Scene:
         loaded = assimp.import_file(str(path), assimp.Process_Triangulate | assimp.Process_SortByPType
                                     | assimp.Process_JoinIdenticalVertices)
     except RuntimeError as e:
-        reason = str(e).strip().splitlines()[-1] if str(e).strip() else "Assimp could not read it"
-        raise SceneError(f"{path}: cannot read {path.suffix} file: {reason}") from None
+        # Assimp's message repeats the path: "Assimp error loading '<path>': <reason>".
+        reason = re.sub(r"^Assimp error loading '.*?':\s*", "", str(e).strip().splitlines()[-1] if str(e).strip() else "")
+        raise SceneError(f"{path}: cannot read {path.suffix} file: {reason or 'Assimp could not read it'}") from None
     materials = [m.get("NAME") for m in loaded.materials]
     nodes = _meshes_by_node(loaded.root_node)
     pieces, uvs = [], []
