@@ -28,15 +28,26 @@ def _filter_axis(samples: np.ndarray, factor: int, axis: int) -> np.ndarray:
     m, d = m[keep], d[keep]
     w = np.exp(-0.5 * (d / GAUSSIAN_STDDEV_PX) ** 2)
     w /= w.sum()
-    # Edge extension by padding; every tap is then a strided view, not a copy.
-    pad = [(0, 0)] * samples.ndim
-    pad[axis] = (reach, reach)
-    padded = np.pad(samples, pad, mode="edge")
-    out = np.zeros(samples.shape[:axis] + (n_out,) + samples.shape[axis + 1:], np.float32)
-    index = [slice(None)] * samples.ndim
-    for mk, wk in zip(m, w):
-        index[axis] = slice(reach + mk, reach + mk + factor * n_out, factor)
-        out += np.float32(wk) * padded[tuple(index)]
+    # The taps as weights on the samples of pixel i + k: row k - k_lo of a (K, factor) matrix.
+    k_lo = int(np.floor(m.min() / factor))
+    taps = np.zeros((int(np.floor(m.max() / factor)) - k_lo + 1, factor), np.float32)
+    np.add.at(taps, (m // factor - k_lo, m % factor), w.astype(np.float32))
+    # One matrix product weighs each pixel's own samples for every offset k: (K, ..., n_out, ...).
+    blocks = samples.reshape(samples.shape[:axis] + (n_out, factor) + samples.shape[axis + 1:])
+    sums = np.tensordot(taps, blocks, axes=([1], [axis + 1]))
+    out = np.zeros(sums.shape[1:], np.float32)
+    first, last = np.take(samples, [0], axis=axis), np.take(samples, [n_in - 1], axis=axis)
+
+    def rows(lo: int, hi: int) -> tuple:
+        return (slice(None),) * axis + (slice(lo, hi),)
+
+    for j, part in enumerate(sums):
+        # Pixel i takes offset k from pixel i + k; taps past the edges read the outermost sample.
+        k = k_lo + j
+        lo, hi = max(0, -k), min(n_out, n_out - k)
+        out[rows(lo, hi)] += part[rows(lo + k, hi + k)]
+        out[rows(0, lo)] += taps[j].sum() * first
+        out[rows(hi, n_out)] += taps[j].sum() * last
     return out
 
 
