@@ -225,6 +225,9 @@ class TestPrompt:
         out = assign("stainless steel fridge, white quartz worktop",
                      [(fridge, "appliance"), ("Counter_Top", "furniture"), ("Cabinet", "furniture")])
         assert out[fridge].material == "steel_brushed" and out["Counter_Top"].material == "granite"
+        # A file's "Shelf" is the prompt's bookshelf, and the name beats the furniture clause.
+        out = assign("a walnut bookshelf, oak furniture", [("Shelf", "furniture"), ("Cabinet", "furniture")])
+        assert out["Shelf"].material == "walnut" and out["Cabinet"].material == "oak"
 
     def test_name_beats_category(self):
         out = assign("oak furniture, white lacquered wardrobe", PARTS)

@@ -112,7 +112,7 @@ TARGET_CATEGORIES: dict[str, tuple[str, ...]] = {
 NAME_SYNONYMS: tuple[frozenset[str], ...] = tuple(frozenset(s.split()) for s in (
     "counter countertop worktop benchtop", "fridge refrigerator", "sofa couch settee", "curtain drape", "tap faucet",
     "cupboard cabinet", "rug mat", "wardrobe closet", "nightstand bedside", "chair seat",
-    "lamp pendant chandelier sconce", "lampshade shade",
+    "lamp pendant chandelier sconce", "lampshade shade", "shelf shelve bookshelf bookcase",
 ))
 
 # Part nouns that name a piece of a larger thing made like it (a lamp's shade, a sofa's cushion, a cabinet's
