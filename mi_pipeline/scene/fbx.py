@@ -69,9 +69,10 @@ def load_fbx(path: Path) -> Scene:
         loaded = assimp.import_file(str(path), assimp.Process_Triangulate | assimp.Process_SortByPType
                                     | assimp.Process_JoinIdenticalVertices)
     except RuntimeError as e:
+        lines = str(e).strip().splitlines() or [""]
         # Assimp's message repeats the path: "Assimp error loading '<path>': <reason>".
-        reason = re.sub(r"^Assimp error loading '.*?':\s*", "", str(e).strip().splitlines()[-1] if str(e).strip() else "")
-        raise SceneError(f"{path}: cannot read {path.suffix} file: {reason or 'Assimp could not read it'}") from None
+        reason = re.sub(r"^Assimp error loading '.*?':\s*", "", lines[-1]) or "Assimp could not read it"
+        raise SceneError(f"{path}: cannot read {path.suffix} file: {reason}") from None
     materials = [m.get("NAME") for m in loaded.materials]
     nodes = _meshes_by_node(loaded.root_node)
     pieces, uvs = [], []
