@@ -4,11 +4,14 @@ For two shipped rooms (seeded materials, ``room`` lighting, their first view), m
 (LDR, of the tonemapped sRGB frames) against a high-spp raw reference, with the seconds of
 each setting (median of warm runs: rendering + denoising). The reference is accumulated in
 passes of 64 spp with distinct seeds and cached under .cache/bench_denoise/ (it takes
-minutes on 2 cores); ``--ref-res`` renders it (and every setting) at a lower resolution.
+minutes on 2 cores). ``--oidn`` compares OIDN's filter qualities (``high``, ``balanced``,
+``fast``, each optionally ``+clean``: guides taken as noise-free, not prefiltered) on the
+same renders; a variant's seconds are the default's with its own OIDN time in place of
+``high``'s.
 
 Usage: PYTHONPATH=. .venv/bin/python bench/denoise.py [--res 512] [--ref-spp 1024]
-           [--scenes bedroom kitchen] [--spp 2 4 8 16 32] [--raw-spp 64] [--depths 6] [--repeats 2]
-           [--out DIR]
+           [--scenes bedroom kitchen] [--spp 2 4 8 16 32] [--raw-spp 64] [--depths 6]
+           [--oidn high fast high+clean] [--repeats 2] [--out DIR]
 """
 
 from __future__ import annotations
@@ -65,9 +68,15 @@ def main() -> None:
     ap.add_argument("--raw-spp", type=int, default=64, help="the raw setting to beat")
     ap.add_argument("--depths", type=int, nargs="+", default=[pathtrace.MAX_DEPTH],
                     help="max_depth of the denoised settings (the reference and raw keep the default)")
+    ap.add_argument("--oidn", nargs="+", default=["high"],
+                    help="OIDN settings of the denoised renders: high, balanced or fast, each optionally +clean")
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--out", default=None, help="write denoise.json and the frames (PNG) here")
     args = ap.parse_args()
+    for oidn in args.oidn:
+        quality, _, extra = oidn.partition("+")
+        if quality not in ("high", "balanced", "fast") or extra not in ("", "clean"):
+            ap.error(f"--oidn {oidn}: use high, balanced or fast, optionally +clean")
     from mi_pipeline import backend
     from mi_pipeline.io.images import write_png
 
@@ -75,10 +84,12 @@ def main() -> None:
     if out:
         out.mkdir(parents=True, exist_ok=True)
     full = pathtrace.MAX_DEPTH
-    settings = [("raw", args.raw_spp, full)] + [("denoised", n, d) for d in args.depths for n in args.spp]
+    settings = [("raw", args.raw_spp, full, "high")] + [("denoised", n, d, q) for q in args.oidn for d in args.depths
+                                                        for n in args.spp]
 
-    def label(kind: str, n: int, depth: int) -> str:
-        return f"{kind} {n} spp" + ("" if depth == full else f", max_depth {depth}")
+    def label(kind: str, n: int, depth: int, oidn: str) -> str:
+        return (f"{kind} {n} spp" + ("" if depth == full else f", max_depth {depth}")
+                + ("" if oidn == "high" or kind == "raw" else f", OIDN {oidn}"))
 
     rows: dict[str, dict] = {label(*s): {"flip": [], "s": []} for s in settings}
     print(f"{len(args.scenes)} rooms at {args.res}², reference {args.ref_spp} spp, variant {backend.variant()}, "
@@ -91,17 +102,31 @@ def main() -> None:
                                gen.exposure)
         if out:
             write_png(out / f"{name}_reference.png", ref)
-        for kind, n, depth in settings:
+        for kind, n, depth, oidn in settings:
             denoise = kind == "denoised"
             traced = pathtrace.trace(gen.mi_scene, cam, n, 0, denoise, depth)
             _, seconds = timed(lambda: pathtrace.trace(gen.mi_scene, cam, n, 0, denoise, depth), args.repeats)
-            img = lighting.tonemap(traced.image, gen.exposure)
-            row = rows[label(kind, n, depth)]
+            image = traced.image
+            if denoise and oidn != "high":
+                quality, _, extra = oidn.partition("+")
+                clean = extra == "clean"
+
+                def variant():
+                    return pathtrace.denoise_hdr(traced.raw, traced.albedo, traced.normal, clean, quality)
+
+                def default():
+                    return pathtrace.denoise_hdr(traced.raw, traced.albedo, traced.normal)
+
+                image = variant()
+                seconds += timed(variant, args.repeats)[1] - timed(default, args.repeats)[1]
+            img = lighting.tonemap(image, gen.exposure)
+            row = rows[label(kind, n, depth, oidn)]
             row["flip"].append(mean_flip(ref, img))
             row["s"].append(seconds)
             if out:
-                write_png(out / f"{name}_{kind}_{n:03d}spp_depth{depth}.png", img)
-            print(f"  {name:10s} {label(kind, n, depth):30s} FLIP {row['flip'][-1]:.4f}  {seconds:6.2f} s", flush=True)
+                write_png(out / f"{name}_{kind}_{n:03d}spp_depth{depth}_{oidn.replace('+', '_')}.png", img)
+            print(f"  {name:10s} {label(kind, n, depth, oidn):36s} FLIP {row['flip'][-1]:.4f}  {seconds:6.2f} s",
+                  flush=True)
     base = rows[f"raw {args.raw_spp} spp"]
     base_flip, base_s = float(np.mean(base["flip"])), float(np.mean(base["s"]))
     print(f"\n| setting | mean FLIP ({', '.join(args.scenes)}) | s per view | time vs raw {args.raw_spp} spp |")

@@ -76,8 +76,8 @@ def test_denoising_is_finite_and_non_negative():
     color[25, 25] = 1e6
     albedo = rng.uniform(-0.5, 1.5, (32, 32, 3)).astype(np.float32)
     normal = rng.normal(size=(32, 32, 3)).astype(np.float32)
-    for a, n in ((None, None), (albedo, None), (albedo, normal)):
-        out = pathtrace.denoise_hdr(color, a, n)
+    for a, n, quality in ((None, None, "high"), (albedo, None, "high"), (albedo, normal, "high"), (albedo, normal, "fast")):
+        out = pathtrace.denoise_hdr(color, a, n, quality=quality)
         assert np.isfinite(out).all() and (out >= 0).all()
 
 

@@ -73,7 +73,7 @@ def integrator(kind: str = "path", max_depth: int = MAX_DEPTH) -> Any:
 
 
 def denoise_hdr(color: np.ndarray, albedo: np.ndarray | None = None, normal: np.ndarray | None = None,
-                clean_aux: bool = False) -> np.ndarray:
+                clean_aux: bool = False, quality: str = "high") -> np.ndarray:
     """(H, W, 3) float32 denoised linear HDR radiance (finite, >= 0).
 
     Args:
@@ -84,6 +84,8 @@ def denoise_hdr(color: np.ndarray, albedo: np.ndarray | None = None, normal: np.
             needs ``albedo``.
         clean_aux: the guides are noise-free (OIDN then does not prefilter them). Guides
             averaged over a few jittered samples are not: edges and texture detail are noisy.
+        quality: OIDN's filter quality, "high", "balanced" or "fast" (bench/denoise.py --oidn
+            measures them).
     """
     import pyoidn
 
@@ -96,7 +98,7 @@ def denoise_hdr(color: np.ndarray, albedo: np.ndarray | None = None, normal: np.
     h, w = np.shape(color)[:2]
     c = prep(color, 0.0, float(np.finfo(np.float32).max))
     out = pyoidn.denoise(c, prep(albedo, 0.0, 1.0), prep(normal, -1.0, 1.0), hdr=True,
-                         clean_aux=clean_aux and albedo is not None)
+                         clean_aux=clean_aux and albedo is not None, quality=quality)
     out = np.asarray(out, np.float32)[_PAD_PX:_PAD_PX + h, _PAD_PX:_PAD_PX + w]
     # OIDN's network may undershoot slightly next to black pixels.
     return np.ascontiguousarray(np.maximum(np.nan_to_num(out, nan=0.0, posinf=0.0), 0.0))
