@@ -341,6 +341,39 @@ def test_a_chair_modelled_as_child_objects_is_a_chair(tmp_path):
     assert object_in_context("Pillow_L", ["Bed"]) == "Pillow_L"
 
 
+def test_gltf_scaled_and_mirrored_nodes_keep_normals_and_winding(tmp_path):
+    """A node scaled along one axis keeps its shading normals perpendicular to its faces (they go through
+    the inverse transpose), and a mirrored node (scale -1, as a modelling tool's mirror writes it) still
+    winds its triangles counter-clockwise seen from outside, as glTF's determinant rule says."""
+    import trimesh
+
+    from mi_pipeline.scene import primitives as P
+
+    v = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    f = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    wedge = trimesh.Trimesh(v, f, process=False)
+    wedge.vertex_normals = np.repeat(wedge.face_normals[3:4], 4, axis=0)  # the slanted face's normal everywhere
+    g = trimesh.Scene()
+    g.add_geometry(wedge, node_name="Tall", geom_name="wedge", transform=np.diag([1.0, 3.0, 1.0, 1.0]))
+    bv, bf, _ = P.box((2.0, 0.5, 0.0), (1.0, 1.0, 1.0))
+    mirror = np.diag([-1.0, 1.0, 1.0, 1.0])
+    g.add_geometry(trimesh.Trimesh(bv, bf, process=False), node_name="Mirrored", geom_name="box", transform=mirror)
+    g.export(tmp_path / "nodes.glb", include_normals=True)
+    scene = load(str(tmp_path / "nodes.glb"), up="y", scale=1.0)
+    a, b, c = (scene.vertices[scene.faces[:, k]].astype(np.float64) for k in range(3))
+    signed = np.einsum("ij,ij->i", a, np.cross(b, c))
+    for k, name in enumerate(scene.part_names):
+        assert signed[scene.face_part == k].sum() > 0, name
+    # The slanted face after the scale: its geometric normal is what the shading normals must be.
+    tall = scene.part_names.index("Tall")
+    slanted = scene.faces[scene.face_part == tall][-1]
+    p = scene.vertices[slanted].astype(np.float64)
+    face_n = np.cross(p[1] - p[0], p[2] - p[0])
+    face_n /= np.linalg.norm(face_n)
+    np.testing.assert_allclose(np.linalg.norm(scene.normals[slanted], axis=1), 1.0, atol=1e-5)
+    np.testing.assert_allclose(scene.normals[slanted], np.repeat(face_n[None], 3, axis=0), atol=1e-5)
+
+
 def test_rooms_written_as_tools_export_them(tmp_path, caplog):
     """bench/tool_rooms.py's 3ds Max OBJ comes out in metres and Y up, and its Blender glb keeps
     its instanced furniture as one part per node and material (no trimesh primitive index),

@@ -132,9 +132,9 @@ def load_mesh_file(path: Path) -> tuple[Scene, list[Camera]]:
                 continue
             items.append((node, geom_name, np.asarray(transform, float), geom))
         for node, geom_name, transform, geom in items:
+            linear = transform[:3, :3]
             with np.errstate(all="ignore"):
-                    v = np.asarray(geom.vertices, np.float64) @ transform[:3, :3].T + transform[:3, 3]
-            f = np.asarray(geom.faces, np.int64)
+                v = np.asarray(geom.vertices, np.float64) @ linear.T + transform[:3, 3]
             mat = getattr(getattr(geom.visual, "material", None), "name", None)
             # trimesh hangs each primitive of a multi-primitive glTF mesh under its node as "<node>_<k>".
             obj, parent = str(node), str(parents.get(node))
@@ -143,11 +143,16 @@ def load_mesh_file(path: Path) -> tuple[Scene, list[Camera]]:
             label = part_label(obj, None if mat is None else str(mat), len(items) == 1)
             n = None
             if "vertex_normals" in geom._cache or getattr(geom, "_vertex_normals", None) is not None:
-                n = np.asarray(geom.vertex_normals, np.float64) @ transform[:3, :3].T
+                # Normals go through the inverse transpose (a scaled node's stay perpendicular), then back to unit.
+                with np.errstate(all="ignore"):
+                    n = np.asarray(geom.vertex_normals, np.float64) @ np.linalg.pinv(linear)
+                    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
             t = getattr(geom.visual, "uv", None)
             # trimesh gives v up; the project's v = 0 is the top image row.
             t = None if t is None or len(t) != len(v) else np.column_stack([t[:, 0], 1.0 - t[:, 1]]).astype(np.float64)
-            groups = _face_groups(path, geom, label)
+            # A mirroring node's triangles wind the other way round (glTF: its global transform's determinant).
+            mirrored = np.linalg.det(linear) < 0
+            groups = [(sub, fs[:, ::-1] if mirrored else fs) for sub, fs in _face_groups(path, geom, label)]
             for sub, fs in groups:
                 name = unique_name(sub, taken)
                 taken.add(name)
