@@ -273,3 +273,16 @@ def test_a_dielectrics_gain_scales_its_diffuse_light_and_keeps_its_reflection():
     assert np.all(fitted[1:] < 1e-12) and np.all(loss[1:] > 1e-2)
     _, fitted_all, _ = part_scores(targets, masks, parts, renders, 3)
     assert np.all(fitted_all[1:] > 1e-3)
+
+
+def test_search_groups_try_the_largest_seen_parts_alone():
+    """The two largest seen parts are tried alone, the rest together (unseen parts ride along there); an
+    unseen part is never alone, and no group is made of unseen parts only (its renders would score nothing)."""
+    from mi_pipeline.refine.optimize import search_groups
+
+    share = np.array([5.0, 0.0, 10.0, 3.0, 0.0, 7.0])
+    groups = search_groups(share)
+    assert [np.flatnonzero(g).tolist() for g in groups] == [[2], [5], [1, 3, 4]]
+    assert [np.flatnonzero(g).tolist() for g in search_groups(np.array([9.0, 0.0, 4.0, 0.0]))] == [[2]]
+    assert [np.flatnonzero(g).tolist() for g in search_groups(np.array([9.0, 2.0, 4.0]), alone=1)] == [[2], [1]]
+    assert search_groups(np.array([9.0, 0.0, 0.0])) == []

@@ -179,6 +179,18 @@ def corrected_texels(seen: np.ndarray, part: np.ndarray) -> np.ndarray:
     return np.isin(part, np.unique(part[seen])) & (part > 0)
 
 
+def search_groups(share: np.ndarray, alone: int = SEARCH_ALONE) -> list[np.ndarray]:
+    """(n_parts,) bool masks of the parts the search sets to a level together, from each part's (n_parts,)
+    pixel ``share`` (part 0 is no part): each of the ``alone`` largest seen parts by itself, then all other
+    parts at once. An unseen part is never alone, and a group without a seen part is left out (its renders
+    would score nothing)."""
+    ids = np.arange(len(share))
+    seen = ids[(ids > 0) & (share > 0)]
+    largest = seen[np.argsort(-share[seen], kind="stable")][:alone]
+    rest = (ids > 0) & ~np.isin(ids, largest)
+    return [ids == k for k in largest] + ([rest] if (rest & (share > 0)).any() else [])
+
+
 def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.ndarray, views: list[FitView],
               emitters: dict, iters: int = 40, spp: int = 4, lr: float = 0.05, prior: float = 0.05,
               max_depth: int = 5, metallic_step: float = 1.0, seed: int = 0, estimate: bool = False,
@@ -363,10 +375,7 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
         # about roughness: a map of a few texels blurs every light, so the dielectric levels are not tried.
         # The largest parts are tried alone, the others together: a glossy floor set to a level with the walls
         # it reflects would be judged by a room of that gloss.
-        ids = np.arange(n_parts)
-        alone = np.argsort(-share[1:])[:SEARCH_ALONE] + 1
-        rest = (ids > 0) & ~np.isin(ids, alone)
-        groups = [ids == k for k in alone] + ([rest] if rest.any() else [])
+        groups = search_groups(share)
         for r_level in ROUGHNESS_LEVELS if lights is None or lights.keys else ():
             fitted, gain = np.zeros(n_parts), np.ones((n_parts, 3))
             for group in groups:
