@@ -20,7 +20,7 @@ import numpy as np
 
 from mi_pipeline.optional import require
 from mi_pipeline.scene.mesh import (Scene, SceneError, category_for, merge_parts, object_in_context, part_label,
-                                    unique_name)
+                                    to_world, unique_name)
 
 FBX_SUFFIXES = (".fbx",)
 # Nodes Assimp adds for FBX pivots and pre-rotations ("Box001_$AssimpFbx$_PreRotation"), and its root.
@@ -84,14 +84,13 @@ def load_fbx(path: Path) -> Scene:
                 tri = _triangles(mesh)
                 if tri is None:
                     continue
-                v, faces, uv = tri
-                if np.linalg.det(world[:3, :3]) < 0:
-                    faces = faces[:, ::-1]
+                local, faces, uv = tri
+                v, faces, _ = to_world(local, faces, world)
                 material = materials[mesh.material_index] if 0 <= mesh.material_index < len(materials) else None
                 obj = object_in_context(name or mesh.name, ancestors)
                 label = unique_name(part_label(obj, material, len(nodes) == 1 and len(indices) == 1), taken)
                 taken.add(label)
-                pieces.append((label, category_for(label), v @ world[:3, :3].T + world[:3, 3], faces, None))
+                pieces.append((label, category_for(label), v, faces, None))
                 uvs.append(uv)
     except (ValueError, IndexError) as e:
         raise SceneError(f"{path}: malformed mesh data: {e}") from None

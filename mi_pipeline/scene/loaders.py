@@ -20,7 +20,7 @@ from mi_pipeline.scene.conform import choose_up, clean_faces, orient, rescale, s
 from mi_pipeline.scene.fbx import FBX_SUFFIXES, load_fbx
 from mi_pipeline.scene.file_cameras import gltf_cameras, mitsuba_cameras
 from mi_pipeline.scene.mesh import (Scene, SceneError, category_for, merge_parts, object_in_context, own_vertices,
-                                    part_label, unique_name)
+                                    part_label, to_world, unique_name)
 from mi_pipeline.scene.usd import USD_SUFFIXES, load_usd
 
 MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
@@ -132,27 +132,18 @@ def load_mesh_file(path: Path) -> tuple[Scene, list[Camera]]:
                 continue
             items.append((node, geom_name, np.asarray(transform, float), geom))
         for node, geom_name, transform, geom in items:
-            linear = transform[:3, :3]
-            with np.errstate(all="ignore"):
-                v = np.asarray(geom.vertices, np.float64) @ linear.T + transform[:3, 3]
+            has_normals = "vertex_normals" in geom._cache or getattr(geom, "_vertex_normals", None) is not None
+            v, faces, n = to_world(geom.vertices, geom.faces, transform, geom.vertex_normals if has_normals else None)
             mat = getattr(getattr(geom.visual, "material", None), "name", None)
             # trimesh hangs each primitive of a multi-primitive glTF mesh under its node as "<node>_<k>".
             obj, parent = str(node), str(parents.get(node))
             obj = parent if re.fullmatch(re.escape(parent) + r"_\d+", obj) else obj
             obj = object_in_context(obj, _ancestors(obj, parents, loaded.graph.base_frame))
             label = part_label(obj, None if mat is None else str(mat), len(items) == 1)
-            n = None
-            if "vertex_normals" in geom._cache or getattr(geom, "_vertex_normals", None) is not None:
-                # Normals go through the inverse transpose (a scaled node's stay perpendicular), then back to unit.
-                with np.errstate(all="ignore"):
-                    n = np.asarray(geom.vertex_normals, np.float64) @ np.linalg.pinv(linear)
-                    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
             t = getattr(geom.visual, "uv", None)
             # trimesh gives v up; the project's v = 0 is the top image row.
             t = None if t is None or len(t) != len(v) else np.column_stack([t[:, 0], 1.0 - t[:, 1]]).astype(np.float64)
-            # A mirroring node's triangles wind the other way round (glTF: its global transform's determinant).
-            mirrored = np.linalg.det(linear) < 0
-            groups = [(sub, fs[:, ::-1] if mirrored else fs) for sub, fs in _face_groups(path, geom, label)]
+            groups = _face_groups(path, geom, faces, label)
             for sub, fs in groups:
                 name = unique_name(sub, taken)
                 taken.add(name)
@@ -184,13 +175,13 @@ def load_mesh_file(path: Path) -> tuple[Scene, list[Camera]]:
 PLY_FACE_LABELS = ("part", "part_id", "label", "object_id", "object", "segment", "instance", "material_index")
 
 
-def _face_groups(path: Path, geom: object, label: str) -> list[tuple[str, np.ndarray]]:
-    """(name, faces (F', 3)) per part of one trimesh geometry: split by a PLY per-face label when present.
+def _face_groups(path: Path, geom: object, faces: np.ndarray, label: str) -> list[tuple[str, np.ndarray]]:
+    """(name, faces (F', 3)) per part of one trimesh geometry, of its (F, 3) ``faces`` as placed: split by a PLY
+    per-face label when present.
 
     Label values name parts through a ``parts.json`` beside the file (the run directory's
     format: value k is entry k) when there is one, else as "PROPERTY_VALUE".
     """
-    faces = np.asarray(geom.faces, np.int64)
     raw = getattr(geom, "metadata", {}).get("_ply_raw", {}).get("face", {}).get("data")
     names = getattr(getattr(raw, "dtype", None), "names", None) or ()
     prop = next((k for k in PLY_FACE_LABELS if k in names and np.issubdtype(raw[k].dtype, np.integer)), None)

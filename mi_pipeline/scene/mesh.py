@@ -182,6 +182,22 @@ def object_in_context(name: str, ancestors: list[str]) -> str:
     return name if holder is None else f"{holder}_{name}"
 
 
+def to_world(vertices: np.ndarray, faces: np.ndarray, matrix: np.ndarray, normals: np.ndarray | None = None
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """A file node's geometry placed in the world by its (4, 4) column-vector ``matrix``: (V, 3) vertices,
+    (T, 3) faces wound the other way round where the matrix mirrors (a negative determinant: the rule of
+    glTF, FBX and USD), and (V, 3) normals through its inverse transpose, back to unit length (None stays None)."""
+    linear = np.asarray(matrix, np.float64)[:3, :3]
+    faces = np.asarray(faces, np.int64)
+    with np.errstate(all="ignore"):
+        v = np.asarray(vertices, np.float64) @ linear.T + np.asarray(matrix, np.float64)[:3, 3]
+        if normals is not None:
+            # The inverse transpose keeps a scaled node's normals perpendicular to its faces.
+            normals = np.asarray(normals, np.float64) @ np.linalg.pinv(linear)
+            normals = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+    return v, faces[:, ::-1] if np.linalg.det(linear) < 0 else faces, normals
+
+
 def own_vertices(faces: np.ndarray, *per_vertex: np.ndarray | None) -> tuple:
     """A piece of a mesh with only the vertices its (T, 3) ``faces`` use: the faces re-indexed, then each
     (V, ...) per-vertex array (positions, normals, uvs; None stays None) cut to those vertices."""

@@ -25,7 +25,7 @@ from mi_pipeline.materials.vocab import part_nouns
 from mi_pipeline.optional import require
 from mi_pipeline.scene.file_cameras import GLTF_HEIGHT, rigid
 from mi_pipeline.scene.mesh import (Scene, SceneError, category_for, merge_parts, object_in_context, own_vertices,
-                                    part_label, unique_name)
+                                    part_label, to_world, unique_name)
 
 USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
 
@@ -133,18 +133,15 @@ def _mesh_pieces(mesh: Any, world: np.ndarray, time: Any
     if counts.sum() != len(corners) or (len(corners) and (corners.min() < 0 or corners.max() >= len(points))):
         raise ValueError(f"{mesh.GetPath()}: face vertex counts and indices do not match its {len(points)} points")
     tri, poly = fan(counts)
-    # Left-handed polygons, or a mirroring transform, wind the other way round.
-    if (mesh.GetOrientationAttr().Get() == "leftHanded") != (np.linalg.det(world[:3, :3]) < 0):
+    # Left-handed polygons wind the other way round (a mirroring transform too: to_world turns those).
+    if mesh.GetOrientationAttr().Get() == "leftHanded":
         tri = tri[:, ::-1]
     st, mode = _st(mesh, len(points), len(corners), time)
-    v = points @ world[:3, :3].T + world[:3, 3]
-    if mode == "faceVarying":
-        # One vertex per polygon corner: a corner's texture coordinate is its own.
-        v, faces, uv = v[corners], tri, st
-    else:
-        faces, uv = corners[tri], st
+    # Face-varying: one vertex per polygon corner, so that a corner's texture coordinate is its own.
+    local, faces = (points[corners], tri) if mode == "faceVarying" else (points, corners[tri])
+    v, faces, _ = to_world(local, faces, world)
     # USD's t runs up from the image's bottom row; the project's v = 0 is the top row.
-    uv = None if uv is None else np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])
+    uv = None if st is None else np.column_stack([st[:, 0], 1.0 - st[:, 1]])
     binding = UsdShade.MaterialBindingAPI(mesh.GetPrim())
     subsets = binding.GetMaterialBindSubsets()
     if not subsets:
