@@ -89,7 +89,6 @@ def load_fbx(path: Path) -> Scene:
                 material = materials[mesh.material_index] if 0 <= mesh.material_index < len(materials) else None
                 obj = object_in_context(name or mesh.name, ancestors)
                 label = unique_name(part_label(obj, material, len(nodes) == 1 and len(indices) == 1), taken)
-                taken.add(label)
                 pieces.append((label, category_for(label), v, faces, None))
                 uvs.append(uv)
     except (ValueError, IndexError) as e:

@@ -86,10 +86,7 @@ def load_obj(path: Path) -> tuple[Scene, str | None]:
     if len(mesh.faces) == 0:
         raise SceneError(f"{path}: the file holds no triangles")
     taken: set[str] = set()
-    names = []
-    for label in mesh.labels:
-        names.append(unique_name(label, taken))
-        taken.add(names[-1])
+    names = [unique_name(label, taken) for label in mesh.labels]
     try:
         # OBJ texture coordinates have v up; the project's v = 0 is the top image row.
         uv = None if mesh.uv is None else np.column_stack([mesh.uv[:, 0], 1.0 - mesh.uv[:, 1]])
@@ -146,7 +143,6 @@ def load_mesh_file(path: Path) -> tuple[Scene, list[Camera]]:
             groups = _face_groups(path, geom, faces, label)
             for sub, fs in groups:
                 name = unique_name(sub, taken)
-                taken.add(name)
                 if len(groups) == 1:
                     pieces.append((name, category_for(name), v, fs, n))
                     uvs.append(t)
@@ -221,7 +217,6 @@ def load_mitsuba_xml(path: Path) -> tuple[Scene, list[Camera]]:
         v = np.asarray(params["vertex_positions"]).reshape(-1, 3)
         f = np.asarray(params["faces"]).reshape(-1, 3).astype(np.int64)
         name = unique_name(shape.id() or "shape", taken)
-        taken.add(name)
         n = np.asarray(params["vertex_normals"]).reshape(-1, 3) if shape.has_vertex_normals() else None
         pieces.append((name, category_for(name), v, f, n))
         # Mitsuba's texture coordinates already have v = 0 at the top image row.

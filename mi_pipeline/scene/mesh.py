@@ -206,12 +206,14 @@ def own_vertices(faces: np.ndarray, *per_vertex: np.ndarray | None) -> tuple:
 
 
 def unique_name(name: str, taken: set[str]) -> str:
-    """``name`` with characters other than letters, digits, "-", "_" and "." replaced, numbered past those ``taken``."""
+    """``name`` with characters other than letters, digits, "-", "_" and "." replaced, numbered past those ``taken``
+    (and added to them)."""
     base = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name).strip("_") or "part"
     out, k = base, 1
     while out in taken:
         k += 1
         out = f"{base}_{k}"
+    taken.add(out)
     return out
 
 

@@ -229,7 +229,6 @@ def load_usd(path: Path) -> tuple[Scene, list[Camera], str | None, float | None]
             for material, f, v, uv in _mesh_pieces(UsdGeom.Mesh(prim), world, time):
                 # Instances share their prototype's names: repeats are numbered.
                 name = unique_name(part_label(object_name(prim), material, len(meshes) == 1), taken)
-                taken.add(name)
                 pieces.append((name, category_for(name), v, f, None))
                 uvs.append(uv)
     except (ValueError, TypeError) as e:
