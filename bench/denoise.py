@@ -6,8 +6,8 @@ each setting (median of warm runs: rendering + denoising). The reference is accu
 passes of 64 spp with distinct seeds and cached under .cache/bench_denoise/ (it takes
 minutes on 2 cores). ``--oidn`` compares OIDN's filter qualities (``high``, ``balanced``,
 ``fast``, each optionally ``+clean``: guides taken as noise-free, not prefiltered) on the
-same renders; a variant's seconds are the default's with its own OIDN time in place of
-``high``'s.
+same renders (one render per spp and depth); a denoised setting's seconds are the render's
+(path tracing and guides) plus its own filter's.
 
 Usage: PYTHONPATH=. .venv/bin/python bench/denoise.py [--res 512] [--ref-spp 1024]
            [--scenes bedroom kitchen] [--spp 2 4 8 16 32] [--raw-spp 64] [--depths 6]
@@ -102,23 +102,29 @@ def main() -> None:
                                gen.exposure)
         if out:
             write_png(out / f"{name}_reference.png", ref)
+        # One render (and its timing) per spp and depth: the OIDN variants re-filter the same pixels.
+        renders: dict[tuple[str, int, int], tuple[pathtrace.Traced, float]] = {}
         for kind, n, depth, oidn in settings:
             denoise = kind == "denoised"
-            traced = pathtrace.trace(gen.mi_scene, cam, n, 0, denoise, depth)
-            _, seconds = timed(lambda: pathtrace.trace(gen.mi_scene, cam, n, 0, denoise, depth), args.repeats)
+            if (kind, n, depth) not in renders:
+                traced = pathtrace.trace(gen.mi_scene, cam, n, 0, denoise, depth)
+                _, seconds = timed(lambda: pathtrace.trace(gen.mi_scene, cam, n, 0, denoise, depth), args.repeats)
+                if denoise:
+                    # The default filter's own time, which a variant's replaces.
+                    seconds -= timed(lambda: pathtrace.denoise_hdr(traced.raw, traced.albedo, traced.normal),
+                                     args.repeats)[1]
+                renders[kind, n, depth] = traced, seconds
+            traced, seconds = renders[kind, n, depth]
             image = traced.image
-            if denoise and oidn != "high":
+            if denoise:
                 quality, _, extra = oidn.partition("+")
-                clean = extra == "clean"
 
                 def variant():
-                    return pathtrace.denoise_hdr(traced.raw, traced.albedo, traced.normal, clean, quality)
+                    return pathtrace.denoise_hdr(traced.raw, traced.albedo, traced.normal, extra == "clean", quality)
 
-                def default():
-                    return pathtrace.denoise_hdr(traced.raw, traced.albedo, traced.normal)
-
-                image = variant()
-                seconds += timed(variant, args.repeats)[1] - timed(default, args.repeats)[1]
+                if oidn != "high":
+                    image = variant()
+                seconds += timed(variant, args.repeats)[1]
             img = lighting.tonemap(image, gen.exposure)
             row = rows[label(kind, n, depth, oidn)]
             row["flip"].append(mean_flip(ref, img))
