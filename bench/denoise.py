@@ -6,11 +6,16 @@ each setting (median of warm runs: rendering + denoising). The reference is accu
 passes of 64 spp with distinct seeds and cached under .cache/bench_denoise/ (it takes
 minutes on 2 cores). ``--oidn`` compares OIDN's filter qualities (``high``, ``balanced``,
 ``fast``, each optionally ``+clean``: guides taken as noise-free, not prefiltered) on the
-same renders (one render per spp and depth); a denoised setting's seconds are the render's
-(path tracing and guides) plus its own filter's.
+same renders (one render per spp and path setting); a denoised setting's seconds are the
+render's (path tracing and guides) plus its own filter's. ``--samplers`` and ``--rr-depths``
+compare Mitsuba's pixel samplers and the bounce where Russian roulette starts,
+``--raw-samplers`` and ``--raw-rr-depths`` those of the raw settings (times and "beats raw"
+are against the first; the reference uses the defaults).
 
 Usage: PYTHONPATH=. .venv/bin/python bench/denoise.py [--res 512] [--ref-spp 1024]
            [--scenes bedroom kitchen] [--spp 2 4 8 16 32] [--raw-spp 64] [--depths 6]
+           [--rr-depths 2 5] [--samplers multijitter independent]
+           [--raw-samplers multijitter independent] [--raw-rr-depths 2 5]
            [--oidn high fast high+clean] [--repeats 2] [--out DIR]
 """
 
@@ -26,7 +31,7 @@ import numpy as np
 from timing import timed
 
 from mi_pipeline.generate.render_gen import RenderGenerator
-from mi_pipeline.render import lighting, pathtrace
+from mi_pipeline.render import lighting, mitsuba_scene, pathtrace
 from mi_pipeline.scene.procedural import SCENES
 from mi_pipeline.scene.unwrap import unwrap
 
@@ -68,6 +73,12 @@ def main() -> None:
     ap.add_argument("--raw-spp", type=int, default=64, help="the raw setting to beat")
     ap.add_argument("--depths", type=int, nargs="+", default=[pathtrace.MAX_DEPTH],
                     help="max_depth of the denoised settings (the reference and raw keep the default)")
+    ap.add_argument("--rr-depths", type=int, nargs="+", default=[pathtrace.RR_DEPTH],
+                    help="bounce where Russian roulette starts in the denoised settings")
+    ap.add_argument("--samplers", nargs="+", default=[mitsuba_scene.SAMPLER],
+                    help="Mitsuba pixel samplers of the denoised settings (independent, multijitter, ...)")
+    ap.add_argument("--raw-samplers", nargs="+", default=[mitsuba_scene.SAMPLER], help="pixel samplers of the raw settings")
+    ap.add_argument("--raw-rr-depths", type=int, nargs="+", default=[pathtrace.RR_DEPTH], help="rr_depth of the raw settings")
     ap.add_argument("--oidn", nargs="+", default=["high"],
                     help="OIDN settings of the denoised renders: high, balanced or fast, each optionally +clean")
     ap.add_argument("--repeats", type=int, default=2)
@@ -83,17 +94,20 @@ def main() -> None:
     out = Path(args.out) if args.out else None
     if out:
         out.mkdir(parents=True, exist_ok=True)
-    full = pathtrace.MAX_DEPTH
-    settings = [("raw", args.raw_spp, full, "high")] + [("denoised", n, d, q) for q in args.oidn for d in args.depths
-                                                        for n in args.spp]
+    full, rr, sampler = pathtrace.MAX_DEPTH, pathtrace.RR_DEPTH, mitsuba_scene.SAMPLER
+    # (kind, spp, max_depth, rr_depth, sampler, OIDN setting)
+    settings = [("raw", args.raw_spp, full, r, s, "high") for s in args.raw_samplers for r in args.raw_rr_depths] + [
+        ("denoised", n, d, r, s, q) for q in args.oidn for s in args.samplers for r in args.rr_depths
+        for d in args.depths for n in args.spp]
 
-    def label(kind: str, n: int, depth: int, oidn: str) -> str:
+    def label(kind: str, n: int, depth: int, rr_depth: int, samp: str, oidn: str) -> str:
         return (f"{kind} {n} spp" + ("" if depth == full else f", max_depth {depth}")
+                + ("" if rr_depth == rr else f", rr_depth {rr_depth}") + ("" if samp == sampler else f", {samp}")
                 + ("" if oidn == "high" or kind == "raw" else f", OIDN {oidn}"))
 
     rows: dict[str, dict] = {label(*s): {"flip": [], "s": []} for s in settings}
     print(f"{len(args.scenes)} rooms at {args.res}², reference {args.ref_spp} spp, variant {backend.variant()}, "
-          f"{os.cpu_count()} cores")
+          f"{os.cpu_count()} cores; defaults max_depth {full}, rr_depth {rr}, sampler {sampler}")
     for name in args.scenes:
         scene, _ = unwrap(SCENES[name](0))
         gen = RenderGenerator(scene, "", seed=0)
@@ -102,19 +116,23 @@ def main() -> None:
                                gen.exposure)
         if out:
             write_png(out / f"{name}_reference.png", ref)
-        # One render (and its timing) per spp and depth: the OIDN variants re-filter the same pixels.
-        renders: dict[tuple[str, int, int], tuple[pathtrace.Traced, float]] = {}
-        for kind, n, depth, oidn in settings:
+        # One render (and its timing) per spp and path setting: the OIDN variants re-filter the same pixels.
+        renders: dict[tuple, tuple[pathtrace.Traced, float]] = {}
+        for kind, n, depth, rr_depth, samp, oidn in settings:
             denoise = kind == "denoised"
-            if (kind, n, depth) not in renders:
-                traced = pathtrace.trace(gen.mi_scene, cam, n, 0, denoise, depth)
-                _, seconds = timed(lambda: pathtrace.trace(gen.mi_scene, cam, n, 0, denoise, depth), args.repeats)
+            key = (kind, n, depth, rr_depth, samp)
+            if key not in renders:
+                def render():
+                    return pathtrace.trace(gen.mi_scene, cam, n, 0, denoise, depth, rr_depth, samp)
+
+                traced = render()
+                _, seconds = timed(render, args.repeats)
                 if denoise:
                     # The default filter's own time, which a variant's replaces.
                     seconds -= timed(lambda: pathtrace.denoise_hdr(traced.raw, traced.albedo, traced.normal),
                                      args.repeats)[1]
-                renders[kind, n, depth] = traced, seconds
-            traced, seconds = renders[kind, n, depth]
+                renders[key] = traced, seconds
+            traced, seconds = renders[key]
             image = traced.image
             if denoise:
                 quality, _, extra = oidn.partition("+")
@@ -126,21 +144,22 @@ def main() -> None:
                     image = variant()
                 seconds += timed(variant, args.repeats)[1]
             img = lighting.tonemap(image, gen.exposure)
-            row = rows[label(kind, n, depth, oidn)]
+            row = rows[label(kind, n, depth, rr_depth, samp, oidn)]
             row["flip"].append(mean_flip(ref, img))
             row["s"].append(seconds)
             if out:
-                write_png(out / f"{name}_{kind}_{n:03d}spp_depth{depth}_{oidn.replace('+', '_')}.png", img)
-            print(f"  {name:10s} {label(kind, n, depth, oidn):36s} FLIP {row['flip'][-1]:.4f}  {seconds:6.2f} s",
-                  flush=True)
-    base = rows[f"raw {args.raw_spp} spp"]
-    base_flip, base_s = float(np.mean(base["flip"])), float(np.mean(base["s"]))
-    print(f"\n| setting | mean FLIP ({', '.join(args.scenes)}) | s per view | time vs raw {args.raw_spp} spp |")
+                write_png(out / f"{name}_{kind}_{n:03d}spp_depth{depth}_rr{rr_depth}_{samp}_{oidn.replace('+', '_')}.png",
+                          img)
+            print(f"  {name:10s} {label(kind, n, depth, rr_depth, samp, oidn):52s} FLIP {row['flip'][-1]:.4f}  "
+                  f"{seconds:6.2f} s", flush=True)
+    base_label = label(*settings[0])
+    base_flip, base_s = float(np.mean(rows[base_label]["flip"])), float(np.mean(rows[base_label]["s"]))
+    print(f"\n| setting | mean FLIP ({', '.join(args.scenes)}) | s per view | time vs {base_label} |")
     print("|---|---|---|---|")
-    for label, row in rows.items():
+    for setting, row in rows.items():
         f, s = float(np.mean(row["flip"])), float(np.mean(row["s"]))
-        mark = " (beats raw)" if label.startswith("denoised") and f <= base_flip else ""
-        print(f"| {label} | {f:.4f}{mark} | {s:.2f} | 1/{base_s / s:.1f} |")
+        mark = " (beats raw)" if setting.startswith("denoised") and f <= base_flip else ""
+        print(f"| {setting} | {f:.4f}{mark} | {s:.2f} | 1/{base_s / s:.1f} |")
     if out:
         (out / "denoise.json").write_text(json.dumps({"res": args.res, "ref_spp": args.ref_spp, "scenes": args.scenes,
                                                       "variant": backend.variant(), "rows": rows}, indent=1))

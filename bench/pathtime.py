@@ -2,7 +2,8 @@
 
 The bedroom's first view with seeded materials under the ``room`` preset (an area skylight
 and two point lights), seconds per view (median of warm runs) for:
-- Mitsuba ``path`` at max_depth 1..6 (1: camera rays and visible emitters only, 2: direct light);
+- Mitsuba ``path`` at max_depth 1..6 (1: camera rays and visible emitters only, 2: direct light),
+  Russian roulette from ``pathtrace.RR_DEPTH``, and at max_depth 6 from Mitsuba's default bounce 5;
 - Mitsuba ``direct`` (one bounce) with emitter sampling only, BSDF sampling only, and both;
 - ``path`` max_depth 6 with a plain diffuse BSDF instead of the textured principled one;
 - the albedo / normal guides: ``aov`` wrapped around ``path`` (one pass) or alone (a second pass);
@@ -49,6 +50,7 @@ def main() -> None:
         return mi.load_dict({"type": "direct", "emitter_samples": emitter_samples, "bsdf_samples": bsdf_samples})
 
     rows = [(f"path max_depth {d}", gen.mi_scene, pathtrace.integrator("path", d)) for d in range(1, 7)]
+    rows += [("path max_depth 6, Russian roulette from 5", gen.mi_scene, pathtrace.integrator("path", 6, 5))]
     rows += [("direct: emitter sampling only", gen.mi_scene, direct(1, 0)),
              ("direct: BSDF sampling only", gen.mi_scene, direct(0, 1)),
              ("direct: both (MIS)", gen.mi_scene, direct(1, 1)),
@@ -56,7 +58,8 @@ def main() -> None:
              ("aov around path max_depth 6 (one pass)", gen.mi_scene, pathtrace.integrator("wrapped", 6)),
              ("aov alone: the guides' own pass", gen.mi_scene, pathtrace.integrator("guides"))]
     print(f"bedroom first view {args.res}², {args.spp} spp, {len(scene.faces)} triangles, variant {backend.variant()}, "
-          f"{os.cpu_count()} cores; seconds per view (median of {args.repeats} warm runs)")
+          f"{os.cpu_count()} cores; Russian roulette from bounce {pathtrace.RR_DEPTH}; seconds per view "
+          f"(median of {args.repeats} warm runs)")
     print(f"{'pass':44s} {'first call':>10s} {'warm':>8s}")
     for name, mis, integ in rows:
         first, warm = timed(lambda mis=mis, integ=integ: render(mis, integ), args.repeats)

@@ -90,9 +90,9 @@ def test_no_denoise_is_todays_raw_render_bit_for_bit(mi, box_room):
     scene, _ = unwrap(box_room, use_cache=False)
     gen = RenderGenerator(scene, "oak floor", seed=2, spp=4, atlas_size=64, denoise=False)
     cam = look_at((0.0, 1.5, 2.0), (0.0, 0.5, -3.0), fov_x_deg=50.0, width=24, height=16)
-    # Before denoising, the path tracer was the scene's own integrator through the posed sensor.
-    today = np.asarray(mi.render(gen.mi_scene, sensor=mitsuba_scene.posed_sensor(cam, 4), seed=2 * 1000 + 1, spp=4),
-                       np.float32)[..., :3]
+    # Mitsuba's own render through the posed sensor with the path integrator of the defaults.
+    today = np.asarray(mi.render(gen.mi_scene, sensor=mitsuba_scene.posed_sensor(cam, 4), seed=2 * 1000 + 1, spp=4,
+                                 integrator=pathtrace.integrator("path")), np.float32)[..., :3]
     rgb = gen.first(ViewConditions(cam, render_gbuffers(gen.geometry, scene, cam), 1))
     assert np.array_equal(gen.hdr[cam.name], today)
     assert np.array_equal(rgb, lighting.tonemap(today, gen.exposure))
@@ -105,6 +105,25 @@ def test_no_denoise_is_todays_raw_render_bit_for_bit(mi, box_room):
     assert np.array_equal(wrapped[..., :3], today)
     assert np.array_equal(wrapped[..., -6:-3], denoised.albedo) and np.array_equal(wrapped[..., -3:], denoised.normal)
     assert denoised.albedo.std() > 0.01  # textured: a real check of the sample positions
+
+
+def test_pixel_samples_are_stratified(mi):
+    # Two emitting quads meet at x = 0, through the centre line of pixel column 7 of 15. The
+    # multi-jittered sampler puts 2 of a pixel's 4 samples on each side of that line, so every
+    # pixel of the column sees exactly the mean radiance; independent samples do not.
+    a, b = np.array([4.0, 1.0, 0.5]), np.array([0.5, 2.0, 3.0])
+
+    def quad(x: float, radiance: np.ndarray) -> dict:
+        return {"type": "rectangle", "to_world": mi.ScalarTransform4f().translate([x, 0.0, 0.0]),
+                "emitter": {"type": "area", "radiance": {"type": "rgb", "value": radiance.tolist()}}}
+
+    mis = mi.load_dict({"type": "scene", "left": quad(-1.0, a), "right": quad(1.0, b)})
+    cam = look_at((0.0, 0.0, 3.0), (0.0, 0.0, 0.0), fov_x_deg=30.0, width=15, height=9)
+    column = {s: pathtrace.trace(mis, cam, 4, seed=5, denoise=False, max_depth=1, sampler=s).raw[:, 7]
+              for s in ("multijitter", "independent")}
+    assert mitsuba_scene.SAMPLER == "multijitter"
+    assert np.allclose(column["multijitter"], 0.5 * (a + b), rtol=1e-6)
+    assert np.abs(column["independent"] - 0.5 * (a + b)).max() > 0.1
 
 
 def test_half_covered_pixel_is_the_coverage_weighted_mean(mi):

@@ -25,7 +25,7 @@ import numpy as np
 
 from mi_pipeline.camera import Camera
 from mi_pipeline.dataset.layout import TRANSFORMS, Frame, write_scene_folder
-from mi_pipeline.render import pathtrace
+from mi_pipeline.render import mitsuba_scene, pathtrace
 from mi_pipeline.render.groundtruth import MaterialAtlas
 from mi_pipeline.scene.mesh import Scene
 
@@ -152,7 +152,6 @@ def render_frames(scene: Scene, atlas: MaterialAtlas, emitters: dict[str, Any], 
         spp / denoise / max_depth: path tracing (:func:`~mi_pipeline.render.pathtrace.trace`).
         geometry: the Mitsuba scene of ``scene`` alone (no emitters), built when None.
     """
-    from mi_pipeline.render import mitsuba_scene
     from mi_pipeline.render.gbuffers import render_gbuffers
     from mi_pipeline.render.groundtruth import gt_sampler, view_gt
     from mi_pipeline.render.lighting import tonemap
@@ -180,7 +179,7 @@ def render_scene(index: int, cfg: DatasetConfig) -> RenderedScene:
     from mi_pipeline.atlas.rasterize import rasterize
     from mi_pipeline.dataset.rooms import random_room, schedule_cameras
     from mi_pipeline.materials import LIBRARY
-    from mi_pipeline.render import lighting, mitsuba_scene
+    from mi_pipeline.render import lighting
     from mi_pipeline.render.groundtruth import bake_materials
     from mi_pipeline.scene.unwrap import unwrap
 
@@ -205,8 +204,8 @@ def render_scene(index: int, cfg: DatasetConfig) -> RenderedScene:
                       "tint": list(a.tint), "pattern_scale": a.scale})
     info = {"scene_id": scene_id(index), "index": index, "split": split_of(index), "kind": room.kind,
             "lighting": room.lighting, "styled": room.styled, "dataset_seed": cfg.seed, "room_seed": room_seed, "mode": cfg.mode,
-            "spp": cfg.spp, "denoised_images": cfg.denoise, "max_depth": cfg.max_depth,
-            "generator": f"mi_pipeline {__version__}"}
+            "spp": cfg.spp, "denoised_images": cfg.denoise, "max_depth": cfg.max_depth, "rr_depth": pathtrace.RR_DEPTH,
+            "sampler": mitsuba_scene.SAMPLER, "generator": f"mi_pipeline {__version__}"}
     light = {"preset": room.lighting, "exposure": exposure, "emitters": emitters}
     return RenderedScene(index, scene, atlas, frames, light, environment, parts, info)
 
@@ -342,7 +341,8 @@ def dataset_card(index: dict, cfg: DatasetConfig) -> str:
         f"- Materials: mi_pipeline's procedural PBR library (random material per part, tints, pattern scales); "
         f"{sum(s['styled'] for s in index['scenes'])} of {len(index['scenes'])} rooms styled (each part a material suited to its"
         " category), the others with metals, glossy and arbitrary materials on any part.",
-        f"- Path tracing: Mitsuba 3 `path`, {cfg.spp} spp, max depth {cfg.max_depth}; images "
+        f"- Path tracing: Mitsuba 3 `path`, {cfg.spp} spp ({mitsuba_scene.SAMPLER} pixel samples), max depth "
+        f"{cfg.max_depth}, Russian roulette from bounce {pathtrace.RR_DEPTH}; images "
         f"{'denoised with Intel Open Image Denoise' if cfg.denoise else 'raw'}, HDR EXRs raw.", "",
         "## Layout", "",
         "`<scene_id>/transforms.json` (nerfstudio), `scene.glb` (GT textures), `scene.xml` (Mitsuba, with the"

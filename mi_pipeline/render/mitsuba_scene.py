@@ -16,6 +16,12 @@ from mi_pipeline.camera import Camera
 from mi_pipeline.io.images import linear_to_srgb, to_uint8
 from mi_pipeline.scene.mesh import Scene
 
+# The pixel sampler of every path-traced picture: correlated multi-jittered samples (Kensler
+# 2013) stratify each pixel's positions and each bounce's directions, so a few samples per
+# pixel carry less noise than independent ones for the same time (bench/denoise.py --samplers),
+# and any sample count is allowed (Mitsuba's orthogonal and low-discrepancy samplers round it).
+SAMPLER = "multijitter"
+
 
 def mesh(scene: Scene, bsdf: Any | None = None) -> Any:
     """The scene as one ``mi.Mesh`` (uv as given: v = 0 is the top row of a bitmap)."""
@@ -43,8 +49,8 @@ def mesh(scene: Scene, bsdf: Any | None = None) -> Any:
     return m
 
 
-def sensor_dict(cam: Camera, spp: int = 1, rfilter: str = "box") -> dict:
-    """A Mitsuba perspective sensor dict for ``cam``."""
+def sensor_dict(cam: Camera, spp: int = 1, rfilter: str = "box", sampler: str = SAMPLER) -> dict:
+    """A Mitsuba perspective sensor dict for ``cam``, drawing ``spp`` samples per pixel with ``sampler``."""
     mi = backend.mitsuba()
     return {
         "type": "perspective",
@@ -53,7 +59,7 @@ def sensor_dict(cam: Camera, spp: int = 1, rfilter: str = "box") -> dict:
         "near_clip": 1e-3,
         "far_clip": 1e4,
         "to_world": mi.ScalarTransform4f(cam.to_world.tolist()),
-        "sampler": {"type": "independent", "sample_count": int(spp)},
+        "sampler": {"type": sampler, "sample_count": int(spp)},
         "film": {
             "type": "hdrfilm",
             "width": int(cam.width),
@@ -64,24 +70,24 @@ def sensor_dict(cam: Camera, spp: int = 1, rfilter: str = "box") -> dict:
     }
 
 
-def sensor(cam: Camera, spp: int = 1) -> Any:
+def sensor(cam: Camera, spp: int = 1, sampler: str = SAMPLER) -> Any:
     """A loaded Mitsuba sensor for ``cam``."""
-    return backend.mitsuba().load_dict(sensor_dict(cam, spp))
+    return backend.mitsuba().load_dict(sensor_dict(cam, spp, sampler=sampler))
 
 
-_SENSORS: dict[tuple[int, int, int], Any] = {}
+_SENSORS: dict[tuple[int, int, int, str], Any] = {}
 
 
-def posed_sensor(cam: Camera, spp: int = 1) -> Any:
+def posed_sensor(cam: Camera, spp: int = 1, sampler: str = SAMPLER) -> Any:
     """A cached sensor of ``cam``'s size, moved to ``cam``'s pose and field of view.
 
     Pose and field of view are sensor parameters, so renders through the same cached
     sensor reuse Dr.Jit's compiled kernels.
     """
     mi = backend.mitsuba()
-    key = (cam.width, cam.height, spp)
+    key = (cam.width, cam.height, spp, sampler)
     if key not in _SENSORS:
-        _SENSORS[key] = sensor(cam, spp)
+        _SENSORS[key] = sensor(cam, spp, sampler)
     params = mi.traverse(_SENSORS[key])
     params["to_world"] = mi.AffineTransform4f(cam.to_world.tolist())
     params["x_fov"] = float(cam.fov_x_deg)

@@ -29,15 +29,19 @@ _AOVS = "albedo:albedo,nn:sh_normal"
 # and the benchmark read (it beats raw 64 spp in each room measured), FRAME_SPP for many-frame
 # outputs, the relit turntables and the dataset (it matches raw 64 spp on average at 1/8 of its
 # time). MAX_DEPTH: the longest path in bounces (fewer cost more quality than they save time).
+# RR_DEPTH: the bounce from which Russian roulette may end a path, with the survival
+# probability of its throughput (unbiased; Mitsuba's default is 5): dim paths stop early and
+# the denoiser absorbs the extra variance.
 SPP = 8
 FRAME_SPP = 4
 MAX_DEPTH = 6
+RR_DEPTH = 2
 
 # OIDN filters the outermost pixels poorly (a clean ramp came back up to 0.9 off at a
 # corner): it denoises a mirror-padded image, cropped after (0.01 off with 8 px).
 _PAD_PX = 8
 
-_INTEGRATORS: dict[tuple[str, int], Any] = {}
+_INTEGRATORS: dict[tuple[str, int, int], Any] = {}
 
 
 @dataclass
@@ -59,13 +63,14 @@ class Traced:
     normal: np.ndarray | None = None
 
 
-def integrator(kind: str = "path", max_depth: int = MAX_DEPTH) -> Any:
-    """A cached Mitsuba integrator: ``path`` of ``max_depth``, ``guides`` (the albedo and
-    normal AOVs alone) or ``wrapped`` (``aov`` around ``path``: colour and guides in one pass)."""
-    # The guides do not depend on the path length: one of them serves every max_depth.
-    key = (kind, 0 if kind == "guides" else int(max_depth))
+def integrator(kind: str = "path", max_depth: int = MAX_DEPTH, rr_depth: int = RR_DEPTH) -> Any:
+    """A cached Mitsuba integrator: ``path`` of ``max_depth`` with Russian roulette from bounce
+    ``rr_depth``, ``guides`` (the albedo and normal AOVs alone) or ``wrapped`` (``aov`` around
+    ``path``: colour and guides in one pass)."""
+    # The guides do not depend on the path: one of them serves every max_depth and rr_depth.
+    key = (kind, 0, 0) if kind == "guides" else (kind, int(max_depth), int(rr_depth))
     if key not in _INTEGRATORS:
-        path = {"type": "path", "max_depth": int(max_depth)}
+        path = {"type": "path", "max_depth": int(max_depth), "rr_depth": int(rr_depth)}
         specs = {"path": path, "guides": {"type": "aov", "aovs": _AOVS},
                  "wrapped": {"type": "aov", "aovs": _AOVS, "integrator": path}}
         _INTEGRATORS[key] = backend.mitsuba().load_dict(specs[kind])
@@ -105,17 +110,18 @@ def denoise_hdr(color: np.ndarray, albedo: np.ndarray | None = None, normal: np.
 
 
 def trace(mi_scene: Any, cam: Camera, spp: int = SPP, seed: int = 0, denoise: bool = True,
-          max_depth: int = MAX_DEPTH) -> Traced:
-    """Path-trace ``cam`` at ``spp`` samples per pixel (Mitsuba ``path``, ``max_depth``), denoised or not.
+          max_depth: int = MAX_DEPTH, rr_depth: int = RR_DEPTH, sampler: str = mitsuba_scene.SAMPLER) -> Traced:
+    """Path-trace ``cam`` at ``spp`` samples per pixel drawn by ``sampler`` (Mitsuba ``path``,
+    ``max_depth``, Russian roulette from ``rr_depth``), denoised or not.
 
     One sensor per image size is kept and re-posed, so Dr.Jit reuses its kernels.
     """
     mi = backend.mitsuba()
-    sensor = mitsuba_scene.posed_sensor(cam, spp)
+    sensor = mitsuba_scene.posed_sensor(cam, spp, sampler)
 
     def render(kind: str) -> np.ndarray:
-        return np.asarray(mi.render(mi_scene, sensor=sensor, integrator=integrator(kind, max_depth), seed=int(seed),
-                                    spp=int(spp)), dtype=np.float32)
+        return np.asarray(mi.render(mi_scene, sensor=sensor, integrator=integrator(kind, max_depth, rr_depth),
+                                    seed=int(seed), spp=int(spp)), dtype=np.float32)
 
     raw = np.ascontiguousarray(render("path")[..., :3])
     if not denoise:
