@@ -110,9 +110,10 @@ def denoise_hdr(color: np.ndarray, albedo: np.ndarray | None = None, normal: np.
 
 
 def trace(mi_scene: Any, cam: Camera, spp: int = SPP, seed: int = 0, denoise: bool = True,
-          max_depth: int = MAX_DEPTH, rr_depth: int = RR_DEPTH, sampler: str = mitsuba_scene.SAMPLER) -> Traced:
+          max_depth: int = MAX_DEPTH, rr_depth: int = RR_DEPTH, sampler: str = mitsuba_scene.SAMPLER,
+          quality: str = "high") -> Traced:
     """Path-trace ``cam`` at ``spp`` samples per pixel drawn by ``sampler`` (Mitsuba ``path``,
-    ``max_depth``, Russian roulette from ``rr_depth``), denoised or not.
+    ``max_depth``, Russian roulette from ``rr_depth``), denoised at OIDN's ``quality`` or not.
 
     One sensor per image size is kept and re-posed, so Dr.Jit reuses its kernels.
     """
@@ -129,4 +130,4 @@ def trace(mi_scene: Any, cam: Camera, spp: int = SPP, seed: int = 0, denoise: bo
     # The same seed draws the same pixel positions, so the guides cover the colour's samples.
     guides = render("guides")
     albedo, normal = np.ascontiguousarray(guides[..., -6:-3]), np.ascontiguousarray(guides[..., -3:])
-    return Traced(raw, denoise_hdr(raw, albedo, normal), albedo, normal)
+    return Traced(raw, denoise_hdr(raw, albedo, normal, quality=quality), albedo, normal)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -35,6 +36,9 @@ class RelightConfig:
     """Path-tracing samples per pixel."""
     denoise: bool = True
     """Denoise every frame with OIDN (False: the raw path-traced frames)."""
+    oidn: Literal["high", "balanced", "fast"] = "fast"
+    """OIDN's filter quality: fast takes a fifth less time per 384² frame than high, for 6% more FLIP error
+    (README, "Rendering"); the views that predictors read are denoised at high."""
     max_depth: int = pathtrace.MAX_DEPTH
     """Longest light path in bounces."""
 
@@ -121,10 +125,11 @@ def relight(scene: Scene, atlases: dict[str, MaterialAtlas], first: Camera, targ
             # Moving the light through its parameter keeps the compiled kernel (no re-tracing per frame).
             params["light.position"] = mi.Point3f(*[float(x) for x in pos])
             params.update()
-            frame = pathtrace.trace(lit, cam, cfg.spp, seed + i, cfg.denoise, cfg.max_depth)
+            frame = pathtrace.trace(lit, cam, cfg.spp, seed + i, cfg.denoise, cfg.max_depth, quality=cfg.oidn)
             frames["light"].append(lighting.tonemap(frame.image, light_exposure))
         for i, cam in enumerate(env_cams):
-            frame = pathtrace.trace(env_lit, cam, cfg.spp, seed + 1000 + i, cfg.denoise, cfg.max_depth)
+            frame = pathtrace.trace(env_lit, cam, cfg.spp, seed + 1000 + i, cfg.denoise, cfg.max_depth,
+                                    quality=cfg.oidn)
             frames["envmap"].append(lighting.tonemap(frame.image, env_exposure))
         out[name] = frames
     return out
