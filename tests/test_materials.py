@@ -346,6 +346,31 @@ class TestPrompt:
         assert unplaced(prompt, parts) == [] and out["Pendant.000_Brass"].material == "copper"
         assert out["Counter_1_Marble"] == Assignment("marble_white") and out["Counter_2_Wood_Dark"].material == "walnut"
 
+    def test_a_maya_office_prompt(self):
+        """Maya's names (``<object>_geo_<shading group>``, numbered pieces, lettered walls): the "a" of a
+        clause names no "wall_front_a", "legs" reach "desk_leg2", a colour said of the chair's leather
+        does not reach its chrome base (a colour said alone reaches a later material), and books and a
+        monitor get what books and screens are made of."""
+        parts = [("wall_front_a_geo_lambertNSG", "wall"), ("wall_back_geo_lambertNSG", "wall"),
+                 ("desk_top_geo_blinn1SG", "furniture"), ("desk_leg2_geo_blinn1SG", "furniture"),
+                 ("chair_seat_geo_phong1SG", "furniture"), ("chair_base2_geo_phong2SG", "furniture"),
+                 ("book_row1_geo_lambert5SG", "object"), ("book_row2_geo_lambert5SG", "object"),
+                 ("monitor_geo_blinn2SG", "appliance")]
+        prompt = "a dark walnut desk with steel legs, a black leather office chair with a chrome base, sage walls"
+        out = assign(prompt, parts, seed=0)
+        assert out["wall_front_a_geo_lambertNSG"] == out["wall_back_geo_lambertNSG"] == Assignment("paint_sage")
+        assert out["desk_top_geo_blinn1SG"].material == "walnut" and out["desk_leg2_geo_blinn1SG"].material.startswith("steel")
+        assert out["chair_seat_geo_phong1SG"] == Assignment("leather_black")
+        assert out["chair_base2_geo_phong2SG"] == Assignment("chrome")
+        black_leather = assign("a black office chair, leather chair", parts, seed=0)["chair_seat_geo_phong1SG"]
+        mean, _ = material_stats(LIBRARY[black_leather.material])
+        assert black_leather.material.startswith("leather") and float(LUM @ (mean * black_leather.tint)) < 0.03
+        for seed in range(4):
+            plain = assign("", parts, seed=seed)
+            assert {LIBRARY[plain[p].material].category for p in ("book_row1_geo_lambert5SG", "book_row2_geo_lambert5SG")} <= {
+                "paper", "leather", "plastic"}
+            assert plain["monitor_geo_blinn2SG"].material == "plastic_black_matte"
+
     def test_unknown_words_and_category(self):
         out = assign("zorblax quux", PARTS, seed=0)
         assert out == assign("", PARTS, seed=0)

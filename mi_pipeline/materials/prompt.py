@@ -140,12 +140,22 @@ def _categories_of(materials: tuple[str, ...]) -> set[str]:
     return {LIBRARY[m].category for m in materials}
 
 
+# Words of a clause that describe nothing.
+_FILLER = frozenset("a an the of in on at for to my our some very".split())
+# A modelling tool's primitive names: "Box002" and "pCube3" are one object each, not a kind of part.
+_PRIMITIVES = frozenset("box cube pcube cylinder pcylinder sphere psphere plane pplane cone torus mesh object "
+                        "polysurface group geo node shape".split())
+
+
 def _part_tokens(name: str) -> set[str]:
-    """The words of a part name that a prompt may name it by (bare numbers, such as a primitive index, not): each
-    word, and the part noun heading it when split at case changes and digits ("Sofa0": "sofa"; "FloorLamp": "lamp",
-    not "floor"; "Box002" alone)."""
+    """The words of a part name that a prompt may name it by (bare numbers and filler words such as the "a" of
+    "wall_front_a", not): each word, a numbered word's stem unless a primitive's ("leg2": "leg"; "Box002" alone),
+    and the part noun heading it when split at case changes and digits ("Sofa0": "sofa"; "FloorLamp": "lamp",
+    not "floor")."""
     heads = (vocab.part_nouns(chunk) for chunk in re.split(r"[\W_]+", name))
-    return {w for w in _words(name) if not w.isdigit()} | {nouns[-1] for nouns in heads if nouns}
+    words = {w for w in _words(name) if not w.isdigit()}
+    stems = {m.group(1) for w in words if (m := re.fullmatch(r"([a-z]{2,})[0-9]+", w))} - _PRIMITIVES
+    return (words | stems | {nouns[-1] for nouns in heads if nouns}) - _FILLER
 
 
 def _scene_tokens(parts: list[tuple[str, str]]) -> set[str]:
@@ -193,10 +203,6 @@ def unplaced(prompt: str, parts: list[tuple[str, str]]) -> list[str]:
     """The clauses of ``prompt`` that :func:`assign` leaves out because they are about a kind of
     part the scene lacks (their words, space-separated), for a note to the user."""
     return [" ".join(c.words) for c in _parse(prompt or "") if not c.empty and _absent(c, parts)]
-
-
-# Words of a clause that describe nothing.
-_FILLER = frozenset("a an the of in on at for to my our some very".split())
 
 
 def unmatched(prompt: str, parts: list[tuple[str, str]]) -> list[str]:
@@ -321,21 +327,24 @@ def assign(prompt: str, parts: list[tuple[str, str]], seed: int = 0) -> dict[str
         if not c.empty:
             updates.append((2, c.index, i, own[i], c))
 
-    state: list[dict] = [{"material": None, "color": None, "brightness": [], "color_prio": 0, "scale": 1.0}
-                         for _ in parts]
+    state: list[dict] = [{"material": None, "color": None, "brightness": [], "color_prio": 0, "color_of": None,
+                          "scale": 1.0} for _ in parts]
     for prio, _, i, m, c in sorted(updates, key=lambda u: (u[0], u[1])):
         s = state[i]
         if m is not None:
             s["material"] = m
-            if not (c.colors or c.brightness) and s["color_prio"] < prio:
+            said_with = s["color_of"] is not None and LIBRARY[s["color_of"]].category != LIBRARY[m].category
+            if not (c.colors or c.brightness) and (s["color_prio"] < prio or said_with):
                 # A material a weightier clause names comes in its own colour, not in a vaguer
-                # clause's: "white" as a general hint leaves a "brass floor lamp" brass.
-                s["color"], s["brightness"] = None, []
+                # clause's: "white" as a general hint leaves a "brass floor lamp" brass. Nor does a
+                # colour said of another kind of material reach it: "a black leather chair with a
+                # chrome base" leaves the base chrome ("black chair, leather chair": black leather).
+                s["color"], s["brightness"], s["color_of"] = None, [], None
         if c.colors or c.brightness:
             # A later colour replaces an earlier shade too: "dark walnut counter, white marble top".
             s["color"] = c.colors[0] if c.colors else s["color"]
             s["brightness"] = c.brightness
-            s["color_prio"] = prio
+            s["color_prio"], s["color_of"] = prio, m
         if c.scale is not None:
             s["scale"] = c.scale
 
@@ -346,11 +355,13 @@ def assign(prompt: str, parts: list[tuple[str, str]], seed: int = 0) -> dict[str
     for (name, cat), s in zip(parts, state):
         material, color = s["material"], s["color"]
         if material is None:
-            if cat == "object":
-                # Objects vary per part, seeded by the part's name.
+            noun = next((n[-1] for n in map(vocab.part_nouns, reversed(re.split(r"[\W_]+", name))) if n), None)
+            if cat == "object" or noun in vocab.NOUN_DEFAULTS:
+                # Objects vary per part, seeded by the part's name, among their noun's or category's defaults.
+                options = vocab.NOUN_DEFAULTS.get(noun, vocab.DEFAULTS[cat])
                 rng = np.random.default_rng([seed, zlib.crc32(name.encode())])
-                material = vocab.DEFAULTS["object"][int(rng.integers(len(vocab.DEFAULTS["object"])))]
-                material = material if color is None else _closest(vocab.DEFAULTS["object"], color, material)
+                material = options[int(rng.integers(len(options)))]
+                material = material if color is None else _closest(options, color, material)
             else:
                 material = picks[cat] if color is None else _closest(vocab.DEFAULTS[cat], color, picks[cat])
             if cat == "soft" and color is None:

@@ -70,7 +70,7 @@ PART_NOUNS: dict[str, str] = {w: cat for cat, words in (
               "mattress")),
     ("metal_fixture", ("faucet", "tap", "handle", "rail", "knob", "pipe")),
     ("appliance", ("fridge", "refrigerator", "freezer", "dishwasher", "oven", "stove", "cooktop", "microwave", "tv",
-                   "television", "washer", "dryer", "hood")),
+                   "television", "washer", "dryer", "hood", "monitor", "screen", "computer", "laptop")),
     ("furniture", ("table", "chair", "desk", "cabinet", "shelf", "shelve", "bookshelf", "counter", "wardrobe", "drawer",
                    "stool", "bench", "nightstand", "dresser", "sideboard", "bookcase", "storage")),
     ("sanitary", ("basin", "washbasin", "sink", "toilet", "wc", "bathtub", "tub", "bidet", "urinal")),
@@ -163,6 +163,13 @@ DEFAULTS: dict[str, tuple[str, ...]] = {
                "plastic_white", "brass", "copper"),
     "appliance": ("plastic_white", "steel_brushed", "plastic_black_matte"),
     "sanitary": ("ceramic_glazed", "ceramic_glazed", "ceramic_glazed", "plastic_white"),
+}
+
+# Seeded default picks of the parts a noun names, where its category's would be wrong (a book of copper,
+# a white screen); the part's own seed draws among them as among an object's defaults.
+NOUN_DEFAULTS: dict[str, tuple[str, ...]] = {
+    "book": ("paper", "cardboard", "leather_brown", "plastic_red", "plastic_blue"),
+    **{w: ("plastic_black_matte",) for w in ("monitor", "screen", "computer", "laptop", "tv", "television")},
 }
 
 # Style words -> preferred materials for seeded defaults.
