@@ -16,7 +16,7 @@ RES, VIEWS, SPP, ATLAS = (32, 24), 2, 2, 512
 
 def config(out, **kw) -> DatasetConfig:
     base = {"scenes": 2, "views_per_scene": VIEWS, "res": RES, "seed": 0, "spp": SPP, "atlas_size": ATLAS,
-            "progress": False}
+            "progress": False, "workers": 1}
     return DatasetConfig(out, **{**base, **kw})
 
 
@@ -241,6 +241,14 @@ def test_resume_and_determinism(dataset, tmp_path):
     assert files(tmp_path / scene_id(0)) != before[0]
 
 
+def test_pool_gives_the_same_bytes(dataset, tmp_path):
+    # Two spawned workers, each rendering a room on one Dr.Jit thread, write what this process wrote on all cores.
+    root, index = dataset
+    assert generate_dataset(config(tmp_path, workers=2)) == index
+    for i in range(2):
+        assert files(tmp_path / scene_id(i)) == files(root / scene_id(i))
+
+
 def test_ray_gives_the_same_bytes(dataset, tmp_path):
     # Ray's own scheduling (a local cluster started for the call) renders the same scenes.
     pytest.importorskip("ray")
@@ -335,7 +343,7 @@ def test_gt_matches_materials(dataset):
 
 def test_bad_arguments(tmp_path):
     for kwargs in ({"scenes": 0}, {"views_per_scene": 0}, {"res": (0, 8)}, {"scenes": "2"}, {"sequence": 1},
-                   {"schedule": "spiral"}, {"closed": 1.5}):
+                   {"schedule": "spiral"}, {"closed": 1.5}, {"workers": -1}):
         with pytest.raises(ValueError, match="dataset: "):
             config(tmp_path, **kwargs)
     assert not any(tmp_path.iterdir())

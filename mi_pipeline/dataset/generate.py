@@ -10,6 +10,7 @@ dataset folder's ``dataset.json`` lists the scenes present with their splits, an
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import shlex
@@ -63,12 +64,17 @@ class DatasetConfig:
     """Path-tracing samples per pixel."""
     denoise: bool = True
     """The sRGB images are OIDN-denoised renders (the HDR EXRs stay raw either way)."""
+    oidn: Literal["high", "balanced", "fast"] = "fast"
+    """OIDN's filter quality: fast takes about half of high's time per 256² view, for 6% more FLIP error
+    (bench/denoise.py --oidn); training inputs vary far more than that from room to room."""
     max_depth: int = pathtrace.MAX_DEPTH
     """Longest light path in bounces."""
     atlas_size: int = 512
     """Side of the GT material atlas in texels."""
-    workers: int = 1
-    """Local processes (spawn); 1 renders in this process (Dr.Jit already uses every core)."""
+    workers: int = 0
+    """Local processes (spawn), each rendering whole rooms on one Dr.Jit thread; 0: one per core; 1: this
+    process alone, on every core (a room's set-up, filtering and writing run on one core, so one
+    process per core renders more rooms per second)."""
     ray: str | None = None
     """None for local rendering, else a Ray address ("auto" joins a cluster, "local" starts one); needs the ray extra."""
     webdataset: bool = False
@@ -78,7 +84,7 @@ class DatasetConfig:
 
     def __post_init__(self) -> None:
         ints = (("scenes", self.scenes, 1), ("views_per_scene", self.views_per_scene, 1), ("sequence", self.sequence, 0),
-                ("spp", self.spp, 1), ("max_depth", self.max_depth, 1), ("workers", self.workers, 1),
+                ("spp", self.spp, 1), ("max_depth", self.max_depth, 1), ("workers", self.workers, 0),
                 ("atlas_size", self.atlas_size, 16))
         for name, value, lo in ints:
             if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < lo:
@@ -138,7 +144,7 @@ def split_of(index: int) -> str:
 
 def render_frames(scene: Scene, atlas: MaterialAtlas, emitters: dict[str, Any], exposure: float,
                   cams: list[Camera], seeds: list[int], spp: int = pathtrace.FRAME_SPP, denoise: bool = True,
-                  max_depth: int = pathtrace.MAX_DEPTH, geometry: Any | None = None) -> list[Frame]:
+                  max_depth: int = pathtrace.MAX_DEPTH, geometry: Any | None = None, oidn: str = "fast") -> list[Frame]:
     """The frames of ``cams`` (one size) of one textured scene.
 
     ``hdr`` is the raw path-traced radiance (unbiased, for targets that fit radiance); ``rgb``
@@ -149,7 +155,7 @@ def render_frames(scene: Scene, atlas: MaterialAtlas, emitters: dict[str, Any], 
     Args:
         scene: the UV-mapped scene. atlas: its material atlas. emitters / exposure: lighting.
         cams: the views. seeds: one path-tracing seed per view.
-        spp / denoise / max_depth: path tracing (:func:`~mi_pipeline.render.pathtrace.trace`).
+        spp / denoise / max_depth / oidn: path tracing and denoising (:func:`~mi_pipeline.render.pathtrace.trace`).
         geometry: the Mitsuba scene of ``scene`` alone (no emitters), built when None.
     """
     from mi_pipeline.render.gbuffers import render_gbuffers
@@ -162,7 +168,7 @@ def render_frames(scene: Scene, atlas: MaterialAtlas, emitters: dict[str, Any], 
     gt_lookup = gt_sampler(geometry, atlas)
     frames = []
     for cam, view_seed in zip(cams, seeds):
-        traced = pathtrace.trace(lit, cam, spp, view_seed, denoise, max_depth)
+        traced = pathtrace.trace(lit, cam, spp, view_seed, denoise, max_depth, quality=oidn)
         gb = render_gbuffers(geometry, scene, cam)
         m = gb.mask
         gt = {k: np.where(m if v.ndim == 2 else m[..., None], v, 0.0).astype(np.float32)
@@ -183,6 +189,9 @@ def render_scene(index: int, cfg: DatasetConfig) -> RenderedScene:
     from mi_pipeline.render.groundtruth import bake_materials
     from mi_pipeline.scene.unwrap import unwrap
 
+    # Free the previous room's Mitsuba objects (held in reference cycles) first: this room's then get their
+    # registry ids back, its kernels the same layout, and Dr.Jit reuses them instead of compiling anew.
+    gc.collect()
     room_seed = scene_seed(cfg.seed, index)
     room = random_room(room_seed, cfg.closed, cfg.styled)
     scene, _ = unwrap(room.scene)
@@ -193,7 +202,7 @@ def render_scene(index: int, cfg: DatasetConfig) -> RenderedScene:
     # A closed room's exposure comes from its first view, as the render generator's does.
     exposure = room.exposure if room.exposure is not None else lighting.auto_exposure(scene, room.emitters, cams[0])
     frames = render_frames(scene, atlas, room.emitters, exposure, cams,
-                           [room_seed + v for v in range(len(cams))], cfg.spp, cfg.denoise, cfg.max_depth, geometry)
+                           [room_seed + v for v in range(len(cams))], cfg.spp, cfg.denoise, cfg.max_depth, geometry, cfg.oidn)
     emitters, environment = lighting.describe(room.emitters)
     parts = []
     for i, (name, category) in enumerate(zip(scene.part_names, scene.part_categories)):
@@ -204,7 +213,7 @@ def render_scene(index: int, cfg: DatasetConfig) -> RenderedScene:
                       "tint": list(a.tint), "pattern_scale": a.scale})
     info = {"scene_id": scene_id(index), "index": index, "split": split_of(index), "kind": room.kind,
             "lighting": room.lighting, "styled": room.styled, "dataset_seed": cfg.seed, "room_seed": room_seed, "mode": cfg.mode,
-            "spp": cfg.spp, "denoised_images": cfg.denoise, "max_depth": cfg.max_depth, "rr_depth": pathtrace.RR_DEPTH,
+            "spp": cfg.spp, "denoised_images": cfg.denoise, "oidn": cfg.oidn, "max_depth": cfg.max_depth, "rr_depth": pathtrace.RR_DEPTH,
             "sampler": mitsuba_scene.SAMPLER, "generator": f"mi_pipeline {__version__}"}
     light = {"preset": room.lighting, "exposure": exposure, "emitters": emitters}
     return RenderedScene(index, scene, atlas, frames, light, environment, parts, info)
@@ -219,6 +228,16 @@ def _render_and_write(index: int, cfg: DatasetConfig) -> int:
     """Worker entry point: render scene ``index`` and write its folder; returns ``index``."""
     _write(Path(cfg.out), render_scene(index, cfg), cfg)
     return index
+
+
+def _one_thread() -> None:
+    """Worker initializer: Dr.Jit renders on one thread, as each worker has a core of its own."""
+    from mi_pipeline import backend
+
+    backend.mitsuba()
+    import drjit as dr
+
+    dr.set_thread_count(1)
 
 
 def _import_ray():
@@ -264,12 +283,12 @@ def generate_dataset(cfg: DatasetConfig) -> dict:
             # Leave a connection made by the caller alone; drop (or stop, for "local") our own.
             if not connected:
                 rt.shutdown()
-    elif cfg.workers == 1:
+    elif (workers := cfg.workers or os.cpu_count() or 1) == 1 or len(todo) <= 1:
         for i in todo:
             _render_and_write(i, cfg)
             bar.update(1)
     else:
-        with ProcessPoolExecutor(cfg.workers, mp_context=get_context("spawn")) as pool:
+        with ProcessPoolExecutor(min(workers, len(todo)), mp_context=get_context("spawn"), initializer=_one_thread) as pool:
             for f in as_completed([pool.submit(_render_and_write, i, cfg) for i in todo]):
                 f.result()
                 bar.update(1)
@@ -324,7 +343,7 @@ def dataset_card(index: dict, cfg: DatasetConfig) -> str:
     args += ["--res", *map(str, cfg.res), "--seed", str(cfg.seed), "--closed", str(cfg.closed),
              "--styled", str(cfg.styled), "--spp", str(cfg.spp),
              "--max-depth", str(cfg.max_depth), "--atlas-size", str(cfg.atlas_size)]
-    args += [] if cfg.denoise else ["--no-denoise"]
+    args += ["--oidn", cfg.oidn] if cfg.denoise else ["--no-denoise"]
     args += ["--webdataset"] if cfg.webdataset else []
     w, h = cfg.res
     lines = [
@@ -343,7 +362,7 @@ def dataset_card(index: dict, cfg: DatasetConfig) -> str:
         " category), the others with metals, glossy and arbitrary materials on any part.",
         f"- Path tracing: Mitsuba 3 `path`, {cfg.spp} spp ({mitsuba_scene.SAMPLER} pixel samples), max depth "
         f"{cfg.max_depth}, Russian roulette from bounce {pathtrace.RR_DEPTH}; images "
-        f"{'denoised with Intel Open Image Denoise' if cfg.denoise else 'raw'}, HDR EXRs raw.", "",
+        f"{f'denoised with Intel Open Image Denoise ({cfg.oidn} filter)' if cfg.denoise else 'raw'}, HDR EXRs raw.", "",
         "## Layout", "",
         "`<scene_id>/transforms.json` (nerfstudio), `scene.glb` (GT textures), `scene.xml` (Mitsuba, with the"
         " lighting), `parts.json`, `lighting.json`, and per frame:", "",
