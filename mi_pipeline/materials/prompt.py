@@ -355,7 +355,8 @@ def assign(prompt: str, parts: list[tuple[str, str]], seed: int = 0) -> dict[str
     for (name, cat), s in zip(parts, state):
         material, color = s["material"], s["color"]
         if material is None:
-            noun = next((n[-1] for n in map(vocab.part_nouns, reversed(re.split(r"[\W_]+", name))) if n), None)
+            # The name's head noun, as the loaders read its category: "monitor_stand" is a monitor's.
+            noun = (vocab.part_nouns(name) or [None])[-1]
             if cat == "object" or noun in vocab.NOUN_DEFAULTS:
                 # Objects vary per part, seeded by the part's name, among their noun's or category's defaults.
                 options = vocab.NOUN_DEFAULTS.get(noun, vocab.DEFAULTS[cat])
