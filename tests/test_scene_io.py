@@ -49,13 +49,13 @@ def test_part_names_from_materials():
 
 
 @pytest.mark.parametrize("name, category", [
-    ("FloorLamp_Pole", "object"), ("Room_floor", "floor"), ("Door_Handle", "metal_fixture"), ("Laptop", "object"),
+    ("FloorLamp_Pole", "object"), ("Room_floor", "floor"), ("Door_Handle", "metal_fixture"), ("Laptop", "appliance"),
     ("TableLeg.001", "furniture"), ("BedsideTable", "furniture"), ("Curtains", "soft"), ("walls", "wall"),
     ("kitchen_counter", "furniture"), ("TV", "appliance"), ("Cube.003", "object"), ("oven_door", "appliance"),
     ("Cabinet_Door.002", "furniture"), ("Front_Door", "wall"), ("WC_Custom_2", "sanitary"), ("Basin", "sanitary"),
     ("sink_cabinet", "furniture"), ("Bathtub", "sanitary")])
 def test_category_from_a_name(name, category):
-    # Whole words, the last naming word winning: an exporter's "FloorLamp" is no floor.
+    # Whole words, the last naming word winning: an exporter's "FloorLamp" is no floor, a "Laptop" no tap.
     from mi_pipeline.scene.mesh import category_for
 
     assert category_for(name) == category
