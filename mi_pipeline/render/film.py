@@ -36,12 +36,10 @@ def _filter_axis(samples: np.ndarray, factor: int, axis: int) -> np.ndarray:
     blocks = samples.reshape(samples.shape[:axis] + (n_out, factor) + samples.shape[axis + 1:])
     sums = np.tensordot(taps, blocks, axes=([1], [axis + 1]))
     out = np.zeros(sums.shape[1:], np.float32)
+    first, last = np.take(samples, [0], axis=axis), np.take(samples, [n_in - 1], axis=axis)
 
     def rows(lo: int, hi: int) -> tuple:
         return (slice(None),) * axis + (slice(lo, hi),)
-
-    # Slices, not np.take: take copies the whole array to pick one row along an inner axis.
-    first, last = samples[rows(0, 1)], samples[rows(n_in - 1, n_in)]
 
     for j, part in enumerate(sums):
         # Pixel i takes offset k from pixel i + k; taps past the edges read the outermost sample.
@@ -63,6 +61,5 @@ def gaussian_film(samples: np.ndarray, factor: int) -> np.ndarray:
     """
     if factor < 1 or samples.shape[0] % factor or samples.shape[1] % factor:
         raise ValueError(f"samples {samples.shape[:2]} are not a whole number of {factor} x {factor} pixel grids")
-    # C order: the lookups' colour channels arrive transposed, and filtering a strided array costs four times as much.
-    a = np.ascontiguousarray(samples, np.float32)
+    a = np.asarray(samples, np.float32)
     return _filter_axis(_filter_axis(a, factor, 0), factor, 1)
