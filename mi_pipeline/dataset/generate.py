@@ -190,7 +190,7 @@ def render_scene(index: int, cfg: DatasetConfig) -> RenderedScene:
     from mi_pipeline.scene.unwrap import unwrap
 
     # Free the previous room's Mitsuba objects (held in reference cycles) first: this room's then get their
-    # registry ids back, its kernels the same layout, and Dr.Jit reuses them instead of compiling anew.
+    # registry ids back, so its kernels are laid out as an earlier room's of the same structure and reused.
     gc.collect()
     room_seed = scene_seed(cfg.seed, index)
     room = random_room(room_seed, cfg.closed, cfg.styled)
