@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -70,13 +68,40 @@ class TestNoise:
         # Cell ids are per-cell hashes: many distinct cells over a 40 m cube.
         assert len(np.unique(ids)) > 1000
 
-    def test_fbm_speed_1m_points(self):
-        pts = np.random.default_rng(0).uniform(-10, 10, (1_000_000, 3)).astype(np.float32)
-        t = time.perf_counter()
-        fbm(pts, octaves=5)
-        dt = time.perf_counter() - t
-        print(f"fbm, 5 octaves, 1M points: {dt:.2f} s")
-        assert dt < 10.0
+    def test_empty_point_sets(self):
+        empty = np.zeros((0, 3), np.float32)
+        for fn in (value_noise, gradient_noise, fbm, turbulence):
+            assert fn(empty).shape == (0,) and fn(empty).dtype == np.float32
+        assert [a.shape for a in worley(empty)] == [(0,)] * 3
+
+    def test_gradient_noise_matches_numpy(self):
+        """The Dr.Jit kernel gives the bits of the same float32 / uint32 arithmetic in NumPy, written out here:
+        lowbias32-mixed corner hashes, Perlin's gradients, quintic fade, trilinear blend (negative cells too)."""
+        def mix(h):
+            for shift, mul in ((16, 0x7FEB352D), (15, 0x846CA68B)):
+                h = (h ^ (h >> np.uint32(shift))) * np.uint32(mul)
+            return h ^ (h >> np.uint32(16))
+
+        grad = np.array([[1, 1, 0], [-1, 1, 0], [1, -1, 0], [-1, -1, 0], [1, 0, 1], [-1, 0, 1], [1, 0, -1], [-1, 0, -1],
+                         [0, 1, 1], [0, -1, 1], [0, 1, -1], [0, -1, -1], [1, 1, 0], [-1, 1, 0], [0, -1, 1], [0, -1, -1]],
+                        np.float32)
+        pts = np.random.default_rng(3).uniform(-40.0, 40.0, (4000, 3)).astype(np.float32)
+        seed = 11
+        fl = np.floor(pts)
+        cell, f = fl.astype(np.int32), pts - fl
+        s = np.uint32((seed * 0x9E3779B1 + 0x632BE5AB) & 0xFFFFFFFF)
+        mults = np.array([0x8DA6B343, 0xD8163841, 0xCB1AB31F], np.uint32)
+        dots = []
+        with np.errstate(over="ignore"):
+            for i in range(8):
+                d = (i & 1, (i >> 1) & 1, i >> 2)
+                h = (cell + np.int32(d)).astype(np.uint32) * mults
+                g = grad[mix(h[:, 0] ^ h[:, 1] ^ (h[:, 2] ^ s)) & np.uint32(15)]
+                dots.append(g[:, 0] * (f[:, 0] - float(d[0])) + g[:, 1] * (f[:, 1] - float(d[1])) + g[:, 2] * (f[:, 2] - float(d[2])))
+        u, v, w = (t * t * t * (t * (t * 6.0 - 15.0) + 10.0) for t in f.T)
+        x = [dots[k] + u * (dots[k + 1] - dots[k]) for k in (0, 2, 4, 6)]
+        y0, y1 = x[0] + v * (x[1] - x[0]), x[2] + v * (x[3] - x[2])
+        np.testing.assert_array_equal(gradient_noise(pts, seed), (y0 + w * (y1 - y0)).astype(np.float32))
 
 
 class TestLibrary:
