@@ -36,10 +36,12 @@ def _filter_axis(samples: np.ndarray, factor: int, axis: int) -> np.ndarray:
     blocks = samples.reshape(samples.shape[:axis] + (n_out, factor) + samples.shape[axis + 1:])
     sums = np.tensordot(taps, blocks, axes=([1], [axis + 1]))
     out = np.zeros(sums.shape[1:], np.float32)
-    first, last = np.take(samples, [0], axis=axis), np.take(samples, [n_in - 1], axis=axis)
 
     def rows(lo: int, hi: int) -> tuple:
         return (slice(None),) * axis + (slice(lo, hi),)
+
+    # Views of the edge rows: np.take copied them out of the strided stacks the lookups hand in, 6 ms a call.
+    first, last = samples[rows(0, 1)], samples[rows(n_in - 1, n_in)]
 
     for j, part in enumerate(sums):
         # Pixel i takes offset k from pixel i + k; taps past the edges read the outermost sample.
