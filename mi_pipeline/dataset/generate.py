@@ -16,7 +16,9 @@ import os
 import shlex
 import sys
 import zlib
+from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from multiprocessing import get_context
 from pathlib import Path
@@ -230,6 +232,23 @@ def _render_and_write(index: int, cfg: DatasetConfig) -> int:
     return index
 
 
+# The thread pools that OpenMP, OpenBLAS and OIDN size from the environment when they start.
+_ONE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "OIDN_NUM_THREADS": "1"}
+
+
+@contextmanager
+def _one_thread_env() -> Iterator[None]:
+    """Workers spawned inside start those pools with one thread (where the user set none), as each
+    has a core of its own; this process's environment is restored after."""
+    unset = [k for k in _ONE_THREAD_ENV if k not in os.environ]
+    os.environ.update({k: _ONE_THREAD_ENV[k] for k in unset})
+    try:
+        yield
+    finally:
+        for k in unset:
+            os.environ.pop(k, None)
+
+
 def _one_thread() -> None:
     """Worker initializer: Dr.Jit renders on one thread, as each worker has a core of its own."""
     from mi_pipeline import backend
@@ -288,7 +307,8 @@ def generate_dataset(cfg: DatasetConfig) -> dict:
             _render_and_write(i, cfg)
             bar.update(1)
     else:
-        with ProcessPoolExecutor(min(workers, len(todo)), mp_context=get_context("spawn"), initializer=_one_thread) as pool:
+        with _one_thread_env(), ProcessPoolExecutor(min(workers, len(todo)), mp_context=get_context("spawn"),
+                                                    initializer=_one_thread) as pool:
             for f in as_completed([pool.submit(_render_and_write, i, cfg) for i in todo]):
                 f.result()
                 bar.update(1)
