@@ -74,9 +74,9 @@ class DatasetConfig:
     atlas_size: int = 512
     """Side of the GT material atlas in texels."""
     workers: int = 0
-    """Local processes (spawn), each rendering whole rooms on one Dr.Jit thread; 0: one per core; 1: this
-    process alone, on every core (a room's set-up, filtering and writing run on one core, so one
-    process per core renders more rooms per second)."""
+    """Local processes (spawn), each rendering whole rooms on one thread of Dr.Jit, OpenBLAS, OpenMP and
+    OIDN; 0: one per core; 1: this process alone, on every core (a room's set-up, filtering and
+    writing run on one core, so one process per core renders more rooms per second)."""
     ray: str | None = None
     """None for local rendering, else a Ray address ("auto" joins a cluster, "local" starts one); needs the ray extra."""
     webdataset: bool = False
