@@ -134,8 +134,10 @@ def random_lighting(bbox_min: np.ndarray, bbox_max: np.ndarray, rng: np.random.G
         return "room", emitters, exposure
     mi = backend.mitsuba()
     sky = lighting.sky(256, float(rng.uniform(25.0, 75.0)), float(rng.uniform(-60.0, 60.0)))
-    scale = float(np.exp(rng.uniform(-0.4, 0.5)))
-    return "envmap", {"sky": {"type": "envmap", "bitmap": mi.Bitmap(sky), "scale": scale}}, 1.0
+    strength = np.float32(np.exp(rng.uniform(-0.4, 0.5)))
+    # The strength goes into the image, not the envmap's scale: Mitsuba compiles its scale into the
+    # kernels, so each room's sky would compile a path tracer of its own (0.45-0.57 s a room).
+    return "envmap", {"sky": {"type": "envmap", "bitmap": mi.Bitmap(sky * strength), "scale": 1.0}}, 1.0
 
 
 def close_room(scene: Scene) -> Scene:
