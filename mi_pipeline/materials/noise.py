@@ -106,13 +106,7 @@ def _fade(t: Any) -> Any:
 
 def _corner_hashes(cell: list[Any], seed: int) -> list[Any]:
     """uint32 hashes of the 8 corners of each point's cell, index = dx + 2 dy + 4 dz."""
-    mi = backend.mitsuba()
-    u = mi.UInt32
-    s = _seed32(seed)
-    hx = [u(cell[0] + d) * _PX for d in (0, 1)]
-    hy = [u(cell[1] + d) * _PY for d in (0, 1)]
-    hz = [(u(cell[2] + d) * _PZ) ^ s for d in (0, 1)]
-    return [_mix(hx[i & 1] ^ hy[(i >> 1) & 1] ^ hz[i >> 2]) for i in range(8)]
+    return [_hash3(cell[0] + (i & 1), cell[1] + ((i >> 1) & 1), cell[2] + (i >> 2), seed) for i in range(8)]
 
 
 def _trilerp(c: list[Any], u: Any, v: Any, w: Any) -> Any:
