@@ -67,8 +67,8 @@ def main() -> None:
         for mode in a.modes:
             out = tmp / mode
             kw = {"sequence": a.sequence} if mode == "sequence" else {"schedule": mode}
-            cfg = DatasetConfig(out, a.scenes, a.views, res=(w, h), spp=a.spp, denoise=a.denoise, oidn=a.oidn, workers=a.workers,
-                                atlas_size=a.atlas_size, progress=False, **kw)
+            cfg = DatasetConfig(out, a.scenes, a.views, res=(w, h), spp=a.spp, denoise=a.denoise, oidn=a.oidn,
+                                workers=a.workers, atlas_size=a.atlas_size, progress=False, **kw)
             t0 = time.perf_counter()
             index = generate_dataset(cfg)
             wall = time.perf_counter() - t0

@@ -242,7 +242,7 @@ def test_resume_and_determinism(dataset, tmp_path):
 
 
 def test_pool_gives_the_same_bytes(dataset, tmp_path):
-    # Two spawned workers, each rendering a room on one Dr.Jit thread, write what this process wrote on all cores.
+    # Two spawned workers, each on one thread of every library, write what this process wrote on all cores.
     root, index = dataset
     assert generate_dataset(config(tmp_path, workers=2)) == index
     for i in range(2):

@@ -97,7 +97,8 @@ class TestNoise:
                 d = (i & 1, (i >> 1) & 1, i >> 2)
                 h = (cell + np.int32(d)).astype(np.uint32) * mults
                 g = grad[mix(h[:, 0] ^ h[:, 1] ^ (h[:, 2] ^ s)) & np.uint32(15)]
-                dots.append(g[:, 0] * (f[:, 0] - float(d[0])) + g[:, 1] * (f[:, 1] - float(d[1])) + g[:, 2] * (f[:, 2] - float(d[2])))
+                o = [f[:, k] - float(d[k]) for k in range(3)]
+                dots.append(g[:, 0] * o[0] + g[:, 1] * o[1] + g[:, 2] * o[2])
         u, v, w = (t * t * t * (t * (t * 6.0 - 15.0) + 10.0) for t in f.T)
         x = [dots[k] + u * (dots[k + 1] - dots[k]) for k in (0, 2, 4, 6)]
         y0, y1 = x[0] + v * (x[1] - x[0]), x[2] + v * (x[3] - x[2])

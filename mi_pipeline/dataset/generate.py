@@ -146,7 +146,8 @@ def split_of(index: int) -> str:
 
 def render_frames(scene: Scene, atlas: MaterialAtlas, emitters: dict[str, Any], exposure: float,
                   cams: list[Camera], seeds: list[int], spp: int = pathtrace.FRAME_SPP, denoise: bool = True,
-                  max_depth: int = pathtrace.MAX_DEPTH, geometry: Any | None = None, oidn: str = "fast") -> list[Frame]:
+                  max_depth: int = pathtrace.MAX_DEPTH, geometry: Any | None = None,
+                  oidn: str = DatasetConfig.oidn) -> list[Frame]:
     """The frames of ``cams`` (one size) of one textured scene.
 
     ``hdr`` is the raw path-traced radiance (unbiased, for targets that fit radiance); ``rgb``
@@ -204,7 +205,8 @@ def render_scene(index: int, cfg: DatasetConfig) -> RenderedScene:
     # A closed room's exposure comes from its first view, as the render generator's does.
     exposure = room.exposure if room.exposure is not None else lighting.auto_exposure(scene, room.emitters, cams[0])
     frames = render_frames(scene, atlas, room.emitters, exposure, cams,
-                           [room_seed + v for v in range(len(cams))], cfg.spp, cfg.denoise, cfg.max_depth, geometry, cfg.oidn)
+                           [room_seed + v for v in range(len(cams))], cfg.spp, cfg.denoise, cfg.max_depth, geometry,
+                           cfg.oidn)
     emitters, environment = lighting.describe(room.emitters)
     parts = []
     for i, (name, category) in enumerate(zip(scene.part_names, scene.part_categories)):
@@ -215,7 +217,8 @@ def render_scene(index: int, cfg: DatasetConfig) -> RenderedScene:
                       "tint": list(a.tint), "pattern_scale": a.scale})
     info = {"scene_id": scene_id(index), "index": index, "split": split_of(index), "kind": room.kind,
             "lighting": room.lighting, "styled": room.styled, "dataset_seed": cfg.seed, "room_seed": room_seed, "mode": cfg.mode,
-            "spp": cfg.spp, "denoised_images": cfg.denoise, "oidn": cfg.oidn, "max_depth": cfg.max_depth, "rr_depth": pathtrace.RR_DEPTH,
+            "spp": cfg.spp, "denoised_images": cfg.denoise, "oidn": cfg.oidn, "max_depth": cfg.max_depth,
+            "rr_depth": pathtrace.RR_DEPTH,
             "sampler": mitsuba_scene.SAMPLER, "generator": f"mi_pipeline {__version__}"}
     light = {"preset": room.lighting, "exposure": exposure, "emitters": emitters}
     return RenderedScene(index, scene, atlas, frames, light, environment, parts, info)
