@@ -50,7 +50,8 @@ def main() -> None:
         g = render_gbuffers(gen.geometry, scene, cam)
         rgb = lighting.tonemap(gen.render(cam, i).image, gen.exposure)
         gt = gt_lookup(cam, args.gt_supersample)
-        frames.append(model.predict(ViewInput(rgb, g.depth, camera_normals(g.normal, cam.to_world), g.mask, gt)))
+        frames.append(model.predict(ViewInput(rgb, g.depth, camera_normals(g.normal, cam.to_world), g.mask, gt,
+                                               parts=g.part)))
         depths.append(g.depth)
     setup = time.perf_counter() - t0
 

@@ -107,6 +107,8 @@ def test_calibrate_fits_on_a_split_and_writes_the_weights(tmp_path):
         meta, dtype = f.metadata(), f.get_tensor(next(iter(f.keys()))).dtype
     curves = curves_from_json(meta["calibration"])
     assert set(curves) == {"roughness", "metallic"} and str(dtype) == "torch.float16"
+    # Without metal in the data no threshold of the part metal head helps, so none is stored.
+    assert not scores["part metal"]["kept"] and "part_metal" not in meta
     np.testing.assert_allclose(curves["roughness"].y, 128 / 255, atol=1e-6)
     np.testing.assert_allclose(curves["metallic"].y, 0.0)
     pred = UNetPredictor("unet-rgb", out).predict(ViewInput(*random_view(32, 32)))

@@ -133,7 +133,8 @@ class SVBRDFDataset(Dataset):
               "metallic": r["metallic"] / 255.0}
         scene, k = self.samples[i]
         return ViewInput(r["rgb"] / 255.0, r["depth"].astype(np.float32), r["normal"].astype(np.float32),
-                         r["mask"].astype(bool), gt, name=f"{scene}-{k}")
+                         r["mask"].astype(bool), gt, name=f"{scene}-{k}",
+                         parts=r["part"].astype(np.int64))
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         return self.item(self.raw(i), np.random.default_rng([self.seed, self.epoch, i]))

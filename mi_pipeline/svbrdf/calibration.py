@@ -18,7 +18,9 @@ picks among them and the isotonic curve.
 A :class:`Curve` is stored as knots and applied by linear interpolation, clamped at the ends;
 the weights file carries the curves in its metadata (svbrdf/modelio.py), so every use of
 the predictor (runs, benchmarks, bench/test_split.py) sees the calibrated maps.
-`mi-pipeline calibrate` fits them (:func:`calibrate`).
+`mi-pipeline calibrate` fits them (:func:`calibrate`), and with them the part metal head
+(svbrdf/partmetal.py): fitted on the parts of another split (the training split by default),
+its threshold picked by the fitting split's per-view metallic PSNR after the curves.
 """
 
 from __future__ import annotations
@@ -27,13 +29,19 @@ import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
+    from mi_pipeline.svbrdf.partmetal import PartMetalHead
+    from mi_pipeline.svbrdf.predictors import UNetPredictor
 
 CALIBRATED = ("roughness", "metallic")  # the maps a curve may re-map (linear values in [0, 1])
 BINS = 32  # quantile bins of the prediction, and as many equal-width ones (the sparse top end)
 DEAD_ZONES = (0.05, 0.1, 0.2, 0.3, 0.5)  # the metallic's candidate decision thresholds tau
+HEAD_THRESHOLDS = (0.5, 0.6, 0.7, 0.8, 0.9)  # the part metal head's candidate thresholds
 _STEP = 1e-4  # width of a dead zone's jump from 0 back to the identity
 
 
@@ -167,12 +175,20 @@ class CalibrateConfig:
     """Maps to calibrate."""
     stride: int = 2
     """Fit on every STRIDE-th covered pixel of each view (row-major order)."""
+    part_metal: bool = True
+    """Also fit the part metal head (svbrdf/partmetal.py); off: the weights carry none."""
+    head_split: str = "train"
+    """Split whose parts the head is fitted on (its threshold is picked on SPLIT)."""
+    head_stride: int = 3
+    """Fit the head on every HEAD_STRIDE-th view of HEAD_SPLIT."""
     device: str = "cpu"
     """Torch device of the predictions."""
 
     def __post_init__(self) -> None:
-        if self.stride < 1:
-            raise ValueError(f"calibrate: stride must be >= 1, got {self.stride}")
+        if self.stride < 1 or self.head_stride < 1:
+            raise ValueError(f"calibrate: stride and head-stride must be >= 1, got {self.stride} and {self.head_stride}")
+        if self.part_metal and self.head_split == self.split:
+            raise ValueError(f"calibrate: the head's split must not be the one its threshold is picked on ({self.split})")
         if not self.maps:
             raise ValueError("calibrate: name at least one map (--maps roughness metallic)")
 
@@ -182,33 +198,84 @@ def calibrate(cfg: CalibrateConfig) -> dict[str, dict]:
 
     Returns map -> {"before", "after", "kept", "curve"}: the split's mean per-view PSNR (dB,
     covered pixels) of the raw map and of the best candidate curve, whether it is stored (only
-    a curve that raises it is) and which it is ("isotonic", "dead zone TAU"). The file is
-    written whole or not at all.
+    a curve that raises it is) and which it is ("isotonic", "dead zone TAU"); with
+    ``cfg.part_metal`` also "part metal": the metallic's, after its curve, without and with the
+    head ("threshold T"). The file is written whole or not at all.
     """
     from safetensors import safe_open
 
     from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
     from mi_pipeline.svbrdf.modelio import save_model
+    from mi_pipeline.svbrdf.partmetal import part_features
     from mi_pipeline.svbrdf.predictors import UNetPredictor
 
     ds = SVBRDFDataset(cfg.data, split=cfg.split)
     if len(ds) == 0:
         raise ValueError(f"calibrate: the '{cfg.split}' split of {cfg.data} is empty")
     predictor = UNetPredictor(cfg.arch, cfg.weights, cfg.device, calibrated=False)
-    views = []
+    views, parts = [], []
     for i in range(len(ds)):
         view = ds.view(i)
-        views.append((predictor.predict(view), view.gt, view.mask))
+        raw = predictor.raw(view)
+        views.append((predictor.maps(view, raw), view.gt, view.mask))
+        if cfg.part_metal:
+            parts.append((view.parts, *part_features(view.rgb, view.normals, view.parts, raw)[:2]))
     curves, scores = {}, {}
     for k in cfg.maps:
         curve, scores[k] = choose_curve(k, [(p[k], g[k], m) for p, g, m in views], cfg.stride)
         if curve is not None:
             curves[k] = curve
+    metadata = {"calibration": curves_to_json(curves), "calibration_fit": f"{cfg.data} ({cfg.split} split)"}
+    if cfg.part_metal:
+        head = fit_part_metal(predictor, SVBRDFDataset(cfg.data, split=cfg.head_split), cfg.head_stride)
+        metal = [(curves["metallic"](p["metallic"]) if "metallic" in curves else p["metallic"], g["metallic"], m)
+                 for p, g, m in views]
+        head, scores["part metal"] = choose_threshold(head, metal, parts)
+        if head is not None:
+            metadata |= {"part_metal": head.to_json(), "part_metal_fit": f"{cfg.data} ({cfg.head_split} split)"}
     with safe_open(cfg.weights, framework="pt") as f:
         half = f.get_slice(next(iter(f.keys()))).get_dtype() == "F16"  # keep the file's storage precision
     out = Path(cfg.out or cfg.weights)
     tmp = out.with_name(out.name + ".tmp")
-    save_model(predictor.model, tmp, cfg.arch, half=half,
-               metadata={"calibration": curves_to_json(curves), "calibration_fit": f"{cfg.data} ({cfg.split} split)"})
+    save_model(predictor.model, tmp, cfg.arch, half=half, metadata=metadata)
     os.replace(tmp, out)
     return scores
+
+
+def fit_part_metal(predictor: UNetPredictor, ds: SVBRDFDataset, stride: int) -> PartMetalHead:
+    """The part metal head fitted on every ``stride``-th view of ``ds``: a part is metal where its
+    GT metallic averages above 0.5."""
+    from mi_pipeline.svbrdf.partmetal import fit_head, part_features
+
+    if len(ds) == 0:
+        raise ValueError("calibrate: the part metal head's split is empty")
+    features, labels, counts = [], [], []
+    for i in range(0, len(ds), stride):
+        view = ds.view(i)
+        ids, f, n = part_features(view.rgb, view.normals, view.parts, predictor.raw(view))
+        gt = view.gt["metallic"]
+        features.append(f)
+        counts.append(n)
+        labels.append(np.array([gt[view.parts == pid].mean() > 0.5 for pid in ids], bool))
+    return fit_head(np.concatenate(features), np.concatenate(labels), np.concatenate(counts))
+
+
+def choose_threshold(head: PartMetalHead, metal: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
+                     parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> tuple[PartMetalHead | None, dict]:
+    """``head`` with the :data:`HEAD_THRESHOLDS` entry that gives the best mean per-view PSNR of the
+    views' (H, W) metallic, GT and mask in ``metal`` (their parts, ids and part features in
+    ``parts``), or None when no threshold beats the metallic without the head. Scores as :func:`choose_curve`'s."""
+    from dataclasses import replace
+
+    from mi_pipeline.evaluate.metrics import psnr
+
+    def mean_psnr(threshold: float | None) -> float:
+        return float(np.mean([psnr(p if threshold is None else head.apply(p, *q, threshold), g, m)
+                              for (p, g, m), q in zip(metal, parts)]))
+
+    after = [mean_psnr(t) for t in HEAD_THRESHOLDS]
+    best = int(np.argmax(after))
+    before = mean_psnr(None)
+    kept = after[best] > before
+    return (replace(head, threshold=HEAD_THRESHOLDS[best]) if kept else None), {
+        "before": before, "after": after[best], "kept": kept, "curve": f"threshold {HEAD_THRESHOLDS[best]}"}

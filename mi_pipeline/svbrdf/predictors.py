@@ -27,6 +27,7 @@ if TYPE_CHECKING:
 from mi_pipeline.svbrdf.calibration import apply_curves, curves_from_json
 from mi_pipeline.svbrdf.inputs import make_input, normalize_depth, split_output
 from mi_pipeline.svbrdf.modelio import WEIGHTS_DIR, load_model
+from mi_pipeline.svbrdf.partmetal import PartMetalHead, part_features
 from mi_pipeline.svbrdf.unet import decode_output
 
 MAPS = ("basecolor", "roughness", "metallic")
@@ -46,6 +47,7 @@ class ViewInput:
         hyperfeatures: diffusion decoder features, (C_i, H_i, W_i) or (1, C_i, H_i, W_i) arrays
             or tensors, for unet-hf.
         name: the view's name (a run's camera name, a benchmark frame's ``<scene>-<frame>``).
+        parts: (H, W) int part ids of the scene's object structure, 0 where no surface (None: unknown).
     """
 
     rgb: np.ndarray
@@ -55,13 +57,14 @@ class ViewInput:
     gt: Maps | None = None
     hyperfeatures: list[Any] | None = None
     name: str = ""
+    parts: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         h, w = np.shape(self.rgb)[:2]
         if np.ndim(self.rgb) != 3 or np.shape(self.rgb)[2] != 3:
             raise ValueError(f"rgb must be (H, W, 3), got {np.shape(self.rgb)}")
-        for name, shape in (("depth", (h, w)), ("normals", (h, w, 3)), ("mask", (h, w))):
-            if np.shape(getattr(self, name)) != shape:
+        for name, shape in (("depth", (h, w)), ("normals", (h, w, 3)), ("mask", (h, w)), ("parts", (h, w))):
+            if (name != "parts" or self.parts is not None) and np.shape(getattr(self, name)) != shape:
                 raise ValueError(f"{name} must be {shape} like rgb, got {np.shape(getattr(self, name))}")
 
 
@@ -101,18 +104,33 @@ class UNetPredictor:
     def __init__(self, name: str = "unet-rgb", weights: str | Path | None = None, device: str = "cpu",
                  calibrated: bool = True) -> None:
         """``calibrated``: re-map roughness and metallic through the curves the weights file carries
-        (svbrdf/calibration.py); False gives the network's raw maps."""
+        (svbrdf/calibration.py) and, on views with parts, call metal per part by its head
+        (svbrdf/partmetal.py); False gives the network's raw maps."""
         self.name = name
         self.device = torch.device(device)
         self.weights = Path(weights) if weights is not None else default_weights(name)
         self.model, self.metadata = load_model(self.weights, name)
         self.curves = curves_from_json(self.metadata.get("calibration")) if calibrated else {}
+        head = self.metadata.get("part_metal") if calibrated else None
+        self.part_metal = PartMetalHead.from_json(head) if head else None
         self.model.to(self.device)
         if self.device.type == "cpu":
             self.model.to(memory_format=torch.channels_last)  # faster oneDNN convolutions
 
-    @torch.inference_mode()
     def predict(self, view: ViewInput) -> Maps:
+        return self.maps(view, self.raw(view))
+
+    def maps(self, view: ViewInput, raw: np.ndarray) -> Maps:
+        """The maps of ``view`` from its (5, H, W) :meth:`raw` outputs: decoded, then calibrated."""
+        maps = apply_curves(_maps(torch.from_numpy(raw[None]), *raw.shape[1:]), self.curves)
+        if self.part_metal is not None and view.parts is not None:
+            ids, features, _ = part_features(view.rgb, view.normals, view.parts, raw)
+            maps["metallic"] = self.part_metal.apply(maps["metallic"], view.parts, ids, features)
+        return maps
+
+    @torch.inference_mode()
+    def raw(self, view: ViewInput) -> np.ndarray:
+        """(5, H, W) float32 raw network outputs of ``view`` (basecolor, roughness, metallic before decoding)."""
         h, w = np.shape(view.rgb)[:2]
         x = torch.from_numpy(make_input(view.rgb, view.depth, view.normals, self.name, view.mask))[None].to(self.device)
         x = pad_to_multiple(x, self.model.multiple)
@@ -126,7 +144,7 @@ class UNetPredictor:
             raw = self.model(x, feats)
         else:
             raw = self.model(x)
-        return apply_curves(_maps(raw, h, w), self.curves)
+        return raw[0, :, :h, :w].float().cpu().numpy()
 
 
 @PREDICTORS.register("genpercept", inputs=("rgb", "depth", "normals"), weights="genpercept", extra="diffusion")

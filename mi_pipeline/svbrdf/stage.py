@@ -43,7 +43,8 @@ def read_view_input(run: RunDir, cam: Camera, inputs: tuple[str, ...]) -> ViewIn
     if "gt" in inputs and gt is None:
         raise RunError(f"{run.root}: view {cam.name} has no ground truth (the oracle needs `--generator render`)")
     feats = _hyperfeatures(d) if "hyperfeatures" in inputs else None
-    return ViewInput(read_png(d / "rgb.png"), g.depth, camera_normals(g.normal, cam.to_world), g.mask, gt, feats, cam.name)
+    return ViewInput(read_png(d / "rgb.png"), g.depth, camera_normals(g.normal, cam.to_world), g.mask, gt, feats, cam.name,
+                     g.part)
 
 
 def weights_file(cfg: PredictConfig) -> Path | None:

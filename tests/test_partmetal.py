@@ -1,0 +1,128 @@
+"""Tests of mi_pipeline.svbrdf.partmetal: part features, the head's fit, storage and use by the predictor."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from mi_pipeline.svbrdf.calibration import choose_threshold
+from mi_pipeline.svbrdf.modelio import build_model, save_model
+from mi_pipeline.svbrdf.partmetal import FEATURES, MIN_PIXELS, PartMetalHead, fit_head, part_features
+from mi_pipeline.svbrdf.predictors import UNetPredictor, ViewInput
+from tests.test_svbrdf import random_view
+
+
+def _two_parts(h: int = 16, w: int = 16) -> np.ndarray:
+    """Part 1 on the left half, part 2 on the right half but for a few pixels of part 3, row 0 uncovered."""
+    parts = np.ones((h, w), np.int64)
+    parts[:, w // 2:] = 2
+    parts[1, :3] = 3
+    parts[0] = 0
+    return parts
+
+
+def test_part_features_closed_form():
+    parts = _two_parts()
+    rgb = np.full((16, 16, 3), 0.5, np.float32)
+    raw = np.zeros((5, 16, 16), np.float32)
+    raw[4][parts == 1], raw[4][parts == 2] = -0.5, 0.5  # decoded metallic 0.25 and 0.75
+    normals = np.zeros((16, 16, 3), np.float32)
+    normals[..., 2] = 1.0
+    normals[:, 12:] = [1.0, 0.0, 0.0]  # part 2 folds: half of it faces +z, half +x
+    ids, features, counts = part_features(rgb, normals, parts, raw)
+    # Part 3 has 3 pixels, below MIN_PIXELS; uncovered pixels are no part.
+    assert ids.tolist() == [1, 2] and counts.tolist() == [(parts == 1).sum(), (parts == 2).sum()]
+    assert MIN_PIXELS > 3 and features.shape == (2, len(FEATURES))
+    f = dict(zip(FEATURES, features.T))
+    np.testing.assert_allclose(f["raw metallic mean"], [-0.5, 0.5])
+    np.testing.assert_allclose(f["metallic mean"], [0.25, 0.75])
+    np.testing.assert_allclose(f["roughness mean"], 0.5)
+    np.testing.assert_allclose(f["log share of view"], np.log(counts / parts.size), rtol=1e-6)
+    # A flat grey image: no spread of luminance, no highlight, no saturation.
+    np.testing.assert_allclose(f["luminance cv"], 0.0, atol=1e-6)
+    np.testing.assert_allclose(f["highlight share"], 0.0)
+    np.testing.assert_allclose(f["saturation"], 0.0, atol=1e-6)
+    # Part 1 is flat; part 2's mean normal is (1, 0, 1) / 2 over its 15 rows of 8 pixels.
+    np.testing.assert_allclose(f["normal spread"], [0.0, 1.0 - np.sqrt(0.5)], atol=1e-6)
+
+
+def _separable(n: int = 400, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    features = rng.normal(size=(n, len(FEATURES))).astype(np.float32)
+    return features, features[:, 0] + 0.5 * features[:, 3] > 0.3, rng.integers(64, 5000, n)
+
+
+def test_fit_head_separates_a_separable_problem_and_is_deterministic():
+    features, metal, counts = _separable()
+    head = fit_head(features, metal, counts)
+    test_features, test_metal, _ = _separable(seed=1)
+    p = head.probability(test_features)
+    assert p.dtype == np.float32 and np.mean((p > 0.5) == test_metal) > 0.95
+    np.testing.assert_array_equal(fit_head(features, metal, counts).probability(test_features), p)
+
+
+def test_apply_calls_whole_parts_metal():
+    features, metal, counts = _separable(8)
+    head = fit_head(*_separable())
+    parts = np.repeat(np.arange(1, 9), 16).reshape(8, 16)
+    metallic = np.full(parts.shape, 0.1, np.float32)
+    out = head.apply(metallic, parts, np.arange(1, 9), features)
+    called = head.probability(features) > 0.5
+    assert called.any() and not called.all()
+    np.testing.assert_array_equal(out, np.where(called[parts - 1], 1.0, 0.1).astype(np.float32))
+    np.testing.assert_array_equal(head.apply(metallic, parts, np.arange(1, 9), features, threshold=1.0), metallic)
+
+
+def test_json_round_trip_and_version_check():
+    head = fit_head(*_separable())
+    back = PartMetalHead.from_json(head.to_json())
+    features = _separable(seed=2)[0]
+    np.testing.assert_array_equal(back.probability(features), head.probability(features))
+    assert back.threshold == head.threshold
+    doc = json.loads(head.to_json())
+    doc["features"] = doc["features"][:-1]
+    with pytest.raises(ValueError, match="other part features"):
+        PartMetalHead.from_json(json.dumps(doc))
+
+
+def test_predictor_applies_the_stored_head_on_views_with_parts(tmp_path):
+    path = tmp_path / "w.safetensors"
+    model = build_model("unet-rgb")
+    # A head whose threshold every probability clears: every part of at least MIN_PIXELS pixels is called metal.
+    head = PartMetalHead(np.zeros(len(FEATURES)), np.ones(len(FEATURES)), np.zeros((len(FEATURES), 2)), np.zeros(2),
+                         np.zeros(2), 0.0, threshold=0.25)
+    save_model(model, path, "unet-rgb", metadata={"part_metal": head.to_json()})
+    rgb, depth, normals, mask = random_view(32, 32)[:4]
+    parts = np.zeros((32, 32), np.int64)
+    parts[8:24, 8:24] = 4
+    with_parts = UNetPredictor("unet-rgb", path).predict(ViewInput(rgb, depth, normals, mask, parts=parts))
+    without = UNetPredictor("unet-rgb", path).predict(ViewInput(rgb, depth, normals, mask))
+    uncalibrated = UNetPredictor("unet-rgb", path, calibrated=False).predict(ViewInput(rgb, depth, normals, mask, parts=parts))
+    np.testing.assert_array_equal(with_parts["metallic"][parts == 4], 1.0)
+    np.testing.assert_array_equal(with_parts["metallic"][parts == 0], without["metallic"][parts == 0])
+    assert not np.any(without["metallic"][parts == 4] == 1.0)
+    np.testing.assert_array_equal(uncalibrated["metallic"], without["metallic"])
+    with pytest.raises(ValueError, match="parts must be"):
+        ViewInput(rgb, depth, normals, mask, parts=parts[:16])
+
+
+def test_the_per_view_metric_keeps_a_head_only_where_it_helps():
+    """Two views, each of a metal part and a dielectric part; a head that ranks them right is kept
+    at the threshold that separates them, one that ranks them the wrong way round is not."""
+    parts = np.repeat([1, 2], 8 * 16).reshape(16, 16)
+    gt = np.where(parts == 1, 1.0, 0.0).astype(np.float32)
+    mask = np.ones((16, 16), bool)
+    metal = [(np.zeros((16, 16), np.float32), gt, mask)] * 2
+    features = np.zeros((2, len(FEATURES)), np.float32)
+    features[:, 0] = [1.0, -1.0]
+    views = [(parts, np.array([1, 2]), features)] * 2
+    w1 = np.zeros((len(FEATURES), 1))
+    w1[0, 0] = 10.0  # probability of part 1 about 1, of part 2 about 0.3
+    right = PartMetalHead(np.zeros(len(FEATURES)), np.ones(len(FEATURES)), w1, np.zeros(1), np.ones(1), -1.0)
+    kept, score = choose_threshold(right, metal, views)
+    assert kept is not None and score["kept"] and score["after"] > score["before"] + 20
+    wrong = PartMetalHead(right.mean, right.std, -w1, right.b1, right.w2, right.b2)
+    dropped, score = choose_threshold(wrong, metal, views)
+    assert dropped is None and not score["kept"]
