@@ -113,6 +113,13 @@ def test_calibrate_fits_on_a_split_and_writes_the_weights(tmp_path):
     np.testing.assert_allclose(curves["metallic"].y, 0.0)
     pred = UNetPredictor("unet-rgb", out).predict(ViewInput(*random_view(32, 32)))
     np.testing.assert_allclose(pred["roughness"], 128 / 255, atol=1e-6)
+    # Re-calibrating the metallic alone keeps the roughness curve the weights carry.
+    again = tmp_path / "again.safetensors"
+    calibrate(CalibrateConfig(data=str(data), weights=str(out), out=str(again), maps=("metallic",)))
+    with safe_open(str(again), framework="pt") as f:
+        meta = f.metadata()
+    assert curves_from_json(meta["calibration"])["roughness"] == curves["roughness"]
+    assert meta["calibration_fit"].startswith("metallic: ") and "roughness: " in meta["calibration_fit"]
 
 
 def test_calibrate_command_rejects_an_empty_split(tmp_path, capsys):
