@@ -1,6 +1,6 @@
 """The shipping gate of `scripts/train_default.sh` (its step 5): does the candidate replace the default?
 
-The candidate ships (float16, with its calibration curves, replacing the old file) only where it is at
+The candidate ships (float16, with its calibration curves and part metal head, replacing the old file) only where it is at
 least as good as the previous default on every map of the val split (as step 4 scored it:
 RUN/test_split-val-{previous,candidate}.json; the split its curves were fitted on, so this favours it
 slightly), and, within ``MARGIN_DB``, on every per-view map of the rooms written as modelling tools
@@ -28,6 +28,7 @@ import numpy as np
 from heldout import MAPS, score_rooms
 from mi_pipeline.cli import DEMO_RELIGHT
 from mi_pipeline.configs import PredictConfig
+from mi_pipeline.svbrdf.calibration import CALIBRATION_KEYS
 from mi_pipeline.svbrdf.modelio import load_model, save_model
 from tool_rooms import WRITERS
 
@@ -71,10 +72,14 @@ def main() -> None:
     if losses:
         print("kept the previous weights: the candidate is worse in " + ", ".join(losses))
         return
-    model, meta = load_model(args.run / "candidate" / "unet-rgb-lite.safetensors", "unet-rgb")
-    save_model(model, args.ship_to, "unet-rgb", half=True,
-               metadata={k: meta[k] for k in ("calibration", "calibration_fit") if k in meta})
+    ship(args.run / "candidate" / "unet-rgb-lite.safetensors", args.ship_to)
     print(f"shipped {args.ship_to}")
+
+
+def ship(candidate: Path, ship_to: Path) -> None:
+    """Write the ``candidate`` weights to ``ship_to`` as float16, with everything calibrate stored in them."""
+    model, meta = load_model(candidate, "unet-rgb")
+    save_model(model, ship_to, "unet-rgb", half=True, metadata={k: meta[k] for k in CALIBRATION_KEYS if k in meta})
 
 
 if __name__ == "__main__":

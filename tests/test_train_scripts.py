@@ -51,6 +51,24 @@ def test_gate_rule(monkeypatch):
     assert gate.worse(val, tool) == ["val metallic", "tool-room view basecolor", "tool-room relit PSNR"]
 
 
+def test_gate_ships_everything_calibrate_stored(tmp_path, monkeypatch):
+    """What bench/gate.py ships carries the candidate's curves and part metal head, in float16."""
+    monkeypatch.syspath_prepend(str(REPO / "bench"))
+    import gate
+    from safetensors import safe_open
+
+    from mi_pipeline.svbrdf.calibration import CALIBRATION_KEYS
+    from mi_pipeline.svbrdf.modelio import build_model, save_model
+
+    candidate, shipped = tmp_path / "candidate.safetensors", tmp_path / "shipped.safetensors"
+    save_model(build_model("unet-rgb"), candidate, "unet-rgb", metadata={k: f"{k} of the candidate" for k in CALIBRATION_KEYS})
+    gate.ship(candidate, shipped)
+    with safe_open(str(shipped), framework="pt") as f:
+        meta, dtype = f.metadata(), f.get_tensor(next(iter(f.keys()))).dtype
+    assert {k: meta[k] for k in CALIBRATION_KEYS} == {k: f"{k} of the candidate" for k in CALIBRATION_KEYS}
+    assert str(dtype) == "torch.float16" and "part_metal" in CALIBRATION_KEYS
+
+
 @pytest.mark.slow
 def test_train_default_end_to_end(tmp_path):
     """Seven rooms (a val and a test room among them) at 32², two steps: every step of the recipe

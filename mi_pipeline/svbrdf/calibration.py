@@ -45,6 +45,8 @@ DEAD_ZONES = (0.05, 0.1, 0.2, 0.3, 0.5)  # the metallic's candidate decision thr
 # that view 20-40 dB; thresholds from 0.5 won on the generator's val rooms and lost on its test
 # rooms and on rooms written in modelling tools, where fabrics lit from above scored 0.5-0.55.
 HEAD_THRESHOLDS = (0.7, 0.8, 0.9)
+# The weights-metadata keys calibrate writes: what a copy of calibrated weights must carry over.
+CALIBRATION_KEYS = ("calibration", "calibration_fit", "part_metal", "part_metal_fit")
 _STEP = 1e-4  # width of a dead zone's jump from 0 back to the identity
 
 

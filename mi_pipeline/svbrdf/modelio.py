@@ -3,7 +3,8 @@
 Metadata keys: ``arch`` (unet-rgb | unet-rgb-nogeom | unet-hf), ``preset`` (see unet.PRESETS),
 ``in_channels``, for unet-hf ``feature_channels`` (JSON list) and ``hf_width``, and once
 `mi-pipeline calibrate` has fitted them, ``calibration`` (the roughness / metallic curves, JSON,
-svbrdf/calibration.py) and ``calibration_fit`` (the dataset split they were fitted on).
+svbrdf/calibration.py) and ``calibration_fit`` (the dataset split they were fitted on), and
+``part_metal`` / ``part_metal_fit`` (the part metal head, JSON, svbrdf/partmetal.py, and its split).
 """
 
 from __future__ import annotations
