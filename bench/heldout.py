@@ -1,11 +1,12 @@
 """Predictors on rooms and prompts written for this check (not the demo's, not tuned): per-view
 accuracy and the baked atlas at novel views, each predictor's margin over the baseline.
 
-Usage: PYTHONPATH=. .venv/bin/python bench/heldout.py [--rooms bedroom kitchen livingroom bathroom lounge cafe den]
+Usage: PYTHONPATH=. .venv/bin/python bench/heldout.py [--rooms bedroom kitchen livingroom bathroom lounge cafe den diner]
        [--predictors unet-rgb baseline] [--weights NAME=FILE ...] [--seed 11] [--out DIR]
 
-The rooms are the four shipped ones and three written as modelling tools export them
-(`bench/tool_rooms.py`: a 3ds Max OBJ lounge, a Blender glb cafe and a SketchUp OBJ den,
+The rooms are the four shipped ones and four written as modelling tools export them
+(`bench/tool_rooms.py`: a 3ds Max OBJ lounge, a Blender glb cafe, a SketchUp OBJ den and an
+Omniverse-style USD kitchen-diner,
 whose geometry the training generator never draws). Per room, one run (the render generator with the room's
 prompt below, seed ``--seed``, 320² views) is generated once; each predictor then predicts,
 bakes a 1024² atlas and is scored by the `evaluate` stage (its metrics.json: mean per-view PSNR
@@ -46,6 +47,9 @@ PROMPTS = {
             "marble top, red chairs, brass pendant lamps, black chalkboard",
     "den": "a writer's study: dark stained wood floor, deep green walls, cherry desk with steel legs, black "
            "leather office chair, brass floor lamp with a white shade, grey wool rug, green velvet armchair",
+    "diner": "a scandinavian kitchen-diner: white lacquered cabinets, a stainless steel fridge, butcher block oak "
+             "countertop, terracotta tile floor, copper pendant lamps, pale blue walls, black metal stools, a light "
+             "oak dining table and bench",
 }
 SHIPPED = ("bedroom", "kitchen", "livingroom", "bathroom")
 

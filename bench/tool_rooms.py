@@ -1,4 +1,4 @@
-"""Three rooms written the way modelling tools export them, for checks outside the procedural generator.
+"""Four rooms written the way modelling tools export them, for checks outside the procedural generator.
 
 - :func:`write_lounge`: a living room as 3ds Max 2024 writes OBJ: Z up, centimetres, one ``g``
   per object under the tool's default names (Box001, Cylinder001), the meaningful names on
@@ -12,6 +12,11 @@
   ``# File units = inches``), triangles only, the room's loose geometry in one group with
   one material per face set, components as ``Name#k`` groups, unpainted faces on
   ``FrontColor``, ``vn`` per face and texture coordinates in texture repeats (tiled).
+- :func:`write_diner`: a kitchen-diner as Omniverse and Houdini write USD: Z up, centimetres
+  (``metersPerUnit`` 0.01), an Xform tree, left-handed meshes beside right-handed ones,
+  face-varying ``st`` (every face on the whole unit square), bar stools as a PointInstancer of
+  one hidden prototype, and a camera prim; white lacquered cabinets, which the first part metal
+  head called metal (model card).
 
 None of them is drawn by `dataset.rooms`, so no training view ever showed their geometry,
 layout or naming. Usage: PYTHONPATH=. .venv/bin/python bench/tool_rooms.py OUT_DIR
@@ -294,7 +299,77 @@ def write_den(folder: Path) -> Path:
     return path
 
 
-WRITERS = {"lounge": write_lounge, "cafe": write_cafe, "den": write_den}
+def write_diner(folder: Path) -> Path:
+    """Write ``folder/diner.usda``; returns its path."""
+    from pxr import Gf, Sdf, Usd, UsdGeom, Vt
+
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "diner.usda"
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    UsdGeom.SetStageMetersPerUnit(stage, 0.01)
+    stage.SetDefaultPrim(UsdGeom.Xform.Define(stage, "/World").GetPrim())
+    # Corner k of a box is (x, y, z) = (lo or hi by bits 0, 1, 2 of k); each quad wound outward, right-handed.
+    quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]]
+
+    def box(name: str, lo: tuple, hi: tuple, left: bool = False, st: bool = True) -> None:
+        corners = [Gf.Vec3f(*((lo, hi)[k & 1][0], (lo, hi)[k >> 1 & 1][1], (lo, hi)[k >> 2][2])) for k in range(8)]
+        mesh = UsdGeom.Mesh.Define(stage, name)
+        mesh.CreatePointsAttr(Vt.Vec3fArray(corners))
+        mesh.CreateFaceVertexCountsAttr([4] * 6)
+        # A left-handed mesh lists its corners the other way round for the same outward faces.
+        mesh.CreateFaceVertexIndicesAttr([i for q in quads for i in (q[::-1] if left else q)])
+        mesh.CreateOrientationAttr(UsdGeom.Tokens.leftHanded if left else UsdGeom.Tokens.rightHanded)
+        mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+        if st:
+            uv = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.faceVarying)
+            uv.Set(Vt.Vec2fArray([Gf.Vec2f(*c) for _ in quads for c in ((0, 0), (1, 0), (1, 1), (0, 1))]))
+
+    w, d, h = 600.0, 450.0, 270.0
+    UsdGeom.Xform.Define(stage, "/World/Architecture")
+    box("/World/Architecture/Floor", (0, 0, -10), (w, d, 0))
+    box("/World/Architecture/Ceiling", (0, 0, h), (w, d, h + 10), left=True)
+    box("/World/Architecture/Wall_North", (0, d, 0), (w, d + 12, h))
+    box("/World/Architecture/Wall_South_L", (0, -12, 0), (250, 0, h), left=True)
+    box("/World/Architecture/Wall_South_R", (340, -12, 0), (w, 0, h), left=True)
+    box("/World/Architecture/Wall_South_Header", (250, -12, 210), (340, 0, h))
+    box("/World/Architecture/Wall_West", (-12, 0, 0), (0, d, h))
+    box("/World/Architecture/Wall_East", (w, 0, 0), (w + 12, d, h), left=True)
+    UsdGeom.Xform.Define(stage, "/World/Kitchen")
+    for i in range(5):
+        box(f"/World/Kitchen/BaseCabinet_{i:02d}", (20 + 60 * i, d - 62, 0), (78 + 60 * i, d, 86), left=i % 2 == 1)
+        box(f"/World/Kitchen/WallCabinet_{i:02d}", (20 + 60 * i, d - 35, 150), (78 + 60 * i, d, 220))
+    box("/World/Kitchen/Countertop", (18, d - 64, 86), (320, d, 90))
+    box("/World/Kitchen/Fridge", (330, d - 66, 0), (400, d, 200), left=True)
+    box("/World/Kitchen/Backsplash", (18, d - 2, 90), (320, d, 150), st=False)
+    UsdGeom.Xform.Define(stage, "/World/Dining").AddTranslateOp().Set(Gf.Vec3d(380, 150, 0))
+    box("/World/Dining/Table/Top", (-90, -45, 72), (90, 45, 76))
+    for k, (x, y) in enumerate(((-85, -40), (80, -40), (-85, 35), (80, 35))):
+        box(f"/World/Dining/Table/Leg_{k}", (x, y, 0), (x + 5, y + 5, 72))
+    box("/World/Dining/Bench", (-80, 60, 0), (80, 95, 45))
+    for k, x in enumerate((-45, 45)):
+        box(f"/World/Dining/PendantLamp_{k}/Cord", (x - 0.5, -0.5, 150), (x + 0.5, 0.5, h))
+        box(f"/World/Dining/PendantLamp_{k}/Shade", (x - 15, -15, 130), (x + 15, 15, 150), left=True)
+    proto = UsdGeom.Xform.Define(stage, "/World/Kitchen/Stools/Prototypes/Stool")
+    box("/World/Kitchen/Stools/Prototypes/Stool/Seat", (-18, -18, 62), (18, 18, 66))
+    box("/World/Kitchen/Stools/Prototypes/Stool/Post", (-2, -2, 0), (2, 2, 62))
+    stools = UsdGeom.PointInstancer.Define(stage, "/World/Kitchen/Stools")
+    stools.CreatePrototypesRel().SetTargets([proto.GetPath()])
+    stools.CreateProtoIndicesAttr([0, 0, 0])
+    stools.CreatePositionsAttr(Vt.Vec3fArray([Gf.Vec3f(80 + 70 * k, d - 110, 0) for k in range(3)]))
+    UsdGeom.Imageable(stage.GetPrimAtPath("/World/Kitchen/Stools/Prototypes")).MakeInvisible()
+    # A 20 mm lens on a 36 x 24 mm back, 1.6 m up in the south-west corner, looking at the kitchen wall.
+    cam = UsdGeom.Camera.Define(stage, "/World/Camera_Main")
+    cam.CreateFocalLengthAttr(20.0)
+    cam.CreateHorizontalApertureAttr(36.0)
+    cam.CreateVerticalApertureAttr(24.0)
+    look = Gf.Matrix4d().SetLookAt(Gf.Vec3d(60, 40, 160), Gf.Vec3d(300, d - 40, 90), Gf.Vec3d(0, 0, 1))
+    cam.AddTransformOp().Set(look.GetInverse())
+    stage.GetRootLayer().Save()
+    return path
+
+
+WRITERS = {"lounge": write_lounge, "cafe": write_cafe, "den": write_den, "diner": write_diner}
 
 if __name__ == "__main__":
     if len(sys.argv) != 2:

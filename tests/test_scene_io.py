@@ -402,6 +402,17 @@ def test_rooms_written_as_tools_export_them(tmp_path, caplog):
     assert cats["Mesh1_Model_Color_A06"] == "wall" and cats["Mesh1_Model"] == "ceiling"
     assert cats["Mesh1_Model_Wood_Floor_Dark"] == "floor" and cats["Lamp_1_Metal_Brass"] == "object"
     np.testing.assert_allclose(load(str(den_file), scale=1.0).bbox[1].max(), 192.0)
+    # Omniverse-style USD: Z up in centimetres, three instanced stools, left-handed boxes wound outward.
+    pytest.importorskip("pxr")
+    diner = load(str(tool_rooms.write_diner(tmp_path)))
+    np.testing.assert_allclose(diner.bbox[1] - diner.bbox[0], [6.24, 2.90, 4.74], atol=1e-4)
+    assert sum(n.startswith("Stool_Seat") for n in diner.part_names) == 3 and len(diner.cameras) == 1
+    for name in ("BaseCabinet_00", "BaseCabinet_01", "Ceiling"):
+        faces = diner.faces[diner.face_part == diner.part_names.index(name)]
+        tri = diner.vertices[faces]
+        normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        outward = tri.mean(axis=1) - diner.vertices[np.unique(faces)].mean(axis=0)
+        assert np.all(np.sum(normal * outward, axis=1) > 0), name
 
 
 def test_shell_categories_by_shape():
