@@ -126,3 +126,17 @@ def test_the_per_view_metric_keeps_a_head_only_where_it_helps():
     wrong = PartMetalHead(right.mean, right.std, -w1, right.b1, right.w2, right.b2)
     dropped, score = choose_threshold(wrong, metal, views)
     assert dropped is None and not score["kept"]
+
+
+def test_bench_partmetal_refuses_weights_without_a_head(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    path = tmp_path / "w.safetensors"
+    save_model(build_model("unet-rgb"), path, "unet-rgb")
+    repo = Path(__file__).parents[1]
+    r = subprocess.run([sys.executable, str(repo / "bench" / "partmetal.py"), str(tmp_path), "--weights", str(path)],
+                       capture_output=True, text=True, cwd=repo, env={"PYTHONPATH": str(repo), "PATH": "/usr/bin:/bin"})
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 1 and len(lines) == 1 and "carry no part metal head" in lines[0]

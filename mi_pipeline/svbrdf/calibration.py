@@ -41,9 +41,9 @@ if TYPE_CHECKING:
 CALIBRATED = ("roughness", "metallic")  # the maps a curve may re-map (linear values in [0, 1])
 BINS = 32  # quantile bins of the prediction, and as many equal-width ones (the sparse top end)
 DEAD_ZONES = (0.05, 0.1, 0.2, 0.3, 0.5)  # the metallic's candidate decision thresholds tau
-# The part metal head's candidate thresholds. A false metal part on a view without metal costs
-# that view 20-40 dB; thresholds from 0.5 won on the generator's val rooms and lost on its test
-# rooms and on rooms written in modelling tools, where fabrics lit from above scored 0.5-0.55.
+# The part metal head's candidate thresholds. A false metal part costs a view without metal most
+# of its PSNR; thresholds from 0.5 won on the generator's val rooms, gained nothing on its test
+# rooms and lost in rooms written in modelling tools (model card, "A metal call per part").
 HEAD_THRESHOLDS = (0.7, 0.8, 0.9)
 # The weights-metadata keys calibrate writes: what a copy of calibrated weights must carry over.
 CALIBRATION_KEYS = ("calibration", "calibration_fit", "part_metal", "part_metal_fit")
