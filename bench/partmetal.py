@@ -16,8 +16,7 @@ import numpy as np
 from mi_pipeline.io.cameras import read_cameras_file
 from mi_pipeline.io.rundir import RunDir
 from mi_pipeline.io.scene_files import read_scene
-from mi_pipeline.io.views import read_gt
-from mi_pipeline.svbrdf.partmetal import part_features
+from mi_pipeline.svbrdf.partmetal import part_features, part_is_metal
 from mi_pipeline.svbrdf.predictors import UNetPredictor
 from mi_pipeline.svbrdf.stage import read_view_input
 
@@ -27,11 +26,11 @@ def run_calls(run: RunDir, predictor: UNetPredictor) -> dict[str, dict]:
     names = read_scene(run.scene_dir).part_names
     out: dict[str, dict] = {}
     for cam in read_cameras_file(run.cameras_path):
-        view = read_view_input(run, cam, ())
-        gt = read_gt(run.view_dir(cam.name))["metallic"]
+        view = read_view_input(run, cam, ("gt",))
         ids, features, counts = part_features(view.rgb, view.normals, view.parts, predictor.raw(view))
-        for pid, p, n in zip(ids, predictor.part_metal.probability(features), counts):
-            row = out.setdefault(names[pid - 1], {"p": [], "n": [], "metal": bool(gt[view.parts == pid].mean() > 0.5)})
+        metal = part_is_metal(view.gt["metallic"], view.parts, ids)
+        for pid, p, n, m in zip(ids, predictor.part_metal.probability(features), counts, metal):
+            row = out.setdefault(names[pid - 1], {"p": [], "n": [], "metal": bool(m)})
             row["p"].append(float(p))
             row["n"].append(int(n))
     return out

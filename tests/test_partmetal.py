@@ -9,7 +9,7 @@ import pytest
 
 from mi_pipeline.svbrdf.calibration import choose_threshold
 from mi_pipeline.svbrdf.modelio import build_model, save_model
-from mi_pipeline.svbrdf.partmetal import FEATURES, MIN_PIXELS, PartMetalHead, fit_head, part_features
+from mi_pipeline.svbrdf.partmetal import FEATURES, MIN_PIXELS, PartMetalHead, fit_head, part_features, part_is_metal
 from mi_pipeline.svbrdf.predictors import UNetPredictor, ViewInput
 from tests.test_svbrdf import random_view
 
@@ -46,6 +46,9 @@ def test_part_features_closed_form():
     np.testing.assert_allclose(f["saturation"], 0.0, atol=1e-6)
     # Part 1 is flat; part 2's mean normal is (1, 0, 1) / 2 over its 15 rows of 8 pixels.
     np.testing.assert_allclose(f["normal spread"], [0.0, 1.0 - np.sqrt(0.5)], atol=1e-6)
+    # A part is metal where its GT metallic averages above one half.
+    metallic = np.where(parts == 1, 0.4, 0.6).astype(np.float32)
+    assert part_is_metal(metallic, parts, ids).tolist() == [False, True]
 
 
 def _separable(n: int = 400, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

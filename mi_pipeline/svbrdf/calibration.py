@@ -231,8 +231,9 @@ def calibrate(cfg: CalibrateConfig) -> dict[str, dict]:
         curve, scores[k] = choose_curve(k, [(p[k], g[k], m) for p, g, m in views], cfg.stride)
         if curve is not None:
             curves[k] = curve
-    fit = f"{cfg.data} ({cfg.split} split)" if not kept_curves else \
-        f"{', '.join(cfg.maps)}: {cfg.data} ({cfg.split} split); {', '.join(kept_curves)}: {predictor.metadata.get('calibration_fit')}"
+    fit = f"{cfg.data} ({cfg.split} split)"
+    if kept_curves:  # say where each curve comes from
+        fit = f"{', '.join(cfg.maps)}: {fit}; {', '.join(kept_curves)}: {predictor.metadata.get('calibration_fit')}"
     metadata = {"calibration": curves_to_json(curves), "calibration_fit": fit}
     if cfg.part_metal:
         head = fit_part_metal(predictor, SVBRDFDataset(cfg.data, split=cfg.head_split), cfg.head_stride)
@@ -251,9 +252,8 @@ def calibrate(cfg: CalibrateConfig) -> dict[str, dict]:
 
 
 def fit_part_metal(predictor: UNetPredictor, ds: SVBRDFDataset, stride: int) -> PartMetalHead:
-    """The part metal head fitted on every ``stride``-th view of ``ds``: a part is metal where its
-    GT metallic averages above 0.5."""
-    from mi_pipeline.svbrdf.partmetal import fit_head, part_features
+    """The part metal head fitted on every ``stride``-th view of ``ds`` (labels: :func:`~mi_pipeline.svbrdf.partmetal.part_is_metal`)."""
+    from mi_pipeline.svbrdf.partmetal import fit_head, part_features, part_is_metal
 
     if len(ds) == 0:
         raise ValueError("calibrate: the part metal head's split is empty")
@@ -261,10 +261,9 @@ def fit_part_metal(predictor: UNetPredictor, ds: SVBRDFDataset, stride: int) -> 
     for i in range(0, len(ds), stride):
         view = ds.view(i)
         ids, f, n = part_features(view.rgb, view.normals, view.parts, predictor.raw(view))
-        gt = view.gt["metallic"]
         features.append(f)
         counts.append(n)
-        labels.append(np.array([gt[view.parts == pid].mean() > 0.5 for pid in ids], bool))
+        labels.append(part_is_metal(view.gt["metallic"], view.parts, ids))
     return fit_head(np.concatenate(features), np.concatenate(labels), np.concatenate(counts))
 
 

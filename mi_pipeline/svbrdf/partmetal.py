@@ -68,6 +68,11 @@ def part_features(rgb: np.ndarray, normals: np.ndarray, parts: np.ndarray, raw: 
     return ids, np.asarray(rows, np.float32).reshape(len(ids), len(FEATURES)), counts
 
 
+def part_is_metal(metallic: np.ndarray, parts: np.ndarray, ids: np.ndarray) -> np.ndarray:
+    """(K,) bool: whether each part of ``ids`` is metal in the (H, W) GT ``metallic`` (its mean above 0.5)."""
+    return np.array([metallic[parts == pid].mean() > 0.5 for pid in ids], bool)
+
+
 @dataclass(frozen=True, eq=False)
 class PartMetalHead:
     """P(part is metal) = sigmoid(w2 . silu(W1^T z + b1) + b2) of the standardised features z.

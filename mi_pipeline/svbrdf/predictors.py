@@ -63,8 +63,9 @@ class ViewInput:
         h, w = np.shape(self.rgb)[:2]
         if np.ndim(self.rgb) != 3 or np.shape(self.rgb)[2] != 3:
             raise ValueError(f"rgb must be (H, W, 3), got {np.shape(self.rgb)}")
-        for name, shape in (("depth", (h, w)), ("normals", (h, w, 3)), ("mask", (h, w)), ("parts", (h, w))):
-            if (name != "parts" or self.parts is not None) and np.shape(getattr(self, name)) != shape:
+        shapes = {"depth": (h, w), "normals": (h, w, 3), "mask": (h, w)} | ({} if self.parts is None else {"parts": (h, w)})
+        for name, shape in shapes.items():
+            if np.shape(getattr(self, name)) != shape:
                 raise ValueError(f"{name} must be {shape} like rgb, got {np.shape(getattr(self, name))}")
 
 
