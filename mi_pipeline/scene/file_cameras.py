@@ -6,45 +6,24 @@ file order, named 00, 01, ...
 
 from __future__ import annotations
 
-import json
-import struct
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from mi_pipeline.camera import Camera, from_gltf
+from mi_pipeline.scene.gltf_plain import parse, trs_matrices
 
 # Image height of a glTF camera (glTF stores only an aspect ratio).
 GLTF_HEIGHT = 512
-
-
-def _gltf_json(path: Path) -> dict:
-    """The JSON document of a .gltf or .glb file."""
-    data = path.read_bytes()
-    if data[:4] == b"glTF":
-        # GLB: 12-byte header, then the first chunk (length, type 'JSON', payload).
-        length, kind = struct.unpack_from("<II", data, 12)
-        if kind != 0x4E4F534A:
-            raise ValueError("the GLB's first chunk is not JSON")
-        return json.loads(data[20:20 + length].decode("utf-8"))
-    return json.loads(data.decode("utf-8"))
 
 
 def _node_matrix(node: dict) -> np.ndarray:
     """(4, 4) local transform of a glTF node (``matrix`` column-major, or T * R * S)."""
     if "matrix" in node:
         return np.asarray(node["matrix"], np.float64).reshape(4, 4).T
-    x, y, z, w = node.get("rotation", (0.0, 0.0, 0.0, 1.0))
-    r = np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
-    m = np.eye(4)
-    m[:3, :3] = r * np.asarray(node.get("scale", (1.0, 1.0, 1.0)), np.float64)
-    m[:3, 3] = node.get("translation", (0.0, 0.0, 0.0))
-    return m
+    return trs_matrices([node.get("translation", (0.0, 0.0, 0.0))], [node.get("rotation", (0.0, 0.0, 0.0, 1.0))],
+                        [node.get("scale", (1.0, 1.0, 1.0))])[0]
 
 
 def rigid(m: np.ndarray) -> np.ndarray:
@@ -61,7 +40,7 @@ def gltf_cameras(path: str | Path) -> list[Camera]:
     field of view and ``aspectRatio`` (default 1) sets the width of a
     :data:`GLTF_HEIGHT`-pixel-high image. Orthographic cameras are skipped.
     """
-    doc = _gltf_json(Path(path))
+    doc = parse(Path(path).read_bytes())[0]
     cams_def, nodes = doc.get("cameras", []), doc.get("nodes", [])
     if not cams_def:
         return []

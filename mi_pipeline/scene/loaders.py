@@ -8,6 +8,7 @@ to Y up and meters (see :mod:`mi_pipeline.scene.conform`). Any reader failure be
 
 from __future__ import annotations
 
+import io
 import json
 import logging
 import re
@@ -19,6 +20,7 @@ from mi_pipeline.camera import Camera
 from mi_pipeline.scene.conform import choose_up, clean_faces, orient, rescale, shell_categories, split_shell
 from mi_pipeline.scene.fbx import FBX_SUFFIXES, load_fbx
 from mi_pipeline.scene.file_cameras import gltf_cameras, mitsuba_cameras
+from mi_pipeline.scene.gltf_plain import GltfError, plain_glb
 from mi_pipeline.scene.mesh import (Scene, SceneError, category_for, merge_parts, object_in_context, own_vertices,
                                     part_label, to_world, unique_name)
 from mi_pipeline.scene.usd import USD_SUFFIXES, load_usd
@@ -108,13 +110,21 @@ def _ancestors(node: str, parents: dict, root: str) -> list[str]:
 
 def load_mesh_file(path: Path) -> tuple[Scene, list[Camera]]:
     """Load a PLY / glTF / GLB / OFF / STL file with trimesh, one part per node (named by
-    :func:`~mi_pipeline.scene.mesh.part_label`) or per PLY face label, and its cameras."""
+    :func:`~mi_pipeline.scene.mesh.part_label`) or per PLY face label, and its cameras; a glTF
+    with Draco, quantized or instanced meshes is made plain first (:mod:`~mi_pipeline.scene.gltf_plain`)."""
     import trimesh
 
     logging.getLogger("trimesh").setLevel(logging.ERROR)
     try:
+        plain = plain_glb(path) if path.suffix.lower() in (".glb", ".gltf") else None
+    except GltfError as e:
+        raise SceneError(f"{path}: {e}") from None
+    except (OSError, ValueError) as e:
+        raise SceneError(f"{path}: cannot read {path.suffix} file: {_reason(e)}") from None
+    try:
         with np.errstate(all="ignore"):
-            loaded = trimesh.load(str(path), force="scene", process=False)
+            source = str(path) if plain is None else io.BytesIO(plain)
+            loaded = trimesh.load(source, file_type=None if plain is None else "glb", force="scene", process=False)
     except Exception as e:  # trimesh raises many types on malformed files
         raise SceneError(f"{path}: cannot read {path.suffix} file: {_reason(e)}") from None
     pieces, uvs = [], []
