@@ -176,12 +176,14 @@ def _orbit(cam: Camera, target: np.ndarray, d_lon_deg: float, d_lat_deg: float, 
     return look_at(new, target, (0.0, 1.0, 0.0), cam.fov_x_deg, cam.width, cam.height, name)
 
 
+# Maps (N, 3) world points to (N,) bool: True where a camera may stand (free space).
 FreeTest = Callable[[np.ndarray], np.ndarray]
+# Maps N cameras to (N,) bool: True where a view sees into the room, not only what stands within reach.
+ViewTest = Callable[[list["Camera"]], np.ndarray]
 
 
 class NoFreePath(ValueError):
     """No camera path of the asked shape stays in free space."""
-"""Maps (N, 3) world points to (N,) bool: True where a camera may stand (free space)."""
 
 
 def paper_schedule(
@@ -190,6 +192,7 @@ def paper_schedule(
     d_lon_deg: float = 25.0,
     d_lat_deg: float = 25.0,
     free: FreeTest | None = None,
+    open_view: ViewTest | None = None,
 ) -> list[Camera]:
     """The paper's five-view schedule: ``first``, then four views orbiting ``target``.
 
@@ -197,6 +200,8 @@ def paper_schedule(
     degrees of longitude (about world Y through ``target``) and latitude. With ``free``,
     a view whose centre is not free moves closer to the target (shorter orbit radius),
     then to a smaller offset, until it is; with no free place it keeps view 00's centre.
+    With ``open_view`` too, the first free place whose view it passes is taken before any
+    it fails (a view from under a table sees its legs, not the room).
     """
     first = replace(first, name="00")
     target = np.asarray(target, dtype=np.float64)
@@ -212,6 +217,10 @@ def paper_schedule(
         orbits = [_orbit(first, target, a * dlon, a * dlat, name) for a, _ in tries]
         origins = np.stack([target + r * (c.origin - target) for c, (_, r) in zip(orbits, tries)])
         ok = np.flatnonzero(free(origins))
+        if open_view is not None and len(ok):
+            seen = open_view([look_at(origins[k], target, (0.0, 1.0, 0.0), first.fov_x_deg, first.width, first.height, name)
+                              for k in ok])
+            ok = np.concatenate([ok[seen], ok[~seen]])
         k = int(ok[0]) if len(ok) else None
         origin = origins[k] if k is not None else first.origin
         cams.append(look_at(origin, target, (0.0, 1.0, 0.0), first.fov_x_deg, first.width, first.height, name))

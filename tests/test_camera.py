@@ -66,6 +66,20 @@ class TestSchedule:
             (u, vv), _ = v.project(target)
             assert abs(u - v.width / 2) < 1e-6 and abs(vv - v.height / 2) < 1e-6
 
+    def test_paper_schedule_takes_an_open_view_first(self, cam):
+        target = np.array([0.0, 0.8, 0.0])
+        plain = C.paper_schedule(cam, target, free=lambda p: np.ones(len(p), bool))
+        # A view test failing every camera below 1 m (say, under a table top): the -lat view moves up.
+        above = C.paper_schedule(cam, target, free=lambda p: np.ones(len(p), bool),
+                                 open_view=lambda cams: np.array([c.origin[1] >= 1.0 for c in cams]))
+        assert plain[4].origin[1] < 1.0 <= above[4].origin[1]
+        for a, b in zip(plain[:4], above[:4]):
+            np.testing.assert_array_equal(a.to_world, b.to_world)
+        # Where the test fails every free place, the schedule keeps the first free one.
+        none = C.paper_schedule(cam, target, free=lambda p: np.ones(len(p), bool),
+                                open_view=lambda cams: np.zeros(len(cams), bool))
+        np.testing.assert_array_equal(none[4].to_world, plain[4].to_world)
+
     def test_fly_through_is_smooth(self, cam):
         path = C.fly_through(cam, np.array([0.0, 0.8, 0.0]), n_frames=100)
         assert len(path) == 100

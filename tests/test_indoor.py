@@ -84,6 +84,18 @@ def test_a_room_open_above_gets_its_cameras_inside(mi):
         assert not space.is_walled and not space.is_room, name
 
 
+def test_a_view_facing_a_wardrobe_at_arms_length_is_not_open(mi):
+    from mi_pipeline.camera import look_at
+    from mi_pipeline.render.freespace import FreeSpace
+
+    space = FreeSpace(closed_room(False))
+    first = look_at((-1.5, 1.6, 1.6), (0.5, 0.8, -0.5), fov_x_deg=60.0, width=64, height=64)
+    # 0.45 m from the wardrobe's -x face (x = 1.8), looking straight at it: every ray ends within about 0.6 m.
+    close = look_at((1.35, 1.0, -1.5), (2.0, 1.0, -1.5), fov_x_deg=60.0, width=64, height=64)
+    across = look_at((1.35, 1.0, -1.5), (-2.0, 1.0, -1.5), fov_x_deg=60.0, width=64, height=64)
+    assert space.open_test(first)([first, close, across]).tolist() == [True, False, True]
+
+
 def test_fly_through_from_a_view_near_a_wall(mi):
     from mi_pipeline.camera import NoFreePath, fly_through, look_at
     from mi_pipeline.render.freespace import FreeSpace

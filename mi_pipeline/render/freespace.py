@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from mi_pipeline.camera import Camera, FreeTest, frame_bounds, look_at
+from mi_pipeline.camera import Camera, FreeTest, ViewTest, frame_bounds, look_at
 from mi_pipeline.scene.mesh import Scene
 
 # A point is enclosed when at least this fraction of its rays hits geometry.
@@ -29,6 +29,8 @@ ENCLOSED_HITS = 0.9
 LEVEL_DY = 0.25
 # A room is at least this tall and this wide in both horizontal directions (meters).
 ROOM_MIN_HEIGHT, ROOM_MIN_WIDTH = 1.8, 1.5
+# A view is open when its median ray reaches at least this share of the first view's median.
+OPEN_SHARE = 0.5
 
 
 def sphere_directions(n: int) -> np.ndarray:
@@ -199,6 +201,18 @@ class FreeSpace:
         share = self.enclosure(p)
         enclosed = ENCLOSED_HITS if share is None else min(ENCLOSED_HITS, float(share[0]))
         return lambda points: self.free(points, margin, enclosed)
+
+    def open_test(self, first: Camera, share: float = OPEN_SHARE) -> ViewTest:
+        """Which cameras see about as deep into the scene as ``first``: the median distance of their 24 x 24
+        rays (:func:`_view_scores`) at least ``share`` of ``first``'s. A view from under a table or behind a
+        chair's back sees mostly what stands within reach."""
+
+        def depth(cams: list[Camera]) -> np.ndarray:
+            origins = np.stack([c.origin for c in cams])
+            return _view_scores(self, origins, np.stack([c.forward for c in cams]), first.fov_x_deg)[1]
+
+        reach = share * float(depth([first])[0])
+        return lambda cams: depth(cams) >= reach
 
     def inside_solid(self, point: np.ndarray) -> bool:
         """True when the (3,) point lies inside a solid object (not free space)."""

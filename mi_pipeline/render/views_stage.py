@@ -32,7 +32,8 @@ def run_views(scene_spec: str, out: str | Path, cfg: ViewsConfig = ViewsConfig()
 
     Without ``cfg.cameras``, a scene file with 5 or more cameras gives the views as they
     are; otherwise the paper's 5-view schedule is built from the scene's first view (the
-    file's first camera, or an automatic one), every camera kept in free space.
+    file's first camera, or an automatic one), every camera kept in free space and, where the
+    orbit allows, seeing as deep into the room as half the first view does.
     ``cfg.res`` (W, H) resizes every camera, keeping its horizontal field of view (the
     automatic schedule defaults to :data:`AUTO_RES`; file cameras keep their size).
     ``cfg.uv``: "keep" a file's valid UV layout (see :func:`~mi_pipeline.scene.unwrap.unwrap`)
@@ -51,7 +52,9 @@ def run_views(scene_spec: str, out: str | Path, cfg: ViewsConfig = ViewsConfig()
     else:
         if scene.first_view is None:
             raise SceneError(f"{scene_spec}: the scene has no first view; pass --cameras")
-        cams = paper_schedule(scene.first_view, scene.target, cfg.d_lon_deg, cfg.d_lat_deg, free=FreeSpace(scene).free)
+        space = FreeSpace(scene)
+        cams = paper_schedule(scene.first_view, scene.target, cfg.d_lon_deg, cfg.d_lat_deg, free=space.free,
+                              open_view=space.open_test(scene.first_view))
         res = res or (None if scene.cameras else AUTO_RES)
     if res is not None:
         cams = [c.with_size(*res) for c in cams]
