@@ -1,12 +1,12 @@
 """Predictors on rooms and prompts written for this check (not the demo's, not tuned): per-view
 accuracy and the baked atlas at novel views, each predictor's margin over the baseline.
 
-Usage: PYTHONPATH=. .venv/bin/python bench/heldout.py [--rooms bedroom kitchen livingroom bathroom lounge cafe den diner]
+Usage: PYTHONPATH=. .venv/bin/python bench/heldout.py [--rooms bedroom kitchen livingroom bathroom lounge cafe den diner kids]
        [--predictors unet-rgb baseline] [--weights NAME=FILE ...] [--seed 11] [--out DIR]
 
-The rooms are the four shipped ones and four written as modelling tools export them
-(`bench/tool_rooms.py`: a 3ds Max OBJ lounge, a Blender glb cafe, a SketchUp OBJ den and an
-Omniverse-style USD kitchen-diner,
+The rooms are the four shipped ones and five written as modelling tools export them
+(`bench/tool_rooms.py`: a 3ds Max OBJ lounge, a Blender glb cafe, a SketchUp OBJ den, an
+Omniverse-style USD kitchen-diner and a SketchUp COLLADA child's bedroom,
 whose geometry the training generator never draws). Per room, one run (the render generator with the room's
 prompt below, seed ``--seed``, 320² views) is generated once; each predictor then predicts,
 bakes a 1024² atlas and is scored by the `evaluate` stage (its metrics.json: mean per-view PSNR
@@ -50,6 +50,8 @@ PROMPTS = {
     "diner": "a scandinavian kitchen-diner: white lacquered cabinets, a stainless steel fridge, butcher block oak "
              "countertop, terracotta tile floor, copper pendant lamps, pale blue walls, black metal stools, a light "
              "oak dining table and bench",
+    "kids": "a child's bedroom: light oak floorboards, pale yellow walls, a pine bed with a blue duvet, a cherry desk "
+            "with steel legs, red plastic chairs, a chrome desk lamp, a pink rug, a white bookshelf",
 }
 SHIPPED = ("bedroom", "kitchen", "livingroom", "bathroom")
 

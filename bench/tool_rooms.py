@@ -1,4 +1,4 @@
-"""Four rooms written the way modelling tools export them, for checks outside the procedural generator.
+"""Five rooms written the way modelling tools export them, for checks outside the procedural generator.
 
 - :func:`write_lounge`: a living room as 3ds Max 2024 writes OBJ: Z up, centimetres, one ``g``
   per object under the tool's default names (Box001, Cylinder001), the meaningful names on
@@ -17,6 +17,12 @@
   face-varying ``st`` (every face on the whole unit square), bar stools as a PointInstancer of
   one hidden prototype, and a camera prim; white lacquered cabinets, which the first part metal
   head called metal (model card).
+- :func:`write_kids`: a child's bedroom as SketchUp writes COLLADA (its free export): Z up,
+  **inches** in the ``<unit>`` element, the room's loose faces in the ``SketchUp`` node, every
+  face's outline as ``<lines>`` on ``edge_color000255``, unpainted faces on ``material``,
+  components in ``library_nodes`` placed by nodes called ``instance_<k>`` (nested: a chair's
+  legs are a component; the second chair a mirrored copy), ids (``ID13``) beside the names,
+  and the saved view's camera node.
 
 None of them is drawn by `dataset.rooms`, so no training view ever showed their geometry,
 layout or naming. Usage: PYTHONPATH=. .venv/bin/python bench/tool_rooms.py OUT_DIR
@@ -369,7 +375,135 @@ def write_diner(folder: Path) -> Path:
     return path
 
 
-WRITERS = {"lounge": write_lounge, "cafe": write_cafe, "den": write_den, "diner": write_diner}
+def write_kids(folder: Path) -> Path:
+    """Write ``folder/kids.dae``; returns its path."""
+    ids = iter(range(1, 10**6))
+    geometries: list[str] = []
+    materials: dict[str, str] = {}
+    # Boxes as SketchUp's corner bits give them: corner k = (lo or hi by bits 0, 1, 2 of k), quads wound outward.
+    quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]]
+
+    def material(name: str) -> str:
+        return materials.setdefault(name, f"ID{next(ids)}")
+
+    def geometry(faces: list[tuple[str, list[tuple[float, float, float]]]]) -> tuple[str, list[str]]:
+        """A geometry of planar polygons (material, corners), fanned into triangles per material, with their
+        outlines as SketchUp's edge lines; returns its id and its materials' symbols."""
+        gid, pos, nrm = f"ID{next(ids)}", [], []
+        tris: dict[str, list[int]] = {}
+        lines: list[int] = []
+        for mat, corners in faces:
+            base = len(pos)
+            c = np.asarray(corners, float)
+            n = np.cross(c[1] - c[0], c[2] - c[0])
+            pos += corners
+            nrm += [tuple(n / np.linalg.norm(n))] * len(corners)
+            tris.setdefault(mat, []).extend(i for k in range(1, len(corners) - 1) for i in (base, base + k, base + k + 1))
+            lines += [i for k in range(len(corners)) for i in (base + k, base + (k + 1) % len(corners))]
+        floats = " ".join(f"{x:g}" for p in pos for x in p)
+        normals = " ".join(f"{x:g}" for q in nrm for x in q)
+        symbols = [f"Material{k + 2}" for k in range(len(tris))]
+        body = "".join(f'<triangles count="{len(t) // 3}" material="{sym}"><input offset="0" semantic="VERTEX" '
+                       f'source="#{gid}v" /><p>{" ".join(map(str, t))}</p></triangles>' for sym, t in zip(symbols, tris.values()))
+        body += (f'<lines count="{len(lines) // 2}" material="Material1"><input offset="0" semantic="VERTEX" '
+                 f'source="#{gid}v" /><p>{" ".join(map(str, lines))}</p></lines>')
+        acc = '<param name="X" type="float" /><param name="Y" type="float" /><param name="Z" type="float" />'
+        geometries.append(
+            f'<geometry id="{gid}"><mesh><source id="{gid}p"><float_array id="{gid}pa" count="{3 * len(pos)}">{floats}'
+            f'</float_array><technique_common><accessor count="{len(pos)}" source="#{gid}pa" stride="3">{acc}</accessor>'
+            f'</technique_common></source><source id="{gid}n"><float_array id="{gid}na" count="{3 * len(pos)}">{normals}'
+            f'</float_array><technique_common><accessor count="{len(pos)}" source="#{gid}na" stride="3">{acc}</accessor>'
+            f'</technique_common></source><vertices id="{gid}v"><input semantic="POSITION" source="#{gid}p" />'
+            f'<input semantic="NORMAL" source="#{gid}n" /></vertices>{body}</mesh></geometry>')
+        return gid, [f'<instance_material symbol="{sym}" target="#{material(m)}" />' for sym, m in zip(symbols, tris)] + \
+            [f'<instance_material symbol="Material1" target="#{material("edge_color000255")}" />']
+
+    def instance(faces: list) -> str:
+        gid, bound = geometry(faces)
+        return f'<instance_geometry url="#{gid}"><bind_material><technique_common>{"".join(bound)}</technique_common></bind_material></instance_geometry>'
+
+    def box(mat: str, lo: tuple, hi: tuple) -> list:
+        corners = [((lo, hi)[k & 1][0], (lo, hi)[k >> 1 & 1][1], (lo, hi)[k >> 2][2]) for k in range(8)]
+        return [(mat, [corners[i] for i in q]) for q in quads]
+
+    def placed(name: str, definition: str, matrix: np.ndarray) -> str:
+        m = " ".join(f"{x:g}" for x in matrix.reshape(-1))
+        return f'<node id="ID{next(ids)}" name="{name}"><matrix>{m}</matrix><instance_node url="#{definition}" /></node>'
+
+    def at(x: float, y: float, z: float = 0.0, turn: float = 0.0, mirror: bool = False) -> np.ndarray:
+        c, s_ = math.cos(math.radians(turn)), math.sin(math.radians(turn))
+        m = np.array([[c, -s_, 0, x], [s_, c, 0, y], [0, 0, 1, z], [0, 0, 0, 1]])
+        return m @ np.diag([-1.0, 1, 1, 1]) if mirror else m
+
+    # A 14 x 11 ft room, 8 ft high: loose faces painted floor and walls, the ceiling left on the default material.
+    w, d, h = 168.0, 132.0, 96.0
+    room = [("Wood_Floor_Light", [(0, 0, 0), (0, d, 0), (w, d, 0), (w, 0, 0)]),
+            ("material", [(0, 0, h), (w, 0, h), (w, d, h), (0, d, h)])]
+    for a, b in (((0, 0), (w, 0)), ((w, 0), (w, d)), ((w, d), (0, d)), ((0, d), (0, 0))):
+        room.append(("Color_C14", [(a[0], a[1], 0), (b[0], b[1], 0), (b[0], b[1], h), (a[0], a[1], h)]))
+    # Components (library_nodes), each instance a node "instance_<k>" as SketchUp names them; the chair's legs are a
+    # component of their own inside it, and the second chair is a mirrored copy.
+    defs, k = [], iter(range(100))
+    leg = f"ID{next(ids)}"
+    defs.append(f'<node id="{leg}" name="Chair_Leg">{instance(box("Metal_Aluminum_Anodized", (0, 0, 0), (1.2, 1.2, 17)))}</node>')
+    chair = f"ID{next(ids)}"
+    legs = "".join(placed(f"instance_{next(k)}", leg, at(x, y)) for x in (0, 15) for y in (0, 15))
+    defs.append(f'<node id="{chair}" name="Chair">{instance(box("Plastic_Red", (0, 0, 17), (16, 16, 18.5)) + box("Plastic_Red", (0, 14.5, 18.5), (16, 16, 32)))}'
+                f'{legs}</node>')
+    bed = f"ID{next(ids)}"
+    bed_faces = (box("Wood_Pine", (0, 0, 0), (42, 80, 12)) + box("Fabric_Blue", (1, 1, 12), (41, 79, 20))
+                 + box("Wood_Pine", (0, 76, 0), (42, 80, 36)))
+    defs.append(f'<node id="{bed}" name="Bed">{instance(bed_faces)}</node>')
+    desk = f"ID{next(ids)}"
+    desk_faces = box("Wood_Cherry", (0, 0, 28), (48, 24, 29.5)) + sum(
+        (box("Metal_Steel_Brushed", (x, y, 0), (x + 1.5, y + 1.5, 28)) for x in (1, 45.5) for y in (1, 21.5)), [])
+    defs.append(f'<node id="{desk}" name="Desk">{instance(desk_faces)}</node>')
+    shelf = f"ID{next(ids)}"
+    shelf_faces = box("Color_M07", (0, 0, 0), (30, 12, 60)) + box("Books_Mixed", (1, 1, 30), (29, 11, 40))
+    defs.append(f'<node id="{shelf}" name="Bookshelf">{instance(shelf_faces)}</node>')
+    lamp = f"ID{next(ids)}"
+    lamp_faces = (box("Metal_Chrome", (0, 0, 0), (8, 8, 1)) + box("Metal_Chrome", (3.5, 3.5, 1), (4.5, 4.5, 16))
+                  + box("Fabric_White", (0, 0, 16), (8, 8, 22)))
+    defs.append(f'<node id="{lamp}" name="Desk_Lamp">{instance(lamp_faces)}</node>')
+    scene = (instance(room) + placed(f"instance_{next(k)}", bed, at(4, 48))
+             + placed(f"instance_{next(k)}", desk, at(110, 106)) + placed(f"instance_{next(k)}", lamp, at(150, 120, 29.5))
+             + placed(f"instance_{next(k)}", chair, at(118, 84)) + placed(f"instance_{next(k)}", chair, at(160, 40, mirror=True))
+             + placed(f"instance_{next(k)}", shelf, at(130, 0, turn=0.0))
+             + instance(box("Carpet_Pink", (60, 30, 0), (110, 80, 0.5))))
+    # SketchUp's saved view: a camera 5 ft up in the room's corner (its matrix in inches, the camera looking down its -Z).
+    eye, target = np.array([150.0, 10.0, 60.0]), np.array([40.0, 90.0, 30.0])
+    f = (target - eye) / np.linalg.norm(target - eye)
+    r = np.cross(f, [0.0, 0.0, 1.0])
+    r /= np.linalg.norm(r)
+    cam = np.eye(4)
+    cam[:3, 0], cam[:3, 1], cam[:3, 2], cam[:3, 3] = r, np.cross(r, f), -f, eye
+    cam_m = " ".join(f"{x:g}" for x in cam.reshape(-1))
+    scene += f'<node name="skp_camera_Last_Saved_SketchUp_View"><matrix>{cam_m}</matrix><instance_camera url="#ID0" /></node>'
+    colour = {name: f"{0.3 + 0.5 * ((i * 37) % 10) / 10:g} {0.4 + 0.4 * ((i * 53) % 10) / 10:g} 0.5 1"
+              for i, name in enumerate(materials)}
+    effects = "".join(f'<effect id="{mid}e"><profile_COMMON><technique sid="COMMON"><lambert><diffuse><color>{colour[name]}'
+                      f"</color></diffuse></lambert></technique></profile_COMMON></effect>" for name, mid in materials.items())
+    mats = "".join(f'<material id="{mid}" name="{name}"><instance_effect url="#{mid}e" /></material>'
+                   for name, mid in materials.items())
+    text = ('<?xml version="1.0" encoding="UTF-8" standalone="no" ?>\n'
+            '<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">'
+            '<asset><contributor><authoring_tool>SketchUp 17.2.2555</authoring_tool></contributor>'
+            '<unit meter="0.0254" name="inch" /><up_axis>Z_UP</up_axis></asset>'
+            '<library_cameras><camera id="ID0" name="skp_camera_Last_Saved_SketchUp_View"><optics><technique_common>'
+            '<perspective><yfov>35</yfov><aspect_ratio>0</aspect_ratio><znear>1</znear><zfar>1000</zfar></perspective>'
+            '</technique_common></optics></camera></library_cameras>'
+            f'<library_visual_scenes><visual_scene id="IDscene"><node name="SketchUp">{scene}</node></visual_scene>'
+            f'</library_visual_scenes><library_nodes>{"".join(defs)}</library_nodes>'
+            f'<library_geometries>{"".join(geometries)}</library_geometries>'
+            f'<library_materials>{mats}</library_materials><library_effects>{effects}</library_effects>'
+            '<scene><instance_visual_scene url="#IDscene" /></scene></COLLADA>\n')
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "kids.dae"
+    path.write_text(text)
+    return path
+
+
+WRITERS = {"lounge": write_lounge, "cafe": write_cafe, "den": write_den, "diner": write_diner, "kids": write_kids}
 
 if __name__ == "__main__":
     if len(sys.argv) != 2:

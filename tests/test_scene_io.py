@@ -415,6 +415,38 @@ def test_rooms_written_as_tools_export_them(tmp_path, caplog):
         assert np.all(np.sum(normal * outward, axis=1) > 0), name
 
 
+def test_a_sketchup_collada_room(tmp_path, caplog):
+    """bench/tool_rooms.py's SketchUp COLLADA: inches and Z up as its asset says, every face's edge lines
+    dropped, the components named as the user named them (not SketchUp's ids), nested and mirrored
+    instances placed and wound outward."""
+    import importlib.util
+
+    pytest.importorskip("assimp_py")
+    spec = importlib.util.spec_from_file_location("tool_rooms", Path(__file__).parents[1] / "bench" / "tool_rooms.py")
+    tool_rooms = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool_rooms)
+    kids = load(str(tool_rooms.write_kids(tmp_path)))
+    # A 14 x 11 ft room, 8 ft high.
+    np.testing.assert_allclose(kids.bbox[1] - kids.bbox[0], [14 * 0.3048, 8 * 0.3048, 11 * 0.3048], atol=1e-4)
+    assert {"Bed_Fabric_Blue", "Desk_Lamp_Metal_Chrome", "Chair_Plastic_Red", "Chair_Plastic_Red_2",
+            "Bookshelf_Books_Mixed"} <= set(kids.part_names)
+    legs = [n for n in kids.part_names if n.startswith("Chair_Leg_Metal_Aluminum_Anodized")]
+    assert len(legs) == 8
+    cats = dict(zip(kids.part_names, kids.part_categories))
+    assert cats["SketchUp_Wood_Floor_Light"] == "floor" and cats["SketchUp"] == "ceiling"
+    # The second chair is a mirrored copy: its legs (the last four) still face out, standing on the floor.
+    for name in legs[4:]:
+        faces = kids.faces[kids.face_part == kids.part_names.index(name)]
+        tri = kids.vertices[faces]
+        normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        outward = tri.mean(axis=1) - kids.vertices[np.unique(faces)].mean(axis=0)
+        assert np.all(np.sum(normal * outward, axis=1) > 0), name
+        assert abs(kids.vertices[np.unique(faces)][:, 1].min() - kids.bbox[0][1]) < 1e-4
+    (tmp_path / "broken.dae").write_text("<COLLADA><asset>")
+    with pytest.raises(SceneError, match=r"broken\.dae: cannot read \.dae file"):
+        load(str(tmp_path / "broken.dae"))
+
+
 def test_shell_categories_by_shape():
     """Unnamed parts of a room-sized scene: a vertical part along the bounds spanning the
     height is a wall, a horizontal one covering the bottom a floor; a box in the middle stays

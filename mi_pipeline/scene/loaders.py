@@ -1,4 +1,4 @@
-"""Load scenes from files (OBJ, PLY, GLB/glTF, FBX, USD, Mitsuba XML) or shipped names.
+"""Load scenes from files (OBJ, PLY, GLB/glTF, FBX, COLLADA, USD, Mitsuba XML) or shipped names.
 
 Part names come from object / group / node / material names, PLY face labels or Mitsuba
 shape ids; cameras from glTF camera nodes, USD cameras and Mitsuba sensors. :func:`load` brings a file
@@ -18,7 +18,7 @@ import numpy as np
 
 from mi_pipeline.camera import Camera
 from mi_pipeline.scene.conform import choose_up, clean_faces, orient, rescale, shell_categories, split_shell
-from mi_pipeline.scene.fbx import FBX_SUFFIXES, load_fbx
+from mi_pipeline.scene.assimp_files import ASSIMP_SUFFIXES, load_assimp
 from mi_pipeline.scene.file_cameras import gltf_cameras, mitsuba_cameras
 from mi_pipeline.scene.gltf_plain import GltfError, plain_glb
 from mi_pipeline.scene.mesh import (Scene, SceneError, category_for, merge_parts, object_in_context, own_vertices,
@@ -26,7 +26,7 @@ from mi_pipeline.scene.mesh import (Scene, SceneError, category_for, merge_parts
 from mi_pipeline.scene.usd import USD_SUFFIXES, load_usd
 
 MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
-SCENE_SUFFIXES = MESH_SUFFIXES + USD_SUFFIXES + FBX_SUFFIXES + (".xml",)
+SCENE_SUFFIXES = MESH_SUFFIXES + USD_SUFFIXES + ASSIMP_SUFFIXES + (".xml",)
 
 
 def load(spec: str, seed: int = 0, up: str = "auto", scale: float | None = None) -> Scene:
@@ -56,8 +56,8 @@ def load(spec: str, seed: int = 0, up: str = "auto", scale: float | None = None)
         (scene, stated), cameras = load_obj(path), []
     elif suffix in MESH_SUFFIXES:
         scene, cameras = load_mesh_file(path)
-    elif suffix in FBX_SUFFIXES:
-        scene, cameras = load_fbx(path), []
+    elif suffix in ASSIMP_SUFFIXES:
+        scene, cameras = load_assimp(path), []
     elif suffix in USD_SUFFIXES:
         scene, cameras, stated_up, stated = load_usd(path)
         # A stage states its up axis (glTF's Y is only a convention exporters may ignore).

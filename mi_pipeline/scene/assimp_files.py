@@ -1,13 +1,21 @@
-"""Read Autodesk FBX files (3ds Max, Maya, Blender, Revit, Unity and Unreal exports) with Assimp (``assimp-py``).
+"""Read Autodesk FBX (3ds Max, Maya, Blender, Revit, Unity and Unreal exports) and COLLADA (SketchUp's
+free export, older Blender, Cinema 4D) files with Assimp (``assimp-py``).
 
 Every node's meshes are placed by the node's world transform (its ancestors' transforms
 composed, the pivot helpers Assimp inserts included); Assimp splits an object's mesh per
 material, so each piece is one part, named by :func:`~mi_pipeline.scene.mesh.part_label` from
 the node (in its hierarchy, :func:`~mi_pipeline.scene.mesh.object_in_context`) and its
-material. Faces are triangulated; a mirroring transform (negative scale, common in FBX) turns
-their winding back; the first UV set is kept. Assimp's Python binding exposes neither the
-file's cameras nor its unit and up-axis settings, so :func:`~mi_pipeline.scene.loaders.load`
-guesses both, as for an OBJ without a units line.
+material. Faces are triangulated; a mirroring transform (negative scale, common in FBX and in
+SketchUp's flipped components) turns their winding back; the first UV set is kept. Assimp
+applies a COLLADA file's ``<unit>`` and ``<up_axis>``; its Python binding exposes neither an
+FBX file's unit and up-axis settings nor any file's cameras, so
+:func:`~mi_pipeline.scene.loaders.load` guesses an FBX's units and axes as for an OBJ without a
+units line.
+
+A COLLADA file is read through a copy (:func:`collada_surfaces`) that drops its edge lines
+(SketchUp writes every face's outline as ``<lines>``, which the binding cannot return) and gives
+each node its name as id (Assimp names nodes by id: SketchUp's ``ID13`` is the ``Bed`` its
+user sees).
 """
 
 from __future__ import annotations
@@ -23,6 +31,9 @@ from mi_pipeline.scene.mesh import (Scene, SceneError, category_for, merge_parts
                                     to_world, unique_name)
 
 FBX_SUFFIXES = (".fbx",)
+COLLADA_SUFFIXES = (".dae",)
+ASSIMP_SUFFIXES = FBX_SUFFIXES + COLLADA_SUFFIXES
+_COLLADA_NS = "http://www.collada.org/2005/11/COLLADASchema"
 # Nodes Assimp adds for FBX pivots and pre-rotations ("Box001_$AssimpFbx$_PreRotation"), and its root.
 _HELPER = "$AssimpFbx$"
 _ROOTS = ("RootNode", "")
@@ -62,13 +73,52 @@ def _triangles(mesh: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray | None] | 
     return v, faces, uv
 
 
-def load_fbx(path: Path) -> Scene:
-    """The scene of an FBX file in its own frame and units (see the module docstring for what is read)."""
-    assimp = require("assimp_py", "fbx", "reading FBX files")
+def collada_surfaces(path: Path, folder: Path) -> Path:
+    """A copy of COLLADA file ``path`` in ``folder`` without line primitives and with each named node's
+    name as its id (unique, the references to it rewritten); the module docstring says why."""
+    import xml.etree.ElementTree as ET
+
+    ET.register_namespace("", _COLLADA_NS)
     try:
-        loaded = assimp.import_file(str(path), assimp.Process_Triangulate | assimp.Process_SortByPType
-                                    | assimp.Process_JoinIdenticalVertices)
-    except RuntimeError as e:
+        tree = ET.parse(path)
+    except ET.ParseError as e:
+        raise SceneError(f"{path}: cannot read {path.suffix} file: {e}") from None
+    ns = "{" + _COLLADA_NS + "}"
+    for mesh in tree.getroot().iter(ns + "mesh"):
+        for el in [el for el in mesh if el.tag in (ns + "lines", ns + "linestrips")]:
+            mesh.remove(el)
+    renamed: dict[str, str] = {}
+    taken: set[str] = set()
+    nodes = list(tree.getroot().iter(ns + "node"))
+    named = {id(n) for n in nodes if n.get("name")}
+    taken.update(el.get("id") for el in tree.getroot().iter() if el.get("id") and id(el) not in named)
+    for node in nodes:
+        if node.get("name"):
+            new = unique_name(node.get("name"), taken)
+            if node.get("id"):
+                renamed[node.get("id")] = new
+            node.set("id", new)
+    for el in tree.getroot().iter(ns + "instance_node"):
+        url = el.get("url", "")
+        if url.startswith("#") and url[1:] in renamed:
+            el.set("url", "#" + renamed[url[1:]])
+    out = folder / path.name
+    tree.write(out, xml_declaration=True, encoding="utf-8")
+    return out
+
+
+def load_assimp(path: Path) -> Scene:
+    """The scene of an FBX or COLLADA file, FBX in its own frame and units, COLLADA in Y up and metres
+    (see the module docstring for what is read)."""
+    import tempfile
+
+    assimp = require("assimp_py", "fbx", f"reading {path.suffix} files")
+    flags = assimp.Process_Triangulate | assimp.Process_SortByPType | assimp.Process_JoinIdenticalVertices
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            source = collada_surfaces(path, Path(tmp)) if path.suffix.lower() in COLLADA_SUFFIXES else path
+            loaded = assimp.import_file(str(source), flags)
+    except (RuntimeError, ValueError) as e:
         lines = str(e).strip().splitlines() or [""]
         # Assimp's message repeats the path: "Assimp error loading '<path>': <reason>".
         reason = re.sub(r"^Assimp error loading '.*?':\s*", "", lines[-1]) or "Assimp could not read it"
