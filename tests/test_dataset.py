@@ -29,7 +29,8 @@ def dataset(tmp_path_factory, mi):
 @pytest.fixture(scope="module")
 def sequence(tmp_path_factory, mi):
     root = tmp_path_factory.mktemp("seq")
-    generate_dataset(config(root, scenes=1, sequence=6, res=(48, 36)))
+    # 16 spp: the mean of a 2-spp frame of a room with a glossy floor strays by up to a tenth.
+    generate_dataset(config(root, scenes=1, sequence=6, res=(48, 36), spp=16))
     return root / scene_id(0)
 
 
@@ -152,7 +153,7 @@ def test_scene_xml_renders_the_frames(sequence, mi):
     from mi_pipeline.io.images import read_exr
 
     doc = json.loads((sequence / TRANSFORMS).read_text())
-    img = np.asarray(mi.render(mi.load_file(str(sequence / "scene.xml")), spp=16), np.float32)[..., :3]
+    img = np.asarray(mi.render(mi.load_file(str(sequence / "scene.xml")), spp=64), np.float32)[..., :3]
     hdr = read_exr(sequence / doc["frames"][0]["hdr_file_path"])
     assert img.shape == hdr.shape
     assert abs(img.mean() / hdr.mean() - 1.0) < 0.1

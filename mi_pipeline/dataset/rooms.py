@@ -33,6 +33,10 @@ from mi_pipeline.scene.procedural import ROOM_HALF, SCENES, closure
 ROOM_TYPES = tuple(sorted(SCENES))
 METALS = tuple(sorted(n for n, m in LIBRARY.items() if m.metallic >= 0.5))
 GLOSSY = tuple(sorted(n for n, m in LIBRARY.items() if m.metallic < 0.5 and m.roughness[1] <= 0.45))
+# An unstyled object or furniture part is a glossy dielectric as often as a metal: with glossy parts rarer than
+# metal ones (3/20 against 1/4), the part metal head learned "bright and glossy" as metal and called a
+# kitchen's white lacquered cabinets metal (model card).
+GLOSSY_SHARE = 0.25
 SHELL_CATEGORIES = ("floor", "wall", "ceiling")
 
 
@@ -86,7 +90,7 @@ def random_assignments(parts: list[tuple[str, str]], rng: np.random.Generator,
 
     Unstyled, the draws favour what a predictor learns least from a coherent style alone: an
     object or furniture part becomes a metal with probability 1/4 (a floor, wall or ceiling
-    1/50), a glossy dielectric (roughness at most 0.45) with 3/20, anything in the library
+    1/50), a glossy dielectric (roughness at most 0.45) with 1/4, anything in the library
     with 1/10, another material suited to its category with 1/5. Styled, a part only changes
     to another material suited to its category (probability 3/10), as in a room described by
     a prompt: matte walls and fabrics, metal where fixtures and appliances have it.
@@ -104,11 +108,11 @@ def random_assignments(parts: list[tuple[str, str]], rng: np.random.Generator,
                 material = options[int(rng.integers(len(options)))]
         elif u < metal:
             material = METALS[int(rng.integers(len(METALS)))]
-        elif u < metal + 0.15:
+        elif u < metal + GLOSSY_SHARE:
             material = GLOSSY[int(rng.integers(len(GLOSSY)))]
-        elif u < metal + 0.25:
+        elif u < metal + GLOSSY_SHARE + 0.1:
             material = names[int(rng.integers(len(names)))]
-        elif u < metal + 0.45:
+        elif u < metal + GLOSSY_SHARE + 0.3:
             options = SUITED.get(cat, names)
             material = options[int(rng.integers(len(options)))]
         tint = np.asarray(a.tint) * np.exp(rng.normal(0.0, 0.2, 3) + rng.normal(0.0, 0.25))
