@@ -442,6 +442,20 @@ def test_a_sketchup_collada_room(tmp_path, caplog):
         outward = tri.mean(axis=1) - kids.vertices[np.unique(faces)].mean(axis=0)
         assert np.all(np.sum(normal * outward, axis=1) > 0), name
         assert abs(kids.vertices[np.unique(faces)][:, 1].min() - kids.bbox[0][1]) < 1e-4
+    # Zipped as Google Earth's .kmz (doc.kml links the model) it is the same room.
+    import zipfile
+
+    with zipfile.ZipFile(tmp_path / "kids.kmz", "w") as z:
+        z.writestr("doc.kml", "<kml><Placemark><Model><Link><href>models/kids.dae</href></Link></Model></Placemark></kml>")
+        z.write(tmp_path / "kids.dae", "models/kids.dae")
+        z.write(tmp_path / "kids.dae", "models/backup/old.dae")
+    kmz = load(str(tmp_path / "kids.kmz"))
+    assert kmz.part_names == kids.part_names and np.array_equal(kmz.vertices, kids.vertices)
+    with zipfile.ZipFile(tmp_path / "two.zae", "w") as z:
+        z.write(tmp_path / "kids.dae", "a.dae")
+        z.write(tmp_path / "kids.dae", "b.dae")
+    with pytest.raises(SceneError, match=r"two\.zae: the archive holds 2 \.dae files and no manifest naming one"):
+        load(str(tmp_path / "two.zae"))
     (tmp_path / "broken.dae").write_text("<COLLADA><asset>")
     with pytest.raises(SceneError, match=r"broken\.dae: cannot read \.dae file"):
         load(str(tmp_path / "broken.dae"))

@@ -12,7 +12,8 @@ FBX file's unit and up-axis settings nor any file's cameras, so
 :func:`~mi_pipeline.scene.loaders.load` guesses an FBX's units and axes as for an OBJ without a
 units line.
 
-A COLLADA file is read through a copy (:func:`collada_surfaces`) that drops its edge lines
+A COLLADA file (``.dae``, or zipped as ``.zae`` or SketchUp's ``.kmz``) is read through a copy
+(:func:`collada_surfaces`) that drops its edge lines
 (SketchUp writes every face's outline as ``<lines>``, which the binding cannot return) and gives
 each node its name as id (Assimp names nodes by id: SketchUp's ``ID13`` is the ``Bed`` its
 user sees).
@@ -31,7 +32,7 @@ from mi_pipeline.scene.mesh import (Scene, SceneError, category_for, merge_parts
                                     to_world, unique_name)
 
 FBX_SUFFIXES = (".fbx",)
-COLLADA_SUFFIXES = (".dae",)
+COLLADA_SUFFIXES = (".dae", ".zae", ".kmz")
 ASSIMP_SUFFIXES = FBX_SUFFIXES + COLLADA_SUFFIXES
 _COLLADA_NS = "http://www.collada.org/2005/11/COLLADASchema"
 # Nodes Assimp adds for FBX pivots and pre-rotations ("Box001_$AssimpFbx$_PreRotation"), and its root.
@@ -80,7 +81,7 @@ def collada_surfaces(path: Path, folder: Path) -> Path:
 
     ET.register_namespace("", _COLLADA_NS)
     try:
-        tree = ET.parse(path)
+        tree = ET.ElementTree(ET.fromstring(collada_document(path)))
     except ET.ParseError as e:
         raise SceneError(f"{path}: cannot read {path.suffix} file: {e}") from None
     ns = "{" + _COLLADA_NS + "}"
@@ -102,9 +103,33 @@ def collada_surfaces(path: Path, folder: Path) -> Path:
         url = el.get("url", "")
         if url.startswith("#") and url[1:] in renamed:
             el.set("url", "#" + renamed[url[1:]])
-    out = folder / path.name
+    out = folder / (path.stem + ".dae")
     tree.write(out, xml_declaration=True, encoding="utf-8")
     return out
+
+
+def collada_document(path: Path) -> bytes:
+    """The COLLADA XML of a .dae file, or of the .dae a .zae (its ``manifest.xml`` names it) or a .kmz
+    (SketchUp's and 3D Warehouse's Google Earth export: its ``doc.kml`` links it) holds."""
+    import zipfile
+
+    if path.suffix.lower() == ".dae":
+        return path.read_bytes()
+    try:
+        with zipfile.ZipFile(path) as z:
+            names = z.namelist()
+            daes = [n for n in names if n.lower().endswith(".dae")]
+            index = {"manifest.xml": rb"<dae_root>\s*(?:\./)?([^<]+?)\s*</dae_root>", "doc.kml": rb"<href>\s*([^<]+?\.dae)\s*</href>"}
+            for listing, pattern in index.items():
+                if listing in names:
+                    linked = re.search(pattern, z.read(listing), re.IGNORECASE)
+                    if linked and linked.group(1).decode("utf-8") in names:
+                        return z.read(linked.group(1).decode("utf-8"))
+            if len(daes) != 1:
+                raise SceneError(f"{path}: the archive holds {len(daes)} .dae files and no manifest naming one")
+            return z.read(daes[0])
+    except (zipfile.BadZipFile, KeyError) as e:
+        raise SceneError(f"{path}: cannot read {path.suffix} file: {e}") from None
 
 
 def load_assimp(path: Path) -> Scene:

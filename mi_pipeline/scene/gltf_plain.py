@@ -26,7 +26,6 @@ from urllib.parse import unquote
 import numpy as np
 
 DRACO = "KHR_draco_mesh_compression"
-QUANTIZATION = "KHR_mesh_quantization"
 INSTANCING = "EXT_mesh_gpu_instancing"
 MESHOPT = ("EXT_meshopt_compression", "KHR_meshopt_compression")
 
