@@ -113,13 +113,11 @@ class TextureSampler:
             shape = (view.height, view.width, 3) if color else (view.height, view.width, 1)
             arrays[name] = (a.T if color else a).reshape(shape).astype(np.float32)
         if supersample > 1:
-            # One filter pass over every texture's channels (and the surface's share of the samples).
-            hits = np.asarray(valid, np.float32).reshape(view.height, view.width, 1)
-            stack = gaussian_film(np.concatenate([*arrays.values(), hits], axis=-1), supersample)
-            scale = np.where(stack[..., -1:] > 0.0, 1.0 / np.maximum(stack[..., -1:], 1e-12), 0.0) if normalize else 1.0
-            stack = stack[..., :-1] * scale
-            splits = np.cumsum([a.shape[-1] for a in arrays.values()])[:-1]
-            arrays = dict(zip(arrays, np.split(stack, splits, axis=-1)))
+            # Each texture filtered on its own (and the surface's share of the samples): a stack of them all
+            # needs temporaries past glibc's 32 MB mmap threshold, fresh pages every call.
+            hits = gaussian_film(np.asarray(valid, np.float32).reshape(view.height, view.width, 1), supersample)
+            scale = np.where(hits > 0.0, 1.0 / np.maximum(hits, 1e-12), 0.0) if normalize else 1.0
+            arrays = {name: gaussian_film(a, supersample) * scale for name, a in arrays.items()}
         return {name: np.ascontiguousarray(a if a.shape[-1] == 3 else a[..., 0], np.float32) for name, a in arrays.items()}
 
 
