@@ -29,8 +29,8 @@ DRACO = "KHR_draco_mesh_compression"
 INSTANCING = "EXT_mesh_gpu_instancing"
 MESHOPT = ("EXT_meshopt_compression", "KHR_meshopt_compression")
 
-# Vertex attributes the loader uses; a rewritten primitive keeps only these.
-ATTRIBUTES = ("POSITION", "NORMAL", "TEXCOORD_0")
+# Vertex attributes the loader uses and their accessor types; a rewritten primitive keeps only these.
+ATTRIBUTES = {"POSITION": "VEC3", "NORMAL": "VEC3", "TEXCOORD_0": "VEC2"}
 _DTYPES = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}
 _FLOAT, _UINT = 5126, 5125
@@ -257,8 +257,7 @@ def _rewrite(doc: dict, buffers: list[bytes]) -> bytes:
             read = (_draco_primitive if DRACO in prim.get("extensions", {}) else _plain_primitive)(doc, buffers, prim)
             if "POSITION" not in read:
                 continue
-            kinds = {"POSITION": "VEC3", "NORMAL": "VEC3", "TEXCOORD_0": "VEC2"}
-            out = {"attributes": {a: add(read[a], kinds[a], _FLOAT) for a in ATTRIBUTES if a in read},
+            out = {"attributes": {a: add(read[a], kind, _FLOAT) for a, kind in ATTRIBUTES.items() if a in read},
                    "mode": prim.get("mode", 4)}
             if "indices" in read:
                 out["indices"] = add(read["indices"], "SCALAR", _UINT)
