@@ -430,9 +430,9 @@ def write_kids(folder: Path) -> Path:
         m = " ".join(f"{x:g}" for x in matrix.reshape(-1))
         return f'<node id="ID{next(ids)}" name="{name}"><matrix>{m}</matrix><instance_node url="#{definition}" /></node>'
 
-    def at(x: float, y: float, z: float = 0.0, turn: float = 0.0, mirror: bool = False) -> np.ndarray:
-        c, s_ = math.cos(math.radians(turn)), math.sin(math.radians(turn))
-        m = np.array([[c, -s_, 0, x], [s_, c, 0, y], [0, 0, 1, z], [0, 0, 0, 1]])
+    def at(x: float, y: float, z: float = 0.0, mirror: bool = False) -> np.ndarray:
+        """A component's placement: a translation, after a mirror in x (a flipped component) where asked."""
+        m = np.array([[1.0, 0, 0, x], [0, 1, 0, y], [0, 0, 1, z], [0, 0, 0, 1]])
         return m @ np.diag([-1.0, 1, 1, 1]) if mirror else m
 
     # A 14 x 11 ft room, 8 ft high: loose faces painted floor and walls, the ceiling left on the default material.
@@ -468,7 +468,7 @@ def write_kids(folder: Path) -> Path:
     scene = (instance(room) + placed(f"instance_{next(k)}", bed, at(4, 48))
              + placed(f"instance_{next(k)}", desk, at(110, 106)) + placed(f"instance_{next(k)}", lamp, at(150, 120, 29.5))
              + placed(f"instance_{next(k)}", chair, at(118, 84)) + placed(f"instance_{next(k)}", chair, at(160, 40, mirror=True))
-             + placed(f"instance_{next(k)}", shelf, at(130, 0, turn=0.0))
+             + placed(f"instance_{next(k)}", shelf, at(130, 0))
              + instance(box("Carpet_Pink", (60, 30, 0), (110, 80, 0.5))))
     # SketchUp's saved view: a camera 5 ft up in the room's corner (its matrix in inches, the camera looking down its -Z).
     eye, target = np.array([150.0, 10.0, 60.0]), np.array([40.0, 90.0, 30.0])
