@@ -35,6 +35,9 @@ FBX_SUFFIXES = (".fbx",)
 COLLADA_SUFFIXES = (".dae", ".zae", ".kmz")
 ASSIMP_SUFFIXES = FBX_SUFFIXES + COLLADA_SUFFIXES
 _COLLADA_NS = "http://www.collada.org/2005/11/COLLADASchema"
+# Where a zipped COLLADA names its model: a .zae's manifest, a .kmz's KML link.
+_ARCHIVE_INDEX = {"manifest.xml": rb"<dae_root>\s*(?:\./)?([^<]+?)\s*</dae_root>",
+                  "doc.kml": rb"<href>\s*([^<]+?\.dae)\s*</href>"}
 # Nodes Assimp adds for FBX pivots and pre-rotations ("Box001_$AssimpFbx$_PreRotation"), and its root.
 _HELPER = "$AssimpFbx$"
 _ROOTS = ("RootNode", "")
@@ -119,12 +122,11 @@ def collada_document(path: Path) -> bytes:
         with zipfile.ZipFile(path) as z:
             names = z.namelist()
             daes = [n for n in names if n.lower().endswith(".dae")]
-            index = {"manifest.xml": rb"<dae_root>\s*(?:\./)?([^<]+?)\s*</dae_root>", "doc.kml": rb"<href>\s*([^<]+?\.dae)\s*</href>"}
-            for listing, pattern in index.items():
-                if listing in names:
-                    linked = re.search(pattern, z.read(listing), re.IGNORECASE)
-                    if linked and linked.group(1).decode("utf-8") in names:
-                        return z.read(linked.group(1).decode("utf-8"))
+            for listing, pattern in _ARCHIVE_INDEX.items():
+                linked = re.search(pattern, z.read(listing), re.IGNORECASE) if listing in names else None
+                model = linked.group(1).decode("utf-8") if linked else None
+                if model in names:
+                    return z.read(model)
             if len(daes) != 1:
                 raise SceneError(f"{path}: the archive holds {len(daes)} .dae files and no manifest naming one")
             return z.read(daes[0])

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from mi_pipeline.camera import Camera, from_gltf
-from mi_pipeline.scene.gltf_plain import parse, trs_matrices
+from mi_pipeline.scene.gltf_plain import gltf_json, trs_matrices
 
 # Image height of a glTF camera (glTF stores only an aspect ratio).
 GLTF_HEIGHT = 512
@@ -40,7 +40,7 @@ def gltf_cameras(path: str | Path) -> list[Camera]:
     field of view and ``aspectRatio`` (default 1) sets the width of a
     :data:`GLTF_HEIGHT`-pixel-high image. Orthographic cameras are skipped.
     """
-    doc = parse(Path(path).read_bytes())[0]
+    doc = gltf_json(Path(path))
     cams_def, nodes = doc.get("cameras", []), doc.get("nodes", [])
     if not cams_def:
         return []

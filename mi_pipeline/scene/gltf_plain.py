@@ -41,33 +41,49 @@ class GltfError(ValueError):
     """A glTF file that cannot be made plain (one line, no file name)."""
 
 
-def parse(data: bytes) -> tuple[dict, bytes]:
-    """The JSON document of .gltf / .glb file bytes and the GLB's binary chunk (empty for .gltf)."""
+def gltf_json(path: Path) -> dict:
+    """The JSON document of a .gltf or .glb file (a GLB's binary chunk is left unread)."""
+    with open(path, "rb") as f:
+        head = f.read(20)
+        if head[:4] != b"glTF":
+            return json.loads((head + f.read()).decode("utf-8"))
+        # GLB: 12-byte header, then chunks of (length, type, payload): JSON first, then an optional BIN.
+        if len(head) < 20:
+            raise GltfError("the GLB ends inside its header")
+        length, kind = struct.unpack_from("<II", head, 12)
+        if kind != _JSON_CHUNK:
+            raise GltfError("the GLB's first chunk is not JSON")
+        return json.loads(f.read(length).decode("utf-8"))
+
+
+def glb_binary(path: Path) -> bytes:
+    """The binary chunk of a GLB file (empty for a .gltf or a GLB without one)."""
+    data = path.read_bytes()
     if data[:4] != b"glTF":
-        return json.loads(data.decode("utf-8")), b""
-    # GLB: 12-byte header, then chunks of (length, type, payload): JSON first, then an optional BIN.
-    length, kind = struct.unpack_from("<II", data, 12)
-    if kind != _JSON_CHUNK:
-        raise GltfError("the GLB's first chunk is not JSON")
-    doc = json.loads(data[20:20 + length].decode("utf-8"))
-    at = 20 + length
-    if at + 8 <= len(data) and struct.unpack_from("<II", data, at)[1] == _BIN_CHUNK:
-        return doc, data[at + 8:at + 8 + struct.unpack_from("<I", data, at)[0]]
-    return doc, b""
+        return b""
+    at = 20 + struct.unpack_from("<I", data, 12)[0]
+    if at + 8 > len(data) or struct.unpack_from("<I", data, at + 4)[0] != _BIN_CHUNK:
+        return b""
+    return data[at + 8:at + 8 + struct.unpack_from("<I", data, at)[0]]
 
 
-def read_buffers(doc: dict, chunk: bytes, folder: Path) -> list[bytes]:
-    """The bytes of each buffer of ``doc``: the GLB binary ``chunk``, a data URI or a file in ``folder``."""
+def read_buffers(doc: dict, path: Path) -> list[bytes]:
+    """The bytes of each buffer of ``path``'s ``doc``: the GLB's binary chunk, a data URI or a file beside it."""
     out = []
     for b in doc.get("buffers", []):
         uri = b.get("uri")
         if uri is None:
-            out.append(chunk)
+            out.append(glb_binary(path))
         elif uri.startswith("data:"):
             out.append(base64.b64decode(uri.split(",", 1)[1]))
         else:
-            out.append((folder / unquote(uri)).read_bytes())
+            out.append((path.parent / unquote(uri)).read_bytes())
     return out
+
+
+def values(doc: dict, buffers: list[bytes], index: int) -> np.ndarray:
+    """(count, width) float64 values of accessor ``index``, normalized integers mapped as :func:`dequantize` does."""
+    return dequantize(accessor(doc, buffers, index), doc["accessors"][index].get("normalized", False))
 
 
 def _view_bytes(doc: dict, buffers: list[bytes], index: int) -> tuple[bytes, int]:
@@ -148,8 +164,7 @@ def _plain_primitive(doc: dict, buffers: list[bytes], prim: dict) -> dict[str, n
     out = {}
     for name in ATTRIBUTES:
         if name in prim["attributes"]:
-            index = prim["attributes"][name]
-            out[name] = dequantize(accessor(doc, buffers, index), doc["accessors"][index].get("normalized", False))
+            out[name] = values(doc, buffers, prim["attributes"][name])
     if "indices" in prim:
         out["indices"] = accessor(doc, buffers, prim["indices"]).reshape(-1).astype(np.uint32)
     return out
@@ -166,8 +181,7 @@ def _quantized(doc: dict) -> bool:
 def _instances(doc: dict, buffers: list[bytes], node: dict) -> np.ndarray:
     """(N, 16) column-major local matrices of an instanced node's instances (T * R * S each)."""
     attrs = node["extensions"][INSTANCING]["attributes"]
-    read = {k: dequantize(accessor(doc, buffers, attrs[k]), doc["accessors"][attrs[k]].get("normalized", False))
-            for k in ("TRANSLATION", "ROTATION", "SCALE") if k in attrs}
+    read = {k: values(doc, buffers, attrs[k]) for k in ("TRANSLATION", "ROTATION", "SCALE") if k in attrs}
     if not read:
         raise GltfError(f"node {node.get('name', '?')!r} is instanced without instance attributes")
     n = len(next(iter(read.values())))
@@ -213,7 +227,7 @@ def plain_glb(path: str | Path) -> bytes | None:
     uint32 indices. Raises :class:`GltfError` for meshopt-compressed buffers and malformed data.
     """
     path = Path(path)
-    doc, chunk = parse(path.read_bytes())
+    doc = gltf_json(path)
     malformed = (KeyError, IndexError, TypeError, AttributeError)
     try:
         used = set(doc.get("extensionsUsed", [])) | set(doc.get("extensionsRequired", []))
@@ -226,7 +240,7 @@ def plain_glb(path: str | Path) -> bytes | None:
                         f"does not decode; write it without: npx @gltf-transform/cli copy {path.name} plain.glb")
     if plain:
         return None
-    buffers = read_buffers(doc, chunk, path.parent)
+    buffers = read_buffers(doc, path)
     try:
         return _rewrite(doc, buffers)
     except malformed as e:

@@ -91,7 +91,6 @@ def _maps(raw: torch.Tensor, h: int, w: int) -> Maps:
     return split_output(decode_output(raw)[0, :, :h, :w].float().cpu().numpy())
 
 
-
 # Decorators apply bottom-up: unet-rgb registers first.
 @PREDICTORS.register("unet-hf", inputs=("rgb", "depth", "normals", "hyperfeatures"), weights="unet-hf-lite.safetensors",
                      summary="grayscale + geometry + diffusion hyperfeatures (needs the diffusers generator)")
