@@ -380,8 +380,9 @@ class TestTrain:
         # A resume with nothing left to train reports the training that was done, not an empty one.
         again = train(dataclasses.replace(cfg, max_steps=4, resume=True))
         assert again["steps"] == 4 and again["validation"] == m["validation"]
-        # (its training seconds are those recorded with the last checkpoint, before the final save)
-        assert again["final_train_loss"] == m["final_train_loss"] and again["wall_s"] > 0.5 * m["wall_s"] > 0
+        # (its training seconds are those recorded with the last checkpoint, before the final save and validation,
+        # so not more than the first call's; their share of it depends on the machine's load)
+        assert again["final_train_loss"] == m["final_train_loss"] and 0 < again["wall_s"] <= m["wall_s"]
         assert m["validation"][0]["step"] == 2 and m["validation"][-1]["step"] == 4  # the first call's is kept
 
     def test_fast_cpu_options_train(self, tmp_path, no_lpips):
