@@ -8,7 +8,8 @@ large parts weigh more): roughness and metallic PSNR, the GT and predicted mean 
 and the predicted roughness's spread (a model that collapses to the mean has a spread near
 0), and basecolor PSNR (sRGB, each view scale-invariant as in the paper's metric), per
 group: material class (metal / dielectric x glossy / rough, from parts.json: glossy = the
-material's roughness range tops out at 0.45), part category and lighting preset. Then the
+material's roughness range tops out at 0.45), part category and lighting preset, and over all
+covered pixels (the split's roughness level, to hold against a run's: bench/partrough.py). Then the
 confusion of metal / not metal at 0.5 per pixel, with precision, recall and F1, and the
 per-view metallic PSNR of the metric tables split into the views with and without GT metal
 (a view without metal scores by how close to 0 the prediction stays, up to the 58.92-dB cap
@@ -92,14 +93,15 @@ class Groups:
 def diagnose(data: Path, split: str, name: str, weights: str | None
              ) -> tuple[dict[str, Groups], np.ndarray, dict[bool, list[float]], dict[float, list[float]],
                         dict[str, list[np.ndarray]]]:
-    """Groups by material class / category / lighting, the 2x2 metal confusion [[TN, FP], [FN, TP]]
-    (pixels), the per-view metallic PSNRs of the views with (True) and without (False) GT metal,
-    per dead zone tau of ``DEAD_ZONES`` every view's metallic PSNR with values below tau set to 0,
-    and per lighting preset every view's (3,) predicted / GT mean linear basecolor."""
+    """Groups by material class / category / lighting (and all covered pixels), the 2x2 metal
+    confusion [[TN, FP], [FN, TP]] (pixels), the per-view metallic PSNRs of the views with (True)
+    and without (False) GT metal, per dead zone tau of ``DEAD_ZONES`` every view's metallic PSNR
+    with values below tau set to 0, and per lighting preset every view's (3,) predicted / GT mean
+    linear basecolor."""
     ds = SVBRDFDataset(data, split=split)
     lighting = {s["id"]: s["lighting"] for s in ds.scenes}
     predictor = get_predictor(name, weights=weights)
-    groups = {"material class": Groups(), "part category": Groups(), "lighting": Groups()}
+    groups = {"material class": Groups(), "part category": Groups(), "lighting": Groups(), "all": Groups()}
     confusion = np.zeros((2, 2), np.int64)
     tables: dict[str, dict] = {}
     per_view: dict[bool, list[float]] = {True: [], False: []}
@@ -117,6 +119,7 @@ def diagnose(data: Path, split: str, name: str, weights: str | None
             groups["material class"].add(material_class(info), sel, scored, truth)
             groups["part category"].add(info["category"], sel, scored, truth)
         groups["lighting"].add(lighting[sid], mask, scored, truth)
+        groups["all"].add("covered pixels", mask, scored, truth)
         casts[lighting[sid]].append(pred["basecolor"][mask].mean(axis=0) / np.maximum(gt["basecolor"][mask].mean(axis=0), 1e-6))
         is_metal, said_metal = truth["metallic"][mask] >= 0.5, scored["metallic"][mask] >= 0.5
         per_view[bool(is_metal.any())].append(psnr(scored["metallic"], truth["metallic"], mask))
