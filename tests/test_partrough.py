@@ -39,15 +39,15 @@ def baseline_run(tmp_path_factory):
 
 
 def test_run_summary_agrees_with_evaluate_and_bounds(baseline_run):
-    summary, parts = partrough.run_rows(RunDir(baseline_run))
+    summary = partrough.run_summary(RunDir(baseline_run))
     metrics = json.loads((baseline_run / "metrics.json").read_text())
     # The prediction's PSNR is the evaluate stage's per-view roughness mean, computed apart.
     assert summary["predicted"] == pytest.approx(metrics["mean"]["roughness"]["psnr"], abs=1e-9)
     # The GT's part means are the best one value per part: no per-part constant (the prediction's
     # part means among them) does better in any view.
     assert summary["GT part means"] >= summary["predicted part means"]
-    # The baseline predicts one roughness per view: its part means are itself.
+    # The baseline predicts one roughness per view: its part means are itself, and the right level
+    # makes it the best single value of each view, no worse than any other.
     assert summary["predicted part means"] == pytest.approx(summary["predicted"], abs=1e-6)
-    pixels = sum(p[1] for p in parts)
-    assert summary["GT mean"] == pytest.approx(sum(p[1] * p[2] for p in parts) / pixels, abs=1e-9)
+    assert summary["predicted + view bias"] >= summary["predicted"]
     assert 0.0 <= summary["GT glossy share"] + summary["GT matte share"] <= 1.0
