@@ -41,18 +41,20 @@ def files(root) -> dict[str, bytes]:
 def gl_unproject(doc: dict, frame: dict, depth: np.ndarray) -> np.ndarray:
     """(H, W, 3) world points of every pixel centre from transforms.json alone (OpenGL camera axes)."""
     h, w = depth.shape
+    k = {**doc, **frame}  # a frame's own intrinsics win over the shared ones
     u, v = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
-    p = np.stack([(u - doc["cx"]) / doc["fl_x"] * depth, -(v - doc["cy"]) / doc["fl_y"] * depth, -depth], -1)
+    p = np.stack([(u - k["cx"]) / k["fl_x"] * depth, -(v - k["cy"]) / k["fl_y"] * depth, -depth], -1)
     m = np.asarray(frame["transform_matrix"])
     return p @ m[:3, :3].T + m[:3, 3]
 
 
 def gl_project(doc: dict, frame: dict, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Pixel (u, v) and camera z (> 0 in front) of world points in a frame, from transforms.json alone."""
+    k = {**doc, **frame}
     m = np.linalg.inv(np.asarray(frame["transform_matrix"]))
     p = points @ m[:3, :3].T + m[:3, 3]
     z = -p[..., 2]
-    return doc["cx"] + doc["fl_x"] * p[..., 0] / z, doc["cy"] - doc["fl_y"] * p[..., 1] / z, z
+    return k["cx"] + k["fl_x"] * p[..., 0] / z, k["cy"] - k["fl_y"] * p[..., 1] / z, z
 
 
 def test_layout_is_complete_and_consistent(dataset):
@@ -89,7 +91,7 @@ def test_layout_is_complete_and_consistent(dataset):
 def test_index_card_and_splits(dataset):
     root, index = dataset
     assert json.loads((root / "dataset.json").read_text()) == index
-    assert index["version"] == 2 and index["res"] == list(RES) and index["mode"] == "random"
+    assert index["version"] == 3 and index["res"] == list(RES) and index["mode"] == "random"
     assert [(s["id"], s["split"], s["frames"]) for s in index["scenes"]] == [
         (scene_id(i), split_of(i), VIEWS) for i in range(2)]
     card = (root / "README.md").read_text()

@@ -34,7 +34,9 @@ from mi_pipeline.scene.mesh import Scene
 
 EXTRA = "pip install 'mi_pipeline[ray]'"
 INDEX = "dataset.json"
-VERSION = 2
+# The layout's version; 3: each frame carries its intrinsics (version 2 wrote the first frame's for
+# every frame, which random views, each with its own field of view, do not share).
+VERSION = 3
 
 
 @dataclass(frozen=True)
@@ -279,12 +281,16 @@ def generate_dataset(cfg: DatasetConfig) -> dict:
     """Render the dataset ``cfg`` describes into ``cfg.out``; returns its index (dataset.json).
 
     Resumable: scenes whose folder is complete are skipped; the index and the card are rebuilt
-    from the folders present. Deterministic: the same config gives the same files.
+    from the folders present. A folder holding another layout version is refused. Deterministic: the same config gives the same files.
     """
     from tqdm import tqdm
 
     rt = _import_ray() if cfg.ray is not None else None
     root = Path(cfg.out)
+    if (root / INDEX).is_file():
+        found = json.loads((root / INDEX).read_text()).get("version")
+        if found != VERSION:
+            raise ValueError(f"{root} holds a version-{found} dataset; write this version ({VERSION}) into another folder")
     root.mkdir(parents=True, exist_ok=True)
     todo = [i for i in range(cfg.scenes) if not is_complete(root / scene_id(i))]
     bar = tqdm(total=cfg.scenes, initial=cfg.scenes - len(todo), desc="dataset scenes", unit="scene",

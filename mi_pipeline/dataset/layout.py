@@ -3,8 +3,9 @@
 ``DIR/<scene_id>/`` holds
 
 - ``transforms.json``: nerfstudio's camera file. ``camera_model`` OPENCV without distortion,
-  ``fl_x fl_y cx cy w h`` in pixels (pixel centres at half-integers), and per frame its
-  ``transform_matrix`` (camera-to-world, OpenGL camera axes: +x right, +y up, +z backward;
+  and per frame its ``fl_x fl_y cx cy w h`` in pixels (pixel centres at half-integers; random
+  views draw their own field of view; those all frames share are also written once at the top)
+  and its ``transform_matrix`` (camera-to-world, OpenGL camera axes: +x right, +y up, +z backward;
   world Y up, metres) with one path per buffer (:data:`FRAME_FILES`). Its ``mi_pipeline``
   block names the scene, split, seeds and conventions. Written last: a folder without it is
   not a scene.
@@ -49,6 +50,7 @@ FRAME_FILES: dict[str, tuple[str, str]] = {
     "mask_file_path": ("masks", ".png"),
 }
 TRANSFORMS = "transforms.json"
+INTRINSICS = ("fl_x", "fl_y", "cx", "cy", "w", "h")  # a frame's pinhole intrinsics in transforms.json
 CONVENTIONS = {
     "world": "Y up, metres",
     "camera": "transform_matrix is camera-to-world in OpenGL axes (+x right, +y up, +z backward)",
@@ -112,8 +114,7 @@ def write_frame(folder: Path, frame: Frame) -> dict:
     write_png(p["metallic_file_path"], frame.metallic, bits=16)
     write_png(p["part_file_path"], np.asarray(frame.part, np.uint16))
     write_png(p["mask_file_path"], np.asarray(frame.mask, bool))
-    return {**paths, "name": frame.camera.name,
-            "transform_matrix": to_nerfstudio(frame.camera)["transform_matrix"]}
+    return {**paths, "name": frame.camera.name, **to_nerfstudio(frame.camera)}
 
 
 def read_frame(folder: str | Path, entry: dict, camera: Camera) -> Frame:
@@ -141,16 +142,16 @@ def read_transforms(folder: str | Path) -> tuple[dict, list[Camera]]:
     doc = json.loads(path.read_text())
     if not isinstance(doc.get("frames"), list) or not doc["frames"]:
         raise ValueError(f"{path}: no frames")
-    keys = ("fl_x", "fl_y", "cx", "cy", "w", "h")
-    cams = [from_nerfstudio({**{k: doc[k] for k in keys if k in doc}, **f}, str(f.get("name", i)))
+    cams = [from_nerfstudio({**{k: doc[k] for k in INTRINSICS if k in doc}, **f}, str(f.get("name", i)))
             for i, f in enumerate(doc["frames"])]
     return doc, cams
 
 
-def transforms_doc(frames: Sequence[dict], cam: Camera, info: dict) -> dict:
-    """The transforms.json document: shared intrinsics of ``cam``, the frame entries, our ``info``."""
-    intr = {k: v for k, v in to_nerfstudio(cam).items() if k != "transform_matrix"}
-    return {"camera_model": "OPENCV", **intr, "k1": 0.0, "k2": 0.0, "p1": 0.0, "p2": 0.0,
+def transforms_doc(frames: Sequence[dict], info: dict) -> dict:
+    """The transforms.json document: the frame entries (each with its intrinsics), once more at the
+    top every intrinsic that all frames share (for readers of shared intrinsics), our ``info``."""
+    shared = {k: frames[0][k] for k in INTRINSICS if all(f[k] == frames[0][k] for f in frames)}
+    return {"camera_model": "OPENCV", **shared, "k1": 0.0, "k2": 0.0, "p1": 0.0, "p2": 0.0,
             "frames": list(frames), "mi_pipeline": {**info, "conventions": CONVENTIONS}}
 
 
@@ -191,7 +192,7 @@ def write_scene_folder(folder: str | Path, scene, atlas, frames: Sequence[Frame]
                       c0.width, c0.height, spp, max_depth)
     (tmp / "parts.json").write_text(json.dumps({"parts": parts}, indent=1))
     (tmp / "lighting.json").write_text(json.dumps(lighting, indent=1))
-    (tmp / TRANSFORMS).write_text(json.dumps(transforms_doc(entries, c0, info), indent=1))
+    (tmp / TRANSFORMS).write_text(json.dumps(transforms_doc(entries, info), indent=1))
     if folder.exists():
         shutil.rmtree(folder)
     os.replace(tmp, folder)

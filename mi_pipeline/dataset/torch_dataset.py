@@ -46,8 +46,11 @@ def read_index(root: str | Path) -> dict:
     if not path.is_file():
         raise ValueError(f"no dataset at {root}: {path} is missing (make one with `mi-pipeline dataset`)")
     index = json.loads(path.read_text())
-    if index.get("version") != VERSION or not isinstance(index.get("scenes"), list):
-        raise ValueError(f"{path} is not a version-{VERSION} dataset index")
+    if not isinstance(index.get("scenes"), list):
+        raise ValueError(f"{path} is not a dataset index")
+    if index.get("version") != VERSION:
+        raise ValueError(f"{path}: a version-{index.get('version')} dataset; this mi_pipeline reads version {VERSION} "
+                         "(render it again with `mi-pipeline dataset`)")
     return index
 
 

@@ -14,7 +14,7 @@ import json
 import shutil
 from pathlib import Path
 
-from mi_pipeline.dataset.layout import FRAME_FILES, read_transforms
+from mi_pipeline.dataset.layout import FRAME_FILES, INTRINSICS, read_transforms
 
 # transforms.json frame key -> member extension in a sample.
 MEMBERS = {key: f"{'rgb' if key == 'file_path' else key.removesuffix('_file_path')}{suffix}"
@@ -33,7 +33,6 @@ def write_webdataset(root: str | Path, per_shard: int = 1000) -> list[Path]:
     tmp = root / "webdataset.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir()
-    intr = ("fl_x", "fl_y", "cx", "cy", "w", "h")
     for split in ("train", "val", "test"):
         scenes = [s["id"] for s in index["scenes"] if s["split"] == split]
         if not scenes:
@@ -45,7 +44,7 @@ def write_webdataset(root: str | Path, per_shard: int = 1000) -> list[Path]:
                     sample = {"__key__": f"{sid}_{frame['name']}"}
                     for key, member in MEMBERS.items():
                         sample[member] = (root / sid / frame[key]).read_bytes()
-                    camera = {k: doc[k] for k in intr} | {"transform_matrix": frame["transform_matrix"]}
+                    camera = {k: frame.get(k, doc.get(k)) for k in (*INTRINSICS, "transform_matrix")}
                     sample["json"] = json.dumps({"scene_id": sid, "split": split, "frame": frame["name"],
                                                  "camera": camera}).encode()
                     sink.write(sample)
