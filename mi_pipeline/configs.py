@@ -42,7 +42,7 @@ class ViewsConfig:
     """Scene, cameras and G-buffers."""
 
     cameras: Path | None = None
-    """cameras.json to use as they are (default: the 5-view schedule from the scene's first view)."""
+    """cameras.json to use as they are (the run's frame), or a nerfstudio transforms.json whose frames, in the scene file's frame, are the scene's cameras (default: the file's cameras, else the 5-view schedule from the scene's first view)."""
     res: tuple[int, int] | None = None
     """Image size W H of every view (default: the given cameras' own size; 384 384 for the automatic schedule)."""
     seed: int = 0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -119,6 +120,35 @@ def test_depth_reprojects_into_the_neighbour(sequence):
         assert inside.mean() > 0.5  # six frames of a whole sweep: large steps
         # Nearest-pixel lookup: most points agree to a fraction of a pixel's depth change.
         assert np.median(rel) < 0.02 and np.mean(rel < 0.05) > 0.8
+
+
+def test_transforms_cameras_render_each_frames_depth(dataset, tmp_path):
+    """Random views draw their own field of view: a scene's frames, given to `views` in a
+    transforms.json as the cameras of its scene.glb, render each frame's stored depth again; and
+    the dataset's reader and the glb's camera nodes give the same cameras."""
+    from mi_pipeline.configs import ViewsConfig
+    from mi_pipeline.dataset.layout import read_transforms
+    from mi_pipeline.io.images import read_exr
+    from mi_pipeline.render.views_stage import run_views
+    from mi_pipeline.scene.file_cameras import gltf_cameras
+
+    root, index = dataset
+    folder = root / index["scenes"][0]["id"]
+    doc = json.loads((folder / TRANSFORMS).read_text())
+    assert len({f["fl_x"] for f in doc["frames"]}) == VIEWS and "fl_x" not in doc
+    # Five views or more are taken as given (fewer start the 5-view schedule): each frame three times.
+    frames = [{**f, "file_path": f"{k}{f['name']}.png"} for k in "abc" for f in doc["frames"]]
+    given = tmp_path / "transforms.json"
+    given.write_text(json.dumps({**doc, "frames": frames}))
+    run = run_views(str(folder / "scene.glb"), tmp_path / "run", ViewsConfig(cameras=given), progress=False)
+    for frame in frames:
+        stored = read_exr(folder / frame["depth_file_path"])
+        again = read_exr(run.view_dir(Path(frame["file_path"]).stem) / "depth.exr")
+        assert np.array_equal(stored > 0, again > 0)
+        np.testing.assert_allclose(again, stored, rtol=1e-5, atol=1e-6)
+    for a, b in zip(read_transforms(folder)[1], gltf_cameras(folder / "scene.glb"), strict=True):
+        np.testing.assert_allclose(a.to_world, b.to_world, atol=1e-6)
+        assert a.fov_x_deg == pytest.approx(b.fov_x_deg, abs=0.05)  # glTF keeps yfov and the aspect ratio
 
 
 def test_glb_textures_reproduce_the_basecolor_buffer(sequence):

@@ -1,4 +1,5 @@
-"""Cameras stored in scene files: glTF camera nodes and Mitsuba XML sensors become the views."""
+"""Cameras stored in scene files (glTF camera nodes, Mitsuba XML sensors) and given beside them
+(nerfstudio transforms.json) become the views."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from mi_pipeline.camera import look_at, to_gltf
+from mi_pipeline.camera import look_at, to_gltf, to_nerfstudio
+from mi_pipeline.io.cameras import read_transforms_file
 from mi_pipeline.io.ply import write_ply
 from mi_pipeline.scene import primitives as P
 from mi_pipeline.scene.loaders import load
@@ -106,3 +108,63 @@ def test_one_sensor_starts_the_schedule(mi, tmp_path):
     got = read_cameras_file(run.cameras_path)
     assert len(got) == 5
     np.testing.assert_allclose(got[0].to_world, cam.to_world, atol=1e-5)
+
+
+# Y up, metres -> Z up, centimetres (the frame Blender and 3ds Max keep a room in).
+_TO_Z_CM = 100.0 * np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+
+
+def _transforms(tmp_path, frames: list[dict], **shared) -> Path:
+    path = tmp_path / "transforms.json"
+    path.write_text(json.dumps({**shared, "frames": frames}))
+    return path
+
+
+def test_transforms_frames_turn_and_scale_with_their_file(mi, tmp_path):
+    """A transforms.json written in the file's frame (Z up, centimetres) gives cameras that stand
+    where they stood once the file is turned to Y up and metres; five or more are the views."""
+    from mi_pipeline.render.views_stage import read_cameras_file, run_views
+    from mi_pipeline.configs import ViewsConfig
+
+    v, f = room_mesh()
+    write_ply(tmp_path / "room.ply", v @ _TO_Z_CM.T, f, np.zeros((len(v), 2)))
+    cams = [look_at((-1.8 + 0.6 * k, 1.5, 1.5), (0.0, 1.0, -1.5), fov_x_deg=55.0 + 3 * k, width=48, height=32)
+            for k in range(5)]
+    frames = []
+    for k, c in enumerate(cams):
+        m = np.asarray(to_nerfstudio(c)["transform_matrix"])
+        m[:3, :3], m[:3, 3] = _TO_Z_CM @ m[:3, :3] / 100.0, _TO_Z_CM @ m[:3, 3]
+        frames.append({**to_nerfstudio(c), "transform_matrix": m.tolist(), "file_path": f"images/frame_{k:05d}.jpg"})
+    path = _transforms(tmp_path, frames, camera_model="OPENCV")
+    run = run_views(str(tmp_path / "room.ply"), tmp_path / "run",
+                    ViewsConfig(cameras=path, up="z", scale=0.01), progress=False)
+    got = read_cameras_file(run.cameras_path)
+    assert [c.name for c in got] == [f"frame_{k:05d}" for k in range(5)]
+    for a, b in zip(got, cams):
+        np.testing.assert_allclose(a.to_world, b.to_world, atol=1e-6)
+        assert a.fov_x_deg == pytest.approx(b.fov_x_deg, abs=1e-6) and (a.width, a.height) == (48, 32)
+
+
+def test_transforms_intrinsics(tmp_path, caplog):
+    """Shared intrinsics with a frame's own winning; the NeRF scenes' camera_angle_x; what a
+    centred pinhole cannot render is said in one line; names fall back to indices."""
+    eye = np.eye(4).tolist()
+    frames = [{"file_path": "a.png", "transform_matrix": eye},
+              {"file_path": "b.png", "transform_matrix": eye, "fl_x": 50.0, "fl_y": 50.0}]
+    a, b = read_transforms_file(_transforms(tmp_path, frames, fl_x=100.0, fl_y=100.0, w=200, h=100))
+    assert (a.name, b.name) == ("a", "b") and (a.width, a.height) == (200, 100)
+    assert a.fov_x_deg == pytest.approx(90.0) and b.fov_x_deg == pytest.approx(2 * math.degrees(math.atan(2.0)))
+    # OpenGL camera axes (-z forward) become Mitsuba's (+z forward).
+    np.testing.assert_allclose(a.forward, [0.0, 0.0, -1.0], atol=1e-12)
+    nerf = [{"file_path": "./train/r_0", "transform_matrix": eye}, {"file_path": "./val/r_0", "transform_matrix": eye}]
+    with caplog.at_level("WARNING", logger="mi_pipeline"):
+        c = read_transforms_file(_transforms(tmp_path, nerf, camera_angle_x=math.radians(40.0), w=64, h=48,
+                                             k1=0.1, cx=30.0))
+    assert [x.name for x in c] == ["00", "01"] and c[0].fov_x_deg == pytest.approx(40.0)
+    assert len(caplog.records) == 1 and "an off-centre principal point, lens distortion left out" in caplog.text
+    with pytest.raises(ValueError, match="not a pinhole"):
+        read_transforms_file(_transforms(tmp_path, nerf, camera_model="OPENCV_FISHEYE", fl_x=20.0, w=64, h=48))
+    with pytest.raises(ValueError, match="frame 00: no w"):
+        read_transforms_file(_transforms(tmp_path, nerf, fl_x=20.0))
+    with pytest.raises(ValueError, match="not a rigid transform"):
+        read_transforms_file(_transforms(tmp_path, [{"transform_matrix": (2 * np.eye(4)).tolist()}], fl_x=20.0, w=8, h=8))

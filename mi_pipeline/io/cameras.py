@@ -1,12 +1,22 @@
-"""cameras.json files: read with one-line errors, names checked before they become paths."""
+"""Camera files: a run's cameras.json and nerfstudio's transforms.json, read with one-line errors,
+names checked before they become paths."""
 
 from __future__ import annotations
 
 import json
+import logging
+import math
 from pathlib import Path
 
-from mi_pipeline.camera import Camera, cameras_from_json
-from mi_pipeline.io.rundir import check_name
+import numpy as np
+
+from mi_pipeline.camera import Camera, cameras_from_json, from_nerfstudio
+from mi_pipeline.io.rundir import NAME_RE, check_name
+
+# nerfstudio camera models that project as a pinhole (OPENCV's distortion coefficients aside).
+PINHOLE_MODELS = ("PINHOLE", "SIMPLE_PINHOLE", "OPENCV", "SIMPLE_RADIAL", "RADIAL")
+_DISTORTION = ("k1", "k2", "k3", "k4", "p1", "p2")
+_INTRINSICS = ("camera_model", "fl_x", "fl_y", "cx", "cy", "w", "h", "camera_angle_x", *_DISTORTION)
 
 
 def check_camera_names(cams: list[Camera]) -> list[Camera]:
@@ -20,16 +30,83 @@ def check_camera_names(cams: list[Camera]) -> list[Camera]:
     return cams
 
 
-def read_cameras_file(path: str | Path) -> list[Camera]:
-    """Cameras from a cameras.json file; ValueError with one line when malformed."""
-    p = Path(path)
+def _read_json(p: Path) -> object:
     if not p.is_file():
         raise ValueError(f"{p}: no such cameras file")
     try:
-        doc = json.loads(p.read_text())
+        return json.loads(p.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise ValueError(f"{p}: not valid JSON ({e})") from None
+
+
+def read_cameras_file(path: str | Path) -> list[Camera]:
+    """Cameras from a cameras.json file; ValueError with one line when malformed."""
+    p = Path(path)
+    doc = _read_json(p)
     try:
         return check_camera_names(cameras_from_json(doc))
     except ValueError as e:
         raise ValueError(f"{p}: {e}") from None
+
+
+def is_transforms(path: str | Path) -> bool:
+    """Whether a camera file is a nerfstudio transforms.json (a ``frames`` list) rather than a cameras.json."""
+    doc = _read_json(Path(path))
+    return isinstance(doc, dict) and "frames" in doc
+
+
+def read_transforms_file(path: str | Path) -> list[Camera]:
+    """The frames of a nerfstudio transforms.json (ns-process-data's COLMAP output, Blender add-ons,
+    this project's datasets) as cameras, in the frame its matrices are written in; ValueError
+    with one line when malformed.
+
+    Intrinsics are read once for all frames and per frame (a frame's own win): ``fl_x`` and ``w``
+    (or the NeRF scenes' ``camera_angle_x``) give the horizontal field of view. The views are
+    rendered as centred pinholes with square pixels, so fisheye and equirectangular models are
+    refused, and lens distortion, an ``fl_y`` unlike ``fl_x`` or an off-centre principal point are
+    left out with one warning line. Frames are named after their images (``images/frame_00012.png``
+    is ``frame_00012``) when those names are distinct and safe as folder names, else 00, 01, ...
+    """
+    p = Path(path)
+    doc = _read_json(p)
+    frames = doc.get("frames") if isinstance(doc, dict) else None
+    if not isinstance(frames, list) or not frames or not all(isinstance(f, dict) for f in frames):
+        raise ValueError(f"{p}: a transforms.json needs a non-empty 'frames' list of objects")
+    stems = [Path(str(f.get("file_path", ""))).stem for f in frames]
+    named = len(set(stems)) == len(stems) and all(NAME_RE.fullmatch(s) for s in stems)
+    shared = {k: doc[k] for k in _INTRINSICS if k in doc}
+    cams, left_out = [], set()
+    for i, frame in enumerate(frames):
+        name = stems[i] if named else f"{i:02d}"
+        f = {**shared, **{k: frame[k] for k in _INTRINSICS if k in frame}, "transform_matrix": frame.get("transform_matrix")}
+        model = str(f.get("camera_model", "PINHOLE"))
+        if model not in PINHOLE_MODELS:
+            raise ValueError(f"{p}: frame {name}: camera model {model} is not a pinhole (use one of {', '.join(PINHOLE_MODELS)})")
+        try:
+            w, h = int(f["w"]), int(f["h"])
+            fx = float(f["fl_x"]) if "fl_x" in f else 0.5 * w / math.tan(0.5 * float(f["camera_angle_x"]))
+            fy, cx, cy = float(f.get("fl_y", fx)), float(f.get("cx", 0.5 * w)), float(f.get("cy", 0.5 * h))
+        except KeyError as e:
+            raise ValueError(f"{p}: frame {name}: no {e.args[0]} (image size w, h and fl_x or camera_angle_x)") from None
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"{p}: frame {name}: malformed intrinsics ({e})") from None
+        if any(float(f.get(k, 0.0)) != 0.0 for k in _DISTORTION):
+            left_out.add("lens distortion")
+        if not math.isclose(fx, fy, rel_tol=1e-3):
+            left_out.add("fl_y unlike fl_x")
+        if max(abs(cx - 0.5 * w), abs(cy - 0.5 * h)) > 0.5:
+            left_out.add("an off-centre principal point")
+        try:
+            cam = from_nerfstudio({"transform_matrix": f["transform_matrix"], "w": w, "h": h, "fl_x": fx, "fl_y": fx},
+                                  name)
+        except ValueError as e:
+            raise ValueError(f"{p}: {e}") from None
+        r = cam.to_world[:3, :3]
+        if not np.allclose(r.T @ r, np.eye(3), atol=1e-4) or not np.allclose(cam.to_world[3], [0, 0, 0, 1]):
+            raise ValueError(f"{p}: frame {name}: transform_matrix is not a rigid transform")
+        cams.append(cam)
+    if left_out:
+        logging.getLogger("mi_pipeline").warning(
+            f"{p.name}: the views are rendered as centred pinholes with square pixels: "
+            f"{', '.join(sorted(left_out))} left out")
+    return check_camera_names(cams)

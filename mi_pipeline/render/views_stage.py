@@ -10,7 +10,7 @@ from tqdm import tqdm
 
 from mi_pipeline.camera import cameras_to_json, paper_schedule
 from mi_pipeline.configs import ViewsConfig
-from mi_pipeline.io.cameras import check_camera_names, read_cameras_file
+from mi_pipeline.io.cameras import check_camera_names, is_transforms, read_cameras_file, read_transforms_file
 from mi_pipeline.io.rundir import RunDir, hash_inputs
 from mi_pipeline.io.scene_files import write_scene
 from mi_pipeline.io.views import write_gbuffers
@@ -30,7 +30,9 @@ AUTO_RES = (384, 384)
 def run_views(scene_spec: str, out: str | Path, cfg: ViewsConfig = ViewsConfig(), progress: bool = True) -> RunDir:
     """Load/build the scene, unwrap it, set up cameras and write every view's G-buffers.
 
-    Without ``cfg.cameras``, a scene file with 5 or more cameras gives the views as they
+    ``cfg.cameras`` names a cameras.json (the views as they are, in the run's frame) or a
+    nerfstudio transforms.json, whose frames, in the scene file's frame, take the place of the
+    file's own cameras. Without a cameras.json, a scene with 5 or more cameras gives the views as they
     are; otherwise the paper's 5-view schedule is built from the scene's first view (the
     file's first camera, or an automatic one), every camera kept in free space and, where the
     orbit allows, seeing as deep into the room as half the first view does.
@@ -43,9 +45,11 @@ def run_views(scene_spec: str, out: str | Path, cfg: ViewsConfig = ViewsConfig()
     Raises SceneError / ValueError before anything is written when the input is bad.
     """
     run = RunDir(out)
-    scene = load(scene_spec, seed=cfg.seed, up=cfg.up, scale=cfg.scale)
+    transforms = cfg.cameras is not None and is_transforms(cfg.cameras)
+    scene = load(scene_spec, seed=cfg.seed, up=cfg.up, scale=cfg.scale,
+                 cameras=read_transforms_file(cfg.cameras) if transforms else None)
     res = cfg.res
-    if cfg.cameras is not None:
+    if cfg.cameras is not None and not transforms:
         cams = read_cameras_file(cfg.cameras)
     elif len(scene.cameras) >= 5:
         cams = scene.cameras

@@ -29,7 +29,8 @@ MESH_SUFFIXES = (".obj", ".ply", ".glb", ".gltf", ".off", ".stl")
 SCENE_SUFFIXES = MESH_SUFFIXES + USD_SUFFIXES + ASSIMP_SUFFIXES + (".xml",)
 
 
-def load(spec: str, seed: int = 0, up: str = "auto", scale: float | None = None) -> Scene:
+def load(spec: str, seed: int = 0, up: str = "auto", scale: float | None = None,
+         cameras: list[Camera] | None = None) -> Scene:
     """A shipped scene name (see ``mi-pipeline scene list``) or a scene file path.
 
     A file is brought to the project's frame: ``up`` names its up axis ('y' or 'z'; Z-up
@@ -40,30 +41,34 @@ def load(spec: str, seed: int = 0, up: str = "auto", scale: float | None = None)
     hundreds or thousands of units is taken as centimetres or millimetres), zero-area and duplicate faces are dropped, a single part enclosing
     the whole room is split into floor, walls and ceiling, and shell parts whose names say
     nothing get those categories by their shape; each change is logged as one warning line. Shipped scenes ignore ``up`` and ``scale``.
+    ``cameras`` (e.g. a transforms.json's, in the frame the file is written in) take the place
+    of the file's own and are turned and scaled with it.
     """
     from mi_pipeline.scene.procedural import SCENES
 
     if spec in SCENES:
-        return SCENES[spec](seed)
+        scene = SCENES[spec](seed)
+        return scene if cameras is None else _with_auto_view(scene, cameras)
     path = Path(spec)
     if not path.exists():
         raise SceneError(f"{spec}: no such file, and not a shipped scene ({', '.join(SCENES)})")
     suffix = path.suffix.lower()
     stated = None
     if suffix == ".xml":
-        scene, cameras = load_mitsuba_xml(path)
+        scene, file_cameras = load_mitsuba_xml(path)
     elif suffix == ".obj":
-        (scene, stated), cameras = load_obj(path), []
+        (scene, stated), file_cameras = load_obj(path), []
     elif suffix in MESH_SUFFIXES:
-        scene, cameras = load_mesh_file(path)
+        scene, file_cameras = load_mesh_file(path)
     elif suffix in ASSIMP_SUFFIXES:
-        scene, cameras = load_assimp(path), []
+        scene, file_cameras = load_assimp(path), []
     elif suffix in USD_SUFFIXES:
-        scene, cameras, stated_up, stated = load_usd(path)
+        scene, file_cameras, stated_up, stated = load_usd(path)
         # A stage states its up axis (glTF's Y is only a convention exporters may ignore).
         up = stated_up if up == "auto" and stated_up else up
     else:
         raise SceneError(f"{spec}: unknown scene format '{suffix}' (use one of {', '.join(SCENE_SUFFIXES)})")
+    cameras = file_cameras if cameras is None else cameras
     up, hint = choose_up(scene, up)
     scene, cameras = orient(scene, cameras, up)
     scene, cameras, note = rescale(scene, cameras, scale, stated)
