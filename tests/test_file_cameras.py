@@ -168,3 +168,30 @@ def test_transforms_intrinsics(tmp_path, caplog):
         read_transforms_file(_transforms(tmp_path, nerf, fl_x=20.0))
     with pytest.raises(ValueError, match="not a rigid transform"):
         read_transforms_file(_transforms(tmp_path, [{"transform_matrix": (2 * np.eye(4)).tolist()}], fl_x=20.0, w=8, h=8))
+
+
+def test_transforms_written_z_up_beside_a_y_up_export_are_turned(mi, tmp_path, caplog):
+    """A Blender add-on writes its cameras in Blender's Z-up world while Blender's glTF and OBJ
+    exports turn the room to Y up: the cameras, standing along Z, are turned as the export turned
+    the room, with one line; cameras already upright are kept."""
+    from mi_pipeline.io.cameras import read_transforms_file
+
+    v, f = room_mesh()
+    write_ply(tmp_path / "room.ply", v, f, np.zeros((len(v), 2)))
+    cams = [look_at((-1.8 + 0.6 * k, 1.5, 1.5), (0.0, 1.0, -1.5), fov_x_deg=60.0, width=48, height=32) for k in range(5)]
+    blender = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # Y up -> Z up
+    frames = []
+    for c in cams:
+        m = np.asarray(to_nerfstudio(c)["transform_matrix"])
+        m[:3, :3], m[:3, 3] = blender @ m[:3, :3], blender @ m[:3, 3]
+        frames.append({**to_nerfstudio(c), "transform_matrix": m.tolist()})
+    given = read_transforms_file(_transforms(tmp_path, frames))
+    with caplog.at_level("WARNING", logger="mi_pipeline"):
+        s = load(str(tmp_path / "room.ply"), up="y", cameras=given)
+    assert "cameras turned to Y up" in caplog.text
+    for a, b in zip(s.cameras, cams, strict=True):
+        np.testing.assert_allclose(a.to_world, b.to_world, atol=1e-9)
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="mi_pipeline"):
+        kept = load(str(tmp_path / "room.ply"), up="y", cameras=cams)
+    assert "cameras" not in caplog.text and all(np.array_equal(a.to_world, b.to_world) for a, b in zip(kept.cameras, cams))

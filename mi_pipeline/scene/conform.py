@@ -23,14 +23,19 @@ def _transform(scene: Scene, cameras: list[Camera], m: np.ndarray) -> tuple[Scen
     """``scene`` and ``cameras`` under the linear map ``m`` (3, 3): a rotation times a uniform scale."""
     rot = m / np.cbrt(np.linalg.det(m))
     normals = None if scene.normals is None else scene.normals @ rot.T
-    out = replace(scene, vertices=scene.vertices @ m.T, normals=normals)
+    return replace(scene, vertices=scene.vertices @ m.T, normals=normals), _transform_cameras(cameras, m)
+
+
+def _transform_cameras(cameras: list[Camera], m: np.ndarray) -> list[Camera]:
+    """``cameras`` under the linear map ``m`` (3, 3): a rotation times a uniform scale."""
+    rot = m / np.cbrt(np.linalg.det(m))
     moved = []
     for c in cameras:
         w = c.to_world.copy()
         w[:3, :3] = rot @ w[:3, :3]
         w[:3, 3] = m @ w[:3, 3]
         moved.append(replace(c, to_world=w))
-    return out, moved
+    return moved
 
 
 def resting_parts(scene: Scene) -> dict[str, int]:
@@ -116,6 +121,26 @@ def orient(scene: Scene, cameras: list[Camera], up: str) -> tuple[Scene, list[Ca
     if up not in AXES:
         raise ValueError(f"unknown up axis {up!r} (use one of {', '.join(AXES)})")
     return (scene, cameras) if up == "y" else _transform(scene, cameras, _Z_TO_Y)
+
+
+def upright_cameras(cameras: list[Camera]) -> tuple[list[Camera], str | None]:
+    """``cameras`` given beside a file, turned to Y up when they stand along Z instead, and a note.
+
+    People hold cameras upright, so a capture's mean camera up is the world's up. Given cameras
+    written with Z up beside a file exported with Y up (a Blender add-on's transforms.json with
+    Blender's glTF or OBJ export, which turn Z up to Y up) are turned as that export turned the
+    scene (or back, for the reverse); cameras whose mean up is nearer Y are kept.
+    """
+    if not cameras:
+        return cameras, None
+    up = np.mean([c.up for c in cameras], axis=0)
+    turns = [(np.eye(3), None),
+             (_Z_TO_Y, "the cameras stand along Z and the scene along Y (a Z-up camera file beside a Y-up "
+                       "export, as Blender's add-ons write them beside its glTF and OBJ): cameras turned to Y up"),
+             (_Z_TO_Y.T, "the cameras stand along -Z once the scene is turned to Y up (a Y-up camera file "
+                         "beside a Z-up scene): cameras turned back to Y up")]
+    m, note = max(turns, key=lambda t: (t[0] @ up)[1])
+    return (cameras, None) if note is None else (_transform_cameras(cameras, m), note)
 
 
 def unit_scale(extent: float) -> tuple[float, str | None]:

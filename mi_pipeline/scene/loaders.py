@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from mi_pipeline.camera import Camera
-from mi_pipeline.scene.conform import choose_up, clean_faces, orient, rescale, shell_categories, split_shell
+from mi_pipeline.scene.conform import (choose_up, clean_faces, orient, rescale, shell_categories, split_shell,
+                                      upright_cameras)
 from mi_pipeline.scene.assimp_files import ASSIMP_SUFFIXES, load_assimp
 from mi_pipeline.scene.file_cameras import gltf_cameras, mitsuba_cameras
 from mi_pipeline.scene.gltf_plain import GltfError, plain_glb
@@ -42,7 +43,8 @@ def load(spec: str, seed: int = 0, up: str = "auto", scale: float | None = None,
     the whole room is split into floor, walls and ceiling, and shell parts whose names say
     nothing get those categories by their shape; each change is logged as one warning line. Shipped scenes ignore ``up`` and ``scale``.
     ``cameras`` (e.g. a transforms.json's, in the frame the file is written in) take the place
-    of the file's own and are turned and scaled with it.
+    of the file's own and are turned and scaled with it; where they then stand along another axis
+    than Y, they are turned upright (:func:`~mi_pipeline.scene.conform.upright_cameras`).
     """
     from mi_pipeline.scene.procedural import SCENES
 
@@ -68,14 +70,17 @@ def load(spec: str, seed: int = 0, up: str = "auto", scale: float | None = None,
         up = stated_up if up == "auto" and stated_up else up
     else:
         raise SceneError(f"{spec}: unknown scene format '{suffix}' (use one of {', '.join(SCENE_SUFFIXES)})")
-    cameras = file_cameras if cameras is None else cameras
+    given, turned = cameras, None
+    cameras = file_cameras if given is None else given
     up, hint = choose_up(scene, up)
     scene, cameras = orient(scene, cameras, up)
     scene, cameras, note = rescale(scene, cameras, scale, stated)
+    if given is not None:
+        cameras, turned = upright_cameras(cameras)
     scene, cleaned = clean_faces(scene)
     scene, shell = split_shell(scene)
     scene, shaped = shell_categories(scene)
-    for line in (hint, note, cleaned, shell, shaped):
+    for line in (hint, note, turned, cleaned, shell, shaped):
         if line:
             logging.getLogger("mi_pipeline").warning(f"{path.name}: {line}")
     return _with_auto_view(scene, cameras)
