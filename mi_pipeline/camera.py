@@ -309,6 +309,12 @@ def cameras_to_json(cameras: list[Camera]) -> dict:
     }
 
 
+def is_rigid(to_world: np.ndarray) -> bool:
+    """Whether a (4, 4) matrix is a rotation and a translation (to 1e-4), as a camera's to_world must be."""
+    r = np.asarray(to_world)[:3, :3]
+    return bool(np.allclose(r.T @ r, np.eye(3), atol=1e-4) and np.allclose(np.asarray(to_world)[3], [0, 0, 0, 1]))
+
+
 def cameras_from_json(doc: object) -> list[Camera]:
     """Parse a cameras.json document; raises ValueError naming what is malformed."""
     if not isinstance(doc, dict) or not isinstance(doc.get("cameras"), list) or not doc["cameras"]:
@@ -328,8 +334,7 @@ def cameras_from_json(doc: object) -> list[Camera]:
             )
         except (TypeError, ValueError) as e:
             raise ValueError(f"cameras.json: camera {i}: {e}") from None
-        r = cam.to_world[:3, :3]
-        if not np.allclose(r.T @ r, np.eye(3), atol=1e-4) or not np.allclose(cam.to_world[3], [0, 0, 0, 1]):
+        if not is_rigid(cam.to_world):
             raise ValueError(f"cameras.json: camera {i}: to_world is not a rigid transform")
         cams.append(cam)
     return cams

@@ -8,9 +8,7 @@ import logging
 import math
 from pathlib import Path
 
-import numpy as np
-
-from mi_pipeline.camera import Camera, cameras_from_json, from_nerfstudio
+from mi_pipeline.camera import Camera, cameras_from_json, from_nerfstudio, is_rigid
 from mi_pipeline.io.rundir import NAME_RE, check_name
 
 # nerfstudio camera models that project as a pinhole (OPENCV's distortion coefficients aside).
@@ -78,31 +76,32 @@ def read_transforms_file(path: str | Path) -> list[Camera]:
     cams, left_out = [], set()
     for i, frame in enumerate(frames):
         name = stems[i] if named else f"{i:02d}"
-        f = {**shared, **{k: frame[k] for k in _INTRINSICS if k in frame}, "transform_matrix": frame.get("transform_matrix")}
+        f = {**shared, **{k: frame[k] for k in _INTRINSICS if k in frame}}
         model = str(f.get("camera_model", "PINHOLE"))
         if model not in PINHOLE_MODELS:
-            raise ValueError(f"{p}: frame {name}: camera model {model} is not a pinhole (use one of {', '.join(PINHOLE_MODELS)})")
+            raise ValueError(f"{p}: frame {name}: camera model {model} is not a pinhole "
+                             f"(use one of {', '.join(PINHOLE_MODELS)})")
         try:
             w, h = int(f["w"]), int(f["h"])
             fx = float(f["fl_x"]) if "fl_x" in f else 0.5 * w / math.tan(0.5 * float(f["camera_angle_x"]))
             fy, cx, cy = float(f.get("fl_y", fx)), float(f.get("cx", 0.5 * w)), float(f.get("cy", 0.5 * h))
+            distorted = any(float(f.get(k, 0.0)) != 0.0 for k in _DISTORTION)
         except KeyError as e:
             raise ValueError(f"{p}: frame {name}: no {e.args[0]} (image size w, h and fl_x or camera_angle_x)") from None
         except (TypeError, ValueError) as e:
             raise ValueError(f"{p}: frame {name}: malformed intrinsics ({e})") from None
-        if any(float(f.get(k, 0.0)) != 0.0 for k in _DISTORTION):
+        if distorted:
             left_out.add("lens distortion")
         if not math.isclose(fx, fy, rel_tol=1e-3):
             left_out.add("fl_y unlike fl_x")
         if max(abs(cx - 0.5 * w), abs(cy - 0.5 * h)) > 0.5:
             left_out.add("an off-centre principal point")
         try:
-            cam = from_nerfstudio({"transform_matrix": f["transform_matrix"], "w": w, "h": h, "fl_x": fx, "fl_y": fx},
-                                  name)
+            cam = from_nerfstudio({"transform_matrix": frame.get("transform_matrix"), "w": w, "h": h, "fl_x": fx,
+                                   "fl_y": fx}, name)
         except ValueError as e:
             raise ValueError(f"{p}: {e}") from None
-        r = cam.to_world[:3, :3]
-        if not np.allclose(r.T @ r, np.eye(3), atol=1e-4) or not np.allclose(cam.to_world[3], [0, 0, 0, 1]):
+        if not is_rigid(cam.to_world):
             raise ValueError(f"{p}: frame {name}: transform_matrix is not a rigid transform")
         cams.append(cam)
     if left_out:
