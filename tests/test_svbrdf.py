@@ -61,7 +61,7 @@ def write_dataset(root: Path, n: int = 16, res: int = 32, per_scene: int = 4) ->
             frame = Frame(cam, rgb, rgb, 2.0 + yy, normal, srgb_to_linear(base), np.full((res, res), 0.5, np.float32),
                           np.zeros((res, res), np.float32), np.ones((res, res), np.int32), np.ones((res, res), bool))
             entries.append(write_frame(folder, frame))
-        (folder / TRANSFORMS).write_text(json.dumps(transforms_doc(entries, cam, {"split": split})))
+        (folder / TRANSFORMS).write_text(json.dumps(transforms_doc(entries, {"split": split})))
         scenes.append({"id": sid, "split": split, "frames": per_scene})
     (root / INDEX).write_text(json.dumps({"version": VERSION, "res": [res, res], "scenes": scenes}))
     return root
