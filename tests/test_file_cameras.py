@@ -195,3 +195,8 @@ def test_transforms_written_z_up_beside_a_y_up_export_are_turned(mi, tmp_path, c
     with caplog.at_level("WARNING", logger="mi_pipeline"):
         kept = load(str(tmp_path / "room.ply"), up="y", cameras=cams)
     assert "cameras" not in caplog.text and all(np.array_equal(a.to_world, b.to_world) for a, b in zip(kept.cameras, cams))
+    # Cameras looking straight down at the floor, up along Z, stand in the room as they are (turned
+    # they would stand outside it): kept.
+    down = [look_at((0.5 * k, 2.4, 0.0), (0.5 * k, 0.0, 0.001), (0.0, 0.0, 1.0), 60.0, 48, 32) for k in range(5)]
+    assert all(np.array_equal(a.to_world, b.to_world)
+               for a, b in zip(load(str(tmp_path / "room.ply"), up="y", cameras=down).cameras, down))

@@ -15,6 +15,9 @@ from mi_pipeline.scene.obj import UNIT_METRES
 
 AXES = ("y", "z")  # the up axes a file may have
 UP_CHOICES = ("auto", *AXES)
+# Cameras stand upright when their mean up vector's vertical component is at least this (people
+# hold cameras within about 35 degrees of upright; a mean over a few tilted views stays above it).
+UPRIGHT = 0.8
 # Z up (x, y, z) -> Y up (x, z, -y): a rotation of -90 degrees about X, as Blender's glTF exporter does.
 _Z_TO_Y = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 
@@ -123,24 +126,34 @@ def orient(scene: Scene, cameras: list[Camera], up: str) -> tuple[Scene, list[Ca
     return (scene, cameras) if up == "y" else _transform(scene, cameras, _Z_TO_Y)
 
 
-def upright_cameras(cameras: list[Camera]) -> tuple[list[Camera], str | None]:
-    """``cameras`` given beside a file, turned to Y up when they stand along Z instead, and a note.
+def upright_cameras(cameras: list[Camera], bbox: tuple[np.ndarray, np.ndarray]) -> tuple[list[Camera], str | None]:
+    """``cameras`` given beside a file, turned to Y up when they were written with another up axis
+    than the file's, and a note; ``bbox`` (min (3,), max (3,)) is the file's, in metres, Y up.
 
-    People hold cameras upright, so a capture's mean camera up is the world's up. Given cameras
-    written with Z up beside a file exported with Y up (a Blender add-on's transforms.json with
-    Blender's glTF or OBJ export, which turn Z up to Y up) are turned as that export turned the
-    scene (or back, for the reverse); cameras whose mean up is nearer Y are kept.
+    A Blender add-on writes cameras in Blender's Z-up world, while Blender's glTF and OBJ exports
+    turn the room to Y up. Of the cameras as they are and turned as that export turns (or back),
+    the way that puts the most cameras inside the scene's bounding box wins, then the most upright
+    (people hold cameras upright: the mean camera up is the world's); a turn must leave the cameras
+    standing upright (mean up's Y at least :data:`UPRIGHT`).
     """
     if not cameras:
         return cameras, None
-    up = np.mean([c.up for c in cameras], axis=0)
+    lo, hi = bbox
     turns = [(np.eye(3), None),
              (_Z_TO_Y, "the cameras stand along Z and the scene along Y (a Z-up camera file beside a Y-up "
                        "export, as Blender's add-ons write them beside its glTF and OBJ): cameras turned to Y up"),
              (_Z_TO_Y.T, "the cameras stand along -Z once the scene is turned to Y up (a Y-up camera file "
                          "beside a Z-up scene): cameras turned back to Y up")]
-    m, note = max(turns, key=lambda t: (t[0] @ up)[1])
-    return (cameras, None) if note is None else (_transform_cameras(cameras, m), note)
+
+    def score(m: np.ndarray) -> tuple[int, float]:
+        moved = _transform_cameras(cameras, m)
+        return sum(bool(np.all((c.origin >= lo) & (c.origin <= hi))) for c in moved), float(np.mean([c.up[1] for c in moved]))
+
+    scores = [score(m) for m, _ in turns]
+    best = max(range(len(turns)), key=lambda i: scores[i])
+    if best == 0 or scores[best][1] < UPRIGHT:
+        return cameras, None
+    return _transform_cameras(cameras, turns[best][0]), turns[best][1]
 
 
 def unit_scale(extent: float) -> tuple[float, str | None]:

@@ -76,7 +76,7 @@ def load(spec: str, seed: int = 0, up: str = "auto", scale: float | None = None,
     scene, cameras = orient(scene, cameras, up)
     scene, cameras, note = rescale(scene, cameras, scale, stated)
     if given is not None:
-        cameras, turned = upright_cameras(cameras)
+        cameras, turned = upright_cameras(cameras, scene.bbox)
     scene, cleaned = clean_faces(scene)
     scene, shell = split_shell(scene)
     scene, shaped = shell_categories(scene)
