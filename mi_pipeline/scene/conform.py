@@ -146,8 +146,10 @@ def upright_cameras(cameras: list[Camera], bbox: tuple[np.ndarray, np.ndarray]) 
                          "beside a Z-up scene): cameras turned back to Y up")]
 
     def score(m: np.ndarray) -> tuple[int, float]:
+        """(cameras inside the bounding box, mean up's Y) of the cameras turned by ``m``."""
         moved = _transform_cameras(cameras, m)
-        return sum(bool(np.all((c.origin >= lo) & (c.origin <= hi))) for c in moved), float(np.mean([c.up[1] for c in moved]))
+        inside = sum(bool(np.all((c.origin >= lo) & (c.origin <= hi))) for c in moved)
+        return inside, float(np.mean([c.up[1] for c in moved]))
 
     scores = [score(m) for m, _ in turns]
     best = max(range(len(turns)), key=lambda i: scores[i])
