@@ -166,6 +166,14 @@ def test_transforms_intrinsics(tmp_path, caplog):
         read_transforms_file(_transforms(tmp_path, nerf, camera_model="OPENCV_FISHEYE", fl_x=20.0, w=64, h=48))
     with pytest.raises(ValueError, match="frame 00: no w"):
         read_transforms_file(_transforms(tmp_path, nerf, fl_x=20.0))
+    # Without w and h (the NeRF scenes), the frames' images give the size; their .png is left out.
+    from PIL import Image
+
+    for sub in ("train", "val"):
+        (tmp_path / sub).mkdir()
+        Image.new("RGB", (40, 30)).save(tmp_path / sub / "r_0.png")
+    sized = read_transforms_file(_transforms(tmp_path, nerf, camera_angle_x=math.radians(40.0)))
+    assert [(c.width, c.height) for c in sized] == [(40, 30)] * 2 and sized[0].fov_x_deg == pytest.approx(40.0)
     with pytest.raises(ValueError, match="not a rigid transform"):
         read_transforms_file(_transforms(tmp_path, [{"transform_matrix": (2 * np.eye(4)).tolist()}], fl_x=20.0, w=8, h=8))
 

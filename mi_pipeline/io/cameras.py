@@ -53,13 +53,27 @@ def is_transforms(path: str | Path) -> bool:
     return isinstance(doc, dict) and "frames" in doc
 
 
+def _image_size(folder: Path, frame: dict) -> tuple[int, int]:
+    """(w, h) of a frame's image (``file_path`` relative to the transforms.json's folder; the NeRF
+    scenes leave out its ``.png``); KeyError "w" when there is none to read."""
+    from PIL import Image
+
+    rel = Path(str(frame.get("file_path", "")))
+    for candidate in (folder / rel, folder / rel.with_name(rel.name + ".png")):
+        if rel.name and candidate.is_file():
+            with Image.open(candidate) as im:
+                return im.size
+    raise KeyError("w")
+
+
 def read_transforms_file(path: str | Path) -> list[Camera]:
     """The frames of a nerfstudio transforms.json (ns-process-data's COLMAP output, Blender add-ons,
     this project's datasets) as cameras, in the frame its matrices are written in; ValueError
     with one line when malformed.
 
     Intrinsics are read once for all frames and per frame (a frame's own win): ``fl_x`` and ``w``
-    (or the NeRF scenes' ``camera_angle_x``) give the horizontal field of view. The views are
+    (or the NeRF scenes' ``camera_angle_x``) give the horizontal field of view; without ``w`` and
+    ``h`` the frame's image gives its size. The views are
     rendered as centred pinholes with square pixels, so fisheye and equirectangular models are
     refused, and lens distortion, an ``fl_y`` unlike ``fl_x`` or an off-centre principal point are
     left out with one warning line. Frames are named after their images (``images/frame_00012.png``
@@ -82,12 +96,13 @@ def read_transforms_file(path: str | Path) -> list[Camera]:
             raise ValueError(f"{p}: frame {name}: camera model {model} is not a pinhole "
                              f"(use one of {', '.join(PINHOLE_MODELS)})")
         try:
-            w, h = int(f["w"]), int(f["h"])
+            w, h = (int(f["w"]), int(f["h"])) if "w" in f and "h" in f else _image_size(p.parent, frame)
             fx = float(f["fl_x"]) if "fl_x" in f else 0.5 * w / math.tan(0.5 * float(f["camera_angle_x"]))
             fy, cx, cy = float(f.get("fl_y", fx)), float(f.get("cx", 0.5 * w)), float(f.get("cy", 0.5 * h))
             distorted = any(float(f.get(k, 0.0)) != 0.0 for k in _DISTORTION)
         except KeyError as e:
-            raise ValueError(f"{p}: frame {name}: no {e.args[0]} (image size w, h and fl_x or camera_angle_x)") from None
+            raise ValueError(f"{p}: frame {name}: no {e.args[0]} (image size w, h or the frame's image, "
+                             "and fl_x or camera_angle_x)") from None
         except (TypeError, ValueError) as e:
             raise ValueError(f"{p}: frame {name}: malformed intrinsics ({e})") from None
         if distorted:
