@@ -428,3 +428,16 @@ def test_diagnose_the_oracle(dataset, monkeypatch):
         np.testing.assert_allclose(np.mean(c, axis=0), tint, rtol=1e-5)
         assert np.mean([x[0] / x[2] for x in c]) == pytest.approx(1.5, rel=1e-5)
     assert min(r[2] for t in groups.values() for r in t.rows()) > 50  # basecolor dB, scale-invariant
+
+
+def test_another_layout_version_is_refused(tmp_path):
+    """A folder of an older layout (version 2: one focal length for all frames) is neither read
+    nor written into, in one line each."""
+    from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
+
+    (tmp_path / "dataset.json").write_text(json.dumps({"version": 2, "scenes": []}))
+    with pytest.raises(ValueError, match="a version-2 dataset; this mi_pipeline reads and writes version 3"):
+        SVBRDFDataset(tmp_path)
+    with pytest.raises(ValueError, match="a version-2 dataset"):
+        generate_dataset(config(tmp_path, scenes=1))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dataset.json"]

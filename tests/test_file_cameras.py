@@ -89,7 +89,8 @@ def _xml_with_sensors(tmp_path, cams) -> str:
 
 
 def test_mitsuba_five_sensors_are_the_views(mi, tmp_path):
-    from mi_pipeline.render.views_stage import read_cameras_file, run_views
+    from mi_pipeline.io.cameras import read_cameras_file
+    from mi_pipeline.render.views_stage import run_views
 
     cams = [look_at((-1.8 + 0.6 * k, 1.5, 1.5), (0.0, 1.0, -1.5), fov_x_deg=60.0, width=48, height=32) for k in range(5)]
     run = run_views(_xml_with_sensors(tmp_path, cams), tmp_path / "run", progress=False)
@@ -101,7 +102,8 @@ def test_mitsuba_five_sensors_are_the_views(mi, tmp_path):
 
 
 def test_one_sensor_starts_the_schedule(mi, tmp_path):
-    from mi_pipeline.render.views_stage import read_cameras_file, run_views
+    from mi_pipeline.io.cameras import read_cameras_file
+    from mi_pipeline.render.views_stage import run_views
 
     cam = look_at((-1.5, 1.5, 1.5), (0.5, 1.0, -1.5), fov_x_deg=60.0, width=48, height=32)
     run = run_views(_xml_with_sensors(tmp_path, [cam]), tmp_path / "run", progress=False)
@@ -123,7 +125,8 @@ def _transforms(tmp_path, frames: list[dict], **shared) -> Path:
 def test_transforms_frames_turn_and_scale_with_their_file(mi, tmp_path):
     """A transforms.json written in the file's frame (Z up, centimetres) gives cameras that stand
     where they stood once the file is turned to Y up and metres; five or more are the views."""
-    from mi_pipeline.render.views_stage import read_cameras_file, run_views
+    from mi_pipeline.io.cameras import read_cameras_file
+    from mi_pipeline.render.views_stage import run_views
     from mi_pipeline.configs import ViewsConfig
 
     v, f = room_mesh()

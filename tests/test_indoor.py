@@ -174,7 +174,7 @@ def room_runs(tmp_path_factory):
 
 def test_auto_cameras_stand_inside_the_room(room_runs):
     from mi_pipeline.io.views import read_gbuffers
-    from mi_pipeline.render.views_stage import read_cameras_file
+    from mi_pipeline.io.cameras import read_cameras_file
 
     for run in room_runs.values():
         cams = read_cameras_file(run.cameras_path)
@@ -190,7 +190,7 @@ def test_auto_cameras_stand_inside_the_room(room_runs):
 
 def test_windings_give_the_same_views(room_runs):
     from mi_pipeline.io.views import read_gbuffers
-    from mi_pipeline.render.views_stage import read_cameras_file
+    from mi_pipeline.io.cameras import read_cameras_file
 
     a, b = room_runs[True], room_runs[False]
     for ca, cb in zip(read_cameras_file(a.cameras_path), read_cameras_file(b.cameras_path)):
@@ -268,7 +268,8 @@ def test_z_up_centimetre_and_messy_files_match_the_original(mi, tmp_path, caplog
 
     from mi_pipeline.configs import ViewsConfig
     from mi_pipeline.io.views import read_gbuffers
-    from mi_pipeline.render.views_stage import read_cameras_file, run_views
+    from mi_pipeline.io.cameras import read_cameras_file
+    from mi_pipeline.render.views_stage import run_views
 
     room = closed_room(False)
     # Z up (x, y, z) -> (x, -z, y); centimetres; a copy with duplicate (re-wound) and degenerate faces.

@@ -277,6 +277,20 @@ def is_complete(folder: Path) -> bool:
     return (folder / TRANSFORMS).is_file()
 
 
+def read_index(root: str | Path) -> dict:
+    """Parse DIR/dataset.json, raising ValueError (one line) when it is missing or malformed."""
+    path = Path(root) / INDEX
+    if not path.is_file():
+        raise ValueError(f"no dataset at {root}: {path} is missing (make one with `mi-pipeline dataset`)")
+    index = json.loads(path.read_text())
+    if not isinstance(index.get("scenes"), list):
+        raise ValueError(f"{path} is not a dataset index")
+    if index.get("version") != VERSION:
+        raise ValueError(f"{path}: a version-{index.get('version')} dataset; this mi_pipeline reads and writes version "
+                         f"{VERSION} (render it again into a new folder with `mi-pipeline dataset`)")
+    return index
+
+
 def generate_dataset(cfg: DatasetConfig) -> dict:
     """Render the dataset ``cfg`` describes into ``cfg.out``; returns its index (dataset.json).
 
@@ -288,9 +302,7 @@ def generate_dataset(cfg: DatasetConfig) -> dict:
     rt = _import_ray() if cfg.ray is not None else None
     root = Path(cfg.out)
     if (root / INDEX).is_file():
-        found = json.loads((root / INDEX).read_text()).get("version")
-        if found != VERSION:
-            raise ValueError(f"{root} holds a version-{found} dataset; write this version ({VERSION}) into another folder")
+        read_index(root)  # refuses a folder of another layout version
     root.mkdir(parents=True, exist_ok=True)
     todo = [i for i in range(cfg.scenes) if not is_complete(root / scene_id(i))]
     bar = tqdm(total=cfg.scenes, initial=cfg.scenes - len(todo), desc="dataset scenes", unit="scene",

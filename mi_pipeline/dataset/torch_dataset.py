@@ -17,7 +17,7 @@ import torch
 from torch.utils.data import Dataset
 
 from mi_pipeline.dataset.cache import load_scene
-from mi_pipeline.dataset.generate import INDEX, VERSION
+from mi_pipeline.dataset.generate import read_index
 from mi_pipeline.dataset.layout import read_transforms
 from mi_pipeline.svbrdf.inputs import make_input, make_target
 
@@ -38,20 +38,6 @@ def hue_rotation(angle: float) -> np.ndarray:
     cross = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
     rot = np.cos(angle) * np.eye(3) + np.sin(angle) * cross + (1.0 - np.cos(angle)) * np.outer(k, k)
     return rot.astype(np.float32)
-
-
-def read_index(root: str | Path) -> dict:
-    """Parse DIR/dataset.json, raising ValueError (one line) when it is missing or malformed."""
-    path = Path(root) / INDEX
-    if not path.is_file():
-        raise ValueError(f"no dataset at {root}: {path} is missing (make one with `mi-pipeline dataset`)")
-    index = json.loads(path.read_text())
-    if not isinstance(index.get("scenes"), list):
-        raise ValueError(f"{path} is not a dataset index")
-    if index.get("version") != VERSION:
-        raise ValueError(f"{path}: a version-{index.get('version')} dataset; this mi_pipeline reads version {VERSION} "
-                         "(render it again with `mi-pipeline dataset`)")
-    return index
 
 
 class _Scenes:

@@ -25,7 +25,7 @@ def write_webdataset(root: str | Path, per_shard: int = 1000) -> list[Path]:
     """Write ROOT/webdataset/ from ROOT/dataset.json's scenes (replacing it); returns the shard paths."""
     import webdataset as wds
 
-    from mi_pipeline.dataset.torch_dataset import read_index
+    from mi_pipeline.dataset.generate import read_index
 
     root = Path(root)
     index = read_index(root)

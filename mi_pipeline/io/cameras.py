@@ -40,17 +40,26 @@ def _read_json(p: Path) -> object:
 def read_cameras_file(path: str | Path) -> list[Camera]:
     """Cameras from a cameras.json file; ValueError with one line when malformed."""
     p = Path(path)
-    doc = _read_json(p)
+    return _cameras_json(_read_json(p), p)
+
+
+def _cameras_json(doc: object, p: Path) -> list[Camera]:
+    """The cameras of cameras.json document ``doc`` read from ``p`` (named in errors)."""
     try:
         return check_camera_names(cameras_from_json(doc))
     except ValueError as e:
         raise ValueError(f"{p}: {e}") from None
 
 
-def is_transforms(path: str | Path) -> bool:
-    """Whether a camera file is a nerfstudio transforms.json (a ``frames`` list) rather than a cameras.json."""
-    doc = _read_json(Path(path))
-    return isinstance(doc, dict) and "frames" in doc
+def read_given_cameras(path: str | Path) -> tuple[list[Camera], bool]:
+    """The cameras of a file given to the views stage, and whether they are in the scene file's frame:
+    a nerfstudio transforms.json (a ``frames`` list, :func:`read_transforms_file`) is, a run's
+    cameras.json (:func:`read_cameras_file`) is in the run's frame."""
+    p = Path(path)
+    doc = _read_json(p)
+    if isinstance(doc, dict) and "frames" in doc:
+        return _transforms(doc, p), True
+    return _cameras_json(doc, p), False
 
 
 def _image_size(folder: Path, frame: dict) -> tuple[int, int]:
@@ -80,7 +89,11 @@ def read_transforms_file(path: str | Path) -> list[Camera]:
     is ``frame_00012``) when those names are distinct and safe as folder names, else 00, 01, ...
     """
     p = Path(path)
-    doc = _read_json(p)
+    return _transforms(_read_json(p), p)
+
+
+def _transforms(doc: object, p: Path) -> list[Camera]:
+    """The cameras of transforms.json document ``doc`` read from ``p`` (:func:`read_transforms_file`)."""
     frames = doc.get("frames") if isinstance(doc, dict) else None
     if not isinstance(frames, list) or not frames or not all(isinstance(f, dict) for f in frames):
         raise ValueError(f"{p}: a transforms.json needs a non-empty 'frames' list of objects")

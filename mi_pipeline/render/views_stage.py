@@ -10,7 +10,7 @@ from tqdm import tqdm
 
 from mi_pipeline.camera import cameras_to_json, paper_schedule
 from mi_pipeline.configs import ViewsConfig
-from mi_pipeline.io.cameras import check_camera_names, is_transforms, read_cameras_file, read_transforms_file
+from mi_pipeline.io.cameras import check_camera_names, read_given_cameras
 from mi_pipeline.io.rundir import RunDir, hash_inputs
 from mi_pipeline.io.scene_files import write_scene
 from mi_pipeline.io.views import write_gbuffers
@@ -45,12 +45,11 @@ def run_views(scene_spec: str, out: str | Path, cfg: ViewsConfig = ViewsConfig()
     Raises SceneError / ValueError before anything is written when the input is bad.
     """
     run = RunDir(out)
-    transforms = cfg.cameras is not None and is_transforms(cfg.cameras)
-    scene = load(scene_spec, seed=cfg.seed, up=cfg.up, scale=cfg.scale,
-                 cameras=read_transforms_file(cfg.cameras) if transforms else None)
+    given, in_file_frame = read_given_cameras(cfg.cameras) if cfg.cameras is not None else (None, False)
+    scene = load(scene_spec, seed=cfg.seed, up=cfg.up, scale=cfg.scale, cameras=given if in_file_frame else None)
     res = cfg.res
-    if cfg.cameras is not None and not transforms:
-        cams = read_cameras_file(cfg.cameras)
+    if given is not None and not in_file_frame:
+        cams = given
     elif len(scene.cameras) >= 5:
         cams = scene.cameras
     else:
