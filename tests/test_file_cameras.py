@@ -116,6 +116,17 @@ def test_one_sensor_starts_the_schedule(mi, tmp_path):
 _TO_Z_CM = 100.0 * np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
 
+def _frames(cams, m: np.ndarray, **extra) -> list[dict]:
+    """nerfstudio frames of ``cams`` written in the frame the linear map ``m`` (3, 3) takes them to."""
+    rot = m / np.cbrt(np.linalg.det(m))
+    out = []
+    for k, c in enumerate(cams):
+        t = np.asarray(to_nerfstudio(c)["transform_matrix"])
+        t[:3, :3], t[:3, 3] = rot @ t[:3, :3], m @ t[:3, 3]
+        out.append({**to_nerfstudio(c), "transform_matrix": t.tolist(), **{key: v.format(k) for key, v in extra.items()}})
+    return out
+
+
 def _transforms(tmp_path, frames: list[dict], **shared) -> Path:
     path = tmp_path / "transforms.json"
     path.write_text(json.dumps({**shared, "frames": frames}))
@@ -133,12 +144,7 @@ def test_transforms_frames_turn_and_scale_with_their_file(mi, tmp_path):
     write_ply(tmp_path / "room.ply", v @ _TO_Z_CM.T, f, np.zeros((len(v), 2)))
     cams = [look_at((-1.8 + 0.6 * k, 1.5, 1.5), (0.0, 1.0, -1.5), fov_x_deg=55.0 + 3 * k, width=48, height=32)
             for k in range(5)]
-    frames = []
-    for k, c in enumerate(cams):
-        m = np.asarray(to_nerfstudio(c)["transform_matrix"])
-        m[:3, :3], m[:3, 3] = _TO_Z_CM @ m[:3, :3] / 100.0, _TO_Z_CM @ m[:3, 3]
-        frames.append({**to_nerfstudio(c), "transform_matrix": m.tolist(), "file_path": f"images/frame_{k:05d}.jpg"})
-    path = _transforms(tmp_path, frames, camera_model="OPENCV")
+    path = _transforms(tmp_path, _frames(cams, _TO_Z_CM, file_path="images/frame_{:05d}.jpg"), camera_model="OPENCV")
     run = run_views(str(tmp_path / "room.ply"), tmp_path / "run",
                     ViewsConfig(cameras=path, up="z", scale=0.01), progress=False)
     got = read_cameras_file(run.cameras_path)
@@ -185,18 +191,10 @@ def test_transforms_written_z_up_beside_a_y_up_export_are_turned(mi, tmp_path, c
     """A Blender add-on writes its cameras in Blender's Z-up world while Blender's glTF and OBJ
     exports turn the room to Y up: the cameras, standing along Z, are turned as the export turned
     the room, with one line; cameras already upright are kept."""
-    from mi_pipeline.io.cameras import read_transforms_file
-
     v, f = room_mesh()
     write_ply(tmp_path / "room.ply", v, f, np.zeros((len(v), 2)))
     cams = [look_at((-1.8 + 0.6 * k, 1.5, 1.5), (0.0, 1.0, -1.5), fov_x_deg=60.0, width=48, height=32) for k in range(5)]
-    blender = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # Y up -> Z up
-    frames = []
-    for c in cams:
-        m = np.asarray(to_nerfstudio(c)["transform_matrix"])
-        m[:3, :3], m[:3, 3] = blender @ m[:3, :3], blender @ m[:3, 3]
-        frames.append({**to_nerfstudio(c), "transform_matrix": m.tolist()})
-    given = read_transforms_file(_transforms(tmp_path, frames))
+    given = read_transforms_file(_transforms(tmp_path, _frames(cams, _TO_Z_CM / 100.0)))  # Blender's world, metres
     with caplog.at_level("WARNING", logger="mi_pipeline"):
         s = load(str(tmp_path / "room.ply"), up="y", cameras=given)
     assert "cameras turned to Y up" in caplog.text
