@@ -34,7 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mi_pipeline.camera import Camera, from_nerfstudio, to_nerfstudio
+from mi_pipeline.camera import Camera, to_nerfstudio
+from mi_pipeline.io.cameras import transforms_cameras
 from mi_pipeline.io.images import linear_to_srgb, read_exr, read_png, srgb_to_linear, write_exr, write_png
 
 # transforms.json frame key -> (folder, suffix) of each per-frame buffer.
@@ -135,16 +136,15 @@ def read_frame(folder: str | Path, entry: dict, camera: Camera) -> Frame:
 
 
 def read_transforms(folder: str | Path) -> tuple[dict, list[Camera]]:
-    """A scene folder's transforms.json and its frames' cameras (Mitsuba frame, named as the frames)."""
+    """A scene folder's transforms.json and its frames' cameras (Mitsuba frame; named after their images, as the
+    frames are; read as :func:`~mi_pipeline.io.cameras.read_transforms_file` reads any transforms.json)."""
     path = Path(folder) / TRANSFORMS
     if not path.is_file():
         raise ValueError(f"{folder}: not a dataset scene ({TRANSFORMS} is missing)")
     doc = json.loads(path.read_text())
     if not isinstance(doc.get("frames"), list) or not doc["frames"]:
         raise ValueError(f"{path}: no frames")
-    cams = [from_nerfstudio({**{k: doc[k] for k in INTRINSICS if k in doc}, **f}, str(f.get("name", i)))
-            for i, f in enumerate(doc["frames"])]
-    return doc, cams
+    return doc, transforms_cameras(doc, path)
 
 
 def transforms_doc(frames: Sequence[dict], info: dict) -> dict:

@@ -58,7 +58,7 @@ def read_given_cameras(path: str | Path) -> tuple[list[Camera], bool]:
     p = Path(path)
     doc = _read_json(p)
     if isinstance(doc, dict) and "frames" in doc:
-        return _transforms(doc, p), True
+        return transforms_cameras(doc, p), True
     return _cameras_json(doc, p), False
 
 
@@ -89,11 +89,11 @@ def read_transforms_file(path: str | Path) -> list[Camera]:
     is ``frame_00012``) when those names are distinct and safe as folder names, else 00, 01, ...
     """
     p = Path(path)
-    return _transforms(_read_json(p), p)
+    return transforms_cameras(_read_json(p), p)
 
 
-def _transforms(doc: object, p: Path) -> list[Camera]:
-    """The cameras of transforms.json document ``doc`` read from ``p`` (:func:`read_transforms_file`)."""
+def transforms_cameras(doc: object, p: Path) -> list[Camera]:
+    """The cameras of transforms.json document ``doc`` read from ``p``, as :func:`read_transforms_file` reads them."""
     frames = doc.get("frames") if isinstance(doc, dict) else None
     if not isinstance(frames, list) or not frames or not all(isinstance(f, dict) for f in frames):
         raise ValueError(f"{p}: a transforms.json needs a non-empty 'frames' list of objects")
