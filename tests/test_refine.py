@@ -268,10 +268,10 @@ def test_a_dielectrics_gain_scales_its_diffuse_light_and_keeps_its_reflection():
     targets = [g[p] * d + s for p, d, s in zip(parts, diffuse, reflection)]
     masks = [np.ones((16, 16), bool) for _ in parts]
     renders = [(d + s, d + s) for d, s in zip(diffuse, reflection)]
-    loss, fitted, gain = part_scores(targets, masks, parts, renders, 3, fixed=[(s, s) for s in reflection])
+    loss, fitted, gain, _ = part_scores(targets, masks, parts, renders, 3, fixed=[(s, s) for s in reflection])
     np.testing.assert_allclose(gain[1:], g[1:], rtol=1e-9)
     assert np.all(fitted[1:] < 1e-12) and np.all(loss[1:] > 1e-2)
-    _, fitted_all, _ = part_scores(targets, masks, parts, renders, 3)
+    _, fitted_all, _, _ = part_scores(targets, masks, parts, renders, 3)
     assert np.all(fitted_all[1:] > 1e-3)
 
 
@@ -286,3 +286,45 @@ def test_search_groups_try_the_largest_seen_parts_alone():
     assert [np.flatnonzero(g).tolist() for g in search_groups(np.array([9.0, 0.0, 4.0, 0.0]))] == [[2]]
     assert [np.flatnonzero(g).tolist() for g in search_groups(np.array([9.0, 2.0, 4.0]), alone=1)] == [[2], [1]]
     assert search_groups(np.array([9.0, 0.0, 0.0])) == []
+
+
+def test_product_variance_is_the_variance_of_the_decorrelated_squared_error():
+    """Residuals e + n of two independent renders (Gaussian noise): the mean of the estimate is the
+    variance of their product, 2 e^2 s^2 + s^4, over a range of errors e and noise levels s."""
+    from mi_pipeline.refine.search import product_variance
+
+    rng = np.random.default_rng(5)
+    for e, s in ((0.0, 0.1), (0.05, 0.02), (0.3, 0.05), (0.1, 0.2)):
+        ea, eb = e + s * rng.standard_normal(400_000), e + s * rng.standard_normal(400_000)
+        exact = 2 * e**2 * s**2 + s**4
+        assert np.var(ea * eb) == pytest.approx(exact, rel=0.02)
+        assert product_variance(ea, eb).mean() == pytest.approx(exact, rel=0.02)
+
+
+def test_search_keeps_a_part_when_the_candidates_differ_by_noise_only():
+    """Two candidates of the same expected radiance, each scored from two noisy renders: the 3 % margin alone
+    takes the second over the first in a large share of trials, with the noise test almost never; a candidate
+    that is truly better is still taken in most trials."""
+    from mi_pipeline.refine.search import clearly_lower, part_scores
+
+    rng = np.random.default_rng(7)
+    parts, mask = [np.full((8, 8), 1)], [np.ones((8, 8), bool)]
+    target = [rng.uniform(0.2, 0.8, (8, 8, 3))]
+
+    def scored(mean: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        renders = [tuple(mean + 0.08 * rng.standard_normal(mean.shape) for _ in range(2))]
+        _, fitted, _, var = part_scores(target, mask, parts, renders, 2)
+        return fitted, var
+
+    # A pattern that no basecolor gain can fit away: the candidates err by 30 % (the same two) and by 10 %.
+    pattern = np.where(np.indices((8, 8)).sum(0) % 2 == 0, 1.0, -1.0)[..., None]
+    same, better = target[0] * (1 + 0.3 * pattern), target[0] * (1 + 0.1 * pattern)
+    taken = {"margin": 0, "noise": 0, "better": 0}
+    trials = 200
+    for _ in range(trials):
+        (a, va), (b, vb), (c, vc) = scored(same), scored(same), scored(better)
+        taken["margin"] += bool(clearly_lower(b, vb, a, va, 0.97, 0.0)[1])
+        taken["noise"] += bool(clearly_lower(b, vb, a, va, 0.97, 3.0)[1])
+        taken["better"] += bool(clearly_lower(c, vc, a, va, 0.97, 3.0)[1])
+    assert taken["margin"] > 0.2 * trials and taken["noise"] < 0.02 * trials, taken
+    assert taken["better"] > 0.8 * trials, taken

@@ -29,7 +29,8 @@ and metal, each with all parts set to it at once (a dielectric level on the larg
 alone first, :data:`SEARCH_ALONE`), and moves each part to the candidate
 its own pixels fit best with its basecolor gain fitted (to the whole radiance for a metal,
 to what is left without the specular lobes for a dielectric), when that beats its current
-state so fitted; gradient steps then go on from there.
+state so fitted by a margin (for a roughness level, by more than the renders' noise too,
+:data:`SEARCH_Z`); gradient steps then go on from there.
 
 Loss: squared error of the compressed radiance ``x / (1 + x)`` on the views' covered
 pixels, with a *decorrelated* gradient: the residual comes from one render and the
@@ -54,7 +55,7 @@ import numpy as np
 from mi_pipeline import backend
 from mi_pipeline.camera import Camera
 from mi_pipeline.refine.lighting import LightingFit
-from mi_pipeline.refine.search import part_scores
+from mi_pipeline.refine.search import clearly_lower, part_scores
 from mi_pipeline.render import mitsuba_scene
 from mi_pipeline.render.gbuffers import render_gbuffers
 from mi_pipeline.render.groundtruth import MaterialAtlas
@@ -71,6 +72,11 @@ SEARCH_ALONE = 2
 ROUGHNESS_MARGIN = 0.97
 """A part moves to another roughness level only where that cuts its loss below this fraction of its current loss:
 a wall's or a fabric's loss hardly depends on roughness, and the scores' noise would pick a level at random."""
+SEARCH_Z = 3.0
+"""A part moves to another roughness level only where its loss falls by more than this many standard errors of
+the two renders' Monte Carlo noise as well (:func:`~mi_pipeline.refine.search.product_variance`): a glossy part's
+highlight covers few pixels, and started from the GT atlas, the margin alone moved parts of a held-out room
+off their true levels (README, "Refinement")."""
 METAL_MARGIN = 0.7
 """A part turns metal only where that cuts its loss (basecolor gain fitted) below this fraction of the best
 dielectric's (gain fitted too): a rough metal and a dark dielectric look alike, and a wrong metal costs the
@@ -353,8 +359,8 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
             return list(zip(render_views(spp_, seed_s), render_views(spp_, seed_s + 50000)))
 
         def score(r_level: float | None = None, m_level: float | None = None,
-                  only: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-            """Each part's loss with its basecolor gain fitted under the candidate, and that gain."""
+                  only: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            """Each part's loss with its basecolor gain fitted under the candidate, that gain and the loss's variance."""
             apply(r_level, m_level, only=only)
             if m_level == 1.0:
                 # A metal's highlights are its evidence and its noisiest pixels: twice the samples.
@@ -369,7 +375,7 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
         dielectric_fitted = np.full(n_parts, np.inf)
         # A level is judged with each part's basecolor gain fitted to it: a predicted basecolor that is too dark
         # or too bright would otherwise pick the roughness whose shading makes up for it.
-        best, _ = score()
+        best, _, best_var = score()
         choice: dict[int, tuple[float, float, np.ndarray]] = {}
         # Under an estimated environment map alone (no point or area light) a highlight's width says nothing
         # about roughness: a map of a few texels blurs every light, so the dielectric levels are not tried.
@@ -377,17 +383,18 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
         # it reflects would be judged by a room of that gloss.
         groups = search_groups(share)
         for r_level in ROUGHNESS_LEVELS if lights is None or lights.keys else ():
-            fitted, gain = np.zeros(n_parts), np.ones((n_parts, 3))
+            fitted, gain, var = np.zeros(n_parts), np.ones((n_parts, 3)), np.zeros(n_parts)
             for group in groups:
-                fitted_g, gain_g = score(r_level, 0.0, group)
-                fitted[group], gain[group] = fitted_g[group], gain_g[group]
-            for p in np.nonzero(fitted < ROUGHNESS_MARGIN * best)[0]:
-                best[p] = fitted[p] / ROUGHNESS_MARGIN
+                fitted_g, gain_g, var_g = score(r_level, 0.0, group)
+                fitted[group], gain[group], var[group] = fitted_g[group], gain_g[group], var_g[group]
+            for p in np.nonzero(clearly_lower(fitted, var, best, best_var, ROUGHNESS_MARGIN, SEARCH_Z))[0]:
+                best[p], best_var[p] = fitted[p] / ROUGHNESS_MARGIN, var[p]
                 choice[int(p)] = (r_level, 0.0, gain[p])
-        # Metal against dielectric, both with their gain fitted (a fair match).
+        # Metal against dielectric, both with their gain fitted (a fair match). Its wide margin guards it: with the
+        # noise test as well, the demo's gold vase and lamp shade stayed dielectric (README, "Refinement").
         metal_best = METAL_MARGIN * dielectric_fitted
         for r_level in METAL_ROUGHNESS_LEVELS:
-            fitted, gain = score(r_level, 1.0)
+            fitted, gain, _ = score(r_level, 1.0)
             for p in np.nonzero(fitted < metal_best)[0]:
                 metal_best[p] = fitted[p]
                 choice[int(p)] = (r_level, 1.0, gain[p])

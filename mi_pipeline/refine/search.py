@@ -5,7 +5,10 @@ scores it on the pixels it covers, as rendered and after fitting its own basecol
 that a candidate is not judged by the predicted colour but by how its shading matches). A
 metal's whole reflection scales with its basecolor; a dielectric's specular does not, so its
 gain applies to its diffuse light only (a render with the specular lobes turned off), its
-reflection of the room is kept as rendered.
+reflection of the room is kept as rendered. A few-sample render's noise moves each part's score
+from candidate to candidate, so a candidate is taken only where its loss is lower by more than
+that noise (:func:`clearly_lower`, the noise's variance estimated from the two renders by
+:func:`product_variance`).
 """
 
 from __future__ import annotations
@@ -38,7 +41,8 @@ def part_scores(targets: list[np.ndarray], masks: list[np.ndarray], parts: list[
         loss: (n_parts,) summed squared error of compressed radiance (0 for parts with no pixel);
         fitted: the same with each part's radiance scaled by ``gain``;
         gain: (n_parts, 3) least-squares linear gain per channel of each part's radiance less
-        ``fixed`` (1 where a part has no pixel).
+        ``fixed`` (1 where a part has no pixel);
+        variance: (n_parts,) the Monte Carlo variance of ``fitted`` (:func:`product_variance`).
     """
     def fixed_at(i: int, m: np.ndarray) -> tuple[np.ndarray | float, np.ndarray | float]:
         """View ``i``'s fixed light on the pixels ``m``: two (N, 3) renders, or 0 for a metal."""
@@ -53,12 +57,33 @@ def part_scores(targets: list[np.ndarray], masks: list[np.ndarray], parts: list[
             tx[:, c] += np.bincount(ids, t_m[:, c] * 0.5 * (scaled_a[:, c] + scaled_b[:, c]), n_parts)
             xx[:, c] += np.bincount(ids, scaled_a[:, c] * scaled_b[:, c], n_parts)
     gain = np.clip(np.where(xx > 0, tx / np.maximum(xx, 1e-12), 1.0), 0.05, 20.0)
-    loss, fitted = np.zeros(n_parts), np.zeros(n_parts)
+    loss, fitted, variance = np.zeros(n_parts), np.zeros(n_parts), np.zeros(n_parts)
     for i, (t, m, p, (a, b)) in enumerate(zip(targets, masks, parts, renders)):
         ids = p[m]
         fa, fb = fixed_at(i, m)
         ct = compress(t[m])
         for out, g in ((loss, 1.0), (fitted, gain[ids])):
-            xa, xb = g * (a[m] - fa) + fa, g * (b[m] - fb) + fb
-            out += np.bincount(ids, ((compress(xa) - ct) * (compress(xb) - ct)).sum(-1), n_parts)
-    return loss, fitted, gain
+            ea, eb = compress(g * (a[m] - fa) + fa) - ct, compress(g * (b[m] - fb) + fb) - ct
+            out += np.bincount(ids, (ea * eb).sum(-1), n_parts)
+        variance += np.bincount(ids, product_variance(ea, eb).sum(-1), n_parts)
+    return loss, fitted, gain, variance
+
+
+def product_variance(ea: np.ndarray, eb: np.ndarray) -> np.ndarray:
+    """Unbiased estimate of the variance of the squared-error estimate ``ea * eb``, per element.
+
+    ea, eb: residuals ``e + na`` and ``e + nb`` of two independent renders (noise of variance s^2
+    each). ``ea * eb`` has mean e^2 and variance 2 e^2 s^2 + s^4; for Gaussian noise the sum
+    ``ea + eb`` and the difference ``ea - eb`` are independent, so ``2 ((ea + eb) / 2)^2 (ea - eb)^2 / 2``
+    has exactly that mean.
+    """
+    return np.square(0.5 * (ea + eb)) * np.square(ea - eb)
+
+
+def clearly_lower(loss: np.ndarray, variance: np.ndarray, best: np.ndarray, best_variance: np.ndarray,
+                  margin: float, z: float) -> np.ndarray:
+    """(K,) bool: where a candidate's estimated ``loss`` is below ``margin`` times ``best`` and below it by
+    more than ``z`` standard errors of the two estimates' Monte Carlo noise (their variances summed: the
+    renders of two candidates share their seeds, so their noise is correlated and this errs on the side of
+    keeping ``best``)."""
+    return (loss < margin * best) & (best - loss > z * np.sqrt(variance + best_variance))
