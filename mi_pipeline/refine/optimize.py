@@ -390,8 +390,8 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
             for p in np.nonzero(clearly_lower(fitted, var, best, best_var, ROUGHNESS_MARGIN, SEARCH_Z))[0]:
                 best[p], best_var[p] = fitted[p] / ROUGHNESS_MARGIN, var[p]
                 choice[int(p)] = (r_level, 0.0, gain[p])
-        # Metal against dielectric, both with their gain fitted (a fair match). Its wide margin guards it: with the
-        # noise test as well, the demo's gold vase and lamp shade stayed dielectric (README, "Refinement").
+        # Metal against dielectric, both with their gain fitted (a fair match). Its wide margin is its only test:
+        # tried on it too, the noise test kept the demo bedroom's copper lamp shade dielectric.
         metal_best = METAL_MARGIN * dielectric_fitted
         for r_level in METAL_ROUGHNESS_LEVELS:
             fitted, gain, _ = score(r_level, 1.0)

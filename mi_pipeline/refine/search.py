@@ -42,7 +42,8 @@ def part_scores(targets: list[np.ndarray], masks: list[np.ndarray], parts: list[
         fitted: the same with each part's radiance scaled by ``gain``;
         gain: (n_parts, 3) least-squares linear gain per channel of each part's radiance less
         ``fixed`` (1 where a part has no pixel);
-        variance: (n_parts,) the Monte Carlo variance of ``fitted`` (:func:`product_variance`).
+        variance: (n_parts,) the Monte Carlo variance of ``fitted`` (:func:`product_variance`), the gain
+        taken as fixed and each pixel's channels as independent.
     """
     def fixed_at(i: int, m: np.ndarray) -> tuple[np.ndarray | float, np.ndarray | float]:
         """View ``i``'s fixed light on the pixels ``m``: two (N, 3) renders, or 0 for a metal."""
