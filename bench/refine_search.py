@@ -67,8 +67,8 @@ def main() -> None:
                 moved = np.abs(after - before) > 1e-3
                 closer = moved & (np.abs(after - truth) < np.abs(before - truth))
                 err = [float(np.average(np.abs(x - truth), weights=weight)) for x in (before, after)]
-                print(f"| {root.name} | {z:g} | {start} | {len(ids)} | {moved.sum()} | {closer.sum()} | {err[0]:.3f} | {err[1]:.3f} |",
-                      flush=True)
+                print(f"| {root.name} | {z:g} | {start} | {len(ids)} | {moved.sum()} | {closer.sum()} "
+                      f"| {err[0]:.3f} | {err[1]:.3f} |", flush=True)
 
 
 if __name__ == "__main__":

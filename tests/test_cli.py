@@ -272,6 +272,32 @@ class TestStaleness:
         assert sorted(p.name for p in (copy / "atlas").iterdir()) == ["basecolor.png"]
         assert run.stage_info("bake")["files"] == ["atlas/basecolor.png"]
 
+    def test_a_second_process_writing_the_run_is_refused(self, copy):
+        """While another process writes the run (holds its lock), a stage is refused in one line before it touches
+        RUN; once that process is gone the stage runs."""
+        import subprocess
+        import sys
+
+        from mi_pipeline.io.rundir import RunError
+
+        hold = ("import fcntl, os, sys, time; fcntl.flock(os.open(sys.argv[1], os.O_RDONLY), fcntl.LOCK_EX); "
+                "print('held', flush=True); time.sleep(60)")
+        holder = subprocess.Popen([sys.executable, "-c", hold, str(copy)], stdout=subprocess.PIPE, text=True)
+        try:
+            assert holder.stdout.readline().strip() == "held"
+            before = (copy / "run.json").read_bytes()
+            with pytest.raises(RunError, match="being written by another mi-pipeline process"):
+                with RunDir(copy).stage("bake", "new-key") as tmp:
+                    (tmp / "atlas").mkdir()
+            assert (copy / "run.json").read_bytes() == before and not (copy / ".tmp-bake").exists()
+        finally:
+            holder.kill()
+            holder.wait()
+        with RunDir(copy).stage("bake", "after") as tmp:
+            (tmp / "atlas").mkdir()
+            (tmp / "atlas" / "basecolor.png").write_bytes(b"x")
+        assert RunDir(copy).stage_info("bake")["key"] == "after"
+
     def test_stage_seconds_cover_the_work(self, base):
         stages = json.loads((base / "run.json").read_text())["stages"]
         # Rendering views and flicker frames is most of generate and evaluate: neither can take ~0 s.

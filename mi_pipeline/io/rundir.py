@@ -5,7 +5,8 @@ stage succeeds, the files it wrote the previous time are removed and the new one
 and run.json records the stage as done with its key, config, wall time, the files it owns
 and the keys of the upstream stages it consumed. A crash during that swap is recorded
 first ("swapping", with the old and new file lists), so the next attempt removes both: a
-stage's output is always its old files, its new files, or nothing, never a mix.
+stage's output is always its old files, its new files, or nothing, never a mix. A process
+writing a stage holds a lock on RUN (``flock``), and a second one is refused meanwhile.
 
 A stage is *stale* when an upstream stage it consumed has been re-run since (its key
 changed) or is itself stale; ``require`` refuses stale inputs unless forced. Keys include a
@@ -15,6 +16,7 @@ hash of the package's code, so no stage keeps outputs that an older version comp
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import functools
 import hashlib
 import json
@@ -174,6 +176,21 @@ class RunDir:
                 parent = parent.parent
 
     @contextlib.contextmanager
+    def _locked(self, stage: str) -> Iterator[None]:
+        """Hold an exclusive lock on RUN while ``stage`` writes into it: a second process writing the same
+        run would delete this one's temporary folder and interleave their run.json updates."""
+        fd = os.open(self.root, os.O_RDONLY)
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise RunError(f"{self.root} is being written by another mi-pipeline process; let it finish "
+                               f"before running '{stage}' on it") from None
+            yield
+        finally:
+            os.close(fd)  # closing the descriptor releases the lock
+
+    @contextlib.contextmanager
     def stage(self, stage: str, key: str = "", config: dict | None = None,
               inputs: dict[str, str] | None = None) -> Iterator[Path]:
         """Write a stage atomically and record it.
@@ -182,56 +199,58 @@ class RunDir:
         replaced by the new ones, and run.json records the stage's wall time (from entering
         this block), ``key``, ``config``, its files and ``inputs`` ({upstream stage: key}).
         On any exception the temporary folder is deleted, RUN and run.json are untouched,
-        and the exception propagates.
+        and the exception propagates. One process at a time writes a run: another one's stage
+        raises RunError while it does.
         """
         if stage not in STAGE_ORDER:
             raise ValueError(f"unknown stage {stage!r}")
         created = not self.root.exists()
         self.root.mkdir(parents=True, exist_ok=True)
-        m = self.manifest()
-        prev = m.setdefault("stages", {}).get(stage, {})
-        if prev.get("status") == "swapping":
-            # A crash during the last swap: neither its old nor its new files are trusted.
-            self._remove(prev.get("files", []))
-            del m["stages"][stage]
-            self._write_manifest(m)
-            prev = {}
-        tmp = self.root / f".tmp-{stage}"
-        shutil.rmtree(tmp, ignore_errors=True)
-        tmp.mkdir(parents=True)
-        t0, cpu0 = time.perf_counter(), time.process_time()
-        try:
-            yield tmp
-        except BaseException:
+        with self._locked(stage):
+            m = self.manifest()
+            prev = m.setdefault("stages", {}).get(stage, {})
+            if prev.get("status") == "swapping":
+                # A crash during the last swap: neither its old nor its new files are trusted.
+                self._remove(prev.get("files", []))
+                del m["stages"][stage]
+                self._write_manifest(m)
+                prev = {}
+            tmp = self.root / f".tmp-{stage}"
             shutil.rmtree(tmp, ignore_errors=True)
-            # A run directory this stage created is removed again, so bad input leaves nothing.
-            if created and not any(self.root.iterdir()):
-                self.root.rmdir()
-            raise
-        new = sorted(str(p.relative_to(tmp)) for p in tmp.rglob("*") if p.is_file())
-        old = prev.get("files", [])
-        m["stages"][stage] = {"status": "swapping", "files": sorted(set(old) | set(new))}
-        self._write_manifest(m)
-        self._remove(sorted(set(old) - set(new)))
-        for rel in new:
-            dst = self.root / rel
-            dst.parent.mkdir(parents=True, exist_ok=True)
-            os.replace(tmp / rel, dst)
-        shutil.rmtree(tmp, ignore_errors=True)
-        m["stages"][stage] = {
-            "status": "done",
-            "key": key,
-            "seconds": round(time.perf_counter() - t0, 3),
-            # CPU seconds of the process (user + system, all threads): on a shared machine
-            # they stay comparable when the wall time does not.
-            "cpu_seconds": round(time.process_time() - cpu0, 3),
-            "config": config or {},
-            "inputs": inputs or {},
-            "files": new,
-            "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
-        }
-        m["versions"] = versions()
-        self._write_manifest(m)
+            tmp.mkdir(parents=True)
+            t0, cpu0 = time.perf_counter(), time.process_time()
+            try:
+                yield tmp
+            except BaseException:
+                shutil.rmtree(tmp, ignore_errors=True)
+                # A run directory this stage created is removed again, so bad input leaves nothing.
+                if created and not any(self.root.iterdir()):
+                    self.root.rmdir()
+                raise
+            new = sorted(str(p.relative_to(tmp)) for p in tmp.rglob("*") if p.is_file())
+            old = prev.get("files", [])
+            m["stages"][stage] = {"status": "swapping", "files": sorted(set(old) | set(new))}
+            self._write_manifest(m)
+            self._remove(sorted(set(old) - set(new)))
+            for rel in new:
+                dst = self.root / rel
+                dst.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(tmp / rel, dst)
+            shutil.rmtree(tmp, ignore_errors=True)
+            m["stages"][stage] = {
+                "status": "done",
+                "key": key,
+                "seconds": round(time.perf_counter() - t0, 3),
+                # CPU seconds of the process (user + system, all threads): on a shared machine
+                # they stay comparable when the wall time does not.
+                "cpu_seconds": round(time.process_time() - cpu0, 3),
+                "config": config or {},
+                "inputs": inputs or {},
+                "files": new,
+                "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
+            }
+            m["versions"] = versions()
+            self._write_manifest(m)
 
 
 PACKAGE = Path(__file__).resolve().parents[1]
