@@ -57,12 +57,11 @@ def main() -> None:
         weight = np.array([((part == p) & seen).sum() for p in ids], float)
         truth = part_level(gt["roughness"], part, seen, ids)
         for z in args.z:
-            optimize.SEARCH_Z = z
             for start in ("gt", "atlas"):
                 m = read_maps(run.root / start)
                 atlas = MaterialAtlas(m["basecolor"], m["roughness"], m["metallic"])
                 fit = optimize.fit_atlas(scene, atlas, seen, part, views, emitters, iters=1, spp=args.spp, lr=1e-9,
-                                         max_depth=RefineConfig().max_depth)
+                                         max_depth=RefineConfig().max_depth, search_z=z)
                 before, after = (part_level(a.roughness, part, seen, ids) for a in (atlas, fit.atlas))
                 moved = np.abs(after - before) > 1e-3
                 closer = moved & (np.abs(after - truth) < np.abs(before - truth))

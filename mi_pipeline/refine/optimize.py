@@ -201,7 +201,7 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
               emitters: dict, iters: int = 40, spp: int = 4, lr: float = 0.05, prior: float = 0.05,
               max_depth: int = 5, metallic_step: float = 1.0, seed: int = 0, estimate: bool = False,
               light_lr: float = 0.1, search: bool = True, coarse: float = 0.0,
-              on_iter: Callable[[int, float], None] | None = None) -> FitResult:
+              on_iter: Callable[[int, float], None] | None = None, search_z: float = SEARCH_Z) -> FitResult:
     """Fit ``atlas`` to ``views`` lit by ``emitters`` (see the module docstring).
 
     Args:
@@ -222,6 +222,7 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
         coarse: fraction of the iterations, the first ones, that render the views at half their
             size (:func:`half_size`, a quarter of the cost); the search and the rest render them whole.
         on_iter: called with (iteration, loss) after every step.
+        search_z: the search's noise test in standard errors (:data:`SEARCH_Z`; 0: the margin alone).
     """
     mi = backend.mitsuba()
     import drjit as dr
@@ -387,7 +388,7 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
             for group in groups:
                 fitted_g, gain_g, var_g = score(r_level, 0.0, group)
                 fitted[group], gain[group], var[group] = fitted_g[group], gain_g[group], var_g[group]
-            for p in np.nonzero(clearly_lower(fitted, var, best, best_var, ROUGHNESS_MARGIN, SEARCH_Z))[0]:
+            for p in np.nonzero(clearly_lower(fitted, var, best, best_var, ROUGHNESS_MARGIN, search_z))[0]:
                 best[p], best_var[p] = fitted[p] / ROUGHNESS_MARGIN, var[p]
                 choice[int(p)] = (r_level, 0.0, gain[p])
         # Metal against dielectric, both with their gain fitted (a fair match). Its wide margin is its only test:
