@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mi_pipeline.camera import look_at, to_gltf, to_nerfstudio
-from mi_pipeline.io.cameras import read_transforms_file
+from mi_pipeline.io.cameras import read_given_cameras
 from mi_pipeline.io.ply import write_ply
 from mi_pipeline.scene import primitives as P
 from mi_pipeline.scene.loaders import load
@@ -160,31 +160,31 @@ def test_transforms_intrinsics(tmp_path, caplog):
     eye = np.eye(4).tolist()
     frames = [{"file_path": "a.png", "transform_matrix": eye},
               {"file_path": "b.png", "transform_matrix": eye, "fl_x": 50.0, "fl_y": 50.0}]
-    a, b = read_transforms_file(_transforms(tmp_path, frames, fl_x=100.0, fl_y=100.0, w=200, h=100))
-    assert (a.name, b.name) == ("a", "b") and (a.width, a.height) == (200, 100)
+    (a, b), in_file_frame = read_given_cameras(_transforms(tmp_path, frames, fl_x=100.0, fl_y=100.0, w=200, h=100))
+    assert in_file_frame and (a.name, b.name) == ("a", "b") and (a.width, a.height) == (200, 100)
     assert a.fov_x_deg == pytest.approx(90.0) and b.fov_x_deg == pytest.approx(2 * math.degrees(math.atan(2.0)))
     # OpenGL camera axes (-z forward) become Mitsuba's (+z forward).
     np.testing.assert_allclose(a.forward, [0.0, 0.0, -1.0], atol=1e-12)
     nerf = [{"file_path": "./train/r_0", "transform_matrix": eye}, {"file_path": "./val/r_0", "transform_matrix": eye}]
     with caplog.at_level("WARNING", logger="mi_pipeline"):
-        c = read_transforms_file(_transforms(tmp_path, nerf, camera_angle_x=math.radians(40.0), w=64, h=48,
-                                             k1=0.1, cx=30.0))
+        c, _ = read_given_cameras(_transforms(tmp_path, nerf, camera_angle_x=math.radians(40.0), w=64, h=48,
+                                              k1=0.1, cx=30.0))
     assert [x.name for x in c] == ["00", "01"] and c[0].fov_x_deg == pytest.approx(40.0)
     assert len(caplog.records) == 1 and "an off-centre principal point, lens distortion left out" in caplog.text
     with pytest.raises(ValueError, match="not a pinhole"):
-        read_transforms_file(_transforms(tmp_path, nerf, camera_model="OPENCV_FISHEYE", fl_x=20.0, w=64, h=48))
+        read_given_cameras(_transforms(tmp_path, nerf, camera_model="OPENCV_FISHEYE", fl_x=20.0, w=64, h=48))
     with pytest.raises(ValueError, match="frame 00: no w"):
-        read_transforms_file(_transforms(tmp_path, nerf, fl_x=20.0))
+        read_given_cameras(_transforms(tmp_path, nerf, fl_x=20.0))
     # Without w and h (the NeRF scenes), the frames' images give the size; their .png is left out.
     from PIL import Image
 
     for sub in ("train", "val"):
         (tmp_path / sub).mkdir()
         Image.new("RGB", (40, 30)).save(tmp_path / sub / "r_0.png")
-    sized = read_transforms_file(_transforms(tmp_path, nerf, camera_angle_x=math.radians(40.0)))
+    sized, _ = read_given_cameras(_transforms(tmp_path, nerf, camera_angle_x=math.radians(40.0)))
     assert [(c.width, c.height) for c in sized] == [(40, 30)] * 2 and sized[0].fov_x_deg == pytest.approx(40.0)
     with pytest.raises(ValueError, match="not a rigid transform"):
-        read_transforms_file(_transforms(tmp_path, [{"transform_matrix": (2 * np.eye(4)).tolist()}], fl_x=20.0, w=8, h=8))
+        read_given_cameras(_transforms(tmp_path, [{"transform_matrix": (2 * np.eye(4)).tolist()}], fl_x=20.0, w=8, h=8))
 
 
 def test_transforms_written_z_up_beside_a_y_up_export_are_turned(mi, tmp_path, caplog):
@@ -194,7 +194,7 @@ def test_transforms_written_z_up_beside_a_y_up_export_are_turned(mi, tmp_path, c
     v, f = room_mesh()
     write_ply(tmp_path / "room.ply", v, f, np.zeros((len(v), 2)))
     cams = [look_at((-1.8 + 0.6 * k, 1.5, 1.5), (0.0, 1.0, -1.5), fov_x_deg=60.0, width=48, height=32) for k in range(5)]
-    given = read_transforms_file(_transforms(tmp_path, _frames(cams, _TO_Z_CM / 100.0)))  # Blender's world, metres
+    given, _ = read_given_cameras(_transforms(tmp_path, _frames(cams, _TO_Z_CM / 100.0)))  # Blender's world, metres
     with caplog.at_level("WARNING", logger="mi_pipeline"):
         s = load(str(tmp_path / "room.ply"), up="y", cameras=given)
     assert "cameras turned to Y up" in caplog.text

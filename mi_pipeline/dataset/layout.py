@@ -137,13 +137,11 @@ def read_frame(folder: str | Path, entry: dict, camera: Camera) -> Frame:
 
 def read_transforms(folder: str | Path) -> tuple[dict, list[Camera]]:
     """A scene folder's transforms.json and its frames' cameras (Mitsuba frame; named after their images, as the
-    frames are; read as :func:`~mi_pipeline.io.cameras.read_transforms_file` reads any transforms.json)."""
+    frames are; read as :func:`~mi_pipeline.io.cameras.transforms_cameras` reads any transforms.json)."""
     path = Path(folder) / TRANSFORMS
     if not path.is_file():
         raise ValueError(f"{folder}: not a dataset scene ({TRANSFORMS} is missing)")
     doc = json.loads(path.read_text())
-    if not isinstance(doc.get("frames"), list) or not doc["frames"]:
-        raise ValueError(f"{path}: no frames")
     return doc, transforms_cameras(doc, path)
 
 

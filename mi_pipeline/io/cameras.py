@@ -53,7 +53,7 @@ def _cameras_json(doc: object, p: Path) -> list[Camera]:
 
 def read_given_cameras(path: str | Path) -> tuple[list[Camera], bool]:
     """The cameras of a file given to the views stage, and whether they are in the scene file's frame:
-    a nerfstudio transforms.json (a ``frames`` list, :func:`read_transforms_file`) is, a run's
+    a nerfstudio transforms.json (a ``frames`` list, :func:`transforms_cameras`) is, a run's
     cameras.json (:func:`read_cameras_file`) is in the run's frame."""
     p = Path(path)
     doc = _read_json(p)
@@ -75,10 +75,10 @@ def _image_size(folder: Path, frame: dict) -> tuple[int, int]:
     raise KeyError("w")
 
 
-def read_transforms_file(path: str | Path) -> list[Camera]:
-    """The frames of a nerfstudio transforms.json (ns-process-data's COLMAP output, Blender add-ons,
-    this project's datasets) as cameras, in the frame its matrices are written in; ValueError
-    with one line when malformed.
+def transforms_cameras(doc: object, p: Path) -> list[Camera]:
+    """The frames of a nerfstudio transforms.json document ``doc`` read from ``p`` (ns-process-data's
+    COLMAP output, Blender add-ons, this project's datasets) as cameras, in the frame its matrices
+    are written in; ValueError with one line, naming ``p``, when malformed.
 
     Intrinsics are read once for all frames and per frame (a frame's own win): ``fl_x`` and ``w``
     (or the NeRF scenes' ``camera_angle_x``) give the horizontal field of view; without ``w`` and
@@ -88,12 +88,6 @@ def read_transforms_file(path: str | Path) -> list[Camera]:
     left out with one warning line. Frames are named after their images (``images/frame_00012.png``
     is ``frame_00012``) when those names are distinct and safe as folder names, else 00, 01, ...
     """
-    p = Path(path)
-    return transforms_cameras(_read_json(p), p)
-
-
-def transforms_cameras(doc: object, p: Path) -> list[Camera]:
-    """The cameras of transforms.json document ``doc`` read from ``p``, as :func:`read_transforms_file` reads them."""
     frames = doc.get("frames") if isinstance(doc, dict) else None
     if not isinstance(frames, list) or not frames or not all(isinstance(f, dict) for f in frames):
         raise ValueError(f"{p}: a transforms.json needs a non-empty 'frames' list of objects")
