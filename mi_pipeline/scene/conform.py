@@ -145,17 +145,17 @@ def upright_cameras(cameras: list[Camera], bbox: tuple[np.ndarray, np.ndarray]) 
              (_Z_TO_Y.T, "the cameras stand along -Z once the scene is turned to Y up (a Y-up camera file "
                          "beside a Z-up scene): cameras turned back to Y up")]
 
-    def score(m: np.ndarray) -> tuple[int, float]:
-        """(cameras inside the bounding box, mean up's Y) of the cameras turned by ``m``."""
-        moved = _transform_cameras(cameras, m)
+    def score(moved: list[Camera]) -> tuple[int, float]:
+        """(cameras inside the bounding box, mean up's Y) of ``moved``."""
         inside = sum(bool(np.all((c.origin >= lo) & (c.origin <= hi))) for c in moved)
         return inside, float(np.mean([c.up[1] for c in moved]))
 
-    scores = [score(m) for m, _ in turns]
+    moved = [_transform_cameras(cameras, m) for m, _ in turns]
+    scores = [score(m) for m in moved]
     best = max(range(len(turns)), key=lambda i: scores[i])
     if best == 0 or scores[best][1] < UPRIGHT:
         return cameras, None
-    return _transform_cameras(cameras, turns[best][0]), turns[best][1]
+    return moved[best], turns[best][1]
 
 
 def unit_scale(extent: float) -> tuple[float, str | None]:
