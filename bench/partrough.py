@@ -21,16 +21,15 @@ import numpy as np
 from mi_pipeline.evaluate.metrics import psnr
 from mi_pipeline.io.rundir import RunDir
 from mi_pipeline.io.views import read_gbuffers, read_gt, read_maps
+from mi_pipeline.refine.optimize import part_mean
 
 GLOSSY, MATTE = 0.4, 0.8  # GT roughness below / above which a pixel counts as glossy / matte
 
 
 def part_means(values: np.ndarray, parts: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """(H, W) float32: each covered pixel of (H, W) ``values`` replaced by the mean over its part's covered pixels."""
-    ids = np.where(mask, parts, 0).ravel()
-    sums = np.bincount(ids, values.ravel().astype(np.float64))
-    counts = np.maximum(np.bincount(ids), 1)
-    return np.where(mask, (sums / counts)[ids].reshape(values.shape), values).astype(np.float32)
+    means = part_mean(values.astype(np.float64), parts, mask, int(parts.max()) + 1)
+    return np.where(mask, means[parts], values).astype(np.float32)
 
 
 def run_summary(run: RunDir) -> dict[str, float]:

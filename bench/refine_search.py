@@ -29,11 +29,6 @@ from mi_pipeline.refine.stage import fit_views, known_emitters
 from mi_pipeline.render.groundtruth import MaterialAtlas
 
 
-def part_level(roughness: np.ndarray, part: np.ndarray, seen: np.ndarray, ids: np.ndarray) -> np.ndarray:
-    """(K,) mean of (S, S) ``roughness`` over the seen texels of each part of ``ids``."""
-    return np.array([roughness[(part == p) & seen].mean() for p in ids])
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+", type=Path)
@@ -54,15 +49,17 @@ def main() -> None:
         gt = read_maps(run.root / "gt")
         part = rasterize(scene, gt["roughness"].shape[0]).part
         ids = np.array([p for p in np.unique(part[seen]) if p > 0])
-        weight = np.array([((part == p) & seen).sum() for p in ids], float)
-        truth = part_level(gt["roughness"], part, seen, ids)
+        n_parts = int(part.max()) + 1
+        weight = np.bincount(part[seen], minlength=n_parts)[ids].astype(float)
+        truth = optimize.part_mean(gt["roughness"], part, seen, n_parts)[ids]
         for z in args.z:
             for start in ("gt", "atlas"):
                 m = read_maps(run.root / start)
                 atlas = MaterialAtlas(m["basecolor"], m["roughness"], m["metallic"])
                 fit = optimize.fit_atlas(scene, atlas, seen, part, views, emitters, iters=1, spp=args.spp, lr=1e-9,
                                          max_depth=RefineConfig().max_depth, search_z=z)
-                before, after = (part_level(a.roughness, part, seen, ids) for a in (atlas, fit.atlas))
+                before, after = (optimize.part_mean(a.roughness, part, seen, n_parts)[ids]
+                                 for a in (atlas, fit.atlas))
                 moved = np.abs(after - before) > 1e-3
                 closer = moved & (np.abs(after - truth) < np.abs(before - truth))
                 err = [float(np.average(np.abs(x - truth), weights=weight)) for x in (before, after)]

@@ -171,8 +171,9 @@ def half_size(view: FitView) -> FitView:
     return FitView(view.camera.with_size(w // 2, h // 2), target.astype(np.float32), mask, view.hdr)
 
 
-def _part_mean(values: np.ndarray, part: np.ndarray, seen: np.ndarray, n_parts: int) -> np.ndarray:
-    """(n_parts,) mean of (S, S) ``values`` over each part's seen texels (0 for parts with none)."""
+def part_mean(values: np.ndarray, part: np.ndarray, seen: np.ndarray, n_parts: int) -> np.ndarray:
+    """(n_parts,) mean of ``values`` over each part's ``seen`` elements (0 for parts with none): ``values``,
+    ``part`` (int ids below ``n_parts``) and ``seen`` (bool) of one shape, (S, S) texels or (H, W) pixels."""
     n = np.bincount(part[seen], minlength=n_parts)
     return np.bincount(part[seen], values[seen], n_parts) / np.maximum(n, 1)
 
@@ -287,7 +288,7 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
 
         # Only the search passes levels: the gradient steps' calls build no per-texel masks.
         if r_level is not None:
-            level = mi.Float((r_level - _part_mean(atlas.roughness, part, seen, n_parts))[part.ravel()].astype(np.float32))
+            level = mi.Float((r_level - part_mean(atlas.roughness, part, seen, n_parts))[part.ravel()].astype(np.float32))
             r_shift = candidate(level, r_shift)
         if m_level is not None:
             m = candidate(mi.Float(np.full(s * s, m_level, np.float32)), m)
@@ -399,7 +400,7 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
             for p in np.nonzero(fitted < metal_best)[0]:
                 metal_best[p] = fitted[p]
                 choice[int(p)] = (r_level, 1.0, gain[p])
-        r_mean = _part_mean(atlas.roughness, part, seen, n_parts)
+        r_mean = part_mean(atlas.roughness, part, seen, n_parts)
         d_r, d_m, g = np.asarray(opt["dr"]).copy(), np.asarray(opt["dm"]).copy(), np.asarray(opt["g"]).copy()
         for p, (r_level, m_level, gain) in choice.items():
             if p == 0:
