@@ -51,7 +51,7 @@ def main() -> None:
         rgb = lighting.tonemap(gen.render(cam, i).image, gen.exposure)
         gt = gt_lookup(cam, args.gt_supersample)
         frames.append(model.predict(ViewInput(rgb, g.depth, camera_normals(g.normal, cam.to_world), g.mask, gt,
-                                               parts=g.part)))
+                                               parts=g.part, categories=tuple(scene.part_categories))))
         depths.append(g.depth)
     setup = time.perf_counter() - t0
 

@@ -203,12 +203,15 @@ def train(cfg: Annotated[TrainConfig, Flat]) -> None:
 
 
 def calibrate(cfg: Annotated[CalibrateConfig, Flat]) -> None:
-    """Fit a UNet predictor's roughness / metallic calibration and part metal head on dataset splits and store them in its weights."""
+    """Fit a UNet predictor's roughness / metallic calibration and part heads on dataset splits and store them in its weights."""
     from mi_pipeline.svbrdf.calibration import calibrate as fit
 
     scores = fit(cfg)
-    head = f"; part metal head fitted on its {cfg.head_split} split" if cfg.part_metal else ""
-    print(f"calibrate: {cfg.out or cfg.weights} (curves fitted on the {cfg.split} split of {cfg.data}{head})")
+    fitted = [f"{' and '.join(cfg.maps)} curves chosen on its {cfg.split} split"] if cfg.maps else []
+    if cfg.heads:
+        fitted.append(f"part {' and '.join(cfg.heads)} heads fitted on its {cfg.head_split} split, "
+                      f"kept or not by the {cfg.split} split")
+    print(f"calibrate: {cfg.out or cfg.weights} ({cfg.data}: {'; '.join(fitted)})")
     for k, s in scores.items():
         kept = "kept" if s["kept"] else "not kept (no gain)"
         print(f"  {k}: mean per-view PSNR {s['before']:.2f} -> {s['after']:.2f} dB on the fitting split ({s['curve']}), {kept}")

@@ -129,3 +129,32 @@ def test_calibrate_command_rejects_an_empty_split(tmp_path, capsys):
     assert main(["calibrate", "--data", str(data), "--weights", str(src), "--split", "test"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "'test' split" in err[0] and "empty" in err[0]
+
+
+def test_calibrate_fits_a_head_alone_and_keeps_what_the_weights_carry(tmp_path):
+    """``--maps`` alone with ``--heads roughness``: the curves and the metal head stay as the weights
+    carry them, the roughness head is fitted (GT 0.5 everywhere: the head learns it, the raw
+    network does not give it) and every part pixel of a view with categories gets its value."""
+    from mi_pipeline.svbrdf.partmetal import fit_head
+    from tests.test_partmetal import _separable
+
+    data = write_dataset(tmp_path / "data")
+    src, out = tmp_path / "w.safetensors", tmp_path / "head.safetensors"
+    flat = curves_to_json({"metallic": Curve((0.0, 1.0), (0.0, 0.0))})
+    metal = fit_head(*_separable()).to_json()
+    save_model(build_model("unet-rgb"), src, "unet-rgb", metadata={"calibration": flat, "calibration_fit": "earlier",
+                                                                    "part_metal": metal, "part_metal_fit": "earlier"})
+    scores = calibrate(CalibrateConfig(data=str(data), weights=str(src), out=str(out), maps=(), heads=("roughness",)))
+    assert set(scores) == {"part roughness"} and scores["part roughness"]["kept"]
+    with safe_open(str(out), framework="pt") as f:
+        meta = f.metadata()
+    assert meta["calibration"] == flat and meta["calibration_fit"] == "earlier" and meta["part_metal"] == metal
+    assert "part_roughness" in meta and meta["part_roughness_fit"].endswith("(train split)")
+    rgb, depth, normals, mask = random_view(32, 32)[:4]
+    parts = np.ones((32, 32), np.int64)
+    pred = UNetPredictor("unet-rgb", out).predict(ViewInput(rgb, depth, normals, mask, parts=parts, categories=("floor",)))
+    np.testing.assert_allclose(pred["roughness"], 0.5, atol=0.02)
+    # A roughness curve re-fitted under a roughness head fitted on the old curve's maps is refused.
+    with pytest.raises(ValueError, match="part roughness head reads the roughness curve"):
+        calibrate(CalibrateConfig(data=str(data), weights=str(out), out=str(tmp_path / "x.safetensors"),
+                                  maps=("roughness",), heads=("metal",)))

@@ -38,8 +38,8 @@ def random_view(h: int, w: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, 
 
 
 def write_dataset(root: Path, n: int = 16, res: int = 32, per_scene: int = 4) -> Path:
-    """A tiny synthetic dataset in the standard layout (frames and transforms.json; the last
-    scene is the val split): basecolor = a smooth function of rgb, surfaces facing the camera."""
+    """A tiny synthetic dataset in the standard layout (frames, transforms.json and parts.json: one
+    floor; the last scene is the val split): basecolor = a smooth function of rgb, surfaces facing the camera."""
     from mi_pipeline.camera import look_at
     from mi_pipeline.dataset.generate import INDEX, VERSION
     from mi_pipeline.dataset.layout import TRANSFORMS, Frame, transforms_doc, write_frame
@@ -62,6 +62,7 @@ def write_dataset(root: Path, n: int = 16, res: int = 32, per_scene: int = 4) ->
                           np.zeros((res, res), np.float32), np.ones((res, res), np.int32), np.ones((res, res), bool))
             entries.append(write_frame(folder, frame))
         (folder / TRANSFORMS).write_text(json.dumps(transforms_doc(entries, {"split": split})))
+        (folder / "parts.json").write_text(json.dumps({"parts": [{"id": 1, "name": "floor", "category": "floor"}]}))
         scenes.append({"id": sid, "split": split, "frames": per_scene})
     (root / INDEX).write_text(json.dumps({"version": VERSION, "res": [res, res], "scenes": scenes}))
     return root

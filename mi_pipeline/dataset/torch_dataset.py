@@ -19,6 +19,7 @@ from torch.utils.data import Dataset
 from mi_pipeline.dataset.cache import load_scene
 from mi_pipeline.dataset.generate import read_index
 from mi_pipeline.dataset.layout import read_transforms
+from mi_pipeline.io.scene_files import read_part_categories
 from mi_pipeline.svbrdf.inputs import make_input, make_target
 
 if TYPE_CHECKING:
@@ -92,6 +93,7 @@ class SVBRDFDataset(Dataset):
         self.arch, self.crop, self.augment, self.seed, self.hue = arch, crop, augment, seed, hue
         self.epoch = 0
         self._scenes = _Scenes(self.root, max_cached_scenes)
+        self._categories: dict[str, tuple[str, ...]] = {}
 
     def __len__(self) -> int:
         return len(self.samples)
@@ -113,7 +115,8 @@ class SVBRDFDataset(Dataset):
 
     def view(self, i: int) -> ViewInput:
         """Sample ``i`` as a predictor reads a view, with its ground-truth maps as ``gt``
-        (basecolor decoded to linear, roughness and metallic in [0, 1]), named ``<scene>-<frame>``."""
+        (basecolor decoded to linear, roughness and metallic in [0, 1]) and its scene's part
+        categories, named ``<scene>-<frame>``."""
         from mi_pipeline.io.images import srgb_to_linear
         from mi_pipeline.svbrdf.predictors import ViewInput
 
@@ -121,9 +124,11 @@ class SVBRDFDataset(Dataset):
         gt = {"basecolor": srgb_to_linear(r["basecolor"] / 255.0), "roughness": r["roughness"] / 255.0,
               "metallic": r["metallic"] / 255.0}
         scene, k = self.samples[i]
+        if scene not in self._categories:
+            self._categories[scene] = read_part_categories(self.root / scene)
         return ViewInput(r["rgb"] / 255.0, r["depth"].astype(np.float32), r["normal"].astype(np.float32),
                          r["mask"].astype(bool), gt, name=f"{scene}-{k}",
-                         parts=r["part"].astype(np.int64))
+                         parts=r["part"].astype(np.int64), categories=self._categories[scene])
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         return self.item(self.raw(i), np.random.default_rng([self.seed, self.epoch, i]))

@@ -107,7 +107,7 @@ def scene_frames(scene_name: str, res: int = 256, n_frames: int = 100, seed: int
         rgb = lighting.tonemap(gen.render(cam, i).image, gen.exposure)
         gt = gen.gt(ViewConditions(cam, g, i))
         view = ViewInput(rgb, g.depth, camera_normals(g.normal, cam.to_world), g.mask, gt,
-                         name=f"{scene_name}-{cam.name}", parts=g.part)
+                         name=f"{scene_name}-{cam.name}", parts=g.part, categories=tuple(scene.part_categories))
         yield cam, g, view, time.perf_counter() - t0
 
 

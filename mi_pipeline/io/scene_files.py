@@ -48,6 +48,14 @@ def read_scene(folder: str | Path) -> Scene:
     )
 
 
+def read_part_categories(folder: str | Path) -> tuple[str, ...]:
+    """The category of each part id of the ``parts.json`` in ``folder`` (a run's ``scene/``, a dataset
+    scene): entry ``id - 1`` is part ``id``'s."""
+    parts = json.loads((Path(folder) / "parts.json").read_text())["parts"]
+    by_id = {int(p["id"]): p["category"] for p in parts}
+    return tuple(by_id[i] for i in range(1, len(by_id) + 1))
+
+
 def part_scene(scene: Scene, part: int) -> Scene:
     """The faces of part index ``part`` as a scene of their own (only the vertices they use)."""
     sel = scene.face_part == part

@@ -18,9 +18,11 @@ picks among them and the isotonic curve.
 A :class:`Curve` is stored as knots and applied by linear interpolation, clamped at the ends;
 the weights file carries the curves in its metadata (svbrdf/modelio.py), so every use of
 the predictor (runs, benchmarks, bench/test_split.py) sees the calibrated maps.
-`mi-pipeline calibrate` fits them (:func:`calibrate`), and with them the part metal head
-(svbrdf/partmetal.py): fitted on the parts of another split (the training split by default),
-its threshold picked by the fitting split's per-view metallic PSNR after the curves.
+`mi-pipeline calibrate` fits them (:func:`calibrate`), and with them the part heads, fitted on
+the parts of another split (the training split by default): the part metal head
+(svbrdf/partmetal.py), its threshold picked by the fitting split's per-view metallic PSNR
+after the curves, and the part roughness head (svbrdf/partroughness.py), kept where it raises
+that split's per-view roughness PSNR after the curves.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ import numpy as np
 if TYPE_CHECKING:
     from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
     from mi_pipeline.svbrdf.partmetal import PartMetalHead
+    from mi_pipeline.svbrdf.partroughness import PartRoughnessHead
     from mi_pipeline.svbrdf.predictors import UNetPredictor
 
 CALIBRATED = ("roughness", "metallic")  # the maps a curve may re-map (linear values in [0, 1])
@@ -45,8 +48,10 @@ DEAD_ZONES = (0.05, 0.1, 0.2, 0.3, 0.5)  # the metallic's candidate decision thr
 # of its PSNR; thresholds from 0.5 won on the generator's val rooms, gained nothing on its test
 # rooms and lost in rooms written in modelling tools (model card, "A metal call per part").
 HEAD_THRESHOLDS = (0.7, 0.8, 0.9)
+# The part heads and the weights-metadata keys each is stored under (the head, the split it was fitted on).
+HEADS = {"metal": ("part_metal", "part_metal_fit"), "roughness": ("part_roughness", "part_roughness_fit")}
 # The weights-metadata keys calibrate writes: what a copy of calibrated weights must carry over.
-CALIBRATION_KEYS = ("calibration", "calibration_fit", "part_metal", "part_metal_fit")
+CALIBRATION_KEYS = ("calibration", "calibration_fit", *(k for keys in HEADS.values() for k in keys))
 _STEP = 1e-4  # width of a dead zone's jump from 0 back to the identity
 
 
@@ -177,25 +182,27 @@ class CalibrateConfig:
     split: str = "val"
     """Split the curves are fitted on (never the test split you report)."""
     maps: tuple[Literal["roughness", "metallic"], ...] = CALIBRATED
-    """Maps whose curves are fitted (the others keep the curves WEIGHTS carries)."""
+    """Maps whose curves are fitted (the others keep the curves WEIGHTS carries; none: `--maps` alone)."""
     stride: int = 2
     """Fit on every STRIDE-th covered pixel of each view (row-major order)."""
-    part_metal: bool = True
-    """Also fit the part metal head (svbrdf/partmetal.py); off: the weights carry none."""
+    heads: tuple[Literal["metal", "roughness"], ...] = ("metal", "roughness")
+    """Part heads fitted: the metal call (svbrdf/partmetal.py) and one roughness per part
+    (svbrdf/partroughness.py); each is stored only where it raises SPLIT's mean per-view PSNR of
+    its map, and a head not named stays as WEIGHTS carries it."""
     head_split: str = "train"
-    """Split whose parts the head is fitted on (its threshold is picked on SPLIT)."""
+    """Split whose parts the heads are fitted on (whether each is kept is decided on SPLIT)."""
     head_stride: int = 1
-    """Fit the head on every HEAD_STRIDE-th view of HEAD_SPLIT."""
+    """Fit the heads on every HEAD_STRIDE-th view of HEAD_SPLIT."""
     device: str = "cpu"
     """Torch device of the predictions."""
 
     def __post_init__(self) -> None:
         if self.stride < 1 or self.head_stride < 1:
             raise ValueError(f"calibrate: stride and head-stride must be >= 1, got {self.stride} and {self.head_stride}")
-        if self.part_metal and self.head_split == self.split:
-            raise ValueError(f"calibrate: the head's split must not be the one its threshold is picked on ({self.split})")
-        if not self.maps:
-            raise ValueError("calibrate: name at least one map (--maps roughness metallic)")
+        if self.heads and self.head_split == self.split:
+            raise ValueError(f"calibrate: the heads' split must not be the one they are chosen on ({self.split})")
+        if not self.maps and not self.heads:
+            raise ValueError("calibrate: name at least one map or head (--maps roughness metallic, --heads metal roughness)")
 
 
 def calibrate(cfg: CalibrateConfig) -> dict[str, dict]:
@@ -203,45 +210,64 @@ def calibrate(cfg: CalibrateConfig) -> dict[str, dict]:
 
     Returns map -> {"before", "after", "kept", "curve"}: the split's mean per-view PSNR (dB,
     covered pixels) of the raw map and of the best candidate curve, whether it is stored (only
-    a curve that raises it is) and which it is ("isotonic", "dead zone TAU"); with
-    ``cfg.part_metal`` also "part metal": the metallic's, after its curve, without and with the
-    head ("threshold T"). The file is written whole or not at all.
+    a curve that raises it is) and which it is ("isotonic", "dead zone TAU"); for the heads of
+    ``cfg.heads`` also "part metal" (the metallic's, after its curve, without and with the head,
+    "threshold T") and "part roughness" (the roughness's likewise). The file is written whole or
+    not at all. A roughness head fitted on the roughness a curve no longer gives is not kept:
+    re-fitting the roughness curve needs "roughness" among the heads.
     """
     from safetensors import safe_open
 
     from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
     from mi_pipeline.svbrdf.modelio import save_model
-    from mi_pipeline.svbrdf.partmetal import part_features
+    from mi_pipeline.svbrdf.partmetal import fit_head, part_features
+    from mi_pipeline.svbrdf.partroughness import fit_roughness_head
     from mi_pipeline.svbrdf.predictors import UNetPredictor
 
     ds = SVBRDFDataset(cfg.data, split=cfg.split)
     if len(ds) == 0:
         raise ValueError(f"calibrate: the '{cfg.split}' split of {cfg.data} is empty")
     predictor = UNetPredictor(cfg.arch, cfg.weights, cfg.device, calibrated=False)
+    if "roughness" in cfg.maps and "roughness" not in cfg.heads and "part_roughness" in predictor.metadata:
+        raise ValueError("calibrate: the weights' part roughness head reads the roughness curve being re-fitted; "
+                         "fit it again too (--heads ... roughness)")
     kept_curves = {k: c for k, c in curves_from_json(predictor.metadata.get("calibration")).items() if k not in cfg.maps}
     views, parts = [], []
     for i in range(len(ds)):
         view = ds.view(i)
         raw = predictor.raw(view)
         views.append((predictor.maps(view, raw), view.gt, view.mask))
-        if cfg.part_metal:
-            parts.append((view.parts, *part_features(view.rgb, view.normals, view.parts, raw)[:2]))
+        if cfg.heads:
+            parts.append((view.parts, *part_features(view.rgb, view.normals, view.parts, raw)[:2], view.categories))
     curves, scores = dict(kept_curves), {}
     for k in cfg.maps:
         curve, scores[k] = choose_curve(k, [(p[k], g[k], m) for p, g, m in views], cfg.stride)
         if curve is not None:
             curves[k] = curve
     fit = f"{cfg.data} ({cfg.split} split)"
-    if kept_curves:  # say where each curve comes from
+    if not cfg.maps:
+        fit = predictor.metadata.get("calibration_fit", "")
+    elif kept_curves:  # say where each curve comes from
         fit = f"{', '.join(cfg.maps)}: {fit}; {', '.join(kept_curves)}: {predictor.metadata.get('calibration_fit')}"
     metadata = {"calibration": curves_to_json(curves), "calibration_fit": fit}
-    if cfg.part_metal:
-        head = fit_part_metal(predictor, SVBRDFDataset(cfg.data, split=cfg.head_split), cfg.head_stride)
-        metal = [(curves["metallic"](p["metallic"]) if "metallic" in curves else p["metallic"], g["metallic"], m)
-                 for p, g, m in views]
-        head, scores["part metal"] = choose_threshold(head, metal, parts)
-        if head is not None:
-            metadata |= {"part_metal": head.to_json(), "part_metal_fit": f"{cfg.data} ({cfg.head_split} split)"}
+    metadata |= {k: predictor.metadata[k] for head, keys in HEADS.items() if head not in cfg.heads
+                 for k in keys if k in predictor.metadata}
+    if cfg.heads:
+        rows = head_rows(predictor, SVBRDFDataset(cfg.data, split=cfg.head_split), cfg.head_stride, curves.get("roughness"))
+        head_fit = f"{cfg.data} ({cfg.head_split} split)"
+        calibrated = [({k: curves[k](p[k]) if k in curves else p[k] for k in CALIBRATED}, g, m) for p, g, m in views]
+        if "metal" in cfg.heads:
+            head, scores["part metal"] = choose_threshold(
+                fit_head(rows["features"], rows["metal"], rows["counts"]),
+                [(p["metallic"], g["metallic"], m) for p, g, m in calibrated], [q[:3] for q in parts])
+            if head is not None:
+                metadata |= {"part_metal": head.to_json(), "part_metal_fit": head_fit}
+        if "roughness" in cfg.heads:
+            head, scores["part roughness"] = choose_roughness_head(
+                fit_roughness_head(rows["roughness_inputs"], rows["roughness"], rows["counts"]),
+                [(p["roughness"], g["roughness"], m) for p, g, m in calibrated], parts)
+            if head is not None:
+                metadata |= {"part_roughness": head.to_json(), "part_roughness_fit": head_fit}
     with safe_open(cfg.weights, framework="pt") as f:
         half = f.get_slice(next(iter(f.keys()))).get_dtype() == "F16"  # keep the file's storage precision
     out = Path(cfg.out or cfg.weights)
@@ -251,20 +277,29 @@ def calibrate(cfg: CalibrateConfig) -> dict[str, dict]:
     return scores
 
 
-def fit_part_metal(predictor: UNetPredictor, ds: SVBRDFDataset, stride: int) -> PartMetalHead:
-    """The part metal head fitted on every ``stride``-th view of ``ds`` (labels: :func:`~mi_pipeline.svbrdf.partmetal.part_is_metal`)."""
-    from mi_pipeline.svbrdf.partmetal import fit_head, part_features, part_is_metal
+def head_rows(predictor: UNetPredictor, ds: SVBRDFDataset, stride: int, roughness_curve: Curve | None) -> dict[str, np.ndarray]:
+    """What the part heads are fitted on, over the parts of every ``stride``-th view of ``ds``: their
+    (K, F) "features" (:func:`~mi_pipeline.svbrdf.partmetal.part_features`), (K,) "counts" of pixels,
+    (K,) bool "metal" labels (:func:`~mi_pipeline.svbrdf.partmetal.part_is_metal`), their
+    "roughness_inputs" (:func:`~mi_pipeline.svbrdf.partroughness.roughness_inputs`, of the
+    uncalibrated ``predictor``'s roughness through ``roughness_curve``) and (K,) mean GT "roughness"."""
+    from mi_pipeline.svbrdf.partmetal import part_features, part_is_metal
+    from mi_pipeline.svbrdf.partroughness import part_means, roughness_inputs
 
     if len(ds) == 0:
-        raise ValueError("calibrate: the part metal head's split is empty")
-    features, labels, counts = [], [], []
+        raise ValueError("calibrate: the part heads' split is empty")
+    rows: dict[str, list] = {"features": [], "counts": [], "metal": [], "roughness_inputs": [], "roughness": []}
     for i in range(0, len(ds), stride):
         view = ds.view(i)
-        ids, f, n = part_features(view.rgb, view.normals, view.parts, predictor.raw(view))
-        features.append(f)
-        counts.append(n)
-        labels.append(part_is_metal(view.gt["metallic"], view.parts, ids))
-    return fit_head(np.concatenate(features), np.concatenate(labels), np.concatenate(counts))
+        raw = predictor.raw(view)
+        ids, f, n = part_features(view.rgb, view.normals, view.parts, raw)
+        roughness = predictor.maps(view, raw)["roughness"]
+        roughness = roughness_curve(roughness) if roughness_curve is not None else roughness
+        for key, value in (("features", f), ("counts", n), ("metal", part_is_metal(view.gt["metallic"], view.parts, ids)),
+                           ("roughness_inputs", roughness_inputs(roughness, view.parts, ids, f, view.categories)),
+                           ("roughness", part_means(view.gt["roughness"], view.parts, ids))):
+            rows[key].append(value)
+    return {k: np.concatenate(v) for k, v in rows.items()}
 
 
 def choose_threshold(head: PartMetalHead, metal: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
@@ -286,3 +321,19 @@ def choose_threshold(head: PartMetalHead, metal: list[tuple[np.ndarray, np.ndarr
     kept = after[best] > before
     return (replace(head, threshold=HEAD_THRESHOLDS[best]) if kept else None), {
         "before": before, "after": after[best], "kept": kept, "curve": f"threshold {HEAD_THRESHOLDS[best]}"}
+
+
+def choose_roughness_head(head: PartRoughnessHead, rough: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
+                          parts: list[tuple[np.ndarray, np.ndarray, np.ndarray, tuple[str, ...]]]
+                          ) -> tuple[PartRoughnessHead | None, dict]:
+    """``head`` when it raises the mean per-view PSNR of the views' (H, W) roughness, GT and mask in
+    ``rough`` (their parts, ids, part features and part categories in ``parts``), else None.
+    Scores as :func:`choose_curve`'s."""
+    from mi_pipeline.evaluate.metrics import psnr
+    from mi_pipeline.svbrdf.partroughness import roughness_inputs
+
+    before = float(np.mean([psnr(p, g, m) for p, g, m in rough]))
+    after = float(np.mean([psnr(head.apply(p, q, ids, roughness_inputs(p, q, ids, f, c)), g, m)
+                           for (p, g, m), (q, ids, f, c) in zip(rough, parts)]))
+    kept = after > before
+    return (head if kept else None), {"before": before, "after": after, "kept": kept, "curve": "part roughness head"}

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mi_pipeline.svbrdf.parthead import PartMLP, fit_mlp
+
 FEATURES = (
     "raw metallic mean", "raw metallic p90", "roughness mean", "metallic mean",
     "basecolor r", "basecolor g", "basecolor b", "image r", "image g", "image b",
@@ -74,28 +76,15 @@ def part_is_metal(metallic: np.ndarray, parts: np.ndarray, ids: np.ndarray) -> n
 
 
 @dataclass(frozen=True, eq=False)
-class PartMetalHead:
-    """P(part is metal) = sigmoid(w2 . silu(W1^T z + b1) + b2) of the standardised features z.
+class PartMetalHead(PartMLP):
+    """P(part is metal): the :class:`~mi_pipeline.svbrdf.parthead.PartMLP` of the standardised
+    :data:`FEATURES`, with the threshold above which a part is called metal (1.0 calls none)."""
 
-    Attributes:
-        mean, std: (F,) feature standardisation; w1: (F, N); b1: (N,); w2: (N,); b2: scalar.
-        threshold: parts with a probability above it are called metal (1.0 calls none).
-    """
-
-    mean: np.ndarray
-    std: np.ndarray
-    w1: np.ndarray
-    b1: np.ndarray
-    w2: np.ndarray
-    b2: float
     threshold: float = 0.5
 
     def probability(self, features: np.ndarray) -> np.ndarray:
         """(K,) float32 metal probabilities of (K, F) part features."""
-        z = (np.asarray(features, np.float64) - self.mean) / self.std
-        h = z @ self.w1 + self.b1
-        h = h / (1.0 + np.exp(-h))
-        return (1.0 / (1.0 + np.exp(-(h @ self.w2 + self.b2)))).astype(np.float32)
+        return self.output(features)
 
     def apply(self, metallic: np.ndarray, parts: np.ndarray, ids: np.ndarray, features: np.ndarray,
               threshold: float | None = None) -> np.ndarray:
@@ -105,9 +94,7 @@ class PartMetalHead:
 
     def to_json(self) -> str:
         """The weights-metadata string of the head."""
-        return json.dumps({"features": list(FEATURES), "mean": self.mean.tolist(), "std": self.std.tolist(),
-                           "w1": self.w1.tolist(), "b1": self.b1.tolist(), "w2": self.w2.tolist(),
-                           "b2": float(self.b2), "threshold": float(self.threshold)})
+        return json.dumps({"features": list(FEATURES), **self.params(), "threshold": float(self.threshold)})
 
     @classmethod
     def from_json(cls, text: str) -> PartMetalHead:
@@ -115,37 +102,13 @@ class PartMetalHead:
         raw = json.loads(text)
         if tuple(raw["features"]) != FEATURES:
             raise ValueError("the weights' part metal head was fitted on other part features; re-run mi-pipeline calibrate")
-        return cls(*(np.asarray(raw[k], np.float64) for k in ("mean", "std", "w1", "b1", "w2")), float(raw["b2"]),
-                   float(raw["threshold"]))
+        return cls(*PartMLP.params_from(raw), float(raw["threshold"]))
 
 
 def fit_head(features: np.ndarray, metal: np.ndarray, counts: np.ndarray, hidden: int = 32,
              l2: float = 1e-3, seed: int = 0) -> PartMetalHead:
-    """The head fitted by L-BFGS to (K, F) part ``features`` and (K,) bool ``metal`` labels.
-
-    The cross-entropy weighs each part by the square root of its (K,) pixel ``counts`` (large
-    parts matter more to a view's error, without letting walls drown everything else), plus
-    ``l2`` times the squared weights. Deterministic for a ``seed``; threshold 0.5.
-    """
-    import torch
-
-    x = np.asarray(features, np.float64)
-    mean, std = x.mean(axis=0), x.std(axis=0) + 1e-6
-    z = torch.tensor((x - mean) / std, dtype=torch.float32)
-    y = torch.tensor(np.asarray(metal, bool), dtype=torch.float32)
-    w = torch.tensor(np.sqrt(counts) / np.sqrt(counts).mean(), dtype=torch.float32)
-    torch.manual_seed(seed)
-    net = torch.nn.Sequential(torch.nn.Linear(z.shape[1], hidden), torch.nn.SiLU(), torch.nn.Linear(hidden, 1))
-    opt = torch.optim.LBFGS(net.parameters(), max_iter=500, line_search_fn="strong_wolfe")
-
-    def closure() -> torch.Tensor:
-        opt.zero_grad()
-        loss = (torch.nn.functional.binary_cross_entropy_with_logits(net(z)[:, 0], y, reduction="none") * w).mean()
-        loss = loss + l2 * sum((p**2).sum() for p in net.parameters())
-        loss.backward()
-        return loss
-
-    opt.step(closure)
-    first, last = net[0], net[2]
-    return PartMetalHead(mean, std, first.weight.detach().double().numpy().T, first.bias.detach().double().numpy(),
-                         last.weight.detach().double().numpy()[0], float(last.bias.detach()[0]))
+    """The head fitted to (K, F) part ``features`` and (K,) bool ``metal`` labels by the
+    cross-entropy of :func:`~mi_pipeline.svbrdf.parthead.fit_mlp` (parts weighed by the square
+    root of their (K,) pixel ``counts``); deterministic for a ``seed``; threshold 0.5."""
+    mlp = fit_mlp(features, np.asarray(metal, bool).astype(np.float32), counts, "bce", hidden, l2, seed)
+    return PartMetalHead(mlp.mean, mlp.std, mlp.w1, mlp.b1, mlp.w2, mlp.b2)

@@ -19,6 +19,7 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
+from mi_pipeline.materials.vocab import PART_CATEGORIES
 from mi_pipeline.registry import PREDICTORS
 
 if TYPE_CHECKING:
@@ -28,6 +29,7 @@ from mi_pipeline.svbrdf.calibration import apply_curves, curves_from_json
 from mi_pipeline.svbrdf.inputs import make_input, normalize_depth, split_output
 from mi_pipeline.svbrdf.modelio import WEIGHTS_DIR, load_model
 from mi_pipeline.svbrdf.partmetal import PartMetalHead, part_features
+from mi_pipeline.svbrdf.partroughness import PartRoughnessHead, roughness_inputs
 from mi_pipeline.svbrdf.unet import decode_output
 
 MAPS = ("basecolor", "roughness", "metallic")
@@ -48,6 +50,8 @@ class ViewInput:
             or tensors, for unet-hf.
         name: the view's name (a run's camera name, a benchmark frame's ``<scene>-<frame>``).
         parts: (H, W) int part ids of the scene's object structure, 0 where no surface (None: unknown).
+        categories: the part category of each part id (``categories[id - 1]``, one of
+            :data:`~mi_pipeline.materials.vocab.PART_CATEGORIES`), None: unknown.
     """
 
     rgb: np.ndarray
@@ -58,6 +62,7 @@ class ViewInput:
     hyperfeatures: list[Any] | None = None
     name: str = ""
     parts: np.ndarray | None = None
+    categories: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         h, w = np.shape(self.rgb)[:2]
@@ -67,6 +72,12 @@ class ViewInput:
         for name, shape in shapes.items():
             if np.shape(getattr(self, name)) != shape:
                 raise ValueError(f"{name} must be {shape} like rgb, got {np.shape(getattr(self, name))}")
+        if self.categories is not None:
+            if self.parts is None or np.max(self.parts, initial=0) > len(self.categories):
+                raise ValueError(f"categories must name a category for every part id, got {len(self.categories)}")
+            unknown = sorted(set(self.categories) - set(PART_CATEGORIES))
+            if unknown:
+                raise ValueError(f"unknown part categories {', '.join(unknown)}; known: {', '.join(PART_CATEGORIES)}")
 
 
 @runtime_checkable
@@ -105,14 +116,16 @@ class UNetPredictor:
                  calibrated: bool = True) -> None:
         """``calibrated``: re-map roughness and metallic through the curves the weights file carries
         (svbrdf/calibration.py) and, on views with parts, call metal per part by its head
-        (svbrdf/partmetal.py); False gives the network's raw maps."""
+        (svbrdf/partmetal.py) and, on views whose parts have categories, give each part one
+        roughness by its head (svbrdf/partroughness.py); False gives the network's raw maps."""
         self.name = name
         self.device = torch.device(device)
         self.weights = Path(weights) if weights is not None else default_weights(name)
         self.model, self.metadata = load_model(self.weights, name)
         self.curves = curves_from_json(self.metadata.get("calibration")) if calibrated else {}
-        head = self.metadata.get("part_metal") if calibrated else None
-        self.part_metal = PartMetalHead.from_json(head) if head else None
+        metal, rough = (self.metadata.get(k) if calibrated else None for k in ("part_metal", "part_roughness"))
+        self.part_metal = PartMetalHead.from_json(metal) if metal else None
+        self.part_roughness = PartRoughnessHead.from_json(rough) if rough else None
         self.model.to(self.device)
         if self.device.type == "cpu":
             self.model.to(memory_format=torch.channels_last)  # faster oneDNN convolutions
@@ -123,9 +136,14 @@ class UNetPredictor:
     def maps(self, view: ViewInput, raw: np.ndarray) -> Maps:
         """The maps of ``view`` from its (5, H, W) :meth:`raw` outputs: decoded, then calibrated."""
         maps = apply_curves(_maps(torch.from_numpy(raw[None]), *raw.shape[1:]), self.curves)
-        if self.part_metal is not None and view.parts is not None:
+        rough = self.part_roughness if view.categories is not None else None
+        if (self.part_metal is not None or rough is not None) and view.parts is not None:
             ids, features, _ = part_features(view.rgb, view.normals, view.parts, raw)
-            maps["metallic"] = self.part_metal.apply(maps["metallic"], view.parts, ids, features)
+            if self.part_metal is not None:
+                maps["metallic"] = self.part_metal.apply(maps["metallic"], view.parts, ids, features)
+            if rough is not None:
+                inputs = roughness_inputs(maps["roughness"], view.parts, ids, features, view.categories)
+                maps["roughness"] = rough.apply(maps["roughness"], view.parts, ids, inputs)
         return maps
 
     @torch.inference_mode()

@@ -15,6 +15,7 @@ from mi_pipeline.configs import PredictConfig
 from mi_pipeline.io.cameras import read_cameras_file
 from mi_pipeline.io.images import read_png
 from mi_pipeline.io.rundir import RunDir, RunError, hash_inputs
+from mi_pipeline.io.scene_files import read_part_categories
 from mi_pipeline.io.views import read_gbuffers, read_gt, write_maps
 from mi_pipeline.registry import PREDICTORS
 from mi_pipeline.svbrdf.predictors import ViewInput
@@ -35,8 +36,10 @@ def _hyperfeatures(view_dir: Path) -> list:
     return load_hyperfeatures(path)[0]
 
 
-def read_view_input(run: RunDir, cam: Camera, inputs: tuple[str, ...]) -> ViewInput:
-    """One view of a run as a predictor's input; ground truth and hyperfeatures only where ``inputs`` names them."""
+def read_view_input(run: RunDir, cam: Camera, inputs: tuple[str, ...],
+                    categories: tuple[str, ...] | None = None) -> ViewInput:
+    """One view of a run as a predictor's input; ground truth and hyperfeatures only where ``inputs`` names them;
+    ``categories``: its scene's part categories (:func:`~mi_pipeline.io.scene_files.read_part_categories`)."""
     d = run.view_dir(cam.name)
     g = read_gbuffers(d)
     gt = read_gt(d) if "gt" in inputs else None
@@ -44,7 +47,7 @@ def read_view_input(run: RunDir, cam: Camera, inputs: tuple[str, ...]) -> ViewIn
         raise RunError(f"{run.root}: view {cam.name} has no ground truth (the oracle needs `--generator render`)")
     feats = _hyperfeatures(d) if "hyperfeatures" in inputs else None
     return ViewInput(read_png(d / "rgb.png"), g.depth, camera_normals(g.normal, cam.to_world), g.mask, gt, feats, cam.name,
-                     g.part)
+                     g.part, categories)
 
 
 def weights_file(cfg: PredictConfig) -> Path | None:
@@ -89,10 +92,11 @@ def run_predict(run_root: str | Path, cfg: PredictConfig = PredictConfig(), prog
     cameras = read_cameras_file(run.cameras_path)
     if hasattr(model, "check"):
         model.check(cameras)
+    categories = read_part_categories(run.scene_dir)
     timings = []
     with run.stage("predict", key, config, inputs) as tmp:
         for c in tqdm(cameras, desc="predict", disable=not progress, leave=False):
-            view = read_view_input(run, c, entry.inputs)
+            view = read_view_input(run, c, entry.inputs, categories)
             t0 = time.perf_counter()
             maps = model.predict(view)
             timings.append(time.perf_counter() - t0)

@@ -1,0 +1,86 @@
+"""A one-hidden-layer perceptron over statistics of a view's parts: the form of the part heads.
+
+The part metal head (svbrdf/partmetal.py) and the part roughness head
+(svbrdf/partroughness.py) both map a part's (F,) statistics to one number in (0, 1):
+sigmoid(w2 . silu(W1^T z + b1) + b2) of the standardised statistics z. They differ in what
+they are fitted to (a metal / not-metal label, a mean roughness) and in what the number does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class PartMLP:
+    """The perceptron's parameters.
+
+    Attributes:
+        mean, std: (F,) feature standardisation; w1: (F, N); b1: (N,); w2: (N,); b2: scalar.
+    """
+
+    mean: np.ndarray
+    std: np.ndarray
+    w1: np.ndarray
+    b1: np.ndarray
+    w2: np.ndarray
+    b2: float
+
+    def output(self, features: np.ndarray) -> np.ndarray:
+        """(K,) float32 outputs in (0, 1) of (K, F) part features."""
+        z = (np.asarray(features, np.float64) - self.mean) / self.std
+        h = z @ self.w1 + self.b1
+        h = h / (1.0 + np.exp(-h))
+        return (1.0 / (1.0 + np.exp(-(h @ self.w2 + self.b2)))).astype(np.float32)
+
+    def params(self) -> dict:
+        """The parameters as JSON-able lists (the keys of the weights-metadata documents)."""
+        return {"mean": self.mean.tolist(), "std": self.std.tolist(), "w1": self.w1.tolist(), "b1": self.b1.tolist(),
+                "w2": self.w2.tolist(), "b2": float(self.b2)}
+
+    @staticmethod
+    def params_from(raw: dict) -> tuple:
+        """(mean, std, w1, b1, w2, b2) of a :meth:`params` document."""
+        return (*(np.asarray(raw[k], np.float64) for k in ("mean", "std", "w1", "b1", "w2")), float(raw["b2"]))
+
+
+def fit_mlp(features: np.ndarray, targets: np.ndarray, counts: np.ndarray, loss: Literal["bce", "charbonnier"],
+            hidden: int = 32, l2: float = 1e-3, seed: int = 0, eps: float = 0.01) -> PartMLP:
+    """The perceptron fitted by L-BFGS to (K, F) part ``features`` and (K,) ``targets`` in [0, 1].
+
+    ``loss``: "bce", the cross-entropy of labels (0 / 1), or "charbonnier", sqrt(d^2 + eps^2) of
+    the output's difference from the target (a smooth L1: the part's median-like value, not
+    pulled by the rare parts unlike it). Each part weighs the square root of its (K,) pixel
+    ``counts`` (large parts matter more to a view's error, without letting walls drown
+    everything else), plus ``l2`` times the squared weights. Deterministic for a ``seed``.
+    """
+    import torch
+
+    x = np.asarray(features, np.float64)
+    mean, std = x.mean(axis=0), x.std(axis=0) + 1e-6
+    z = torch.tensor((x - mean) / std, dtype=torch.float32)
+    y = torch.tensor(np.asarray(targets, np.float32))
+    w = torch.tensor(np.sqrt(counts) / np.sqrt(counts).mean(), dtype=torch.float32)
+    torch.manual_seed(seed)
+    net = torch.nn.Sequential(torch.nn.Linear(z.shape[1], hidden), torch.nn.SiLU(), torch.nn.Linear(hidden, 1))
+    opt = torch.optim.LBFGS(net.parameters(), max_iter=500, line_search_fn="strong_wolfe")
+
+    def closure() -> torch.Tensor:
+        opt.zero_grad()
+        logit = net(z)[:, 0]
+        if loss == "bce":
+            per_part = torch.nn.functional.binary_cross_entropy_with_logits(logit, y, reduction="none")
+        else:
+            d = torch.sigmoid(logit) - y
+            per_part = torch.sqrt(d * d + eps * eps)
+        total = (per_part * w).mean() + l2 * sum((p**2).sum() for p in net.parameters())
+        total.backward()
+        return total
+
+    opt.step(closure)
+    first, last = net[0], net[2]
+    return PartMLP(mean, std, first.weight.detach().double().numpy().T, first.bias.detach().double().numpy(),
+                   last.weight.detach().double().numpy()[0], float(last.bias.detach()[0]))
