@@ -1,6 +1,6 @@
 """The shipping gate of `scripts/train_default.sh` (its step 5): does the candidate replace the default?
 
-The candidate ships (float16, with its calibration curves and part metal head, replacing the old file) only where it is at
+The candidate ships (float16, with its calibration curves and part heads, replacing the old file) only where it is at
 least as good as the previous default on every map of the val split (as step 4 scored it:
 RUN/test_split-val-{previous,candidate}.json; the split its curves were fitted on, so this favours it
 slightly), and, within ``MARGIN_DB``, on every per-view map of the rooms written as modelling tools

@@ -47,9 +47,10 @@ INIT=${INIT:-$PREVIOUS}
 
 # 3. Calibrate the candidate's roughness and metallic on the val split: the isotonic curve from the
 #    network's output to the mean GT value given it, or for the metallic a dead zone (values below
-#    tau called 0), whichever raises the split's mean per-view PSNR most; and the part metal head
-#    (svbrdf/partmetal.py), fitted on the train split's parts, its threshold picked on the val split
-#    and kept only where it raises that split's metallic; all stored in the weights.
+#    tau called 0), whichever raises the split's mean per-view PSNR most; and the part heads, fitted on
+#    the train split's parts: the metal head (svbrdf/partmetal.py), its threshold picked on the val
+#    split and kept only where it raises that split's metallic, and the roughness head
+#    (svbrdf/partroughness.py), kept only where it raises that split's roughness; all stored in the weights.
 cp "$RUN/unet-rgb-lite.safetensors" "$RUN/candidate/"
 "$PY" -m mi_pipeline.cli calibrate --data "$DS" --split val --weights "$RUN/candidate/unet-rgb-lite.safetensors" \
   | tee "$RUN/calibrate.txt"

@@ -3,8 +3,9 @@
 Metadata keys: ``arch`` (unet-rgb | unet-rgb-nogeom | unet-hf), ``preset`` (see unet.PRESETS),
 ``in_channels``, for unet-hf ``feature_channels`` (JSON list) and ``hf_width``, and once
 `mi-pipeline calibrate` has fitted them, ``calibration`` (the roughness / metallic curves, JSON,
-svbrdf/calibration.py) and ``calibration_fit`` (the dataset split they were fitted on), and
-``part_metal`` / ``part_metal_fit`` (the part metal head, JSON, svbrdf/partmetal.py, and its split).
+svbrdf/calibration.py) and ``calibration_fit`` (the dataset split they were fitted on),
+``part_metal`` / ``part_metal_fit`` (the part metal head, JSON, svbrdf/partmetal.py, and its split)
+and ``part_roughness`` / ``part_roughness_fit`` (the part roughness head, svbrdf/partroughness.py).
 """
 
 from __future__ import annotations
