@@ -143,3 +143,12 @@ def test_part_categories_are_read_in_id_order(tmp_path):
     parts = [{"id": 2, "name": "sofa", "category": "soft"}, {"id": 1, "name": "walls", "category": "wall"}]
     (tmp_path / "parts.json").write_text(json.dumps({"parts": parts}))
     assert read_part_categories(tmp_path) == ("wall", "soft")
+
+
+def test_dataset_views_carry_their_scene_categories(tmp_path):
+    from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
+    from tests.test_svbrdf import write_dataset
+
+    ds = SVBRDFDataset(write_dataset(tmp_path / "data"), split="val")
+    view = ds.view(0)
+    assert view.categories == ("floor",) and set(np.unique(view.parts)) == {1}
