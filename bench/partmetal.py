@@ -16,20 +16,22 @@ import numpy as np
 from mi_pipeline.io.cameras import read_cameras_file
 from mi_pipeline.io.rundir import RunDir
 from mi_pipeline.io.scene_files import read_scene
-from mi_pipeline.svbrdf.partmetal import part_features, part_is_metal
+from mi_pipeline.svbrdf.partmetal import metal_inputs, part_features, part_is_metal
 from mi_pipeline.svbrdf.predictors import UNetPredictor
 from mi_pipeline.svbrdf.stage import read_view_input
 
 
 def run_calls(run: RunDir, predictor: UNetPredictor) -> dict[str, dict]:
     """Part name -> {"p": per-view probabilities, "n": per-view pixels, "metal": GT majority metal}."""
-    names = read_scene(run.scene_dir).part_names
+    scene = read_scene(run.scene_dir)
+    names, categories = scene.part_names, tuple(scene.part_categories)
     out: dict[str, dict] = {}
     for cam in read_cameras_file(run.cameras_path):
-        view = read_view_input(run, cam, ("gt",))
+        view = read_view_input(run, cam, ("gt",), categories)
         ids, features, counts = part_features(view.rgb, view.normals, view.parts, predictor.raw(view))
         metal = part_is_metal(view.gt["metallic"], view.parts, ids)
-        for pid, p, n, m in zip(ids, predictor.part_metal.probability(features), counts, metal):
+        probability = predictor.part_metal.probability(metal_inputs(features, ids, categories))
+        for pid, p, n, m in zip(ids, probability, counts, metal):
             row = out.setdefault(names[pid - 1], {"p": [], "n": [], "metal": bool(m)})
             row["p"].append(float(p))
             row["n"].append(int(n))

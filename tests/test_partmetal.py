@@ -9,7 +9,8 @@ import pytest
 
 from mi_pipeline.svbrdf.calibration import choose_threshold
 from mi_pipeline.svbrdf.modelio import build_model, save_model
-from mi_pipeline.svbrdf.partmetal import FEATURES, MIN_PIXELS, PartMetalHead, fit_head, part_features, part_is_metal
+from mi_pipeline.svbrdf.partmetal import (FEATURES, INPUTS, MIN_PIXELS, PartMetalHead, fit_head, metal_inputs,
+                                          part_features, part_is_metal)
 from mi_pipeline.svbrdf.predictors import UNetPredictor, ViewInput
 from tests.test_svbrdf import random_view
 
@@ -49,12 +50,19 @@ def test_part_features_closed_form():
     # A part is metal where its GT metallic averages above one half.
     metallic = np.where(parts == 1, 0.4, 0.6).astype(np.float32)
     assert part_is_metal(metallic, parts, ids).tolist() == [False, True]
+    # The head's inputs: the features, then the category one-hot (part 1 a sofa, part 2 a fridge).
+    x = metal_inputs(features, ids, ("soft", "appliance", "object"))
+    assert x.shape == (2, len(INPUTS)) and INPUTS[:len(FEATURES)] == FEATURES
+    np.testing.assert_array_equal(x[:, :len(FEATURES)], features)
+    onehot = dict(zip(INPUTS[len(FEATURES):], x[:, len(FEATURES):].T))
+    assert onehot["category soft"].tolist() == [1, 0] and onehot["category appliance"].tolist() == [0, 1]
+    assert x[:, len(FEATURES):].sum() == 2
 
 
 def _separable(n: int = 400, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     rng = np.random.default_rng(seed)
-    features = rng.normal(size=(n, len(FEATURES))).astype(np.float32)
-    return features, features[:, 0] + 0.5 * features[:, 3] > 0.3, rng.integers(64, 5000, n)
+    inputs = rng.normal(size=(n, len(INPUTS))).astype(np.float32)
+    return inputs, inputs[:, 0] + 0.5 * inputs[:, 3] > 0.3, rng.integers(64, 5000, n)
 
 
 def test_fit_head_separates_a_separable_problem_and_is_deterministic():
@@ -88,21 +96,40 @@ def test_json_round_trip_and_version_check():
     doc["features"] = doc["features"][:-1]
     with pytest.raises(ValueError, match="other part features"):
         PartMetalHead.from_json(json.dumps(doc))
+    doc["features"] = list(FEATURES)  # a head of before the categories is refused too
+    with pytest.raises(ValueError, match="other part features"):
+        PartMetalHead.from_json(json.dumps(doc))
 
 
-def test_predictor_applies_the_stored_head_on_views_with_parts(tmp_path):
+def test_the_category_tells_metal_where_the_statistics_do_not():
+    """Parts whose statistics are noise alike, metal where they are appliances: the head learns the category."""
+    rng = np.random.default_rng(0)
+    n = 400
+    categories = rng.choice(["appliance", "soft"], n)
+    features = rng.normal(size=(n, len(FEATURES))).astype(np.float32)
+    ids = np.arange(1, n + 1)
+    head = fit_head(metal_inputs(features, ids, tuple(categories)), categories == "appliance", rng.integers(64, 5000, n))
+    probe = metal_inputs(rng.normal(size=(2, len(FEATURES))), np.array([1, 2]), ("appliance", "soft"))
+    p = head.probability(probe)
+    assert p[0] > 0.9 and p[1] < 0.1
+
+
+def test_predictor_applies_the_stored_head_on_views_whose_parts_have_categories(tmp_path):
     path = tmp_path / "w.safetensors"
     model = build_model("unet-rgb")
     # A head whose threshold every probability clears: every part of at least MIN_PIXELS pixels is called metal.
-    head = PartMetalHead(np.zeros(len(FEATURES)), np.ones(len(FEATURES)), np.zeros((len(FEATURES), 2)), np.zeros(2),
+    head = PartMetalHead(np.zeros(len(INPUTS)), np.ones(len(INPUTS)), np.zeros((len(INPUTS), 2)), np.zeros(2),
                          np.zeros(2), 0.0, threshold=0.25)
     save_model(model, path, "unet-rgb", metadata={"part_metal": head.to_json()})
     rgb, depth, normals, mask = random_view(32, 32)[:4]
     parts = np.zeros((32, 32), np.int64)
     parts[8:24, 8:24] = 4
-    with_parts = UNetPredictor("unet-rgb", path).predict(ViewInput(rgb, depth, normals, mask, parts=parts))
-    without = UNetPredictor("unet-rgb", path).predict(ViewInput(rgb, depth, normals, mask))
-    uncalibrated = UNetPredictor("unet-rgb", path, calibrated=False).predict(ViewInput(rgb, depth, normals, mask, parts=parts))
+    categories = ("wall", "floor", "soft", "appliance")
+    with_parts = UNetPredictor("unet-rgb", path).predict(ViewInput(rgb, depth, normals, mask, parts=parts,
+                                                                   categories=categories))
+    without = UNetPredictor("unet-rgb", path).predict(ViewInput(rgb, depth, normals, mask, parts=parts))
+    uncalibrated = UNetPredictor("unet-rgb", path, calibrated=False).predict(ViewInput(rgb, depth, normals, mask, parts=parts,
+                                                                                       categories=categories))
     np.testing.assert_array_equal(with_parts["metallic"][parts == 4], 1.0)
     np.testing.assert_array_equal(with_parts["metallic"][parts == 0], without["metallic"][parts == 0])
     assert not np.any(without["metallic"][parts == 4] == 1.0)
@@ -118,12 +145,12 @@ def test_the_per_view_metric_keeps_a_head_only_where_it_helps():
     gt = np.where(parts == 1, 1.0, 0.0).astype(np.float32)
     mask = np.ones((16, 16), bool)
     metal = [(np.zeros((16, 16), np.float32), gt, mask)] * 2
-    features = np.zeros((2, len(FEATURES)), np.float32)
-    features[:, 0] = [1.0, -1.0]
-    views = [(parts, np.array([1, 2]), features)] * 2
-    w1 = np.zeros((len(FEATURES), 1))
+    inputs = np.zeros((2, len(INPUTS)), np.float32)
+    inputs[:, 0] = [1.0, -1.0]
+    views = [(parts, np.array([1, 2]), inputs)] * 2
+    w1 = np.zeros((len(INPUTS), 1))
     w1[0, 0] = 10.0  # probability of part 1 about 1, of part 2 about 0.3
-    right = PartMetalHead(np.zeros(len(FEATURES)), np.ones(len(FEATURES)), w1, np.zeros(1), np.ones(1), -1.0)
+    right = PartMetalHead(np.zeros(len(INPUTS)), np.ones(len(INPUTS)), w1, np.zeros(1), np.ones(1), -1.0)
     kept, score = choose_threshold(right, metal, views)
     assert kept is not None and score["kept"] and score["after"] > score["before"] + 20
     wrong = PartMetalHead(right.mean, right.std, -w1, right.b1, right.w2, right.b2)

@@ -220,7 +220,7 @@ def calibrate(cfg: CalibrateConfig) -> dict[str, dict]:
 
     from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
     from mi_pipeline.svbrdf.modelio import save_model
-    from mi_pipeline.svbrdf.partmetal import fit_head, part_features
+    from mi_pipeline.svbrdf.partmetal import fit_head, metal_inputs, part_features
     from mi_pipeline.svbrdf.partroughness import fit_roughness_head
     from mi_pipeline.svbrdf.predictors import UNetPredictor
 
@@ -258,8 +258,9 @@ def calibrate(cfg: CalibrateConfig) -> dict[str, dict]:
         calibrated = [({k: curves[k](p[k]) if k in curves else p[k] for k in CALIBRATED}, g, m) for p, g, m in views]
         if "metal" in cfg.heads:
             head, scores["part metal"] = choose_threshold(
-                fit_head(rows["features"], rows["metal"], rows["counts"]),
-                [(p["metallic"], g["metallic"], m) for p, g, m in calibrated], [q[:3] for q in parts])
+                fit_head(rows["metal_inputs"], rows["metal"], rows["counts"]),
+                [(p["metallic"], g["metallic"], m) for p, g, m in calibrated],
+                [(q, ids, metal_inputs(f, ids, c)) for q, ids, f, c in parts])
             if head is not None:
                 metadata |= {"part_metal": head.to_json(), "part_metal_fit": head_fit}
         if "roughness" in cfg.heads:
@@ -279,23 +280,24 @@ def calibrate(cfg: CalibrateConfig) -> dict[str, dict]:
 
 def head_rows(predictor: UNetPredictor, ds: SVBRDFDataset, stride: int, roughness_curve: Curve | None) -> dict[str, np.ndarray]:
     """What the part heads are fitted on, over the parts of every ``stride``-th view of ``ds``: their
-    (K, F) "features" (:func:`~mi_pipeline.svbrdf.partmetal.part_features`), (K,) "counts" of pixels,
+    "metal_inputs" (:func:`~mi_pipeline.svbrdf.partmetal.metal_inputs`), (K,) "counts" of pixels,
     (K,) bool "metal" labels (:func:`~mi_pipeline.svbrdf.partmetal.part_is_metal`), their
     "roughness_inputs" (:func:`~mi_pipeline.svbrdf.partroughness.roughness_inputs`, of the
     uncalibrated ``predictor``'s roughness through ``roughness_curve``) and (K,) mean GT "roughness"."""
-    from mi_pipeline.svbrdf.partmetal import part_features, part_is_metal
+    from mi_pipeline.svbrdf.partmetal import metal_inputs, part_features, part_is_metal
     from mi_pipeline.svbrdf.partroughness import part_means, roughness_inputs
 
     if len(ds) == 0:
         raise ValueError("calibrate: the part heads' split is empty")
-    rows: dict[str, list] = {"features": [], "counts": [], "metal": [], "roughness_inputs": [], "roughness": []}
+    rows: dict[str, list] = {"metal_inputs": [], "counts": [], "metal": [], "roughness_inputs": [], "roughness": []}
     for i in range(0, len(ds), stride):
         view = ds.view(i)
         raw = predictor.raw(view)
         ids, f, n = part_features(view.rgb, view.normals, view.parts, raw)
         roughness = predictor.maps(view, raw)["roughness"]
         roughness = roughness_curve(roughness) if roughness_curve is not None else roughness
-        for key, value in (("features", f), ("counts", n), ("metal", part_is_metal(view.gt["metallic"], view.parts, ids)),
+        for key, value in (("metal_inputs", metal_inputs(f, ids, view.categories)), ("counts", n),
+                           ("metal", part_is_metal(view.gt["metallic"], view.parts, ids)),
                            ("roughness_inputs", roughness_inputs(roughness, view.parts, ids, f, view.categories)),
                            ("roughness", part_means(view.gt["roughness"], view.parts, ids))):
             rows[key].append(value)
@@ -305,7 +307,7 @@ def head_rows(predictor: UNetPredictor, ds: SVBRDFDataset, stride: int, roughnes
 def choose_threshold(head: PartMetalHead, metal: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
                      parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> tuple[PartMetalHead | None, dict]:
     """``head`` with the :data:`HEAD_THRESHOLDS` entry that gives the best mean per-view PSNR of the
-    views' (H, W) metallic, GT and mask in ``metal`` (their parts, ids and part features in
+    views' (H, W) metallic, GT and mask in ``metal`` (their parts, ids and head inputs in
     ``parts``), or None when no threshold beats the metallic without the head. Scores as :func:`choose_curve`'s."""
     from dataclasses import replace
 

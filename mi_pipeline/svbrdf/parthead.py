@@ -1,9 +1,10 @@
 """A one-hidden-layer perceptron over statistics of a view's parts: the form of the part heads.
 
 The part metal head (svbrdf/partmetal.py) and the part roughness head
-(svbrdf/partroughness.py) both map a part's (F,) statistics to one number in (0, 1):
-sigmoid(w2 . silu(W1^T z + b1) + b2) of the standardised statistics z. They differ in what
-they are fitted to (a metal / not-metal label, a mean roughness) and in what the number does.
+(svbrdf/partroughness.py) both map a part's (F,) inputs (statistics of its pixels in a view
+and its category, one-hot) to one number in (0, 1): sigmoid(w2 . silu(W1^T z + b1) + b2) of the
+standardised inputs z. They differ in what they are fitted to (a metal / not-metal label, a
+mean roughness) and in what the number does.
 """
 
 from __future__ import annotations
@@ -12,6 +13,15 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+
+from mi_pipeline.materials.vocab import PART_CATEGORIES
+
+
+def category_onehot(ids: np.ndarray, categories: tuple[str, ...]) -> np.ndarray:
+    """(K, len(PART_CATEGORIES)) float32 one-hot category of each part of (K,) ``ids``, from the
+    category of each part id (``categories[id - 1]``, one of PART_CATEGORIES)."""
+    names = [categories[int(pid) - 1] for pid in ids]
+    return (np.asarray(names)[:, None] == np.asarray(PART_CATEGORIES)[None]).astype(np.float32).reshape(len(ids), -1)
 
 
 @dataclass(frozen=True, eq=False)

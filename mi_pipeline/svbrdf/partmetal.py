@@ -4,9 +4,11 @@ A per-pixel network trained with an L1 metallic answers the median class whereve
 does not show metal plainly, and metal is the rarer class, so it calls no pixel metal
 (README of the weights). But a part of a scene is made of one material, and what tells metal
 (how its highlights stand out, how its colour relates to the network's basecolor, the
-network's own hesitant scores) is spread over all of its pixels. :class:`PartMetalHead`, a
-one-hidden-layer perceptron over :data:`FEATURES` of a part, gives the probability that the
-part is metal; parts above its threshold are set to metallic 1. It is fitted on a training
+network's own hesitant scores) is spread over all of its pixels, and what the part is (its
+category: a fridge, a towel rail and a tap are metal more often than a sofa) is known from the
+scene. :class:`PartMetalHead`, a one-hidden-layer perceptron over :data:`FEATURES` of a part
+and its category (:data:`INPUTS`), gives the probability that the part is metal; parts above
+its threshold are set to metallic 1. It is fitted on a training
 split's parts and its threshold picked on a held-out split by the per-view metric
 (`mi-pipeline calibrate`, svbrdf/calibration.py), and stored in the weights' metadata.
 """
@@ -18,7 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mi_pipeline.svbrdf.parthead import PartMLP, fit_mlp
+from mi_pipeline.materials.vocab import PART_CATEGORIES
+from mi_pipeline.svbrdf.parthead import PartMLP, category_onehot, fit_mlp
 
 FEATURES = (
     "raw metallic mean", "raw metallic p90", "roughness mean", "metallic mean",
@@ -26,6 +29,7 @@ FEATURES = (
     "luminance cv", "luminance p95 / median", "log share of view", "highlight share",
     "saturation", "highlight saturation", "normal spread",
 )
+INPUTS = (*FEATURES, *(f"category {c}" for c in PART_CATEGORIES))  # the head's: the features and the category
 MIN_PIXELS = 64  # smaller parts keep the network's metallic
 _LUMA = np.array([0.2126, 0.7152, 0.0722], np.float32)
 
@@ -70,6 +74,12 @@ def part_features(rgb: np.ndarray, normals: np.ndarray, parts: np.ndarray, raw: 
     return ids, np.asarray(rows, np.float32).reshape(len(ids), len(FEATURES)), counts
 
 
+def metal_inputs(features: np.ndarray, ids: np.ndarray, categories: tuple[str, ...]) -> np.ndarray:
+    """(K, len(INPUTS)) float32 head inputs: the parts' (K, len(FEATURES)) ``features`` and the
+    one-hot category of each part of ``ids`` (``categories[id - 1]``)."""
+    return np.concatenate([np.asarray(features, np.float32), category_onehot(ids, categories)], axis=1)
+
+
 def part_is_metal(metallic: np.ndarray, parts: np.ndarray, ids: np.ndarray) -> np.ndarray:
     """(K,) bool: whether each part of ``ids`` is metal in the (H, W) GT ``metallic`` (its mean above 0.5)."""
     return np.array([metallic[parts == pid].mean() > 0.5 for pid in ids], bool)
@@ -78,37 +88,37 @@ def part_is_metal(metallic: np.ndarray, parts: np.ndarray, ids: np.ndarray) -> n
 @dataclass(frozen=True, eq=False)
 class PartMetalHead(PartMLP):
     """P(part is metal): the :class:`~mi_pipeline.svbrdf.parthead.PartMLP` of the standardised
-    :data:`FEATURES`, with the threshold above which a part is called metal (1.0 calls none)."""
+    :data:`INPUTS`, with the threshold above which a part is called metal (1.0 calls none)."""
 
     threshold: float = 0.5
 
-    def probability(self, features: np.ndarray) -> np.ndarray:
-        """(K,) float32 metal probabilities of (K, F) part features."""
-        return self.output(features)
+    def probability(self, inputs: np.ndarray) -> np.ndarray:
+        """(K,) float32 metal probabilities of (K, len(INPUTS)) part inputs (:func:`metal_inputs`)."""
+        return self.output(inputs)
 
-    def apply(self, metallic: np.ndarray, parts: np.ndarray, ids: np.ndarray, features: np.ndarray,
+    def apply(self, metallic: np.ndarray, parts: np.ndarray, ids: np.ndarray, inputs: np.ndarray,
               threshold: float | None = None) -> np.ndarray:
         """(H, W) ``metallic`` with every part of ``ids`` called metal (probability above the threshold) set to 1."""
-        metal = ids[self.probability(features) > (self.threshold if threshold is None else threshold)]
+        metal = ids[self.probability(inputs) > (self.threshold if threshold is None else threshold)]
         return np.where(np.isin(parts, metal), np.float32(1.0), metallic).astype(np.float32)
 
     def to_json(self) -> str:
         """The weights-metadata string of the head."""
-        return json.dumps({"features": list(FEATURES), **self.params(), "threshold": float(self.threshold)})
+        return json.dumps({"features": list(INPUTS), **self.params(), "threshold": float(self.threshold)})
 
     @classmethod
     def from_json(cls, text: str) -> PartMetalHead:
-        """Inverse of :meth:`to_json`; ValueError when the features are not this version's."""
+        """Inverse of :meth:`to_json`; ValueError when the inputs are not this version's."""
         raw = json.loads(text)
-        if tuple(raw["features"]) != FEATURES:
+        if tuple(raw["features"]) != INPUTS:
             raise ValueError("the weights' part metal head was fitted on other part features; re-run mi-pipeline calibrate")
         return cls(*PartMLP.params_from(raw), float(raw["threshold"]))
 
 
-def fit_head(features: np.ndarray, metal: np.ndarray, counts: np.ndarray, hidden: int = 32,
+def fit_head(inputs: np.ndarray, metal: np.ndarray, counts: np.ndarray, hidden: int = 32,
              l2: float = 1e-3, seed: int = 0) -> PartMetalHead:
-    """The head fitted to (K, F) part ``features`` and (K,) bool ``metal`` labels by the
+    """The head fitted to (K, len(INPUTS)) part ``inputs`` and (K,) bool ``metal`` labels by the
     cross-entropy of :func:`~mi_pipeline.svbrdf.parthead.fit_mlp` (parts weighed by the square
     root of their (K,) pixel ``counts``); deterministic for a ``seed``; threshold 0.5."""
-    mlp = fit_mlp(features, np.asarray(metal, bool).astype(np.float32), counts, "bce", hidden, l2, seed)
+    mlp = fit_mlp(inputs, np.asarray(metal, bool).astype(np.float32), counts, "bce", hidden, l2, seed)
     return PartMetalHead(mlp.mean, mlp.std, mlp.w1, mlp.b1, mlp.w2, mlp.b2)

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mi_pipeline.materials.vocab import PART_CATEGORIES
-from mi_pipeline.svbrdf.parthead import PartMLP, fit_mlp
+from mi_pipeline.svbrdf.parthead import PartMLP, category_onehot, fit_mlp
 from mi_pipeline.svbrdf.partmetal import FEATURES
 
 # Of the part metal head's FEATURES, those that show how glossy a part looks.
@@ -44,10 +44,10 @@ def roughness_inputs(roughness: np.ndarray, parts: np.ndarray, ids: np.ndarray, 
     rows = []
     for pid in ids:
         r = roughness[parts == pid]
-        onehot = np.asarray(PART_CATEGORIES) == categories[int(pid) - 1]
-        rows.append([np.percentile(r, 10), np.percentile(r, 90), r.mean(), *onehot])
-    stats = np.asarray(rows, np.float32).reshape(len(ids), 3 + len(PART_CATEGORIES))
-    return np.concatenate([stats[:, :3], np.asarray(features, np.float32)[:, _IMAGE_COLUMNS], stats[:, 3:]], axis=1)
+        rows.append([np.percentile(r, 10), np.percentile(r, 90), r.mean()])
+    stats = np.asarray(rows, np.float32).reshape(len(ids), 3)
+    return np.concatenate([stats, np.asarray(features, np.float32)[:, _IMAGE_COLUMNS], category_onehot(ids, categories)],
+                          axis=1)
 
 
 def part_means(values: np.ndarray, parts: np.ndarray, ids: np.ndarray) -> np.ndarray:

@@ -28,7 +28,7 @@ if TYPE_CHECKING:
 from mi_pipeline.svbrdf.calibration import apply_curves, curves_from_json
 from mi_pipeline.svbrdf.inputs import make_input, normalize_depth, split_output
 from mi_pipeline.svbrdf.modelio import WEIGHTS_DIR, load_model
-from mi_pipeline.svbrdf.partmetal import PartMetalHead, part_features
+from mi_pipeline.svbrdf.partmetal import PartMetalHead, metal_inputs, part_features
 from mi_pipeline.svbrdf.partroughness import PartRoughnessHead, roughness_inputs
 from mi_pipeline.svbrdf.unet import decode_output
 
@@ -115,9 +115,9 @@ class UNetPredictor:
     def __init__(self, name: str = "unet-rgb", weights: str | Path | None = None, device: str = "cpu",
                  calibrated: bool = True) -> None:
         """``calibrated``: re-map roughness and metallic through the curves the weights file carries
-        (svbrdf/calibration.py) and, on views with parts, call metal per part by its head
-        (svbrdf/partmetal.py) and, on views whose parts have categories, give each part one
-        roughness by its head (svbrdf/partroughness.py); False gives the network's raw maps."""
+        (svbrdf/calibration.py) and, on views whose parts have categories, call metal per part by
+        its head (svbrdf/partmetal.py) and give each part one roughness by its head
+        (svbrdf/partroughness.py); False gives the network's raw maps."""
         self.name = name
         self.device = torch.device(device)
         self.weights = Path(weights) if weights is not None else default_weights(name)
@@ -136,14 +136,14 @@ class UNetPredictor:
     def maps(self, view: ViewInput, raw: np.ndarray) -> Maps:
         """The maps of ``view`` from its (5, H, W) :meth:`raw` outputs: decoded, then calibrated."""
         maps = apply_curves(_maps(torch.from_numpy(raw[None]), *raw.shape[1:]), self.curves)
-        rough = self.part_roughness if view.categories is not None else None
-        if (self.part_metal is not None or rough is not None) and view.parts is not None:
+        if (self.part_metal is not None or self.part_roughness is not None) and view.categories is not None:
             ids, features, _ = part_features(view.rgb, view.normals, view.parts, raw)
             if self.part_metal is not None:
-                maps["metallic"] = self.part_metal.apply(maps["metallic"], view.parts, ids, features)
-            if rough is not None:
+                inputs = metal_inputs(features, ids, view.categories)
+                maps["metallic"] = self.part_metal.apply(maps["metallic"], view.parts, ids, inputs)
+            if self.part_roughness is not None:
                 inputs = roughness_inputs(maps["roughness"], view.parts, ids, features, view.categories)
-                maps["roughness"] = rough.apply(maps["roughness"], view.parts, ids, inputs)
+                maps["roughness"] = self.part_roughness.apply(maps["roughness"], view.parts, ids, inputs)
         return maps
 
     @torch.inference_mode()
