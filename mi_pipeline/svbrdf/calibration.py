@@ -213,8 +213,8 @@ def calibrate(cfg: CalibrateConfig) -> dict[str, dict]:
     a curve that raises it is) and which it is ("isotonic", "dead zone TAU"); for the heads of
     ``cfg.heads`` also "part metal" (the metallic's, after its curve, without and with the head,
     "threshold T") and "part roughness" (the roughness's likewise). The file is written whole or
-    not at all. A roughness head fitted on the roughness a curve no longer gives is not kept:
-    re-fitting the roughness curve needs "roughness" among the heads.
+    not at all. A roughness head reads the roughness curve's output, so re-fitting the curve of
+    weights that carry one needs "roughness" among the heads (ValueError otherwise).
     """
     from safetensors import safe_open
 

@@ -2,9 +2,9 @@
 
 The network's roughness is nearly constant within a part but at the wrong value: near its
 training rooms' mean level everywhere (painted walls and fabrics of matte rooms read 0.6 where
-they are 0.75-0.9), and it tells glossy parts from rough ones poorly (model card). The GT
-roughness of a view, each part set to its mean, scores 25-32 dB where the network scores
-11-19. What a part is (its category: a wall, a sofa, a basin) says much of its roughness in
+they are 0.75-0.9), and it tells glossy parts from rough ones poorly (model card), while the
+GT roughness of a view with each part set to its mean scores far above it. What a part is
+(its category: a wall, a sofa, a basin) says much of its roughness in
 an indoor scene, and scenes carry it: procedural rooms name it, and loaders take it from the
 object names a modelling tool writes (or the part's shape). :class:`PartRoughnessHead`, the
 perceptron of svbrdf/parthead.py over the part's category and :data:`STATISTICS` of its
