@@ -13,20 +13,27 @@ import torch
 
 from timing import timed
 
+from mi_pipeline.materials.vocab import PART_CATEGORIES
 from mi_pipeline.registry import PREDICTORS
 from mi_pipeline.svbrdf.modelio import build_model
 from mi_pipeline.svbrdf.predictors import ViewInput, get_predictor
 from mi_pipeline.svbrdf.unet import count_parameters
 
 
-def view(res: int, seed: int = 0) -> ViewInput:
-    """A random (res, res) view with GT maps, so that every predictor can run on it."""
+def view(res: int, seed: int = 0, grid: int = 6) -> ViewInput:
+    """A random (res, res) view with GT maps, so that every predictor can run on it, and a ``grid`` x
+    ``grid`` of parts with categories (a furnished room's view shows about as many), so that the part
+    heads of weights that carry them run too."""
     rng = np.random.default_rng(seed)
     n = rng.normal(size=(res, res, 3)).astype(np.float32)
     rgb = rng.uniform(size=(res, res, 3)).astype(np.float32)
     depth = rng.uniform(1, 5, (res, res)).astype(np.float32)
     gt = {"basecolor": rgb, "roughness": depth / 5, "metallic": depth / 5}
-    return ViewInput(rgb, depth, n / np.linalg.norm(n, axis=-1, keepdims=True), np.ones((res, res), bool), gt)
+    cell = np.arange(res) * grid // res
+    parts = (cell[:, None] * grid + cell[None, :] + 1).astype(np.int64)
+    categories = tuple(PART_CATEGORIES[k % len(PART_CATEGORIES)] for k in range(grid * grid))
+    return ViewInput(rgb, depth, n / np.linalg.norm(n, axis=-1, keepdims=True), np.ones((res, res), bool), gt,
+                     parts=parts, categories=categories)
 
 
 def main() -> None:

@@ -11,6 +11,7 @@ from mi_pipeline.io.scene_files import read_part_categories
 from mi_pipeline.materials.vocab import PART_CATEGORIES
 from mi_pipeline.svbrdf.calibration import choose_roughness_head
 from mi_pipeline.svbrdf.modelio import build_model, save_model
+from mi_pipeline.svbrdf.parthead import part_pixels
 from mi_pipeline.svbrdf.partmetal import FEATURES, part_features
 from mi_pipeline.svbrdf.partroughness import (INPUTS, STATISTICS, PartRoughnessHead, fit_roughness_head, part_means,
                                               roughness_inputs)
@@ -152,3 +153,12 @@ def test_dataset_views_carry_their_scene_categories(tmp_path):
     ds = SVBRDFDataset(write_dataset(tmp_path / "data"), split="val")
     view = ds.view(0)
     assert view.categories == ("floor",) and set(np.unique(view.parts)) == {1}
+
+
+def test_part_pixels_are_each_parts_pixels_in_row_major_order():
+    parts = np.random.default_rng(0).integers(0, 5, (12, 9))
+    ids = np.array([1, 3, 4, 7])  # 7 is absent
+    pixels = part_pixels(parts, ids)
+    for pid, sel in zip(ids, pixels):
+        np.testing.assert_array_equal(sel, np.flatnonzero(parts.ravel() == pid))
+    assert len(pixels[-1]) == 0

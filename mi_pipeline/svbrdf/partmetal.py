@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mi_pipeline.materials.vocab import PART_CATEGORIES
-from mi_pipeline.svbrdf.parthead import PartMLP, category_onehot, fit_mlp
+from mi_pipeline.svbrdf.parthead import PartMLP, category_onehot, fit_mlp, part_pixels
 
 FEATURES = (
     "raw metallic mean", "raw metallic p90", "roughness mean", "metallic mean",
@@ -51,25 +51,27 @@ def part_features(rgb: np.ndarray, normals: np.ndarray, parts: np.ndarray, raw: 
 
     import torch
 
-    decoded = decode_output(torch.from_numpy(np.asarray(raw, np.float32)[None]))[0].numpy()
-    linear = srgb_to_linear(np.asarray(rgb, np.float32))
+    raw = np.asarray(raw, np.float32)
+    decoded = decode_output(torch.from_numpy(raw[None]))[0].numpy().reshape(5, -1)
+    linear = srgb_to_linear(np.asarray(rgb, np.float32)).reshape(-1, 3)
     luma = linear @ _LUMA
-    saturation = (linear.max(axis=2) - linear.min(axis=2)) / np.maximum(linear.max(axis=2), 1e-4)
-    normals = np.asarray(normals, np.float32)
+    saturation = (linear.max(axis=1) - linear.min(axis=1)) / np.maximum(linear.max(axis=1), 1e-4)
+    normals = np.asarray(normals, np.float32).reshape(-1, 3)
+    raw_metallic = raw[4].ravel()
     parts = np.asarray(parts)
     ids, counts = np.unique(parts[parts > 0], return_counts=True)
     keep = counts >= MIN_PIXELS
     ids, counts = ids[keep].astype(np.int64), counts[keep].astype(np.int64)
     rows = []
-    for pid in ids:
-        sel = parts == pid
+    for sel in part_pixels(parts, ids):
         lum = luma[sel]
         median = float(np.median(lum)) + 1e-4
-        raw_metal, sat = raw[4][sel], saturation[sel]
-        top = lum >= np.percentile(lum, 95)
+        raw_metal, sat = raw_metallic[sel], saturation[sel]
+        p95 = np.percentile(lum, 95)
+        top = lum >= p95
         rows.append([raw_metal.mean(), np.percentile(raw_metal, 90), decoded[3][sel].mean(), decoded[4][sel].mean(),
                      *decoded[:3, sel].mean(axis=1), *linear[sel].mean(axis=0), lum.std() / (lum.mean() + 1e-4),
-                     np.percentile(lum, 95) / median, np.log(sel.mean()), (lum > 3.0 * median).mean(),
+                     p95 / median, np.log(len(sel) / parts.size), (lum > 3.0 * median).mean(),
                      sat.mean(), sat[top].mean(), 1.0 - np.linalg.norm(normals[sel].mean(axis=0))])
     return ids, np.asarray(rows, np.float32).reshape(len(ids), len(FEATURES)), counts
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mi_pipeline.materials.vocab import PART_CATEGORIES
-from mi_pipeline.svbrdf.parthead import PartMLP, category_onehot, fit_mlp
+from mi_pipeline.svbrdf.parthead import PartMLP, category_onehot, fit_mlp, part_pixels
 from mi_pipeline.svbrdf.partmetal import FEATURES
 
 # Of the part metal head's FEATURES, those that show how glossy a part looks.
@@ -41,9 +41,10 @@ def roughness_inputs(roughness: np.ndarray, parts: np.ndarray, ids: np.ndarray, 
     ids) with their (K, len(FEATURES)) ``features``; categories: the category of each part id
     (``categories[id - 1]``), one of PART_CATEGORIES, one-hot encoded.
     """
+    flat = np.asarray(roughness).ravel()
     rows = []
-    for pid in ids:
-        r = roughness[parts == pid]
+    for sel in part_pixels(parts, ids):
+        r = flat[sel]
         rows.append([np.percentile(r, 10), np.percentile(r, 90), r.mean()])
     stats = np.asarray(rows, np.float32).reshape(len(ids), 3)
     return np.concatenate([stats, np.asarray(features, np.float32)[:, _IMAGE_COLUMNS], category_onehot(ids, categories)],
@@ -52,7 +53,8 @@ def roughness_inputs(roughness: np.ndarray, parts: np.ndarray, ids: np.ndarray, 
 
 def part_means(values: np.ndarray, parts: np.ndarray, ids: np.ndarray) -> np.ndarray:
     """(K,) float32 mean of (H, W) ``values`` over each part of ``ids`` in the (H, W) ``parts``."""
-    return np.array([values[parts == pid].mean() for pid in ids], np.float32)
+    flat = np.asarray(values).ravel()
+    return np.array([flat[sel].mean() for sel in part_pixels(parts, ids)], np.float32)
 
 
 @dataclass(frozen=True, eq=False)
@@ -61,10 +63,10 @@ class PartRoughnessHead(PartMLP):
 
     def apply(self, roughness: np.ndarray, parts: np.ndarray, ids: np.ndarray, inputs: np.ndarray) -> np.ndarray:
         """(H, W) ``roughness`` with every part of ``ids`` set to the head's value for it (its (K, F) ``inputs``)."""
-        out = np.asarray(roughness, np.float32).copy()
-        for pid, value in zip(ids, self.output(inputs)):
-            out[parts == pid] = value
-        return out
+        out = np.asarray(roughness, np.float32).copy().ravel()
+        for sel, value in zip(part_pixels(parts, ids), self.output(inputs)):
+            out[sel] = value
+        return out.reshape(np.shape(roughness))
 
     def to_json(self) -> str:
         """The weights-metadata string of the head."""
