@@ -21,7 +21,7 @@ import numpy as np
 from mi_pipeline.evaluate.metrics import psnr
 from mi_pipeline.io.rundir import RunDir
 from mi_pipeline.io.views import read_gbuffers, read_gt, read_maps
-from mi_pipeline.refine.optimize import part_mean
+from mi_pipeline.scene.parts import part_mean
 
 GLOSSY, MATTE = 0.4, 0.8  # GT roughness below / above which a pixel counts as glossy / matte
 

@@ -27,6 +27,7 @@ from mi_pipeline.io.views import read_maps
 from mi_pipeline.refine import optimize
 from mi_pipeline.refine.stage import fit_views, known_emitters
 from mi_pipeline.render.groundtruth import MaterialAtlas
+from mi_pipeline.scene.parts import part_mean
 
 
 def main() -> None:
@@ -51,14 +52,14 @@ def main() -> None:
         ids = np.array([p for p in np.unique(part[seen]) if p > 0])
         n_parts = int(part.max()) + 1
         weight = np.bincount(part[seen], minlength=n_parts)[ids].astype(float)
-        truth = optimize.part_mean(gt["roughness"], part, seen, n_parts)[ids]
+        truth = part_mean(gt["roughness"], part, seen, n_parts)[ids]
         for z in args.z:
             for start in ("gt", "atlas"):
                 m = read_maps(run.root / start)
                 atlas = MaterialAtlas(m["basecolor"], m["roughness"], m["metallic"])
                 fit = optimize.fit_atlas(scene, atlas, seen, part, views, emitters, iters=1, spp=args.spp, lr=1e-9,
                                          max_depth=RefineConfig().max_depth, search_z=z)
-                before, after = (optimize.part_mean(a.roughness, part, seen, n_parts)[ids]
+                before, after = (part_mean(a.roughness, part, seen, n_parts)[ids]
                                  for a in (atlas, fit.atlas))
                 moved = np.abs(after - before) > 1e-3
                 closer = moved & (np.abs(after - truth) < np.abs(before - truth))

@@ -9,11 +9,11 @@ import pytest
 
 from mi_pipeline.io.scene_files import read_part_categories
 from mi_pipeline.materials.vocab import PART_CATEGORIES
+from mi_pipeline.scene.parts import part_mean, part_pixels
 from mi_pipeline.svbrdf.calibration import choose_roughness_head
 from mi_pipeline.svbrdf.modelio import build_model, save_model
-from mi_pipeline.svbrdf.parthead import part_pixels
 from mi_pipeline.svbrdf.partmetal import FEATURES, part_features
-from mi_pipeline.svbrdf.partroughness import (INPUTS, STATISTICS, PartRoughnessHead, fit_roughness_head, part_means,
+from mi_pipeline.svbrdf.partroughness import (INPUTS, STATISTICS, PartRoughnessHead, fit_roughness_head,
                                               roughness_inputs)
 from mi_pipeline.svbrdf.predictors import UNetPredictor, ViewInput
 from tests.test_svbrdf import random_view
@@ -56,7 +56,7 @@ def test_roughness_inputs_closed_form():
     onehot = x[:, len(STATISTICS):]
     assert onehot.sum(axis=1).tolist() == [1.0, 1.0]
     assert [PART_CATEGORIES[i] for i in onehot.argmax(axis=1)] == list(CATEGORIES)
-    np.testing.assert_allclose(part_means(roughness, parts, ids), [0.2, 0.8], atol=1e-6)
+    np.testing.assert_allclose(part_mean(roughness, parts, parts > 0, 3)[ids], [0.2, 0.8], atol=1e-6)
 
 
 def test_apply_sets_each_part_to_its_value_and_leaves_the_rest():

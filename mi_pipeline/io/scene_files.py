@@ -31,7 +31,7 @@ def read_scene(folder: str | Path) -> Scene:
     """Read a scene written by :func:`write_scene`."""
     d = Path(folder)
     mesh = read_ply(d / "mesh.ply")
-    parts = json.loads((d / "parts.json").read_text())["parts"]
+    parts = _parts_table(d)
     meta = json.loads((d / "scene.json").read_text())
     first = cameras_from_json({"cameras": [meta["first_view"]]})[0] if "first_view" in meta else None
     return Scene(
@@ -48,12 +48,15 @@ def read_scene(folder: str | Path) -> Scene:
     )
 
 
+def _parts_table(folder: Path) -> list[dict]:
+    """The entries of ``folder``/parts.json ({"id", "name", "category", ...}) in part id order."""
+    return sorted(json.loads((folder / "parts.json").read_text())["parts"], key=lambda p: int(p["id"]))
+
+
 def read_part_categories(folder: str | Path) -> tuple[str, ...]:
     """The category of each part id of the ``parts.json`` in ``folder`` (a run's ``scene/``, a dataset
     scene): entry ``id - 1`` is part ``id``'s."""
-    parts = json.loads((Path(folder) / "parts.json").read_text())["parts"]
-    by_id = {int(p["id"]): p["category"] for p in parts}
-    return tuple(by_id[i] for i in range(1, len(by_id) + 1))
+    return tuple(p["category"] for p in _parts_table(Path(folder)))
 
 
 def part_scene(scene: Scene, part: int) -> Scene:

@@ -60,6 +60,7 @@ from mi_pipeline.render import mitsuba_scene
 from mi_pipeline.render.gbuffers import render_gbuffers
 from mi_pipeline.render.groundtruth import MaterialAtlas
 from mi_pipeline.scene.mesh import Scene
+from mi_pipeline.scene.parts import part_mean
 
 R_MIN = 0.03
 _EPS_M = 0.02  # metallic is kept in [eps, 1 - eps] before its logit
@@ -169,13 +170,6 @@ def half_size(view: FitView) -> FitView:
     target = view.target.reshape(h // 2, 2, w // 2, 2, 3).mean(axis=(1, 3))
     mask = view.mask.reshape(h // 2, 2, w // 2, 2).all(axis=(1, 3))
     return FitView(view.camera.with_size(w // 2, h // 2), target.astype(np.float32), mask, view.hdr)
-
-
-def part_mean(values: np.ndarray, part: np.ndarray, seen: np.ndarray, n_parts: int) -> np.ndarray:
-    """(n_parts,) mean of ``values`` over each part's ``seen`` elements (0 for parts with none): ``values``,
-    ``part`` (int ids below ``n_parts``) and ``seen`` (bool) of one shape, (S, S) texels or (H, W) pixels."""
-    n = np.bincount(part[seen], minlength=n_parts)
-    return np.bincount(part[seen], values[seen], n_parts) / np.maximum(n, 1)
 
 
 def corrected_texels(seen: np.ndarray, part: np.ndarray) -> np.ndarray:

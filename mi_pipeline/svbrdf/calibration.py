@@ -285,7 +285,8 @@ def head_rows(predictor: UNetPredictor, ds: SVBRDFDataset, stride: int, roughnes
     "roughness_inputs" (:func:`~mi_pipeline.svbrdf.partroughness.roughness_inputs`, of the
     uncalibrated ``predictor``'s roughness through ``roughness_curve``) and (K,) mean GT "roughness"."""
     from mi_pipeline.svbrdf.partmetal import metal_inputs, part_features, part_is_metal
-    from mi_pipeline.svbrdf.partroughness import part_means, roughness_inputs
+    from mi_pipeline.scene.parts import part_mean
+    from mi_pipeline.svbrdf.partroughness import roughness_inputs
 
     if len(ds) == 0:
         raise ValueError("calibrate: the part heads' split is empty")
@@ -299,7 +300,8 @@ def head_rows(predictor: UNetPredictor, ds: SVBRDFDataset, stride: int, roughnes
         for key, value in (("metal_inputs", metal_inputs(f, ids, view.categories)), ("counts", n),
                            ("metal", part_is_metal(view.gt["metallic"], view.parts, ids)),
                            ("roughness_inputs", roughness_inputs(roughness, view.parts, ids, f, view.categories)),
-                           ("roughness", part_means(view.gt["roughness"], view.parts, ids))):
+                           ("roughness", part_mean(view.gt["roughness"].astype(np.float64), view.parts, view.parts > 0,
+                                                   int(view.parts.max()) + 1)[ids])):
             rows[key].append(value)
     return {k: np.concatenate(v) for k, v in rows.items()}
 

@@ -17,17 +17,6 @@ import numpy as np
 from mi_pipeline.materials.vocab import PART_CATEGORIES
 
 
-def part_pixels(parts: np.ndarray, ids: np.ndarray) -> list[np.ndarray]:
-    """The flat (row-major) pixel indices of each part of (K,) ``ids`` in the (H, W) int ``parts``,
-    in row-major order within a part (the order of ``parts[parts == id]``), from one stable sort
-    rather than a comparison of every pixel per part."""
-    flat = np.asarray(parts).ravel()
-    order = np.argsort(flat, kind="stable")
-    ranked = flat[order]
-    lo, hi = np.searchsorted(ranked, ids, "left"), np.searchsorted(ranked, ids, "right")
-    return [order[a:b] for a, b in zip(lo, hi)]
-
-
 def category_onehot(ids: np.ndarray, categories: tuple[str, ...]) -> np.ndarray:
     """(K, len(PART_CATEGORIES)) float32 one-hot category of each part of (K,) ``ids``, from the
     category of each part id (``categories[id - 1]``, one of PART_CATEGORIES)."""

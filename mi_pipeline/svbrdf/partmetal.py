@@ -21,7 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from mi_pipeline.materials.vocab import PART_CATEGORIES
-from mi_pipeline.svbrdf.parthead import PartMLP, category_onehot, fit_mlp, part_pixels
+from mi_pipeline.scene.parts import part_pixels
+from mi_pipeline.svbrdf.parthead import PartMLP, category_onehot, fit_mlp
 
 FEATURES = (
     "raw metallic mean", "raw metallic p90", "roughness mean", "metallic mean",

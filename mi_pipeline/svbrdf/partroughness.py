@@ -22,7 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from mi_pipeline.materials.vocab import PART_CATEGORIES
-from mi_pipeline.svbrdf.parthead import PartMLP, category_onehot, fit_mlp, part_pixels
+from mi_pipeline.scene.parts import part_pixels
+from mi_pipeline.svbrdf.parthead import PartMLP, category_onehot, fit_mlp
 from mi_pipeline.svbrdf.partmetal import FEATURES
 
 # Of the part metal head's FEATURES, those that show how glossy a part looks.
@@ -49,12 +50,6 @@ def roughness_inputs(roughness: np.ndarray, parts: np.ndarray, ids: np.ndarray, 
     stats = np.asarray(rows, np.float32).reshape(len(ids), 3)
     return np.concatenate([stats, np.asarray(features, np.float32)[:, _IMAGE_COLUMNS], category_onehot(ids, categories)],
                           axis=1)
-
-
-def part_means(values: np.ndarray, parts: np.ndarray, ids: np.ndarray) -> np.ndarray:
-    """(K,) float32 mean of (H, W) ``values`` over each part of ``ids`` in the (H, W) ``parts``."""
-    flat = np.asarray(values).ravel()
-    return np.array([flat[sel].mean() for sel in part_pixels(parts, ids)], np.float32)
 
 
 @dataclass(frozen=True, eq=False)
