@@ -42,15 +42,19 @@ class ViewsConfig:
     """Scene, cameras and G-buffers."""
 
     cameras: Path | None = None
-    """cameras.json to use as they are (the run's frame), or a nerfstudio transforms.json whose frames, in the scene file's frame, are the scene's cameras (default: the file's cameras, else the 5-view schedule from the scene's first view)."""
+    """cameras.json to use as they are (the run's frame), or a nerfstudio transforms.json whose frames, in the scene file's frame, are the scene's cameras (default: the file's cameras, else the schedule from the scene's first view)."""
     res: tuple[int, int] | None = None
     """Image size W H of every view (default: the given cameras' own size; 384 384 for the automatic schedule)."""
     seed: int = 0
     """Seed of the shipped scenes' procedural jitter."""
+    schedule: Literal["auto", "paper", "room"] = "auto"
+    """Views of a scene with fewer than 5 cameras, from its first view. paper: four more orbiting its target; room: room-views - 1 more standing about the room, each seeing the most surface the views before it did not; auto: room for a room file (closed or open above), paper for an object and the shipped scenes."""
+    room_views: int = 5
+    """Views of the room schedule, the first view included."""
     d_lon_deg: float = 25.0
-    """Longitude offset of the schedule's views around the first view's target (degrees)."""
+    """Longitude offset of the paper schedule's views around the first view's target (degrees)."""
     d_lat_deg: float = 25.0
-    """Latitude offset of the schedule's views (degrees)."""
+    """Latitude offset of the paper schedule's views (degrees)."""
     uv: Literal["keep", "xatlas"] = "keep"
     """keep: a file's UV layout when its charts form one non-overlapping layout in [0, 1]² (per-part layouts are repacked); xatlas: always unwrap."""
     up: Literal["auto", "y", "z"] = "auto"
@@ -60,6 +64,7 @@ class ViewsConfig:
 
     def __post_init__(self) -> None:
         _res("views", self.res)
+        _at_least("views", self.room_views, 2, "room_views")
         if self.scale is not None and not self.scale > 0:
             raise ValueError(f"views: scale must be > 0, got {self.scale}")
 

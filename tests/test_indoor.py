@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -151,6 +152,90 @@ def test_object_is_framed_from_outside(mi):
     assert kind == "object" and not inside_box(cam.origin, ((0, 0, 0), (1, 1, 1)), 0.5)
     px, z = cam.project(cube.vertices)
     assert (z > 0).all() and (px >= 0).all() and (px <= cam.width).all()
+
+
+def four_walled_room() -> Scene:
+    """:func:`closed_room` (faces out) with each wall a part of its own: wall_-x, wall_+x, wall_-z, wall_+z."""
+    v, f, n = P.box(*ROOM)
+    side = {"floor": [4, 5], "ceiling": [6, 7], "wall_-x": [0, 1], "wall_+x": [2, 3], "wall_-z": [8, 9], "wall_+z": [10, 11]}
+    pieces = [(k, k.split("_")[0], v, f[rows], n) for k, rows in side.items()]
+    pieces += [(k, "furniture", *P.box(c, s)) for k, (c, s) in FURNITURE.items()]
+    return merge_parts(pieces, name="four_walls")
+
+
+def _parts_seen(scene: Scene, cams: list, share: float = 0.05) -> set[str]:
+    """Names of the parts covering at least ``share`` of some camera's pixels (its G-buffer part ids)."""
+    from mi_pipeline.render import mitsuba_scene
+    from mi_pipeline.render.gbuffers import render_gbuffers
+
+    mis = mitsuba_scene.scene(scene)
+    seen = set()
+    for c in cams:
+        part = render_gbuffers(mis, scene, c.with_size(48, 48)).part
+        seen |= {scene.part_names[k - 1] for k in np.unique(part) if k and (part == k).mean() >= share}
+    return seen
+
+
+def test_the_room_schedule_sees_every_wall_and_piece_of_furniture(mi):
+    """From the automatic first view, the room schedule's five views stand in free space at eye height and see each
+    wall and each piece of furniture over 5 % of some view; the paper's orbit of one corner does not."""
+    from mi_pipeline.camera import paper_schedule
+    from mi_pipeline.render.freespace import FreeSpace, auto_first_view, room_schedule
+
+    scene = four_walled_room()
+    space = FreeSpace(scene)
+    first, target, kind = auto_first_view(scene)
+    assert kind == "room"
+    cams = room_schedule(space, first, 5)
+    assert [c.name for c in cams] == ["00", "01", "02", "03", "04"]
+    np.testing.assert_array_equal(cams[0].to_world, first.to_world)
+    assert space.free(np.stack([c.origin for c in cams])).all()
+    assert all(abs(c.origin[1] - 1.6) < 1e-6 and c.fov_x_deg == first.fov_x_deg for c in cams)
+    wanted = {"wall_-x", "wall_+x", "wall_-z", "wall_+z", *FURNITURE}
+    assert wanted <= _parts_seen(scene, cams)
+    assert not wanted <= _parts_seen(scene, paper_schedule(first, target, free=space.free))
+    # Each view adds to what the ones before it saw: no two stand at one place facing one way.
+    keys = {(tuple(np.round(c.origin, 3)), tuple(np.round(c.forward, 3))) for c in cams}
+    assert len(keys) == 5
+    assert len(room_schedule(space, first, 3)) == 3
+
+
+def test_views_stage_picks_the_schedule(mi, tmp_path):
+    """A room file gets the room schedule by default, ``schedule="paper"`` the paper's; a shipped scene the paper's; an
+    object asked for the room schedule is refused in one line before anything is written."""
+    from mi_pipeline.camera import paper_schedule
+    from mi_pipeline.configs import ViewsConfig
+    from mi_pipeline.io.cameras import read_cameras_file
+    from mi_pipeline.render.freespace import FreeSpace
+    from mi_pipeline.render.views_stage import run_views
+    from mi_pipeline.scene.loaders import load
+    from mi_pipeline.scene.mesh import SceneError
+
+    obj = write_obj(four_walled_room(), tmp_path / "room.obj")
+    room = read_cameras_file(run_views(str(obj), tmp_path / "room", ViewsConfig(res=(24, 24)), progress=False).cameras_path)
+    paper = read_cameras_file(run_views(str(obj), tmp_path / "paper", ViewsConfig(res=(24, 24), schedule="paper"),
+                                        progress=False).cameras_path)
+    loaded = load(str(obj))
+    space = FreeSpace(loaded)
+    expect = paper_schedule(loaded.first_view, loaded.target, free=space.free, open_view=space.open_test(loaded.first_view))
+    for got, want in zip(paper, expect):
+        np.testing.assert_allclose(got.to_world, want.to_world, atol=1e-6)
+    assert len(room) == 5 and np.allclose(room[0].to_world, paper[0].to_world)
+    # The paper's views all face the first view's target; the room's turn about the room.
+    turn = [math.degrees(math.acos(np.clip(c.forward @ room[0].forward, -1, 1))) for c in room[1:]]
+    assert max(turn) > 90.0
+    six = run_views(str(obj), tmp_path / "six", ViewsConfig(res=(24, 24), room_views=6), progress=False)
+    assert len(read_cameras_file(six.cameras_path)) == 6
+    shipped = read_cameras_file(run_views("bathroom", tmp_path / "bath", ViewsConfig(res=(24, 24)), progress=False).cameras_path)
+    scene = load("bathroom")
+    space = FreeSpace(scene)
+    expect = paper_schedule(scene.first_view, scene.target, free=space.free, open_view=space.open_test(scene.first_view))
+    for got, want in zip(shipped, expect):
+        np.testing.assert_allclose(got.to_world, want.to_world, atol=1e-6)
+    cube = write_obj(merge_parts([("cube", "object", *P.box((0.0, 0.0, 0.0), (1.0, 1.0, 1.0)))]), tmp_path / "cube.obj")
+    with pytest.raises(SceneError, match="room schedule needs a room"):
+        run_views(str(cube), tmp_path / "cube", ViewsConfig(res=(24, 24), schedule="room"), progress=False)
+    assert not (tmp_path / "cube").exists()
 
 
 @pytest.fixture(scope="module")

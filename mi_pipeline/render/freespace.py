@@ -15,7 +15,7 @@ it): cameras stand inside either, and only a closed room is lit from inside alon
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -295,18 +295,22 @@ def lamp_positions(space: FreeSpace, n: int = 2, height: float = 0.7) -> np.ndar
     return cand[chosen]
 
 
+def _view_rays(origins: np.ndarray, forwards: np.ndarray, fov_x_deg: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rays of low-resolution (n x n) views from (K, 3) origins along (K, 3) forwards: (K n², 3) origins and unit directions, view by view."""
+    pix = look_at(np.zeros(3), np.array([0.0, 0.0, 1.0]), fov_x_deg=fov_x_deg, width=n, height=n)
+    d = pix.ray_directions_camera(pix.pixel_centers()).reshape(-1, 3)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    frames = np.stack([look_at(o, o + f, fov_x_deg=fov_x_deg).to_world[:3, :3] for o, f in zip(origins, forwards)])
+    return np.repeat(origins, n * n, axis=0), np.einsum("kij,pj->kpi", frames, d).reshape(-1, 3)
+
+
 def _view_scores(space: FreeSpace, origins: np.ndarray, forwards: np.ndarray, fov_x_deg: float, n: int = 24) -> tuple[np.ndarray, np.ndarray]:
     """Score and median hit distance of low-resolution (n x n) views from (K, 3) origins along (K, 3) forwards.
 
     The score counts the distinct parts covering at least 1% of the pixels, plus the hit fraction.
     """
     k = len(origins)
-    pix = look_at(np.zeros(3), np.array([0.0, 0.0, 1.0]), fov_x_deg=fov_x_deg, width=n, height=n)
-    d = pix.ray_directions_camera(pix.pixel_centers()).reshape(-1, 3)
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    frames = np.stack([look_at(o, o + f, fov_x_deg=fov_x_deg).to_world[:3, :3] for o, f in zip(origins, forwards)])
-    world = np.einsum("kij,pj->kpi", frames, d).reshape(-1, 3)
-    valid, t, prim, _ = _cast(space.mi_scene, np.repeat(origins, n * n, axis=0), world)
+    valid, t, prim, _ = _cast(space.mi_scene, *_view_rays(origins, forwards, fov_x_deg, n))
     view = np.repeat(np.arange(k), n * n)
     n_parts = len(space.scene.part_names)
     part = space.scene.face_part[np.where(valid, prim, 0)]
@@ -318,16 +322,12 @@ def _view_scores(space: FreeSpace, origins: np.ndarray, forwards: np.ndarray, fo
     return (counts >= 0.01 * n * n).sum(axis=1) + hit.mean(axis=1), median
 
 
-def room_first_view(
-    space: FreeSpace, fov_x_deg: float = 65.0, width: int = 512, height: int = 512, eye_height: float = 1.6, n_yaw: int = 16
-) -> tuple[Camera, np.ndarray] | None:
-    """A first view standing in the room's free space at eye height, facing the most content.
+def _standing_points(space: FreeSpace, eye_height: float) -> np.ndarray:
+    """(K, 3) places on a 9 x 9 grid at eye height where a person could stand; (0, 3) when there is none.
 
-    The floor (and ceiling) heights are found by vertical rays. Candidates on a grid at eye
-    height must stand on the floor (nothing but floor straight below) and be free
-    (:meth:`FreeSpace.free`) at eye and knee height; each is scored over ``n_yaw``
-    headings pitched 10 degrees down (:func:`_view_scores`). Returns (camera, target on
-    the view's axis at the median hit distance), or None when no candidate is free.
+    The floor (and ceiling) heights are found by vertical rays. A place stands on the floor
+    (nothing but floor straight below) and is free (:meth:`FreeSpace.free`) at eye and knee
+    height; the clearance asked halves (twice at most) until some place passes.
     """
     lo, hi = space.lo, space.hi
     mid = 0.5 * (lo[1] + hi[1])
@@ -346,17 +346,88 @@ def room_first_view(
         if ok.any():
             break
         margin *= 0.5
-    if not ok.any():
-        return None
-    cand = cand[ok]
-    pitch = math.radians(-10.0)
+    return cand[ok]
+
+
+def _headings(n_yaw: int, pitch_deg: float = -10.0) -> np.ndarray:
+    """(n_yaw, 3) unit view directions at equal steps of heading about +Y, pitched ``pitch_deg``."""
+    pitch = math.radians(pitch_deg)
     yaw = 2.0 * math.pi * np.arange(n_yaw) / n_yaw
-    fwd = np.stack([math.cos(pitch) * np.sin(yaw), np.full(n_yaw, math.sin(pitch)), math.cos(pitch) * np.cos(yaw)], axis=1)
+    return np.stack([math.cos(pitch) * np.sin(yaw), np.full(n_yaw, math.sin(pitch)), math.cos(pitch) * np.cos(yaw)], axis=1)
+
+
+def room_first_view(
+    space: FreeSpace, fov_x_deg: float = 65.0, width: int = 512, height: int = 512, eye_height: float = 1.6, n_yaw: int = 16
+) -> tuple[Camera, np.ndarray] | None:
+    """A first view standing in the room's free space at eye height, facing the most content.
+
+    Each standing place (:func:`_standing_points`) is scored over ``n_yaw`` headings pitched
+    10 degrees down (:func:`_view_scores`). Returns (camera, target on the view's axis at the
+    median hit distance), or None when no place is free.
+    """
+    cand = _standing_points(space, eye_height)
+    if len(cand) == 0:
+        return None
+    fwd = _headings(n_yaw)
     origins, forwards = np.repeat(cand, n_yaw, axis=0), np.tile(fwd, (len(cand), 1))
     score, dist = _view_scores(space, origins, forwards, fov_x_deg)
     best = int(np.argmax(score))
     target = origins[best] + forwards[best] * max(float(dist[best]), 1e-3)
     return look_at(origins[best], target, fov_x_deg=fov_x_deg, width=width, height=height, name="00"), target
+
+
+def _seen_cells(space: FreeSpace, origins: np.ndarray, forwards: np.ndarray, fov_x_deg: float, cell: float,
+                n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The surface cells that low-resolution (n x n) views from (K, 3) origins along (K, 3) forwards see.
+
+    A cell is one part's surface within a ``cell``-metre cube of world space. Returns (view index,
+    cell id) pairs, each pair once ((M,) int64 arrays, cell ids 0 .. C - 1), and each cell's part index (C,).
+    """
+    o, d = _view_rays(origins, forwards, fov_x_deg, n)
+    valid, t, prim, _ = _cast(space.mi_scene, o, d)
+    ijk = np.floor((o[valid] + d[valid] * t[valid, None] - space.lo) / cell).astype(np.int64)
+    part = space.scene.face_part[prim[valid]].astype(np.int64)
+    keys, cells = np.unique(np.column_stack([part, ijk]), axis=0, return_inverse=True)
+    cells = cells.reshape(-1)
+    view = np.repeat(np.arange(len(origins)), n * n)[valid]
+    m = len(keys)
+    pairs = np.unique(view * m + cells)
+    return pairs // m, pairs % m, keys[:, 0]
+
+
+def room_schedule(space: FreeSpace, first: Camera, n: int = 5, eye_height: float = 1.6, n_yaw: int = 16,
+                  cell: float = 0.1, rays: int = 32) -> list[Camera]:
+    """``first`` (view 00), then ``n - 1`` views standing about the room, each seeing what the views before it did not.
+
+    Candidates are the standing places of :func:`_standing_points` facing ``n_yaw`` headings pitched 10
+    degrees down, with ``first``'s field of view and size. What a view sees is a set of surface cells
+    (:func:`_seen_cells`, ``cell`` metres, ``rays`` x ``rays`` rays). Each next view is the candidate
+    of largest gain: the share of each part's cells that it sees, summed over the parts (a chair counts
+    as much as a wall), plus the share of all cells; a cell counts in full where no chosen view saw it
+    and a tenth for each one that did (so that a room seen whole is seen again from new places).
+    Only ``first`` when the room has no standing place.
+    """
+    first = replace(first, name="00")
+    cand = _standing_points(space, eye_height)
+    if n <= 1 or len(cand) == 0:
+        return [first]
+    fwd = _headings(n_yaw)
+    origins = np.concatenate([first.origin[None], np.repeat(cand, n_yaw, axis=0)])
+    forwards = np.concatenate([first.forward[None], np.tile(fwd, (len(cand), 1))])
+    view, cells, part = _seen_cells(space, origins, forwards, first.fov_x_deg, cell, rays)
+    # A cell's worth: 1 / (cells of its part) + 1 / (all cells), the cells any candidate sees.
+    worth = 1.0 / np.bincount(part)[part] + 1.0 / len(part)
+    times = np.zeros(len(part))
+    times[cells[view == 0]] += 1
+    cams = [first]
+    for i in range(1, n):
+        gain = np.bincount(view, weights=worth[cells] * 0.1 ** times[cells], minlength=len(origins))
+        gain[0] = -1.0
+        best = int(np.argmax(gain))
+        times[cells[view == best]] += 1
+        cams.append(look_at(origins[best], origins[best] + forwards[best], fov_x_deg=first.fov_x_deg,
+                            width=first.width, height=first.height, name=f"{i:02d}"))
+    return cams
 
 
 def axis_target(mi_scene: Any, cam: Camera, fallback: np.ndarray) -> np.ndarray:

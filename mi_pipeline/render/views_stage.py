@@ -8,17 +8,18 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from mi_pipeline.camera import cameras_to_json, paper_schedule
+from mi_pipeline.camera import Camera, cameras_to_json, paper_schedule
 from mi_pipeline.configs import ViewsConfig
 from mi_pipeline.io.cameras import check_camera_names, read_given_cameras
 from mi_pipeline.io.rundir import RunDir, hash_inputs
 from mi_pipeline.io.scene_files import write_scene
 from mi_pipeline.io.views import write_gbuffers
 from mi_pipeline.render import mitsuba_scene
-from mi_pipeline.render.freespace import FreeSpace
+from mi_pipeline.render.freespace import FreeSpace, room_schedule
 from mi_pipeline.render.gbuffers import render_gbuffers
 from mi_pipeline.scene.loaders import load
-from mi_pipeline.scene.mesh import SceneError
+from mi_pipeline.scene.mesh import Scene, SceneError
+from mi_pipeline.scene.procedural import SCENES
 from mi_pipeline.scene.unwrap import unwrap
 from mi_pipeline.scene.uvlayout import texel_efficiency
 
@@ -33,9 +34,12 @@ def run_views(scene_spec: str, out: str | Path, cfg: ViewsConfig = ViewsConfig()
     ``cfg.cameras`` names a cameras.json (the views as they are, in the run's frame) or a
     nerfstudio transforms.json, whose frames, in the scene file's frame, take the place of the
     file's own cameras. Without a cameras.json, a scene with 5 or more cameras gives the views as they
-    are; otherwise the paper's 5-view schedule is built from the scene's first view (the
-    file's first camera, or an automatic one), every camera kept in free space and, where the
-    orbit allows, seeing as deep into the room as half the first view does.
+    are; otherwise a schedule starts from the scene's first view (the file's first camera, or an
+    automatic one): ``cfg.schedule`` "room" (the default for a room file) adds views standing about
+    the room that see what the others did not (:func:`~mi_pipeline.render.freespace.room_schedule`),
+    "paper" (the default for an object and the shipped scenes) the paper's four orbiting views, each
+    kept in free space and, where the orbit allows, seeing as deep into the room as half the first
+    view does.
     ``cfg.res`` (W, H) resizes every camera, keeping its horizontal field of view (the
     automatic schedule defaults to :data:`AUTO_RES`; file cameras keep their size).
     ``cfg.uv``: "keep" a file's valid UV layout (see :func:`~mi_pipeline.scene.unwrap.unwrap`)
@@ -55,15 +59,13 @@ def run_views(scene_spec: str, out: str | Path, cfg: ViewsConfig = ViewsConfig()
     else:
         if scene.first_view is None:
             raise SceneError(f"{scene_spec}: the scene has no first view; pass --cameras")
-        space = FreeSpace(scene)
-        cams = paper_schedule(scene.first_view, scene.target, cfg.d_lon_deg, cfg.d_lat_deg, free=space.free,
-                              open_view=space.open_test(scene.first_view))
+        cams = _schedule(scene, scene_spec, cfg)
         res = res or (None if scene.cameras else AUTO_RES)
     if res is not None:
         cams = [c.with_size(*res) for c in cams]
     check_camera_names(cams)
-    config = {"scene": scene_spec, "seed": cfg.seed, "res": res, "d_lon": cfg.d_lon_deg, "d_lat": cfg.d_lat_deg,
-              "uv": cfg.uv, "up": cfg.up, "scale": cfg.scale}
+    config = {"scene": scene_spec, "seed": cfg.seed, "res": res, "schedule": cfg.schedule, "room_views": cfg.room_views,
+              "d_lon": cfg.d_lon_deg, "d_lat": cfg.d_lat_deg, "uv": cfg.uv, "up": cfg.up, "scale": cfg.scale}
     key = hash_inputs({**config, "cameras": cameras_to_json(cams)}, scene_spec if Path(scene_spec).is_file() else None)
     if run.is_current("views", key):
         return run
@@ -83,3 +85,21 @@ def run_views(scene_spec: str, out: str | Path, cfg: ViewsConfig = ViewsConfig()
             write_gbuffers(tmp / "views" / c.name, render_gbuffers(mi_scene, scene, c))
     run.update_stage("views", uv_method=uv_method, uv_efficiency=efficiency)
     return run
+
+
+def _schedule(scene: Scene, scene_spec: str, cfg: ViewsConfig) -> list[Camera]:
+    """The views of ``cfg.schedule`` from ``scene``'s first view (see :func:`run_views`)."""
+    space = FreeSpace(scene)
+    schedule = cfg.schedule
+    if schedule == "auto":
+        schedule = "room" if space.is_walled and scene_spec not in SCENES else "paper"
+    elif schedule == "room" and not space.is_walled:
+        raise SceneError(f"{scene_spec}: the room schedule needs a room, and this scene is an object seen from outside; "
+                         "pass --views.schedule paper")
+    if schedule == "room":
+        cams = room_schedule(space, scene.first_view, cfg.room_views)
+        if len(cams) == cfg.room_views:
+            return cams
+        print(f"{scene_spec}: no place to stand in the room's free space: the paper schedule instead", file=sys.stderr)
+    return paper_schedule(scene.first_view, scene.target, cfg.d_lon_deg, cfg.d_lat_deg, free=space.free,
+                          open_view=space.open_test(scene.first_view))
