@@ -2,7 +2,7 @@
 accuracy and the baked atlas at novel views, each predictor's margin over the baseline.
 
 Usage: PYTHONPATH=. .venv/bin/python bench/heldout.py [--rooms bedroom kitchen livingroom bathroom lounge cafe den diner kids]
-       [--predictors unet-rgb baseline] [--weights NAME=FILE ...] [--seed 11] [--out DIR]
+       [--predictors unet-rgb baseline] [--weights NAME=FILE ...] [--seed 11] [--schedule auto|paper|room] [--out DIR]
 
 The rooms are the four shipped ones and five written as modelling tools export them
 (`bench/tool_rooms.py`: a 3ds Max OBJ lounge, a Blender glb cafe, a SketchUp OBJ den, an
@@ -69,13 +69,14 @@ def room_spec(room: str, root: Path) -> str:
 
 
 def score_rooms(rooms: list[str], rows: list[tuple[str, PredictConfig]], root: Path, seed: int = 11,
-                echo: bool = False, relight: RelightConfig | None = None) -> dict[str, list[list[float]]]:
+                echo: bool = False, relight: RelightConfig | None = None, schedule: str = "auto") -> dict[str, list[list[float]]]:
     """Row name -> one :func:`scores` list per room (in ``rooms``' order); the runs go under ``root``.
-    With ``relight``, each run is also relit (atlas and GT alike) and its relit error scored."""
+    With ``relight``, each run is also relit (atlas and GT alike) and its relit error scored. ``schedule``:
+    the views' (:class:`~mi_pipeline.configs.ViewsConfig`; auto gives the tool rooms the room schedule)."""
     table: dict[str, list[list[float]]] = {name: [] for name, _ in rows}
     for room in rooms:
         base = root / room
-        run_views(room_spec(room, root), base, ViewsConfig(res=(320, 320)), progress=False)
+        run_views(room_spec(room, root), base, ViewsConfig(res=(320, 320), schedule=schedule), progress=False)
         run_generate(base, GenerateConfig(prompt=PROMPTS[room], seed=seed), progress=False)
         for name, predict in rows:
             run = root / f"{room}-{name}"
@@ -97,13 +98,15 @@ def main() -> None:
     ap.add_argument("--predictors", nargs="+", default=["unet-rgb", "baseline"])
     ap.add_argument("--weights", nargs="+", default=[], metavar="NAME=FILE", help="a unet-rgb row with these weights")
     ap.add_argument("--seed", type=int, default=11)
+    ap.add_argument("--schedule", default="auto", choices=["auto", "paper", "room"], help="the views' schedule")
     ap.add_argument("--out", type=Path, default=None, help="keep the runs here (default: a temporary folder)")
     args = ap.parse_args()
     rows = [(p, PredictConfig(predictor=p)) for p in args.predictors]
     rows += [(name, PredictConfig(weights=Path(file))) for name, file in (w.split("=", 1) for w in args.weights)]
     print(f"{'room':11s} {'predictor':11s} " + " ".join(f"{'view ' + k[:5]:>11s}" for k in MAPS)
           + " " + " ".join(f"{'atlas ' + k[:5]:>11s}" for k in MAPS), flush=True)
-    table = score_rooms(args.rooms, rows, args.out or Path(tempfile.mkdtemp()), args.seed, echo=True)
+    table = score_rooms(args.rooms, rows, args.out or Path(tempfile.mkdtemp()), args.seed, echo=True,
+                        schedule=args.schedule)
     groups = [("the shipped rooms", [r in SHIPPED for r in args.rooms]),
               ("the tool-written rooms", [r not in SHIPPED for r in args.rooms])]
     for label, keep in groups:

@@ -212,9 +212,9 @@ def test_views_stage_picks_the_schedule(mi, tmp_path):
     from mi_pipeline.scene.mesh import SceneError
 
     obj = write_obj(four_walled_room(), tmp_path / "room.obj")
-    room = read_cameras_file(run_views(str(obj), tmp_path / "room", ViewsConfig(res=(24, 24)), progress=False).cameras_path)
-    paper = read_cameras_file(run_views(str(obj), tmp_path / "paper", ViewsConfig(res=(24, 24), schedule="paper"),
-                                        progress=False).cameras_path)
+    runs = {k: run_views(str(obj), tmp_path / k, ViewsConfig(res=(24, 24), schedule=k), progress=False) for k in ("auto", "paper")}
+    assert [r.manifest()["stages"]["views"]["schedule"] for r in runs.values()] == ["room", "paper"]
+    room, paper = (read_cameras_file(r.cameras_path) for r in runs.values())
     loaded = load(str(obj))
     space = FreeSpace(loaded)
     expect = paper_schedule(loaded.first_view, loaded.target, free=space.free, open_view=space.open_test(loaded.first_view))

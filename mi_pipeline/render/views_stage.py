@@ -53,13 +53,13 @@ def run_views(scene_spec: str, out: str | Path, cfg: ViewsConfig = ViewsConfig()
     scene = load(scene_spec, seed=cfg.seed, up=cfg.up, scale=cfg.scale, cameras=given if in_file_frame else None)
     res = cfg.res
     if given is not None and not in_file_frame:
-        cams = given
+        cams, schedule = given, "given"
     elif len(scene.cameras) >= 5:
-        cams = scene.cameras
+        cams, schedule = scene.cameras, "given"
     else:
         if scene.first_view is None:
             raise SceneError(f"{scene_spec}: the scene has no first view; pass --cameras")
-        cams = _schedule(scene, scene_spec, cfg)
+        cams, schedule = _schedule(scene, scene_spec, cfg)
         res = res or (None if scene.cameras else AUTO_RES)
     if res is not None:
         cams = [c.with_size(*res) for c in cams]
@@ -79,16 +79,18 @@ def run_views(scene_spec: str, out: str | Path, cfg: ViewsConfig = ViewsConfig()
         efficiency = texel_efficiency(scene.uv, scene.faces)
         # Said with or without progress: like the loader's notes, it tells what became of the file.
         print(f"uv: {uv_method}, texel efficiency {100 * efficiency:.0f}%", file=sys.stderr)
+        if schedule != "given":
+            print(f"views: {len(cams)}, the {schedule} schedule", file=sys.stderr)
         write_scene(tmp / "scene", scene)
         (tmp / "cameras.json").write_text(json.dumps(cameras_to_json(cams), indent=2))
         for c in tqdm(cams, desc="views", disable=not progress, leave=False):
             write_gbuffers(tmp / "views" / c.name, render_gbuffers(mi_scene, scene, c))
-    run.update_stage("views", uv_method=uv_method, uv_efficiency=efficiency)
+    run.update_stage("views", uv_method=uv_method, uv_efficiency=efficiency, schedule=schedule)
     return run
 
 
-def _schedule(scene: Scene, scene_spec: str, cfg: ViewsConfig) -> list[Camera]:
-    """The views of ``cfg.schedule`` from ``scene``'s first view (see :func:`run_views`)."""
+def _schedule(scene: Scene, scene_spec: str, cfg: ViewsConfig) -> tuple[list[Camera], str]:
+    """The views of ``cfg.schedule`` from ``scene``'s first view (see :func:`run_views`) and the schedule's name, "room" or "paper"."""
     space = FreeSpace(scene)
     schedule = cfg.schedule
     if schedule == "auto":
@@ -99,7 +101,7 @@ def _schedule(scene: Scene, scene_spec: str, cfg: ViewsConfig) -> list[Camera]:
     if schedule == "room":
         cams = room_schedule(space, scene.first_view, cfg.room_views)
         if len(cams) == cfg.room_views:
-            return cams
+            return cams, "room"
         print(f"{scene_spec}: no place to stand in the room's free space: the paper schedule instead", file=sys.stderr)
     return paper_schedule(scene.first_view, scene.target, cfg.d_lon_deg, cfg.d_lat_deg, free=space.free,
-                          open_view=space.open_test(scene.first_view))
+                          open_view=space.open_test(scene.first_view)), "paper"
