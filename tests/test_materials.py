@@ -254,6 +254,12 @@ class TestPrompt:
         # A file's "Shelf" is the prompt's bookshelf, and the name beats the furniture clause.
         out = assign("a walnut bookshelf, oak furniture", [("Shelf", "furniture"), ("Cabinet", "furniture")])
         assert out["Shelf"].material == "walnut" and out["Cabinet"].material == "oak"
+        # SketchUp's carpet component is the prompt's rug (and a carpet clause still reaches a rug).
+        parts = [("SketchUp_Carpet_Pink", "soft"), ("Rug", "soft"), ("Bed_Fabric_Blue", "soft")]
+        out = assign("a dark green velvet rug", parts)
+        assert out["SketchUp_Carpet_Pink"].material == out["Rug"].material == "velvet"
+        assert out["Bed_Fabric_Blue"].material != "velvet"
+        assert assign("a denim carpet", parts)["Rug"].material == "denim"
 
     def test_name_beats_category(self):
         out = assign("oak furniture, white lacquered wardrobe", PARTS)

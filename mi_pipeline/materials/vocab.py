@@ -111,7 +111,7 @@ TARGET_CATEGORIES: dict[str, tuple[str, ...]] = {
 # Words that mean the same part name.
 NAME_SYNONYMS: tuple[frozenset[str], ...] = tuple(frozenset(s.split()) for s in (
     "counter countertop worktop benchtop", "fridge refrigerator", "sofa couch settee", "curtain drape", "tap faucet",
-    "cupboard cabinet", "rug mat", "wardrobe closet", "nightstand bedside", "chair seat",
+    "cupboard cabinet", "rug mat carpet", "wardrobe closet", "nightstand bedside", "chair seat",
     "lamp pendant chandelier sconce", "lampshade shade", "shelf shelve bookshelf bookcase",
 ))
 
