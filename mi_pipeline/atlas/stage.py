@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -101,4 +102,7 @@ def run_bake(run_root: str | Path, cfg: BakeConfig = BakeConfig(), force: bool =
         write_png(out / "coverage.png", coverage)
     stats = {"unseen_fraction": unseen, "rasterize_seconds": round(t_rast, 3), "bake_seconds": round(t_bake, 3)}
     run.update_stage("bake", stats=stats)
+    if unseen is not None:
+        # Said with or without progress, as the views stage's schedule: how much of the atlas the views gave.
+        print(f"atlas: {100 * (1 - unseen):.0f}% of the surface seen by a view, the rest filled", file=sys.stderr)
     return stats
