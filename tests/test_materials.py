@@ -254,6 +254,13 @@ class TestPrompt:
         # A file's "Shelf" is the prompt's bookshelf, and the name beats the furniture clause.
         out = assign("a walnut bookshelf, oak furniture", [("Shelf", "furniture"), ("Cabinet", "furniture")])
         assert out["Shelf"].material == "walnut" and out["Cabinet"].material == "oak"
+        # A clause's modifier narrows it to the parts whose names hold it: the coffee table is travertine, the
+        # dining table and its legs walnut, whichever clause comes last; a plain "table" clause still reaches both.
+        parts = [("Dining_Table", "furniture"), ("Dining_Table_Leg_0", "furniture"), ("Coffee_Table", "furniture")]
+        for prompt in ("a walnut dining table, a travertine coffee table", "a travertine coffee table, a walnut dining table"):
+            out = assign(prompt, parts)
+            assert [out[n].material for n, _ in parts] == ["walnut", "walnut", "travertine"], prompt
+        assert {a.material for a in assign("oak tables", parts).values()} == {"oak"}
         # SketchUp's carpet component is the prompt's rug (and a carpet clause still reaches a rug).
         parts = [("SketchUp_Carpet_Pink", "soft"), ("Rug", "soft"), ("Bed_Fabric_Blue", "soft")]
         out = assign("a dark green velvet rug", parts)

@@ -179,13 +179,18 @@ def _heads(clause: _Clause, parts: list[tuple[str, str]]) -> list[str]:
 
 
 def _targets(clause: _Clause, parts: list[tuple[str, str]]) -> tuple[list[int], list[int]]:
-    """Indices of parts named by the clause's head nouns, and of parts whose category they name."""
+    """Indices of parts named by the clause's head nouns (those whose names hold its other words too, when
+    some do), and of parts whose category they name."""
     heads = _heads(clause, parts)
     wanted = set(heads)
     for group in vocab.NAME_SYNONYMS:
         if wanted & group:
             wanted |= group
     by_name = [i for i, (n, _) in enumerate(parts) if _part_tokens(n) & wanted]
+    # The clause's other words narrow it to the parts whose names hold them too: "a coffee table" is about
+    # Coffee_Table, not Dining_Table (every table when no table's name says more).
+    others = set(clause.words) - wanted - _FILLER
+    by_name = [i for i in by_name if _part_tokens(parts[i][0]) & others] or by_name
     cats = {c for w in heads for c in vocab.TARGET_CATEGORIES.get(w, ())}
     by_cat = [i for i, (_, c) in enumerate(parts) if c in cats and i not in by_name]
     return by_name, by_cat
