@@ -261,6 +261,9 @@ class TestPrompt:
             out = assign(prompt, parts)
             assert [out[n].material for n, _ in parts] == ["walnut", "walnut", "travertine"], prompt
         assert {a.material for a in assign("oak tables", parts).values()} == {"oak"}
+        # Material and colour words do not narrow: both cabinets are lacquered white.
+        out = assign("white lacquered cabinets", [("Cabinet_White", "furniture"), ("Cabinet_Door", "furniture")])
+        assert out["Cabinet_White"].material == out["Cabinet_Door"].material == "plastic_white"
         # SketchUp's carpet component is the prompt's rug (and a carpet clause still reaches a rug).
         parts = [("SketchUp_Carpet_Pink", "soft"), ("Rug", "soft"), ("Bed_Fabric_Blue", "soft")]
         out = assign("a dark green velvet rug", parts)

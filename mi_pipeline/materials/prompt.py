@@ -187,9 +187,10 @@ def _targets(clause: _Clause, parts: list[tuple[str, str]]) -> tuple[list[int], 
         if wanted & group:
             wanted |= group
     by_name = [i for i, (n, _) in enumerate(parts) if _part_tokens(n) & wanted]
-    # The clause's other words narrow it to the parts whose names hold them too: "a coffee table" is about
-    # Coffee_Table, not Dining_Table (every table when no table's name says more).
-    others = set(clause.words) - wanted - _FILLER
+    # The clause's other words (not its material or colour words) narrow it to the parts whose names hold them
+    # too: "a coffee table" is about Coffee_Table, not Dining_Table (every table when no table's name says more),
+    # and "white cabinets" still reaches Cabinet_Door beside Cabinet_White.
+    others = set(clause.words) - wanted - _FILLER - _DESCRIPTIVE - _STRONG
     by_name = [i for i in by_name if _part_tokens(parts[i][0]) & others] or by_name
     cats = {c for w in heads for c in vocab.TARGET_CATEGORIES.get(w, ())}
     by_cat = [i for i, (_, c) in enumerate(parts) if c in cats and i not in by_name]
