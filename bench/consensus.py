@@ -1,7 +1,8 @@
 """Consensus across views in the bake, off vs on: atlas accuracy at novel views and flicker.
 
 Usage: PYTHONPATH=. .venv/bin/python bench/consensus.py [--scenes bedroom kitchen] [--prompts demo|heldout]
-       [--predictors unet-rgb baseline] [--settings off/part median/part ...] [--flicker-frames 40] [--out DIR]
+       [--predictors unet-rgb baseline] [--settings off/part median/part ...] [--flicker-frames 40]
+       [--schedule auto|paper|room] [--out DIR]
 Per room and predictor, one run (the render generator, 320^2 views; the demo's prompt, or
 with ``--prompts heldout`` each room's prompt of `bench/heldout.py`, whose rooms include those
 written as modelling tools export them) is generated and predicted once, then baked into a
@@ -45,6 +46,8 @@ def main() -> None:
     ap.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=SETTINGS, help="consensus/group to bake with")
     ap.add_argument("--predictors", nargs="+", default=["unet-rgb", "baseline"])
     ap.add_argument("--flicker-frames", type=int, default=40)
+    ap.add_argument("--schedule", default="auto", choices=["auto", "paper", "room"],
+                    help="the views' schedule (auto: the room schedule for the tool rooms)")
     ap.add_argument("--out", type=Path, default=None, help="keep the runs here (default: a temporary folder)")
     args = ap.parse_args()
     root = args.out or Path(tempfile.mkdtemp())
@@ -55,7 +58,7 @@ def main() -> None:
     for scene in args.scenes:
         for predictor in args.predictors:
             run = root / f"{scene}-{predictor}"
-            run_views(room_spec(scene, root), run, ViewsConfig(res=(320, 320)), progress=False)
+            run_views(room_spec(scene, root), run, ViewsConfig(res=(320, 320), schedule=args.schedule), progress=False)
             prompt = DEMO_PROMPT if args.prompts == "demo" else PROMPTS[scene]
             run_generate(run, GenerateConfig(prompt=prompt), progress=False)
             run_predict(run, PredictConfig(predictor=predictor), progress=False)
