@@ -79,6 +79,10 @@ def test_stage_rerun_is_skipped(tiny_run):
 def test_report_images_are_files_beside_the_page(tiny_run):
     page = (tiny_run / "report.html").read_text()
     assert "base64" not in page and 'src="report/model-viewer.min.js"' in page
+    # The tiny run's views are the shipped bathroom's paper schedule; the bake says what they saw.
+    unseen = json.loads((tiny_run / "run.json").read_text())["stages"]["bake"]["stats"]["unseen_fraction"]
+    assert "5 views, the paper schedule" in page
+    assert f"{100 * (1 - unseen):.0f}% of the surface seen by a view" in page
     for ref in re.findall(r'(?:src|href)="([^"#?]+)"', page):
         assert (tiny_run / ref).is_file(), ref
     # Heat maps of |pred - GT| beside each view: the oracle's are black up to 8-bit rounding.

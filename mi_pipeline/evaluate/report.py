@@ -193,8 +193,12 @@ def write_report(run: RunDir, mt: dict, folder: Path, evaluate_seconds: float) -
     heads = ["view", "depth", "lineart", "generated", "known"] + [h for k in MAPS for h in (k, "GT")]
     if sc["has_gt"]:
         heads += [f"|{k} − GT|" for k in MAPS]
-    parts.append("<h2>Views</h2>" + (f"<p class=na>error heat maps: |pred − GT| of the stored values (basecolor linear, "
-                                     f"mean over RGB), black 0 to pale yellow ≥ {HEAT_MAX}</p>" if sc["has_gt"] else "")
+    # Which cameras the views are (runs written before the views stage recorded it say nothing).
+    schedule = m["stages"]["views"].get("schedule")
+    said = "" if schedule is None else (f"<p class=na>{len(run.view_names())} views, "
+                                        + ("as given" if schedule == "given" else f"the {schedule} schedule") + "</p>")
+    parts.append("<h2>Views</h2>" + said + (f"<p class=na>error heat maps: |pred − GT| of the stored values (basecolor linear, "
+                                            f"mean over RGB), black 0 to pale yellow ≥ {HEAT_MAX}</p>" if sc["has_gt"] else "")
                  + "<table><tr>" + "".join(f"<th>{h}</th>" for h in heads) + "</tr>")
     for name in run.view_names():
         d, rel = run.view_dir(name), f"views/{name}"
@@ -214,7 +218,9 @@ def write_report(run: RunDir, mt: dict, folder: Path, evaluate_seconds: float) -
         parts.append("".join(row) + "</tr>")
     parts.append("</table>")
     if sc["atlas"]:
-        parts.append("<h2>Atlas</h2><table><tr>" + "".join(f"<th>{k}</th>" for k in MAPS)
+        unseen = (run.stage_info("bake").get("stats") or {}).get("unseen_fraction")
+        seen = "" if unseen is None else f"<p class=na>{100 * (1 - unseen):.0f}% of the surface seen by a view, the rest filled</p>"
+        parts.append(f"<h2>Atlas</h2>{seen}<table><tr>" + "".join(f"<th>{k}</th>" for k in MAPS)
                      + "".join(f"<th>GT {k}</th>" for k in MAPS if sc["has_gt"]) + "</tr><tr>")
         parts += [img.file(f"atlas/{k}.png", f"atlas_{k}", 256) for k in MAPS]
         if sc["has_gt"]:
