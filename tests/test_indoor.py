@@ -238,6 +238,37 @@ def test_views_stage_picks_the_schedule(mi, tmp_path):
     assert not (tmp_path / "cube").exists()
 
 
+def test_a_camera_outside_the_closed_room_is_passed_over(mi, tmp_path, capsys):
+    """Blender's default camera left in a file stands outside the room: the views start from the file's camera inside
+    it, or, with none inside, from the automatic view (at the automatic schedule's size), saying so in one line."""
+    import json
+
+    from mi_pipeline.camera import look_at, to_nerfstudio
+    from mi_pipeline.configs import ViewsConfig
+    from mi_pipeline.io.cameras import read_cameras_file
+    from mi_pipeline.io.scene_files import read_scene
+    from mi_pipeline.render.freespace import auto_first_view
+    from mi_pipeline.render.views_stage import AUTO_RES, run_views
+
+    obj = write_obj(four_walled_room(), tmp_path / "room.obj")
+    outside = look_at((7.4, 5.0, 6.9), (0.0, 1.0, 0.0), fov_x_deg=40.0, width=64, height=36, name="outside")
+    inside = look_at((-0.5, 1.5, 1.4), (1.5, 0.8, -1.0), fov_x_deg=60.0, width=64, height=48, name="inside")
+    for name, cams in (("both", [outside, inside]), ("alone", [outside])):
+        doc = {"frames": [{**to_nerfstudio(c), "file_path": f"images/{c.name}.png"} for c in cams]}
+        (tmp_path / f"{name}.json").write_text(json.dumps(doc))
+    both = run_views(str(obj), tmp_path / "both", ViewsConfig(cameras=tmp_path / "both.json"), progress=False)
+    assert "the file's first camera stands outside the closed room" in capsys.readouterr().err
+    first = read_cameras_file(both.cameras_path)[0]
+    np.testing.assert_allclose(first.origin, inside.origin, atol=1e-6)
+    assert (first.width, first.height) == (64, 48)
+    np.testing.assert_allclose(read_scene(both.scene_dir).first_view.to_world, first.to_world, atol=1e-6)
+    alone = run_views(str(obj), tmp_path / "alone", ViewsConfig(cameras=tmp_path / "alone.json"), progress=False)
+    first = read_cameras_file(alone.cameras_path)[0]
+    auto, _, _ = auto_first_view(four_walled_room())
+    np.testing.assert_allclose(first.origin, auto.origin, atol=1e-6)
+    assert (first.width, first.height) == AUTO_RES
+
+
 @pytest.fixture(scope="module")
 def room_runs(tmp_path_factory):
     from mi_pipeline.atlas.stage import run_bake
