@@ -9,8 +9,8 @@ import pytest
 
 from mi_pipeline.svbrdf.calibration import choose_threshold
 from mi_pipeline.svbrdf.modelio import build_model, save_model
-from mi_pipeline.svbrdf.partmetal import (FEATURES, INPUTS, MIN_PIXELS, PartMetalHead, fit_head, metal_inputs,
-                                          part_features, part_is_metal)
+from mi_pipeline.svbrdf.partmetal import (FEATURES, INPUTS, METAL_LUMINANCE, MIN_PIXELS, PartMetalHead, fit_head,
+                                          metal_basecolor, metal_inputs, part_features, part_is_metal)
 from mi_pipeline.svbrdf.predictors import UNetPredictor, ViewInput
 from tests.test_svbrdf import random_view
 
@@ -114,6 +114,36 @@ def test_the_category_tells_metal_where_the_statistics_do_not():
     assert p[0] > 0.9 and p[1] < 0.1
 
 
+LUMA = np.array([0.2126, 0.7152, 0.0722], np.float32)
+
+
+def test_metal_basecolor_closed_form():
+    """Each part's pixels called metal take their mean chromaticity at the metals' luminance (clipped to 1); the part's
+    other pixels, the parts not called and pixels without a part keep their basecolor."""
+    rng = np.random.default_rng(3)
+    base = rng.uniform(0.02, 0.3, (8, 8, 3)).astype(np.float32)
+    parts = np.zeros((8, 8), np.int64)
+    parts[:4, :4], parts[:4, 4:], parts[4:, :] = 1, 2, 3
+    metallic = np.zeros((8, 8), np.float32)
+    metallic[:4, :4] = 1.0          # part 1 metal
+    metallic[4:6, :] = 0.7          # half of part 3 above 0.5
+    metallic[6:, :] = 0.49
+    base[:4, 4:] = (0.9, 0.1, 0.02)  # part 2, saturated, stays dielectric
+    out = metal_basecolor(base, metallic, parts)
+    mean1 = base[:4, :4].reshape(-1, 3).mean(axis=0)
+    np.testing.assert_allclose(out[:4, :4], np.broadcast_to(mean1 * METAL_LUMINANCE / (mean1 @ LUMA), (4, 4, 3)), rtol=1e-5)
+    mean3 = base[4:6].reshape(-1, 3).mean(axis=0)
+    np.testing.assert_allclose(out[4:6], np.broadcast_to(mean3 * METAL_LUMINANCE / (mean3 @ LUMA), (2, 8, 3)), rtol=1e-5)
+    np.testing.assert_array_equal(out[6:], base[6:])
+    np.testing.assert_array_equal(out[:4, 4:], base[:4, 4:])
+    # A saturated metal (copper-like) is clipped to 1 in its brightest channel; nothing without a part changes.
+    copper = metal_basecolor(np.full((2, 2, 3), (0.9, 0.1, 0.02), np.float32), np.ones((2, 2)), np.ones((2, 2), int))
+    assert copper.max() == 1.0 and copper[0, 0, 1] > 0.1
+    free = metal_basecolor(base, np.ones((8, 8)), np.zeros((8, 8), int))
+    np.testing.assert_array_equal(free, base)
+    assert out.dtype == np.float32 and not np.shares_memory(out, base)
+
+
 def test_predictor_applies_the_stored_head_on_views_whose_parts_have_categories(tmp_path):
     path = tmp_path / "w.safetensors"
     model = build_model("unet-rgb")
@@ -131,9 +161,16 @@ def test_predictor_applies_the_stored_head_on_views_whose_parts_have_categories(
     uncalibrated = UNetPredictor("unet-rgb", path, calibrated=False).predict(ViewInput(rgb, depth, normals, mask, parts=parts,
                                                                                        categories=categories))
     np.testing.assert_array_equal(with_parts["metallic"][parts == 4], 1.0)
+    # The part called metal gets one basecolor at the metals' luminance; the rest keeps the network's.
+    called = with_parts["basecolor"][parts == 4]
+    np.testing.assert_allclose(called @ LUMA, METAL_LUMINANCE, atol=1e-5)
+    np.testing.assert_array_equal(with_parts["basecolor"][parts == 0], without["basecolor"][parts == 0])
     np.testing.assert_array_equal(with_parts["metallic"][parts == 0], without["metallic"][parts == 0])
     assert not np.any(without["metallic"][parts == 4] == 1.0)
     np.testing.assert_array_equal(uncalibrated["metallic"], without["metallic"])
+    raw = UNetPredictor("unet-rgb", path, calibrated=False)
+    view = ViewInput(rgb, depth, normals, mask, parts=parts, categories=categories)
+    np.testing.assert_array_equal(raw.predict(view)["basecolor"], raw.predict(ViewInput(rgb, depth, normals, mask))["basecolor"])
     with pytest.raises(ValueError, match="parts must be"):
         ViewInput(rgb, depth, normals, mask, parts=parts[:16])
 

@@ -28,7 +28,7 @@ if TYPE_CHECKING:
 from mi_pipeline.svbrdf.calibration import apply_curves, curves_from_json
 from mi_pipeline.svbrdf.inputs import make_input, normalize_depth, split_output
 from mi_pipeline.svbrdf.modelio import WEIGHTS_DIR, load_model
-from mi_pipeline.svbrdf.partmetal import PartMetalHead, metal_inputs, part_features
+from mi_pipeline.svbrdf.partmetal import PartMetalHead, metal_basecolor, metal_inputs, part_features
 from mi_pipeline.svbrdf.partroughness import PartRoughnessHead, roughness_inputs
 from mi_pipeline.svbrdf.unet import decode_output
 
@@ -116,9 +116,11 @@ class UNetPredictor:
                  calibrated: bool = True) -> None:
         """``calibrated``: re-map roughness and metallic through the curves the weights file carries
         (svbrdf/calibration.py) and, on views whose parts have categories, call metal per part by
-        its head (svbrdf/partmetal.py) and give each part one roughness by its head
-        (svbrdf/partroughness.py); False gives the network's raw maps."""
+        its head (svbrdf/partmetal.py), give each part one roughness by its head
+        (svbrdf/partroughness.py) and, on views with parts, give the parts called metal a metal's
+        basecolor (:func:`~mi_pipeline.svbrdf.partmetal.metal_basecolor`); False gives the network's raw maps."""
         self.name = name
+        self.calibrated = calibrated
         self.device = torch.device(device)
         self.weights = Path(weights) if weights is not None else default_weights(name)
         self.model, self.metadata = load_model(self.weights, name)
@@ -134,7 +136,7 @@ class UNetPredictor:
         return self.maps(view, self.raw(view))
 
     def maps(self, view: ViewInput, raw: np.ndarray) -> Maps:
-        """The maps of ``view`` from its (5, H, W) :meth:`raw` outputs: decoded, then calibrated."""
+        """The maps of ``view`` from its (5, H, W) :meth:`raw` outputs: decoded, then calibrated (see :meth:`__init__`)."""
         maps = apply_curves(_maps(torch.from_numpy(raw[None]), *raw.shape[1:]), self.curves)
         if (self.part_metal is not None or self.part_roughness is not None) and view.categories is not None:
             ids, features, _ = part_features(view.rgb, view.normals, view.parts, raw)
@@ -144,6 +146,8 @@ class UNetPredictor:
             if self.part_roughness is not None:
                 inputs = roughness_inputs(maps["roughness"], view.parts, ids, features, view.categories)
                 maps["roughness"] = self.part_roughness.apply(maps["roughness"], view.parts, ids, inputs)
+        if self.calibrated and view.parts is not None:
+            maps["basecolor"] = metal_basecolor(maps["basecolor"], maps["metallic"], view.parts)
         return maps
 
     @torch.inference_mode()
