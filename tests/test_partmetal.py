@@ -9,7 +9,7 @@ import pytest
 
 from mi_pipeline.svbrdf.calibration import choose_threshold
 from mi_pipeline.svbrdf.modelio import build_model, save_model
-from mi_pipeline.svbrdf.partmetal import (FEATURES, INPUTS, METAL_LUMINANCE, MIN_PIXELS, PartMetalHead, fit_head,
+from mi_pipeline.svbrdf.partmetal import (FEATURES, INPUTS, METAL_GAIN, MIN_PIXELS, PartMetalHead, fit_head,
                                           metal_basecolor, metal_inputs, part_features, part_is_metal)
 from mi_pipeline.svbrdf.predictors import UNetPredictor, ViewInput
 from tests.test_svbrdf import random_view
@@ -131,14 +131,16 @@ def test_metal_basecolor_closed_form():
     base[:4, 4:] = (0.9, 0.1, 0.02)  # part 2, saturated, stays dielectric
     out = metal_basecolor(base, metallic, parts)
     mean1 = base[:4, :4].reshape(-1, 3).mean(axis=0)
-    np.testing.assert_allclose(out[:4, :4], np.broadcast_to(mean1 * METAL_LUMINANCE / (mean1 @ LUMA), (4, 4, 3)), rtol=1e-5)
+    np.testing.assert_allclose(out[:4, :4], np.broadcast_to(mean1 * METAL_GAIN, (4, 4, 3)), rtol=1e-5)
     mean3 = base[4:6].reshape(-1, 3).mean(axis=0)
-    np.testing.assert_allclose(out[4:6], np.broadcast_to(mean3 * METAL_LUMINANCE / (mean3 @ LUMA), (2, 8, 3)), rtol=1e-5)
+    np.testing.assert_allclose(out[4:6], np.broadcast_to(mean3 * METAL_GAIN, (2, 8, 3)), rtol=1e-5)
     np.testing.assert_array_equal(out[6:], base[6:])
     np.testing.assert_array_equal(out[:4, 4:], base[:4, 4:])
-    # A saturated metal (copper-like) is clipped to 1 in its brightest channel; nothing without a part changes.
-    copper = metal_basecolor(np.full((2, 2, 3), (0.9, 0.1, 0.02), np.float32), np.ones((2, 2)), np.ones((2, 2), int))
-    assert copper.max() == 1.0 and copper[0, 0, 1] > 0.1
+    # A bright metal's luminance stops at 1, its chromaticity kept but for the clipped channel; nothing without a
+    # part changes.
+    bright = metal_basecolor(np.full((2, 2, 3), (0.95, 0.6, 0.3), np.float32), np.ones((2, 2)), np.ones((2, 2), int))
+    np.testing.assert_allclose(bright[0, 0], np.minimum(np.array([0.95, 0.6, 0.3]) / (np.array([0.95, 0.6, 0.3]) @ LUMA), 1.0),
+                               rtol=1e-5)
     free = metal_basecolor(base, np.ones((8, 8)), np.zeros((8, 8), int))
     np.testing.assert_array_equal(free, base)
     assert out.dtype == np.float32 and not np.shares_memory(out, base)
@@ -161,9 +163,10 @@ def test_predictor_applies_the_stored_head_on_views_whose_parts_have_categories(
     uncalibrated = UNetPredictor("unet-rgb", path, calibrated=False).predict(ViewInput(rgb, depth, normals, mask, parts=parts,
                                                                                        categories=categories))
     np.testing.assert_array_equal(with_parts["metallic"][parts == 4], 1.0)
-    # The part called metal gets one basecolor at the metals' luminance; the rest keeps the network's.
+    # The part called metal gets one basecolor, brighter than the network's mean there; the rest keeps the network's.
     called = with_parts["basecolor"][parts == 4]
-    np.testing.assert_allclose(called @ LUMA, METAL_LUMINANCE, atol=1e-5)
+    np.testing.assert_allclose(called, np.broadcast_to(called[0], called.shape))
+    assert called[0] @ LUMA > without["basecolor"][parts == 4].mean(axis=0) @ LUMA
     np.testing.assert_array_equal(with_parts["basecolor"][parts == 0], without["basecolor"][parts == 0])
     np.testing.assert_array_equal(with_parts["metallic"][parts == 0], without["metallic"][parts == 0])
     assert not np.any(without["metallic"][parts == 4] == 1.0)

@@ -33,9 +33,9 @@ FEATURES = (
 INPUTS = (*FEATURES, *(f"category {c}" for c in PART_CATEGORIES))  # the head's: the features and the category
 MIN_PIXELS = 64  # smaller parts keep the network's metallic
 _LUMA = np.array([0.2126, 0.7152, 0.0722], np.float32)
-METAL_LUMINANCE = 0.6
-"""Linear luminance given to the basecolor of a part called metal, its reflectance at normal incidence: steel and
-chrome about 0.55, copper, brass and gold 0.65-0.8, aluminium 0.9 (the procedural library's metals: median 0.59)."""
+METAL_GAIN = 1.75
+"""How much brighter a part called metal's basecolor (its reflectance at normal incidence) is than the network's
+albedo of it (chosen on the seed-22 dataset's val split; model card, "Metals' basecolor")."""
 
 
 def part_features(rgb: np.ndarray, normals: np.ndarray, parts: np.ndarray, raw: np.ndarray
@@ -88,10 +88,11 @@ def metal_inputs(features: np.ndarray, ids: np.ndarray, categories: tuple[str, .
 
 def metal_basecolor(basecolor: np.ndarray, metallic: np.ndarray, parts: np.ndarray) -> np.ndarray:
     """(H, W, 3) linear ``basecolor`` with the pixels of each part that (H, W) ``metallic`` calls metal (>= 0.5) set to
-    one colour: their mean chromaticity at :data:`METAL_LUMINANCE` (clipped to 1), the other pixels as they are.
+    one colour: their mean, :data:`METAL_GAIN` times as bright (clipped to 1), the other pixels as they are.
 
     A metal has no diffuse colour: its basecolor is its specular reflectance, brighter than the dark,
-    dielectric-looking albedo the network gives the parts the heads call metal. ``parts``: (H, W) int ids, 0 none.
+    dielectric-looking albedo the network gives the parts the heads call metal (a dark metal stays darker than a
+    bright one). ``parts``: (H, W) int ids, 0 none.
     """
     out = np.array(basecolor, np.float32)
     called = np.where(np.asarray(metallic) >= 0.5, np.asarray(parts), 0)
@@ -99,7 +100,9 @@ def metal_basecolor(basecolor: np.ndarray, metallic: np.ndarray, parts: np.ndarr
     flat = out.reshape(-1, 3)
     for pix in part_pixels(called, ids):
         mean = np.maximum(flat[pix].mean(axis=0), 1e-4)
-        flat[pix] = np.minimum(mean * (METAL_LUMINANCE / float(mean @ _LUMA)), 1.0)
+        # The gain applies to the luminance (at most 1), keeping the mean's chromaticity.
+        lum = float(mean @ _LUMA)
+        flat[pix] = np.minimum(mean * (min(1.0, METAL_GAIN * lum) / lum), 1.0)
     return out
 
 
