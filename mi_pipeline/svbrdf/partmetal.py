@@ -96,6 +96,8 @@ def metal_basecolor(basecolor: np.ndarray, metallic: np.ndarray, parts: np.ndarr
     """
     out = np.array(basecolor, np.float32)
     called = np.where(np.asarray(metallic) >= 0.5, np.asarray(parts), 0)
+    if not called.any():
+        return out
     ids = np.unique(called[called > 0])
     flat = out.reshape(-1, 3)
     for pix in part_pixels(called, ids):
