@@ -385,14 +385,16 @@ def _seen_cells(space: FreeSpace, origins: np.ndarray, forwards: np.ndarray, fov
     """
     o, d = _view_rays(origins, forwards, fov_x_deg, n)
     valid, t, prim, _ = _cast(space.mi_scene, o, d)
-    ijk = np.floor((o[valid] + d[valid] * t[valid, None] - space.lo) / cell).astype(np.int64)
+    ijk = np.maximum(np.floor((o[valid] + d[valid] * t[valid, None] - space.lo) / cell).astype(np.int64), 0)
     part = space.scene.face_part[prim[valid]].astype(np.int64)
-    keys, cells = np.unique(np.column_stack([part, ijk]), axis=0, return_inverse=True)
-    cells = cells.reshape(-1)
+    # One int64 key per (part, cube): a 1-D unique is many times faster than one over rows.
+    dims = ijk.max(axis=0, initial=0) + 1
+    cube = (ijk[:, 0] * dims[1] + ijk[:, 1]) * dims[2] + ijk[:, 2]
+    keys, cells = np.unique(part * int(np.prod(dims)) + cube, return_inverse=True)
     view = np.repeat(np.arange(len(origins)), n * n)[valid]
     m = len(keys)
-    pairs = np.unique(view * m + cells)
-    return pairs // m, pairs % m, keys[:, 0]
+    pairs = np.unique(view * m + cells.reshape(-1))
+    return pairs // m, pairs % m, keys // int(np.prod(dims))
 
 
 def room_schedule(space: FreeSpace, first: Camera, n: int = 5, eye_height: float = 1.6, n_yaw: int = 16,
