@@ -104,5 +104,10 @@ def run_bake(run_root: str | Path, cfg: BakeConfig = BakeConfig(), force: bool =
     run.update_stage("bake", stats=stats)
     if unseen is not None:
         # Said with or without progress, as the views stage's schedule: how much of the atlas the views gave.
-        print(f"atlas: {100 * (1 - unseen):.0f}% of the surface seen by a view, the rest filled", file=sys.stderr)
+        print(f"atlas: {seen_note(unseen)}", file=sys.stderr)
     return stats
+
+
+def seen_note(unseen_fraction: float) -> str:
+    """How much of the surface the views saw, as the bake says it and the report shows it."""
+    return f"{100 * (1 - unseen_fraction):.0f}% of the surface seen by a view, the rest filled"

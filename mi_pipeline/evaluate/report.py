@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mi_pipeline.atlas.stage import seen_note
 from mi_pipeline.camera import Camera
 from mi_pipeline.io.cameras import read_cameras_file
 from mi_pipeline.io.images import linear_to_srgb, read_exr, read_png, to_uint8, write_png
@@ -219,7 +220,7 @@ def write_report(run: RunDir, mt: dict, folder: Path, evaluate_seconds: float) -
     parts.append("</table>")
     if sc["atlas"]:
         unseen = (run.stage_info("bake").get("stats") or {}).get("unseen_fraction")
-        seen = "" if unseen is None else f"<p class=na>{100 * (1 - unseen):.0f}% of the surface seen by a view, the rest filled</p>"
+        seen = "" if unseen is None else f"<p class=na>{seen_note(unseen)}</p>"
         parts.append(f"<h2>Atlas</h2>{seen}<table><tr>" + "".join(f"<th>{k}</th>" for k in MAPS)
                      + "".join(f"<th>GT {k}</th>" for k in MAPS if sc["has_gt"]) + "</tr><tr>")
         parts += [img.file(f"atlas/{k}.png", f"atlas_{k}", 256) for k in MAPS]

@@ -95,16 +95,18 @@ def metal_basecolor(basecolor: np.ndarray, metallic: np.ndarray, parts: np.ndarr
     bright one). ``parts``: (H, W) int ids, 0 none.
     """
     out = np.array(basecolor, np.float32)
-    called = np.where(np.asarray(metallic) >= 0.5, np.asarray(parts), 0)
+    called = (np.asarray(metallic) >= 0.5) & (np.asarray(parts) > 0)
     if not called.any():
         return out
-    ids = np.unique(called[called > 0])
-    flat = out.reshape(-1, 3)
-    for pix in part_pixels(called, ids):
-        mean = np.maximum(flat[pix].mean(axis=0), 1e-4)
-        # The gain applies to the luminance (at most 1), keeping the mean's chromaticity.
-        lum = float(mean @ _LUMA)
-        flat[pix] = np.minimum(mean * (min(1.0, METAL_GAIN * lum) / lum), 1.0)
+    # Per-part means by bincount over the called pixels alone (no sort of the whole image).
+    pid = np.asarray(parts)[called]
+    count = np.maximum(np.bincount(pid), 1)
+    mean = np.stack([np.bincount(pid, weights=out[called][:, c]) for c in range(3)], axis=1) / count[:, None]
+    mean = np.maximum(mean, 1e-4)
+    # The gain applies to the luminance (at most 1), keeping the mean's chromaticity.
+    lum = mean @ _LUMA.astype(np.float64)
+    colour = np.minimum(mean * (np.minimum(1.0, METAL_GAIN * lum) / lum)[:, None], 1.0)
+    out[called] = colour[pid]
     return out
 
 
