@@ -238,7 +238,7 @@ def test_views_stage_picks_the_schedule(mi, tmp_path):
     assert not (tmp_path / "cube").exists()
 
 
-def test_a_camera_outside_the_closed_room_is_passed_over(mi, tmp_path, capsys):
+def test_a_camera_outside_the_closed_room_is_passed_over(mi, tmp_path, caplog):
     """Blender's default camera left in a file stands outside the room: the views start from the file's camera inside
     it, or, with none inside, from the automatic view (at the automatic schedule's size), saying so in one line."""
     import json
@@ -257,7 +257,7 @@ def test_a_camera_outside_the_closed_room_is_passed_over(mi, tmp_path, capsys):
         doc = {"frames": [{**to_nerfstudio(c), "file_path": f"images/{c.name}.png"} for c in cams]}
         (tmp_path / f"{name}.json").write_text(json.dumps(doc))
     both = run_views(str(obj), tmp_path / "both", ViewsConfig(cameras=tmp_path / "both.json"), progress=False)
-    assert "the file's first camera stands outside the closed room" in capsys.readouterr().err
+    assert "room.obj: the file's first camera stands outside the closed room" in caplog.text
     first = read_cameras_file(both.cameras_path)[0]
     np.testing.assert_allclose(first.origin, inside.origin, atol=1e-6)
     assert (first.width, first.height) == (64, 48)

@@ -440,6 +440,22 @@ def axis_target(mi_scene: Any, cam: Camera, fallback: np.ndarray) -> np.ndarray:
     return cam.origin + cam.forward * max(float(np.dot(np.asarray(fallback) - cam.origin, cam.forward)), 1e-3)
 
 
+def file_first_view(scene: Scene, cameras: list[Camera], mi_scene: Any | None = None) -> tuple[Camera, np.ndarray, int | None]:
+    """The first view and target of a scene with file ``cameras``, and the index of the camera taken (None: automatic).
+
+    The file's first camera, but in a closed room (see :class:`FreeSpace`) the first one standing inside it, else the
+    automatic view (:func:`auto_first_view`): a camera outside sees only the backs of the walls (Blender's default
+    camera, left in an exported room).
+    """
+    space = FreeSpace(scene, mi_scene)
+    inside = [k for k, c in enumerate(cameras) if not space.is_room or space.free(c.origin[None], 0.0)[0]]
+    if inside:
+        cam = cameras[inside[0]]
+        return cam, axis_target(space.mi_scene, cam, 0.5 * (space.lo + space.hi)), inside[0]
+    cam, target, _ = auto_first_view(scene, space.mi_scene)
+    return cam, target, None
+
+
 def auto_first_view(scene: Scene, mi_scene: Any | None = None) -> tuple[Camera, np.ndarray, str]:
     """The automatic first view and target of a scene without cameras, and its kind ('room' or 'object').
 

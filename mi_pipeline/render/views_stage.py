@@ -6,6 +6,7 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 from tqdm import tqdm
 
 from mi_pipeline.camera import Camera, cameras_to_json, paper_schedule
@@ -15,7 +16,7 @@ from mi_pipeline.io.rundir import RunDir, hash_inputs
 from mi_pipeline.io.scene_files import write_scene
 from mi_pipeline.io.views import write_gbuffers
 from mi_pipeline.render import mitsuba_scene
-from mi_pipeline.render.freespace import FreeSpace, auto_first_view, axis_target, room_schedule
+from mi_pipeline.render.freespace import FreeSpace, room_schedule
 from mi_pipeline.render.gbuffers import render_gbuffers
 from mi_pipeline.scene.loaders import load
 from mi_pipeline.scene.mesh import Scene, SceneError
@@ -39,8 +40,8 @@ def run_views(scene_spec: str, out: str | Path, cfg: ViewsConfig = ViewsConfig()
     the room that see what the others did not (:func:`~mi_pipeline.render.freespace.room_schedule`),
     "paper" (the default for an object and the shipped scenes) the paper's four orbiting views, each
     kept in free space and, where the orbit allows, seeing as deep into the room as half the first
-    view does. In a closed room, a first camera standing outside (it would see only the backs of the
-    walls) gives way to the file's first camera inside, else to the automatic view.
+    view does. (In a closed room, the first view is the file's first camera inside it, else the automatic
+    view: :func:`~mi_pipeline.scene.loaders.load`.)
     ``cfg.res`` (W, H) resizes every camera, keeping its horizontal field of view (the
     automatic schedule defaults to :data:`AUTO_RES`; file cameras keep their size).
     ``cfg.uv``: "keep" a file's valid UV layout (see :func:`~mi_pipeline.scene.unwrap.unwrap`)
@@ -60,9 +61,9 @@ def run_views(scene_spec: str, out: str | Path, cfg: ViewsConfig = ViewsConfig()
     else:
         if scene.first_view is None:
             raise SceneError(f"{scene_spec}: the scene has no first view; pass --cameras")
-        space = FreeSpace(scene)
-        automatic = not scene.cameras or _start_inside(scene, scene_spec, space)
-        cams, schedule = _schedule(scene, scene_spec, cfg, space)
+        cams, schedule = _schedule(scene, scene_spec, cfg, FreeSpace(scene))
+        # An automatic first view (no camera in the file, or none inside its closed room) sets the size.
+        automatic = not any(np.array_equal(c.to_world, scene.first_view.to_world) for c in scene.cameras)
         res = res or (AUTO_RES if automatic else None)
     if res is not None:
         cams = [c.with_size(*res) for c in cams]
@@ -90,24 +91,6 @@ def run_views(scene_spec: str, out: str | Path, cfg: ViewsConfig = ViewsConfig()
             write_gbuffers(tmp / "views" / c.name, render_gbuffers(mi_scene, scene, c))
     run.update_stage("views", uv_method=uv_method, uv_efficiency=efficiency, schedule=schedule)
     return run
-
-
-def _start_inside(scene: Scene, scene_spec: str, space: FreeSpace) -> bool:
-    """Whether ``scene``'s first view is now an automatic one: in a closed room (``space``), a file camera standing
-    outside sees only the backs of its walls (Blender's default camera, left in the file), so the views start
-    from the first of its cameras inside, else from an automatic view (``scene.first_view`` and ``target`` replaced)."""
-    if not space.is_room or space.free(scene.first_view.origin[None], 0.0)[0]:
-        return False
-    inside = [k for k, c in enumerate(scene.cameras) if space.free(c.origin[None], 0.0)[0]]
-    if inside:
-        scene.first_view = scene.cameras[inside[0]]
-        scene.target = axis_target(space.mi_scene, scene.first_view, 0.5 * (space.lo + space.hi))
-    else:
-        scene.first_view, scene.target, _ = auto_first_view(scene, space.mi_scene)
-    start = f"its camera {inside[0] + 1}, inside" if inside else "an automatic view inside"
-    print(f"{scene_spec}: the file's first camera stands outside the closed room, where it sees only the backs of its walls: "
-          f"the views start from {start}", file=sys.stderr)
-    return not inside
 
 
 def _schedule(scene: Scene, scene_spec: str, cfg: ViewsConfig, space: FreeSpace) -> tuple[list[Camera], str]:

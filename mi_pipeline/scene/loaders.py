@@ -50,7 +50,7 @@ def load(spec: str, seed: int = 0, up: str = "auto", scale: float | None = None,
 
     if spec in SCENES:
         scene = SCENES[spec](seed)
-        return scene if cameras is None else _with_auto_view(scene, cameras)
+        return scene if cameras is None else _with_auto_view(scene, cameras, spec)
     path = Path(spec)
     if not path.exists():
         raise SceneError(f"{spec}: no such file, and not a shipped scene ({', '.join(SCENES)})")
@@ -83,7 +83,7 @@ def load(spec: str, seed: int = 0, up: str = "auto", scale: float | None = None,
     for line in (hint, note, turned, cleaned, shell, shaped):
         if line:
             logging.getLogger("mi_pipeline").warning(f"{path.name}: {line}")
-    return _with_auto_view(scene, cameras)
+    return _with_auto_view(scene, cameras, path.name)
 
 
 def load_obj(path: Path) -> tuple[Scene, str | None]:
@@ -261,17 +261,22 @@ def load_mitsuba_xml(path: Path) -> tuple[Scene, list[Camera]]:
         raise SceneError(f"{path}: {e}") from None
 
 
-def _with_auto_view(scene: Scene, cameras: list[Camera] | None = None) -> Scene:
-    """Give a loaded scene its first view: the file's first camera when it has cameras, else
-    an automatic one (inside a room's free space, or framing an object from outside)."""
+def _with_auto_view(scene: Scene, cameras: list[Camera] | None, label: str) -> Scene:
+    """Give a loaded scene its first view: the file's first camera when it has cameras (in a closed room the first
+    one inside it, :func:`~mi_pipeline.render.freespace.file_first_view`, said in one warning line), else an
+    automatic one (inside a room's free space, or framing an object from outside). ``label`` names the file in the line."""
     from mi_pipeline.render import mitsuba_scene
-    from mi_pipeline.render.freespace import auto_first_view, axis_target
+    from mi_pipeline.render.freespace import auto_first_view, file_first_view
 
     mis = mitsuba_scene.scene(scene)
     if cameras:
         scene.cameras = list(cameras)
-        scene.first_view = cameras[0]
-        scene.target = axis_target(mis, cameras[0], 0.5 * (scene.bbox[0] + scene.bbox[1]))
+        scene.first_view, scene.target, taken = file_first_view(scene, scene.cameras, mis)
+        if taken != 0:
+            start = f"its camera {taken + 1}, inside" if taken is not None else "an automatic view inside"
+            logging.getLogger("mi_pipeline").warning(
+                f"{label}: the file's first camera stands outside the closed room, where it sees only the backs "
+                f"of its walls: the views start from {start}")
         return scene
     scene.first_view, scene.target, _ = auto_first_view(scene, mis)
     return scene
