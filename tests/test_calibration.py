@@ -134,7 +134,7 @@ def test_calibrate_command_rejects_an_empty_split(tmp_path, capsys):
 def test_calibrate_fits_a_head_alone_and_keeps_what_the_weights_carry(tmp_path):
     """``--maps`` alone with ``--heads roughness``: the curves and the metal head stay as the weights
     carry them, the roughness head is fitted (GT 0.5 everywhere: the head learns it, the raw
-    network does not give it) and every part pixel of a view with categories gets its value."""
+    network does not give it) and every part pixel of a held-out view with categories gets its value."""
     from mi_pipeline.svbrdf.partmetal import fit_head
     from tests.test_partmetal import _separable
 
@@ -150,9 +150,10 @@ def test_calibrate_fits_a_head_alone_and_keeps_what_the_weights_carry(tmp_path):
         meta = f.metadata()
     assert meta["calibration"] == flat and meta["calibration_fit"] == "earlier" and meta["part_metal"] == metal
     assert "part_roughness" in meta and meta["part_roughness_fit"].endswith("(train split)")
-    rgb, depth, normals, mask = random_view(32, 32)[:4]
-    parts = np.ones((32, 32), np.int64)
-    pred = UNetPredictor("unet-rgb", out).predict(ViewInput(rgb, depth, normals, mask, parts=parts, categories=("floor",)))
+    from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
+
+    # A view of the split the head was not fitted on, drawn as the fitting views were.
+    pred = UNetPredictor("unet-rgb", out).predict(SVBRDFDataset(data, split="val").view(0))
     np.testing.assert_allclose(pred["roughness"], 0.5, atol=0.02)
     # A roughness curve re-fitted under a roughness head fitted on the old curve's maps is refused.
     with pytest.raises(ValueError, match="part roughness head reads the roughness curve"):

@@ -47,6 +47,12 @@ def test_part_features_closed_form():
     np.testing.assert_allclose(f["saturation"], 0.0, atol=1e-6)
     # Part 1 is flat; part 2's mean normal is (1, 0, 1) / 2 over its 15 rows of 8 pixels.
     np.testing.assert_allclose(f["normal spread"], [0.0, 1.0 - np.sqrt(0.5)], atol=1e-6)
+    np.testing.assert_allclose(f["facing"], [1.0, 0.5])
+    # A flat image over a flat basecolor: the shading is one value, no edge anywhere.
+    for name in ("basecolor luminance cv", "basecolor saturation", "shading cv", "image gradient", "basecolor gradient",
+                 "image / basecolor gradient", "raw roughness mean", "raw roughness p10", "raw roughness p90"):
+        np.testing.assert_allclose(f[name], 0.0, atol=1e-6)
+    np.testing.assert_allclose(f["shading p95 / median"], 1.0, rtol=1e-3)
     # A part is metal where its GT metallic averages above one half.
     metallic = np.where(parts == 1, 0.4, 0.6).astype(np.float32)
     assert part_is_metal(metallic, parts, ids).tolist() == [False, True]
@@ -59,7 +65,25 @@ def test_part_features_closed_form():
     assert x[:, len(FEATURES):].sum() == 2
 
 
-def _separable(n: int = 400, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+@pytest.mark.parametrize("size", [16, 32])
+def test_gradients_read_an_edge_of_the_image_the_same_at_any_resolution(size):
+    from mi_pipeline.io.images import linear_to_srgb
+
+    # One part, the image's linear grey steps from 0.2 to 0.8 halfway across, the basecolor is flat.
+    grey = np.where(np.arange(size) < size // 2, 0.2, 0.8).astype(np.float32)
+    rgb = np.repeat(linear_to_srgb(np.broadcast_to(grey, (size, size)))[..., None], 3, axis=2)
+    normals = np.zeros((size, size, 3), np.float32)
+    normals[..., 2] = 1.0
+    _, features, _ = part_features(rgb, normals, np.ones((size, size), np.int64), np.zeros((5, size, size), np.float32))
+    f = dict(zip(FEATURES, features[0]))
+    # Each of the `size` rows crosses the edge once: mean step size / size pixels, times the image height.
+    step = np.log(0.8 + 1e-3) - np.log(0.2 + 1e-3)
+    np.testing.assert_allclose(f["image gradient"], step, rtol=1e-3)
+    assert f["basecolor gradient"] == 0.0 and f["image / basecolor gradient"] == pytest.approx(step / (1e-3 * size),
+                                                                                                  rel=1e-3)
+
+
+def _separable(n: int = 1000, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     rng = np.random.default_rng(seed)
     inputs = rng.normal(size=(n, len(INPUTS))).astype(np.float32)
     return inputs, inputs[:, 0] + 0.5 * inputs[:, 3] > 0.3, rng.integers(64, 5000, n)
@@ -150,8 +174,8 @@ def test_predictor_applies_the_stored_head_on_views_whose_parts_have_categories(
     path = tmp_path / "w.safetensors"
     model = build_model("unet-rgb")
     # A head whose threshold every probability clears: every part of at least MIN_PIXELS pixels is called metal.
-    head = PartMetalHead(np.zeros(len(INPUTS)), np.ones(len(INPUTS)), np.zeros((len(INPUTS), 2)), np.zeros(2),
-                         np.zeros(2), 0.0, threshold=0.25)
+    head = PartMetalHead(np.zeros(len(INPUTS)), np.ones(len(INPUTS)), np.zeros((1, len(INPUTS), 2)), np.zeros((1, 2)),
+                         np.zeros((1, 2)), np.zeros(1), threshold=0.25)
     save_model(model, path, "unet-rgb", metadata={"part_metal": head.to_json()})
     rgb, depth, normals, mask = random_view(32, 32)[:4]
     parts = np.zeros((32, 32), np.int64)
@@ -188,9 +212,9 @@ def test_the_per_view_metric_keeps_a_head_only_where_it_helps():
     inputs = np.zeros((2, len(INPUTS)), np.float32)
     inputs[:, 0] = [1.0, -1.0]
     views = [(parts, np.array([1, 2]), inputs)] * 2
-    w1 = np.zeros((len(INPUTS), 1))
-    w1[0, 0] = 10.0  # probability of part 1 about 1, of part 2 about 0.3
-    right = PartMetalHead(np.zeros(len(INPUTS)), np.ones(len(INPUTS)), w1, np.zeros(1), np.ones(1), -1.0)
+    w1 = np.zeros((1, len(INPUTS), 1))
+    w1[0, 0, 0] = 10.0  # probability of part 1 about 1, of part 2 about 0.3
+    right = PartMetalHead(np.zeros(len(INPUTS)), np.ones(len(INPUTS)), w1, np.zeros((1, 1)), np.ones((1, 1)), -np.ones(1))
     kept, score = choose_threshold(right, metal, views)
     assert kept is not None and score["kept"] and score["after"] > score["before"] + 20
     wrong = PartMetalHead(right.mean, right.std, -w1, right.b1, right.w2, right.b2)

@@ -32,8 +32,8 @@ def _halves(h: int = 16, w: int = 16) -> np.ndarray:
 def _constant_head(value: float) -> PartRoughnessHead:
     """A head whose output is ``value`` whatever its inputs (zero weights, the bias its logit)."""
     n = len(INPUTS)
-    return PartRoughnessHead(np.zeros(n), np.ones(n), np.zeros((n, 2)), np.zeros(2), np.zeros(2),
-                             float(np.log(value / (1 - value))))
+    return PartRoughnessHead(np.zeros(n), np.ones(n), np.zeros((1, n, 2)), np.zeros((1, 2)), np.zeros((1, 2)),
+                             np.full(1, np.log(value / (1 - value))))
 
 
 def test_roughness_inputs_closed_form():
@@ -162,3 +162,18 @@ def test_part_pixels_are_each_parts_pixels_in_row_major_order():
     for pid, sel in zip(ids, pixels):
         np.testing.assert_array_equal(sel, np.flatnonzero(parts.ravel() == pid))
     assert len(pixels[-1]) == 0
+
+
+def test_a_fit_is_the_mean_of_its_members_each_fitted_alone():
+    from mi_pipeline.svbrdf.parthead import MEMBERS, fit_mlp
+
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(200, 4))
+    y = 1.0 / (1.0 + np.exp(-x[:, 0]))
+    counts = rng.integers(64, 500, 200)
+    both = fit_mlp(x, y, counts, "charbonnier", hidden=4, seed=3, members=2)
+    alone = [fit_mlp(x, y, counts, "charbonnier", hidden=4, seed=s, members=1) for s in (3, 4)]
+    assert both.w1.shape == (2, 4, 4) and MEMBERS > 1
+    np.testing.assert_allclose(both.output(x), (alone[0].output(x) + alone[1].output(x)) / 2, atol=1e-6)
+    # Different starting weights give different members.
+    assert not np.allclose(alone[0].w1, alone[1].w1)

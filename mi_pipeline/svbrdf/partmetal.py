@@ -29,6 +29,9 @@ FEATURES = (
     "basecolor r", "basecolor g", "basecolor b", "image r", "image g", "image b",
     "luminance cv", "luminance p95 / median", "log share of view", "highlight share",
     "saturation", "highlight saturation", "normal spread",
+    "basecolor luminance cv", "basecolor saturation", "shading cv", "shading p95 / median",
+    "raw roughness mean", "raw roughness p10", "raw roughness p90", "facing",
+    "image gradient", "basecolor gradient", "image / basecolor gradient",
 )
 INPUTS = (*FEATURES, *(f"category {c}" for c in PART_CATEGORIES))  # the head's: the features and the category
 MIN_PIXELS = 64  # smaller parts keep the network's metallic
@@ -42,12 +45,17 @@ def part_features(rgb: np.ndarray, normals: np.ndarray, parts: np.ndarray, raw: 
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The :data:`FEATURES` of every part of a view that covers at least :data:`MIN_PIXELS` pixels.
 
-    rgb: (H, W, 3) sRGB display values in [0, 1]; normals: (H, W, 3) unit normals (any frame);
-    parts: (H, W) int part ids, 0 = no surface; raw: (5, H, W) the network's raw outputs
-    (basecolor, roughness, metallic before decoding). Saturation is (max - min) / max of the
-    linear image; a highlight is a pixel brighter than 3 times the part's median luminance, the
-    highlight saturation that of its brightest 5 % (a dielectric's highlights take the light's
-    colour, a coloured metal's its own); the normal spread is 1 - |mean normal|.
+    rgb: (H, W, 3) sRGB display values in [0, 1]; normals: (H, W, 3) camera-space unit normals
+    (+z towards the camera or away, only |z| is read); parts: (H, W) int part ids, 0 = no
+    surface; raw: (5, H, W) the network's raw outputs (basecolor, roughness, metallic before
+    decoding). Saturation is (max - min) / max of the linear image (or basecolor); a highlight is a
+    pixel brighter than 3 times the part's median luminance, the highlight saturation that of its
+    brightest 5 % (a dielectric's highlights take the light's colour, a coloured metal's its own);
+    the normal spread is 1 - |mean normal|, facing the mean |normal z|. The shading is the image's
+    linear luminance over the network's basecolor luminance: smooth on a matte part, spread by the
+    reflections of a glossy or metal one. A gradient is the part's mean of |d/dx| + |d/dy| of the
+    log luminance (forward differences) times the image height, so that it reads the same at any
+    resolution; reflections give the image edges its basecolor lacks.
     Returns ids (K,) int64, features (K, len(FEATURES)) float32 and pixel counts (K,) int64.
     """
     from mi_pipeline.io.images import srgb_to_linear
@@ -57,11 +65,17 @@ def part_features(rgb: np.ndarray, normals: np.ndarray, parts: np.ndarray, raw: 
 
     raw = np.asarray(raw, np.float32)
     decoded = decode_output(torch.from_numpy(raw[None]))[0].numpy().reshape(5, -1)
+    h = np.shape(rgb)[0]
     linear = srgb_to_linear(np.asarray(rgb, np.float32)).reshape(-1, 3)
     luma = linear @ _LUMA
-    saturation = (linear.max(axis=1) - linear.min(axis=1)) / np.maximum(linear.max(axis=1), 1e-4)
+    basecolor = decoded[:3].T
+    base_luma = basecolor @ _LUMA
+    saturation, base_saturation = (_saturation(c) for c in (linear, basecolor))
+    shading = luma / np.maximum(base_luma, 1e-3)
+    image_gradient, base_gradient = (_log_gradient(v.reshape(np.shape(parts))) * h for v in (luma, base_luma))
     normals = np.asarray(normals, np.float32).reshape(-1, 3)
-    raw_metallic = raw[4].ravel()
+    facing = np.abs(normals[:, 2])
+    raw_metallic, raw_roughness = raw[4].ravel(), raw[3].ravel()
     parts = np.asarray(parts)
     ids, counts = np.unique(parts[parts > 0], return_counts=True)
     keep = counts >= MIN_PIXELS
@@ -70,14 +84,34 @@ def part_features(rgb: np.ndarray, normals: np.ndarray, parts: np.ndarray, raw: 
     for sel in part_pixels(parts, ids):
         lum = luma[sel]
         median = float(np.median(lum)) + 1e-4
-        raw_metal, sat = raw_metallic[sel], saturation[sel]
+        raw_metal, raw_rough, sat = raw_metallic[sel], raw_roughness[sel], saturation[sel]
         p95 = np.percentile(lum, 95)
         top = lum >= p95
+        base, shade = base_luma[sel], shading[sel]
+        grads = image_gradient[sel].mean(), base_gradient[sel].mean()
         rows.append([raw_metal.mean(), np.percentile(raw_metal, 90), decoded[3][sel].mean(), decoded[4][sel].mean(),
-                     *decoded[:3, sel].mean(axis=1), *linear[sel].mean(axis=0), lum.std() / (lum.mean() + 1e-4),
+                     *basecolor[sel].mean(axis=0), *linear[sel].mean(axis=0), lum.std() / (lum.mean() + 1e-4),
                      p95 / median, np.log(len(sel) / parts.size), (lum > 3.0 * median).mean(),
-                     sat.mean(), sat[top].mean(), 1.0 - np.linalg.norm(normals[sel].mean(axis=0))])
+                     sat.mean(), sat[top].mean(), 1.0 - np.linalg.norm(normals[sel].mean(axis=0)),
+                     base.std() / (base.mean() + 1e-4), base_saturation[sel].mean(), shade.std() / (shade.mean() + 1e-4),
+                     np.percentile(shade, 95) / (np.median(shade) + 1e-4), raw_rough.mean(),
+                     *np.percentile(raw_rough, [10, 90]), facing[sel].mean(), *grads, grads[0] / (grads[1] + 1e-3 * h)])
     return ids, np.asarray(rows, np.float32).reshape(len(ids), len(FEATURES)), counts
+
+
+def _saturation(colour: np.ndarray) -> np.ndarray:
+    """(N,) (max - min) / max of (N, 3) linear colours."""
+    top = colour.max(axis=1)
+    return (top - colour.min(axis=1)) / np.maximum(top, 1e-4)
+
+
+def _log_gradient(luminance: np.ndarray) -> np.ndarray:
+    """(H * W,) |d/dx| + |d/dy| of the log of an (H, W) luminance, forward differences (0 past the last row and column)."""
+    log = np.log(luminance + 1e-3)
+    out = np.zeros_like(log)
+    out[:, :-1] += np.abs(np.diff(log, axis=1))
+    out[:-1] += np.abs(np.diff(log, axis=0))
+    return out.ravel()
 
 
 def metal_inputs(features: np.ndarray, ids: np.ndarray, categories: tuple[str, ...]) -> np.ndarray:

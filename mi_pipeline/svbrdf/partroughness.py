@@ -8,7 +8,8 @@ GT roughness of a view with each part set to its mean scores far above it. What 
 an indoor scene, and scenes carry it: procedural rooms name it, and loaders take it from the
 object names a modelling tool writes (or the part's shape). :class:`PartRoughnessHead`, the
 perceptron of svbrdf/parthead.py over the part's category and :data:`STATISTICS` of its
-pixels (the network's roughness there, how its highlights stand out), gives each part one
+pixels (the network's roughness there, how its highlights and reflections stand out against
+the network's basecolor), gives each part one
 roughness. It is fitted on a training split's parts to their mean GT roughness by a smooth
 L1, kept only where it raises a held-out split's per-view roughness PSNR
 (`mi-pipeline calibrate`, svbrdf/calibration.py), and stored in the weights' metadata.
@@ -26,11 +27,17 @@ from mi_pipeline.scene.parts import part_pixels
 from mi_pipeline.svbrdf.parthead import PartMLP, category_onehot, fit_mlp
 from mi_pipeline.svbrdf.partmetal import FEATURES
 
-# Of the part metal head's FEATURES, those that show how glossy a part looks.
-_IMAGE = ("luminance cv", "luminance p95 / median", "highlight share", "saturation", "highlight saturation")
+# Of the part metal head's FEATURES, those that show how glossy a part looks (not its colour: a prompt gives any
+# material any colour).
+_IMAGE = ("luminance cv", "luminance p95 / median", "highlight share", "saturation", "highlight saturation",
+          "basecolor luminance cv", "basecolor saturation", "shading cv", "shading p95 / median", "raw roughness mean",
+          "raw roughness p10", "raw roughness p90", "facing", "image gradient", "basecolor gradient",
+          "image / basecolor gradient")
 STATISTICS = ("roughness p10", "roughness p90", "roughness mean", *_IMAGE)
 INPUTS = (*STATISTICS, *(f"category {c}" for c in PART_CATEGORIES))
 _IMAGE_COLUMNS = [FEATURES.index(k) for k in _IMAGE]
+L2 = 1e-4
+"""The fit's weight penalty (chosen among 3e-5 to 3e-3 on the seed-22 dataset's val split; model card)."""
 
 
 def roughness_inputs(roughness: np.ndarray, parts: np.ndarray, ids: np.ndarray, features: np.ndarray,
@@ -79,6 +86,6 @@ class PartRoughnessHead(PartMLP):
 def fit_roughness_head(inputs: np.ndarray, targets: np.ndarray, counts: np.ndarray, seed: int = 0) -> PartRoughnessHead:
     """The head fitted to (K, F) part ``inputs`` and their (K,) mean GT roughness by the smooth L1 of
     :func:`~mi_pipeline.svbrdf.parthead.fit_mlp` (parts weighed by the square root of their (K,)
-    pixel ``counts``); deterministic for a ``seed``."""
-    mlp = fit_mlp(inputs, targets, counts, "charbonnier", seed=seed)
+    pixel ``counts``, weights penalised by :data:`L2`); deterministic for a ``seed``."""
+    mlp = fit_mlp(inputs, targets, counts, "charbonnier", l2=L2, seed=seed)
     return PartRoughnessHead(mlp.mean, mlp.std, mlp.w1, mlp.b1, mlp.w2, mlp.b2)
