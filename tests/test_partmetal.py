@@ -234,3 +234,12 @@ def test_bench_partmetal_refuses_weights_without_a_head(tmp_path):
                        capture_output=True, text=True, cwd=repo, env={"PYTHONPATH": str(repo), "PATH": "/usr/bin:/bin"})
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 1 and len(lines) == 1 and "carry no part metal head" in lines[0]
+
+
+def test_percentiles_agree_with_numpy():
+    from mi_pipeline.svbrdf.partmetal import _percentiles
+
+    rows = np.random.default_rng(0).normal(size=(3, 101))
+    for n in (1, 2, 7, 101):
+        np.testing.assert_allclose(_percentiles(rows[:, :n], (10, 50, 90, 95)),
+                                   np.percentile(rows[:, :n], [10, 50, 90, 95], axis=1).T, rtol=1e-12)

@@ -74,35 +74,67 @@ def part_features(rgb: np.ndarray, normals: np.ndarray, parts: np.ndarray, raw: 
     shading = luma / np.maximum(base_luma, 1e-3)
     image_gradient, base_gradient = (_log_gradient(v.reshape(np.shape(parts))) * h for v in (luma, base_luma))
     normals = np.asarray(normals, np.float32).reshape(-1, 3)
-    facing = np.abs(normals[:, 2])
-    raw_metallic, raw_roughness = raw[4].ravel(), raw[3].ravel()
     parts = np.asarray(parts)
     ids, counts = np.unique(parts[parts > 0], return_counts=True)
     keep = counts >= MIN_PIXELS
     ids, counts = ids[keep].astype(np.int64), counts[keep].astype(np.int64)
-    rows = []
-    for sel in part_pixels(parts, ids):
-        lum = luma[sel]
-        median = float(np.median(lum)) + 1e-4
-        raw_metal, raw_rough, sat = raw_metallic[sel], raw_roughness[sel], saturation[sel]
-        p95 = np.percentile(lum, 95)
-        top = lum >= p95
-        base, shade = base_luma[sel], shading[sel]
-        grads = image_gradient[sel].mean(), base_gradient[sel].mean()
-        rows.append([raw_metal.mean(), np.percentile(raw_metal, 90), decoded[3][sel].mean(), decoded[4][sel].mean(),
-                     *basecolor[sel].mean(axis=0), *linear[sel].mean(axis=0), lum.std() / (lum.mean() + 1e-4),
-                     p95 / median, np.log(len(sel) / parts.size), (lum > 3.0 * median).mean(),
-                     sat.mean(), sat[top].mean(), 1.0 - np.linalg.norm(normals[sel].mean(axis=0)),
-                     base.std() / (base.mean() + 1e-4), base_saturation[sel].mean(), shade.std() / (shade.mean() + 1e-4),
-                     np.percentile(shade, 95) / (np.median(shade) + 1e-4), raw_rough.mean(),
-                     *np.percentile(raw_rough, [10, 90]), facing[sel].mean(), *grads, grads[0] / (grads[1] + 1e-3 * h)])
-    return ids, np.asarray(rows, np.float32).reshape(len(ids), len(FEATURES)), counts
+    # Every per-pixel quantity, one row each, gathered part after part: part means are sums over contiguous blocks.
+    per_pixel = {"raw metallic": raw[4].ravel(), "roughness": decoded[3], "metallic": decoded[4],
+                 **dict(zip(("basecolor r", "basecolor g", "basecolor b"), basecolor.T)),
+                 **dict(zip(("image r", "image g", "image b"), linear.T)), "luminance": luma, "saturation": saturation,
+                 **dict(zip(("normal x", "normal y", "normal z"), normals.T)), "basecolor luminance": base_luma,
+                 "basecolor saturation": base_saturation, "shading": shading, "raw roughness": raw[3].ravel(),
+                 "facing": np.abs(normals[:, 2]), "image gradient": image_gradient, "basecolor gradient": base_gradient}
+    row = {k: i for i, k in enumerate(per_pixel)}
+    pixels = np.concatenate(part_pixels(parts, ids)) if len(ids) else np.zeros(0, np.int64)
+    q = np.stack([v[pixels] for v in per_pixel.values()]).astype(np.float64)
+    spread = ("luminance", "basecolor luminance", "shading")
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    sums = np.add.reduceat(np.concatenate([q, q[[row[k] for k in spread]] ** 2]), starts, axis=1) if len(ids) else \
+        np.zeros((len(q) + len(spread), 0))
+    mean = dict(zip([*per_pixel, *(f"{k} squared" for k in spread)], sums / counts))
+    cv = {k: np.sqrt(np.maximum(mean[f"{k} squared"] - mean[k] ** 2, 0.0)) / (mean[k] + 1e-4) for k in spread}
+    ranked = ("raw metallic", "luminance", "shading", "raw roughness")
+    order = []  # per part: the ranked rows' percentiles 10, 50, 90, 95, the highlight share and saturation
+    for a, n in zip(starts, counts):
+        block = q[:, a:a + n]
+        pct = _percentiles(block[[row[k] for k in ranked]], (10, 50, 90, 95))
+        lum, median, p95 = block[row["luminance"]], pct[1, 1] + 1e-4, pct[1, 3]
+        order.append([*pct.ravel(), (lum > 3.0 * median).mean(), block[row["saturation"], lum >= p95].mean()])
+    order = np.asarray(order, np.float64).reshape(len(ids), 4 * len(ranked) + 2)
+    pct = {(k, p): order[:, 4 * i + j] for i, k in enumerate(ranked) for j, p in enumerate((10, 50, 90, 95))}
+    grads = mean["image gradient"], mean["basecolor gradient"]
+    features = {"raw metallic mean": mean["raw metallic"], "raw metallic p90": pct["raw metallic", 90],
+                "roughness mean": mean["roughness"], "metallic mean": mean["metallic"],
+                **{k: mean[k] for k in ("basecolor r", "basecolor g", "basecolor b", "image r", "image g", "image b")},
+                "luminance cv": cv["luminance"], "luminance p95 / median": pct["luminance", 95] / (pct["luminance", 50] + 1e-4),
+                "log share of view": np.log(counts / parts.size), "highlight share": order[:, -2],
+                "saturation": mean["saturation"], "highlight saturation": order[:, -1],
+                "normal spread": 1.0 - np.linalg.norm(np.stack([mean[f"normal {a}"] for a in "xyz"]), axis=0),
+                "basecolor luminance cv": cv["basecolor luminance"], "basecolor saturation": mean["basecolor saturation"],
+                "shading cv": cv["shading"], "shading p95 / median": pct["shading", 95] / (pct["shading", 50] + 1e-4),
+                "raw roughness mean": mean["raw roughness"], "raw roughness p10": pct["raw roughness", 10],
+                "raw roughness p90": pct["raw roughness", 90], "facing": mean["facing"], "image gradient": grads[0],
+                "basecolor gradient": grads[1], "image / basecolor gradient": grads[0] / (grads[1] + 1e-3 * h)}
+    features = np.stack([features[k] for k in FEATURES], axis=1)
+    return ids, features.astype(np.float32), counts
+
+
+def _percentiles(rows: np.ndarray, percents: tuple[float, ...]) -> np.ndarray:
+    """(R, len(percents)) percentiles of each of the (R, N) ``rows``, interpolated linearly as np.percentile's
+    default (one sort per row, which costs less than np.percentile's partition for several percents)."""
+    ranked = np.sort(rows, axis=1)
+    at = np.asarray(percents, np.float64) / 100.0 * (rows.shape[1] - 1)
+    lo = np.floor(at).astype(np.int64)
+    hi = np.minimum(lo + 1, rows.shape[1] - 1)
+    return ranked[:, lo] + (ranked[:, hi] - ranked[:, lo]) * (at - lo)
 
 
 def _saturation(colour: np.ndarray) -> np.ndarray:
     """(N,) (max - min) / max of (N, 3) linear colours."""
-    top = colour.max(axis=1)
-    return (top - colour.min(axis=1)) / np.maximum(top, 1e-4)
+    r, g, b = colour.T
+    top = np.maximum(np.maximum(r, g), b)
+    return (top - np.minimum(np.minimum(r, g), b)) / np.maximum(top, 1e-4)
 
 
 def _log_gradient(luminance: np.ndarray) -> np.ndarray:

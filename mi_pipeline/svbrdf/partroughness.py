@@ -53,7 +53,7 @@ def roughness_inputs(roughness: np.ndarray, parts: np.ndarray, ids: np.ndarray, 
     rows = []
     for sel in part_pixels(parts, ids):
         r = flat[sel]
-        rows.append([np.percentile(r, 10), np.percentile(r, 90), r.mean()])
+        rows.append([*np.percentile(r, [10, 90]), r.mean()])
     stats = np.asarray(rows, np.float32).reshape(len(ids), 3)
     return np.concatenate([stats, np.asarray(features, np.float32)[:, _IMAGE_COLUMNS], category_onehot(ids, categories)],
                           axis=1)
