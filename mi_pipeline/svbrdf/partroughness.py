@@ -37,7 +37,7 @@ STATISTICS = ("roughness p10", "roughness p90", "roughness mean", *_IMAGE)
 INPUTS = (*STATISTICS, *(f"category {c}" for c in PART_CATEGORIES))
 _IMAGE_COLUMNS = [FEATURES.index(k) for k in _IMAGE]
 L2 = 1e-4
-"""The fit's weight penalty (chosen among 3e-5 to 3e-3 on the seed-22 dataset's val split; model card)."""
+"""The fit's weight penalty (chosen among 1e-4, 3e-4 and 1e-3 on the seed-22 dataset's val split; model card)."""
 
 
 def roughness_inputs(roughness: np.ndarray, parts: np.ndarray, ids: np.ndarray, features: np.ndarray,
