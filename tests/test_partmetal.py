@@ -9,8 +9,8 @@ import pytest
 
 from mi_pipeline.svbrdf.calibration import choose_threshold
 from mi_pipeline.svbrdf.modelio import build_model, save_model
-from mi_pipeline.svbrdf.partmetal import (FEATURES, INPUTS, METAL_GAIN, MIN_PIXELS, PartMetalHead, fit_head,
-                                          metal_basecolor, metal_inputs, part_features, part_is_metal)
+from mi_pipeline.svbrdf.partmetal import (FEATURES, INPUTS, METAL_GAIN, MIN_PIXELS, STATISTICS, PartMetalHead,
+                                          fit_head, metal_basecolor, metal_inputs, part_features, part_is_metal)
 from mi_pipeline.svbrdf.predictors import UNetPredictor, ViewInput
 from tests.test_svbrdf import random_view
 
@@ -58,11 +58,12 @@ def test_part_features_closed_form():
     assert part_is_metal(metallic, parts, ids).tolist() == [False, True]
     # The head's inputs: the features, then the category one-hot (part 1 a sofa, part 2 a fridge).
     x = metal_inputs(features, ids, ("soft", "appliance", "object"))
-    assert x.shape == (2, len(INPUTS)) and INPUTS[:len(FEATURES)] == FEATURES
-    np.testing.assert_array_equal(x[:, :len(FEATURES)], features)
-    onehot = dict(zip(INPUTS[len(FEATURES):], x[:, len(FEATURES):].T))
+    n = len(STATISTICS)
+    assert x.shape == (2, len(INPUTS)) and INPUTS[:n] == STATISTICS and set(STATISTICS) <= set(FEATURES)
+    np.testing.assert_array_equal(x[:, :n], features[:, [FEATURES.index(k) for k in STATISTICS]])
+    onehot = dict(zip(INPUTS[n:], x[:, n:].T))
     assert onehot["category soft"].tolist() == [1, 0] and onehot["category appliance"].tolist() == [0, 1]
-    assert x[:, len(FEATURES):].sum() == 2
+    assert x[:, n:].sum() == 2
 
 
 @pytest.mark.parametrize("size", [16, 32])

@@ -165,7 +165,7 @@ def test_part_pixels_are_each_parts_pixels_in_row_major_order():
 
 
 def test_a_fit_is_the_mean_of_its_members_each_fitted_alone():
-    from mi_pipeline.svbrdf.parthead import MEMBERS, fit_mlp
+    from mi_pipeline.svbrdf.parthead import MEMBERS, PartMLP, fit_mlp
 
     rng = np.random.default_rng(0)
     x = rng.normal(size=(200, 4))
@@ -177,3 +177,8 @@ def test_a_fit_is_the_mean_of_its_members_each_fitted_alone():
     np.testing.assert_allclose(both.output(x), (alone[0].output(x) + alone[1].output(x)) / 2, atol=1e-6)
     # Different starting weights give different members.
     assert not np.allclose(alone[0].w1, alone[1].w1)
+    # A document of one perceptron (w1 of shape (F, N), as weights files before the means of several carry) is a mean
+    # of one: the same outputs.
+    doc = {k: (v[0] if k in ("w1", "b1", "w2") else v) for k, v in alone[0].params().items()}
+    doc["b2"] = doc["b2"][0]
+    np.testing.assert_array_equal(PartMLP(*PartMLP.params_from(doc)).output(x), alone[0].output(x))

@@ -2,9 +2,9 @@
 
 The part metal head (svbrdf/partmetal.py) and the part roughness head
 (svbrdf/partroughness.py) both map a part's (F,) inputs (statistics of its pixels in a view
-and its category, one-hot) to one number in (0, 1): the mean over :data:`MEMBERS` perceptrons,
-fitted alike from different starting weights, of sigmoid(w2 . silu(W1^T z + b1) + b2) of the
-standardised inputs z. One perceptron's answer on rooms unlike the training rooms depends on
+and its category, one-hot) to one number in (0, 1): the mean over M perceptrons (:data:`MEMBERS`
+for a fit of :func:`fit_mlp`, fitted alike from different starting weights) of
+sigmoid(w2 . silu(W1^T z + b1) + b2) of the standardised inputs z. One perceptron's answer on rooms unlike the training rooms depends on
 its starting weights by several dB of a room's PSNR where the held-out split's moves by 0.1 dB
 (model card); the mean keeps what the fits share. They differ in what they are fitted to (a
 metal / not-metal label, a mean roughness) and in what the number does.
@@ -61,8 +61,12 @@ class PartMLP:
 
     @staticmethod
     def params_from(raw: dict) -> tuple:
-        """(mean, std, w1, b1, w2, b2) of a :meth:`params` document."""
-        return tuple(np.asarray(raw[k], np.float64) for k in ("mean", "std", "w1", "b1", "w2", "b2"))
+        """(mean, std, w1, b1, w2, b2) of a :meth:`params` document (a document of one perceptron, w1 (F, N), is a mean
+        of one)."""
+        mean, std, w1, b1, w2, b2 = (np.asarray(raw[k], np.float64) for k in ("mean", "std", "w1", "b1", "w2", "b2"))
+        if w1.ndim == 2:
+            w1, b1, w2, b2 = w1[None], b1[None], w2[None], b2.reshape(1)
+        return mean, std, w1, b1, w2, b2
 
 
 def fit_mlp(features: np.ndarray, targets: np.ndarray, counts: np.ndarray, loss: Literal["bce", "charbonnier"],

@@ -6,8 +6,8 @@ does not show metal plainly, and metal is the rarer class, so it calls no pixel 
 (how its highlights stand out, how its colour relates to the network's basecolor, the
 network's own hesitant scores) is spread over all of its pixels, and what the part is (its
 category: a fridge, a towel rail and a tap are metal more often than a sofa) is known from the
-scene. :class:`PartMetalHead`, a one-hidden-layer perceptron over :data:`FEATURES` of a part
-and its category (:data:`INPUTS`), gives the probability that the part is metal; parts above
+scene. :class:`PartMetalHead`, the part heads' perceptron (svbrdf/parthead.py) over
+:data:`STATISTICS`, of the :data:`FEATURES` of a part, and its category (:data:`INPUTS`), gives the probability that the part is metal; parts above
 its threshold are set to metallic 1. It is fitted on a training
 split's parts and its threshold picked on a held-out split by the per-view metric
 (`mi-pipeline calibrate`, svbrdf/calibration.py), and stored in the weights' metadata.
@@ -33,7 +33,12 @@ FEATURES = (
     "raw roughness mean", "raw roughness p10", "raw roughness p90", "facing",
     "image gradient", "basecolor gradient", "image / basecolor gradient",
 )
-INPUTS = (*FEATURES, *(f"category {c}" for c in PART_CATEGORIES))  # the head's: the features and the category
+# The metal head's statistics: the first 17. With the others (the roughness head reads them) it called the flat,
+# glossy panels of lacquered cabinets metal in rooms unlike the training rooms, and lost metallic PSNR on the
+# held-out rooms where it gained on the generator's val split (model card).
+STATISTICS = FEATURES[:17]
+INPUTS = (*STATISTICS, *(f"category {c}" for c in PART_CATEGORIES))  # the head's: its statistics and the category
+_STATISTIC_COLUMNS = [FEATURES.index(k) for k in STATISTICS]
 MIN_PIXELS = 64  # smaller parts keep the network's metallic
 _LUMA = np.array([0.2126, 0.7152, 0.0722], np.float32)
 METAL_GAIN = 1.75
@@ -147,9 +152,10 @@ def _log_gradient(luminance: np.ndarray) -> np.ndarray:
 
 
 def metal_inputs(features: np.ndarray, ids: np.ndarray, categories: tuple[str, ...]) -> np.ndarray:
-    """(K, len(INPUTS)) float32 head inputs: the parts' (K, len(FEATURES)) ``features`` and the
-    one-hot category of each part of ``ids`` (``categories[id - 1]``)."""
-    return np.concatenate([np.asarray(features, np.float32), category_onehot(ids, categories)], axis=1)
+    """(K, len(INPUTS)) float32 head inputs: the :data:`STATISTICS` of the parts' (K, len(FEATURES)) ``features`` and
+    the one-hot category of each part of ``ids`` (``categories[id - 1]``)."""
+    return np.concatenate([np.asarray(features, np.float32)[:, _STATISTIC_COLUMNS], category_onehot(ids, categories)],
+                          axis=1)
 
 
 def metal_basecolor(basecolor: np.ndarray, metallic: np.ndarray, parts: np.ndarray) -> np.ndarray:
