@@ -4,10 +4,11 @@ The part metal head (svbrdf/partmetal.py) and the part roughness head
 (svbrdf/partroughness.py) both map a part's (F,) inputs (statistics of its pixels in a view
 and its category, one-hot) to one number in (0, 1): the mean over M perceptrons (:data:`MEMBERS`
 for a fit of :func:`fit_mlp`, fitted alike from different starting weights) of
-sigmoid(w2 . silu(W1^T z + b1) + b2) of the standardised inputs z. One perceptron's answer on rooms unlike the training rooms depends on
-its starting weights by several dB of a room's PSNR where the held-out split's moves by 0.1 dB
-(model card); the mean keeps what the fits share. They differ in what they are fitted to (a
-metal / not-metal label, a mean roughness) and in what the number does.
+sigmoid(w2 . silu(W1^T z + b1) + b2) of the standardised inputs z. One perceptron's answer on
+rooms unlike the training rooms depends on its starting weights by several dB of a room's PSNR
+where the held-out split's moves by 0.1 dB (model card); the mean keeps what the fits share.
+They differ in what they are fitted to (a metal / not-metal label, a mean roughness) and in
+what the number does.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ if TYPE_CHECKING:
     import torch
 
 MEMBERS = 5  # perceptrons averaged per head
+
 
 def category_onehot(ids: np.ndarray, categories: tuple[str, ...]) -> np.ndarray:
     """(K, len(PART_CATEGORIES)) float32 one-hot category of each part of (K,) ``ids``, from the

@@ -7,8 +7,9 @@ does not show metal plainly, and metal is the rarer class, so it calls no pixel 
 network's own hesitant scores) is spread over all of its pixels, and what the part is (its
 category: a fridge, a towel rail and a tap are metal more often than a sofa) is known from the
 scene. :class:`PartMetalHead`, the part heads' perceptron (svbrdf/parthead.py) over
-:data:`STATISTICS`, of the :data:`FEATURES` of a part, and its category (:data:`INPUTS`), gives the probability that the part is metal; parts above
-its threshold are set to metallic 1. It is fitted on a training
+:data:`STATISTICS`, of the :data:`FEATURES` of a part, and its category (:data:`INPUTS`),
+gives the probability that the part is metal; parts above its threshold are set to metallic
+1. It is fitted on a training
 split's parts and its threshold picked on a held-out split by the per-view metric
 (`mi-pipeline calibrate`, svbrdf/calibration.py), and stored in the weights' metadata.
 """
@@ -83,6 +84,8 @@ def part_features(rgb: np.ndarray, normals: np.ndarray, parts: np.ndarray, raw: 
     ids, counts = np.unique(parts[parts > 0], return_counts=True)
     keep = counts >= MIN_PIXELS
     ids, counts = ids[keep].astype(np.int64), counts[keep].astype(np.int64)
+    if not len(ids):
+        return ids, np.zeros((0, len(FEATURES)), np.float32), counts
     # Every per-pixel quantity, one row each, gathered part after part: part means are sums over contiguous blocks.
     per_pixel = {"raw metallic": raw[4].ravel(), "roughness": decoded[3], "metallic": decoded[4],
                  **dict(zip(("basecolor r", "basecolor g", "basecolor b"), basecolor.T)),
@@ -91,12 +94,11 @@ def part_features(rgb: np.ndarray, normals: np.ndarray, parts: np.ndarray, raw: 
                  "basecolor saturation": base_saturation, "shading": shading, "raw roughness": raw[3].ravel(),
                  "facing": np.abs(normals[:, 2]), "image gradient": image_gradient, "basecolor gradient": base_gradient}
     row = {k: i for i, k in enumerate(per_pixel)}
-    pixels = np.concatenate(part_pixels(parts, ids)) if len(ids) else np.zeros(0, np.int64)
+    pixels = np.concatenate(part_pixels(parts, ids))
     q = np.stack([v[pixels] for v in per_pixel.values()]).astype(np.float64)
     spread = ("luminance", "basecolor luminance", "shading")
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
-    sums = np.add.reduceat(np.concatenate([q, q[[row[k] for k in spread]] ** 2]), starts, axis=1) if len(ids) else \
-        np.zeros((len(q) + len(spread), 0))
+    sums = np.add.reduceat(np.concatenate([q, q[[row[k] for k in spread]] ** 2]), starts, axis=1)
     mean = dict(zip([*per_pixel, *(f"{k} squared" for k in spread)], sums / counts))
     cv = {k: np.sqrt(np.maximum(mean[f"{k} squared"] - mean[k] ** 2, 0.0)) / (mean[k] + 1e-4) for k in spread}
     ranked = ("raw metallic", "luminance", "shading", "raw roughness")
@@ -109,20 +111,20 @@ def part_features(rgb: np.ndarray, normals: np.ndarray, parts: np.ndarray, raw: 
     order = np.asarray(order, np.float64).reshape(len(ids), 4 * len(ranked) + 2)
     pct = {(k, p): order[:, 4 * i + j] for i, k in enumerate(ranked) for j, p in enumerate((10, 50, 90, 95))}
     grads = mean["image gradient"], mean["basecolor gradient"]
-    features = {"raw metallic mean": mean["raw metallic"], "raw metallic p90": pct["raw metallic", 90],
-                "roughness mean": mean["roughness"], "metallic mean": mean["metallic"],
-                **{k: mean[k] for k in ("basecolor r", "basecolor g", "basecolor b", "image r", "image g", "image b")},
-                "luminance cv": cv["luminance"], "luminance p95 / median": pct["luminance", 95] / (pct["luminance", 50] + 1e-4),
-                "log share of view": np.log(counts / parts.size), "highlight share": order[:, -2],
-                "saturation": mean["saturation"], "highlight saturation": order[:, -1],
-                "normal spread": 1.0 - np.linalg.norm(np.stack([mean[f"normal {a}"] for a in "xyz"]), axis=0),
-                "basecolor luminance cv": cv["basecolor luminance"], "basecolor saturation": mean["basecolor saturation"],
-                "shading cv": cv["shading"], "shading p95 / median": pct["shading", 95] / (pct["shading", 50] + 1e-4),
-                "raw roughness mean": mean["raw roughness"], "raw roughness p10": pct["raw roughness", 10],
-                "raw roughness p90": pct["raw roughness", 90], "facing": mean["facing"], "image gradient": grads[0],
-                "basecolor gradient": grads[1], "image / basecolor gradient": grads[0] / (grads[1] + 1e-3 * h)}
-    features = np.stack([features[k] for k in FEATURES], axis=1)
-    return ids, features.astype(np.float32), counts
+    named = {"raw metallic mean": mean["raw metallic"], "raw metallic p90": pct["raw metallic", 90],
+             "roughness mean": mean["roughness"], "metallic mean": mean["metallic"],
+             **{k: mean[k] for k in ("basecolor r", "basecolor g", "basecolor b", "image r", "image g", "image b")},
+             "luminance cv": cv["luminance"],
+             "luminance p95 / median": pct["luminance", 95] / (pct["luminance", 50] + 1e-4),
+             "log share of view": np.log(counts / parts.size), "highlight share": order[:, -2],
+             "saturation": mean["saturation"], "highlight saturation": order[:, -1],
+             "normal spread": 1.0 - np.linalg.norm(np.stack([mean[f"normal {a}"] for a in "xyz"]), axis=0),
+             "basecolor luminance cv": cv["basecolor luminance"], "basecolor saturation": mean["basecolor saturation"],
+             "shading cv": cv["shading"], "shading p95 / median": pct["shading", 95] / (pct["shading", 50] + 1e-4),
+             "raw roughness mean": mean["raw roughness"], "raw roughness p10": pct["raw roughness", 10],
+             "raw roughness p90": pct["raw roughness", 90], "facing": mean["facing"], "image gradient": grads[0],
+             "basecolor gradient": grads[1], "image / basecolor gradient": grads[0] / (grads[1] + 1e-3 * h)}
+    return ids, np.stack([named[k] for k in FEATURES], axis=1).astype(np.float32), counts
 
 
 def _percentiles(rows: np.ndarray, percents: tuple[float, ...]) -> np.ndarray:
@@ -143,7 +145,8 @@ def _saturation(colour: np.ndarray) -> np.ndarray:
 
 
 def _log_gradient(luminance: np.ndarray) -> np.ndarray:
-    """(H * W,) |d/dx| + |d/dy| of the log of an (H, W) luminance, forward differences (0 past the last row and column)."""
+    """(H * W,) |d/dx| + |d/dy| of the log of an (H, W) luminance, by forward differences (0 past the last row and
+    column)."""
     log = np.log(luminance + 1e-3)
     out = np.zeros_like(log)
     out[:, :-1] += np.abs(np.diff(log, axis=1))
