@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from mi_pipeline.io.images import LUMINANCE
 from mi_pipeline.svbrdf.calibration import choose_threshold
 from mi_pipeline.svbrdf.modelio import build_model, save_model
 from mi_pipeline.svbrdf.partmetal import (FEATURES, INPUTS, METAL_GAIN, MIN_PIXELS, STATISTICS, PartMetalHead,
@@ -139,9 +140,6 @@ def test_the_category_tells_metal_where_the_statistics_do_not():
     assert p[0] > 0.9 and p[1] < 0.1
 
 
-LUMA = np.array([0.2126, 0.7152, 0.0722], np.float32)
-
-
 def test_metal_basecolor_closed_form():
     """Each part's pixels called metal take their mean chromaticity at the metals' luminance (clipped to 1); the part's
     other pixels, the parts not called and pixels without a part keep their basecolor."""
@@ -163,9 +161,9 @@ def test_metal_basecolor_closed_form():
     np.testing.assert_array_equal(out[:4, 4:], base[:4, 4:])
     # A bright metal's luminance stops at 1, its chromaticity kept but for the clipped channel; nothing without a
     # part changes.
-    bright = metal_basecolor(np.full((2, 2, 3), (0.95, 0.6, 0.3), np.float32), np.ones((2, 2)), np.ones((2, 2), int))
-    np.testing.assert_allclose(bright[0, 0], np.minimum(np.array([0.95, 0.6, 0.3]) / (np.array([0.95, 0.6, 0.3]) @ LUMA), 1.0),
-                               rtol=1e-5)
+    colour = np.array([0.95, 0.6, 0.3], np.float32)
+    bright = metal_basecolor(np.full((2, 2, 3), colour, np.float32), np.ones((2, 2)), np.ones((2, 2), int))
+    np.testing.assert_allclose(bright[0, 0], np.minimum(colour / (colour @ LUMINANCE), 1.0), rtol=1e-5)
     free = metal_basecolor(base, np.ones((8, 8)), np.zeros((8, 8), int))
     np.testing.assert_array_equal(free, base)
     assert out.dtype == np.float32 and not np.shares_memory(out, base)
@@ -191,7 +189,7 @@ def test_predictor_applies_the_stored_head_on_views_whose_parts_have_categories(
     # The part called metal gets one basecolor, brighter than the network's mean there; the rest keeps the network's.
     called = with_parts["basecolor"][parts == 4]
     np.testing.assert_allclose(called, np.broadcast_to(called[0], called.shape))
-    assert called[0] @ LUMA > without["basecolor"][parts == 4].mean(axis=0) @ LUMA
+    assert called[0] @ LUMINANCE > without["basecolor"][parts == 4].mean(axis=0) @ LUMINANCE
     np.testing.assert_array_equal(with_parts["basecolor"][parts == 0], without["basecolor"][parts == 0])
     np.testing.assert_array_equal(with_parts["metallic"][parts == 0], without["metallic"][parts == 0])
     assert not np.any(without["metallic"][parts == 4] == 1.0)

@@ -11,6 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
+LUMINANCE = np.array([0.2126, 0.7152, 0.0722], np.float32)
+"""Rec. 709 weights of linear R, G, B in relative luminance."""
+
 
 def srgb_to_linear(x: np.ndarray) -> np.ndarray:
     """Decode sRGB-encoded values in [0, 1] to linear (IEC 61966-2-1)."""

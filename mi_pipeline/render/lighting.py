@@ -20,7 +20,7 @@ import numpy as np
 
 from mi_pipeline import backend
 from mi_pipeline.camera import Camera
-from mi_pipeline.io.images import linear_to_srgb
+from mi_pipeline.io.images import LUMINANCE, linear_to_srgb
 from mi_pipeline.render.freespace import FreeSpace, lamp_positions, room_levels
 from mi_pipeline.scene.mesh import Scene
 
@@ -123,7 +123,7 @@ def auto_exposure(scene: Scene, emitters: dict[str, Any], cam: Camera, level: fl
     grey = {"type": "twosided", "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": 0.5}}}
     preview = cam.with_size(res, max(1, round(res * cam.height / cam.width)))
     hdr = pathtrace.trace(mitsuba_scene.scene(scene, grey, emitters), preview, spp, denoise=False).raw
-    y = hdr @ np.array([0.2126, 0.7152, 0.0722], np.float32)
+    y = hdr @ LUMINANCE
     return level / max(float(np.percentile(y, percentile)), 1e-6)
 
 

@@ -13,9 +13,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import gaussian_filter
 
-from mi_pipeline.io.images import srgb_to_linear
+from mi_pipeline.io.images import LUMINANCE, srgb_to_linear
 
-_LUMA = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
 MEAN_ALBEDO = 0.3  # linear luminance the reflectance is rescaled to (typical of indoor materials)
 SIGMA_FRACTION = 0.08  # illumination blur, as a fraction of the larger image side
 EPS = 1e-4
@@ -39,7 +38,7 @@ def estimate(rgb: np.ndarray, mask: np.ndarray | None = None) -> dict[str, np.nd
     mask = np.ones((h, w), bool) if mask is None else np.asarray(mask, bool)
     if not mask.any():
         mask = np.ones((h, w), bool)
-    lum = lin @ _LUMA + EPS
+    lum = lin @ LUMINANCE + EPS
     log_lum = np.log(lum)
 
     # Illumination = smooth part of log luminance; reflectance ratio = what it leaves.

@@ -16,10 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from mi_pipeline.io.images import srgb_to_linear
+from mi_pipeline.io.images import LUMINANCE, srgb_to_linear
 
 IN_CHANNELS: dict[str, int] = {"unet-rgb": 7, "unet-rgb-nogeom": 3, "unet-hf": 5}
-_LUMA = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
 
 
 def in_channels(arch: str) -> int:
@@ -60,7 +59,7 @@ def make_input(
         raise ValueError(f"rgb must be (H, W, 3), got {rgb.shape}")
     image = np.clip(rgb, 0.0, 1.0) * 2.0 - 1.0
     if arch == "unet-hf":
-        image = (image @ _LUMA)[..., None]
+        image = (image @ LUMINANCE)[..., None]
     if n == 3:
         return np.ascontiguousarray(image.transpose(2, 0, 1))
     if depth is None or normals is None:

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mi_pipeline.io.images import LUMINANCE
 from mi_pipeline.materials.vocab import PART_CATEGORIES
 from mi_pipeline.scene.parts import part_pixels
 from mi_pipeline.svbrdf.parthead import PartMLP, category_onehot, fit_mlp
@@ -41,7 +42,6 @@ STATISTICS = FEATURES[:17]
 INPUTS = (*STATISTICS, *(f"category {c}" for c in PART_CATEGORIES))  # the head's: its statistics and the category
 _STATISTIC_COLUMNS = [FEATURES.index(k) for k in STATISTICS]
 MIN_PIXELS = 64  # smaller parts keep the network's metallic
-_LUMA = np.array([0.2126, 0.7152, 0.0722], np.float32)
 METAL_GAIN = 1.75
 """How much brighter a part called metal's basecolor (its reflectance at normal incidence) is than the network's
 albedo of it (chosen on the seed-22 dataset's val split; model card, "Metals' basecolor")."""
@@ -73,9 +73,9 @@ def part_features(rgb: np.ndarray, normals: np.ndarray, parts: np.ndarray, raw: 
     decoded = decode_output(torch.from_numpy(raw[None]))[0].numpy().reshape(5, -1)
     h = np.shape(rgb)[0]
     linear = srgb_to_linear(np.asarray(rgb, np.float32)).reshape(-1, 3)
-    luma = linear @ _LUMA
+    luma = linear @ LUMINANCE
     basecolor = decoded[:3].T
-    base_luma = basecolor @ _LUMA
+    base_luma = basecolor @ LUMINANCE
     saturation, base_saturation = (_saturation(c) for c in (linear, basecolor))
     shading = luma / np.maximum(base_luma, 1e-3)
     image_gradient, base_gradient = (_log_gradient(v.reshape(np.shape(parts))) * h for v in (luma, base_luma))
@@ -179,7 +179,7 @@ def metal_basecolor(basecolor: np.ndarray, metallic: np.ndarray, parts: np.ndarr
     mean = np.stack([np.bincount(pid, weights=out[called][:, c]) for c in range(3)], axis=1) / count[:, None]
     mean = np.maximum(mean, 1e-4)
     # The gain applies to the luminance (at most 1), keeping the mean's chromaticity.
-    lum = mean @ _LUMA.astype(np.float64)
+    lum = mean @ LUMINANCE.astype(np.float64)
     colour = np.minimum(mean * (np.minimum(1.0, METAL_GAIN * lum) / lum)[:, None], 1.0)
     out[called] = colour[pid]
     return out
