@@ -16,13 +16,14 @@ from __future__ import annotations
 import argparse
 import tempfile
 from pathlib import Path
+from typing import get_args
 
 import numpy as np
 
 from mi_pipeline.atlas.bake import BlendConfig
 from mi_pipeline.atlas.stage import run_bake
 from mi_pipeline.cli import DEMO_PROMPT
-from mi_pipeline.configs import BakeConfig, EvaluateConfig, GenerateConfig, PredictConfig, ViewsConfig
+from mi_pipeline.configs import BakeConfig, EvaluateConfig, GenerateConfig, PredictConfig, Schedule, ViewsConfig
 from mi_pipeline.evaluate.stage import run_evaluate
 from mi_pipeline.generate.stage import run_generate
 from mi_pipeline.render.views_stage import run_views
@@ -46,7 +47,7 @@ def main() -> None:
     ap.add_argument("--settings", nargs="+", default=list(SETTINGS), choices=SETTINGS, help="consensus/group to bake with")
     ap.add_argument("--predictors", nargs="+", default=["unet-rgb", "baseline"])
     ap.add_argument("--flicker-frames", type=int, default=40)
-    ap.add_argument("--schedule", default="auto", choices=["auto", "paper", "room"],
+    ap.add_argument("--schedule", default="auto", choices=get_args(Schedule),
                     help="the views' schedule (auto: the room schedule for the tool rooms)")
     ap.add_argument("--out", type=Path, default=None, help="keep the runs here (default: a temporary folder)")
     args = ap.parse_args()

@@ -22,11 +22,12 @@ import argparse
 import shutil
 import tempfile
 from pathlib import Path
+from typing import get_args
 
 import numpy as np
 
 from mi_pipeline.atlas.stage import run_bake
-from mi_pipeline.configs import BakeConfig, EvaluateConfig, GenerateConfig, PredictConfig, ViewsConfig
+from mi_pipeline.configs import BakeConfig, EvaluateConfig, GenerateConfig, PredictConfig, Schedule, ViewsConfig
 from mi_pipeline.evaluate.stage import run_evaluate
 from mi_pipeline.generate.stage import run_generate
 from mi_pipeline.render.relight import RelightConfig
@@ -98,7 +99,7 @@ def main() -> None:
     ap.add_argument("--predictors", nargs="+", default=["unet-rgb", "baseline"])
     ap.add_argument("--weights", nargs="+", default=[], metavar="NAME=FILE", help="a unet-rgb row with these weights")
     ap.add_argument("--seed", type=int, default=11)
-    ap.add_argument("--schedule", default="auto", choices=["auto", "paper", "room"], help="the views' schedule")
+    ap.add_argument("--schedule", default="auto", choices=get_args(Schedule), help="the views' schedule")
     ap.add_argument("--out", type=Path, default=None, help="keep the runs here (default: a temporary folder)")
     args = ap.parse_args()
     rows = [(p, PredictConfig(predictor=p)) for p in args.predictors]

@@ -18,6 +18,8 @@ from mi_pipeline.registry import GENERATORS, PREDICTORS, Registry
 from mi_pipeline.render import pathtrace
 from mi_pipeline.render.relight import RelightConfig
 
+Schedule = Literal["auto", "paper", "room"]  # the views' schedules (ViewsConfig.schedule)
+
 Flat = tyro.conf.arg(name="")
 """Marks a nested config whose options appear without a prefix (``--prompt``, not ``--generate.prompt``)."""
 
@@ -47,7 +49,7 @@ class ViewsConfig:
     """Image size W H of every view (default: the given cameras' own size; 384 384 for the automatic schedule)."""
     seed: int = 0
     """Seed of the shipped scenes' procedural jitter."""
-    schedule: Literal["auto", "paper", "room"] = "auto"
+    schedule: Schedule = "auto"
     """Views of a scene with fewer than 5 cameras, from its first view. paper: four more orbiting its target; room: room-views - 1 more standing about the room, each seeing the most surface the views before it did not; auto: room for a room file (closed or open above), paper for an object and the shipped scenes."""
     room_views: int = 5
     """Views of the room schedule, the first view included."""
