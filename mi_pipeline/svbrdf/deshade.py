@@ -1,0 +1,70 @@
+"""Shading left in a predicted basecolor, taken out per part: a part's slow luminance changes are light, not paint.
+
+A network's basecolor keeps some of the image's shading: a wall darkens towards a corner, a bathtub's
+side away from the lamp, a floor in a cabinet's shadow. Within one part of the scene's object
+structure, a change of brightness over a large part of the image is far more often the light than the
+material (paint, plaster and upholstery are one colour over a part; wood grain, tiles and speckles
+change over a few pixels). :func:`flatten_part_shading` divides each part's basecolor by its
+low-frequency luminance, normalised to the part's mean, and keeps its chromaticity and its fine
+texture (a Retinex-style split: shading smooth, albedo edges sharp).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.ndimage import gaussian_filter
+
+from mi_pipeline.io.images import LUMINANCE
+
+_CELLS = 64  # cells per image height of the grid the blur is taken on (SHADING_SIGMA spans one)
+_FLOOR = 1e-4
+SHADING_SIGMA = 1 / 64
+"""The calibrated unet predictors' ``sigma`` (4 pixels of a 256-pixel view), chosen on the val split (model card)."""
+
+
+def flatten_part_shading(basecolor: np.ndarray, parts: np.ndarray, sigma: float) -> np.ndarray:
+    """(H, W, 3) linear ``basecolor`` with each part's luminance changes slower than ``sigma`` removed.
+
+    ``parts``: (H, W) int part ids, 0 no surface (those pixels are returned as they are). ``sigma``: the
+    Gaussian scale of "slow", as a fraction of the image height (0 returns the basecolor unchanged).
+    Per part, the log luminance is blurred by normalised convolution over the part's own pixels (other
+    parts and empty pixels carry no weight) and each pixel is divided by exp(blurred), then the part is
+    scaled back to its mean linear luminance: a part keeps its mean luminance, its chromaticity and the
+    texture finer than ``sigma`` (values clipped to 1). The blur is taken on a grid of about 64 cells per image height and read back bilinearly.
+    """
+    out = np.array(basecolor, np.float32)
+    parts = np.asarray(parts)
+    on = parts > 0
+    if sigma <= 0 or not on.any():
+        return out
+    h, w = parts.shape
+    cell = max(1, h // _CELLS)
+    gh, gw = -(-h // cell), -(-w // cell)
+    # Parts renumbered 1..K by a lookup table (0 stays the empty pixels), so the grid holds only the parts present.
+    present = np.bincount(parts.ravel()) > 0
+    present[0] = True
+    part = (np.cumsum(present) - 1).astype(np.int32)[parts]
+    k = int(present.sum())
+    log_lum = np.log(np.maximum(out @ LUMINANCE, _FLOOR))
+    cells = (part * gh + (np.arange(h, dtype=np.int32) // cell)[:, None]) * gw + np.arange(w, dtype=np.int32) // cell
+    # Weight and weighted log luminance of each (part, cell), interleaved as (K, gh, gw, 2), blurred by one call.
+    grid = np.stack([np.bincount(cells.ravel(), minlength=k * gh * gw),
+                     np.bincount(cells.ravel(), weights=log_lum.ravel(), minlength=k * gh * gw)], axis=1)
+    grid = gaussian_filter(grid.astype(np.float32).reshape(k, gh, gw, 2), (0, sigma * h / cell, sigma * h / cell, 0),
+                           mode="constant").reshape(-1, 2)
+    # Bilinear read at the pixel centres in grid coordinates, weight and numerator apart, then divided.
+    gy = np.clip((np.arange(h, dtype=np.float32) + 0.5) / cell - 0.5, 0, gh - 1)
+    gx = np.clip((np.arange(w, dtype=np.float32) + 0.5) / cell - 0.5, 0, gw - 1)
+    y0, x0 = gy.astype(np.int32), gx.astype(np.int32)
+    fy, fx = (gy - y0)[:, None, None], (gx - x0)[None, :, None]
+    row0 = part * (gh * gw) + (y0 * gw)[:, None] + x0
+    down, right = (np.where(y0 + 1 < gh, gw, 0)[:, None], np.where(x0 + 1 < gw, 1, 0))
+    top = np.take(grid, row0, axis=0) * (1 - fx) + np.take(grid, row0 + right, axis=0) * fx
+    bottom = np.take(grid, row0 + down, axis=0) * (1 - fx) + np.take(grid, row0 + down + right, axis=0) * fx
+    read = top * (1 - fy) + bottom * fy
+    slow = read[..., 1] / np.maximum(read[..., 0], 1e-12)
+    # Each part's gain scaled so that its mean linear luminance is what it was (its albedo's energy kept).
+    lum, relative = np.exp(log_lum), np.exp(-slow)
+    scale = np.bincount(part.ravel(), lum.ravel(), k) / np.maximum(np.bincount(part.ravel(), (lum * relative).ravel(), k), 1e-12)
+    flat = np.minimum(out * (relative * scale.astype(np.float32)[part])[..., None], 1.0)
+    return np.where(on[..., None], flat, out)
