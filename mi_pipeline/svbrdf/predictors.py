@@ -26,6 +26,7 @@ if TYPE_CHECKING:
     from mi_pipeline.camera import Camera
     from mi_pipeline.configs import PredictConfig
 from mi_pipeline.svbrdf.calibration import apply_curves, curves_from_json
+from mi_pipeline.svbrdf.deshade import SHADING_SIGMA, flatten_part_shading
 from mi_pipeline.svbrdf.inputs import make_input, normalize_depth, split_output
 from mi_pipeline.svbrdf.modelio import WEIGHTS_DIR, load_model
 from mi_pipeline.svbrdf.partmetal import PartMetalHead, metal_basecolor, metal_inputs, part_features
@@ -117,8 +118,9 @@ class UNetPredictor:
         """``calibrated``: re-map roughness and metallic through the curves the weights file carries
         (svbrdf/calibration.py) and, on views whose parts have categories, call metal per part by
         its head (svbrdf/partmetal.py), give each part one roughness by its head
-        (svbrdf/partroughness.py) and, on views with parts, give the parts called metal a metal's
-        basecolor (:func:`~mi_pipeline.svbrdf.partmetal.metal_basecolor`); False gives the network's raw maps."""
+        (svbrdf/partroughness.py) and, on views with parts, take the slow shading out of each part's
+        basecolor (svbrdf/deshade.py) and give the parts called metal a metal's basecolor
+        (:func:`~mi_pipeline.svbrdf.partmetal.metal_basecolor`); False gives the network's raw maps."""
         self.name = name
         self.calibrated = calibrated
         self.device = torch.device(device)
@@ -147,7 +149,8 @@ class UNetPredictor:
                 inputs = roughness_inputs(maps["roughness"], view.parts, ids, features, view.categories)
                 maps["roughness"] = self.part_roughness.apply(maps["roughness"], view.parts, ids, inputs)
         if self.calibrated and view.parts is not None:
-            maps["basecolor"] = metal_basecolor(maps["basecolor"], maps["metallic"], view.parts)
+            basecolor = flatten_part_shading(maps["basecolor"], view.parts, SHADING_SIGMA)
+            maps["basecolor"] = metal_basecolor(basecolor, maps["metallic"], view.parts)
         return maps
 
     @torch.inference_mode()
