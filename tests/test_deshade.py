@@ -47,6 +47,25 @@ def test_slow_ramp_removed_colour_and_mean_kept():
                                    rtol=1e-4)
 
 
+def test_brightened_shadow_takes_the_parts_colour():
+    """A shadow's off hue is not brightened with it: a pixel lifted keeps its departure from the part's colour."""
+    parts = _halves()
+    h, w = parts.shape
+    basecolor = np.full((h, w, 3), 0.5, np.float32)
+    # The right two thirds of part 3 in shadow (a tenth of the light) with a purple cast.
+    shadow = (parts == 3) & (np.arange(w) >= w // 6)[None, :]
+    basecolor[shadow] = [0.06, 0.03, 0.07]
+    out = flatten_part_shading(basecolor, parts, SIGMA)
+    on = parts == 3
+    hue = basecolor[on].sum(0) / (basecolor[on] @ LUMINANCE).sum()
+    inner = shadow & (np.arange(w) >= w // 6 + 12)[None, :]
+    lifted, before = out[inner], basecolor[inner]
+    assert (lifted @ LUMINANCE).min() > 3 * (before @ LUMINANCE).max()  # the shadow brightened
+    # Its departure from a pixel of the part's colour at its own luminance is what it was, not several times as large.
+    np.testing.assert_allclose(lifted - (lifted @ LUMINANCE)[:, None] * hue,
+                               before - (before @ LUMINANCE)[:, None] * hue, atol=2e-4)
+
+
 def test_fine_texture_kept():
     parts = _halves()
     h, w = parts.shape

@@ -5,8 +5,10 @@ side away from the lamp, a floor in a cabinet's shadow. Within one part of the s
 structure, a change of brightness over a large part of the image is far more often the light than the
 material (paint, plaster and upholstery are one colour over a part; wood grain, tiles and speckles
 change over a few pixels). :func:`flatten_part_shading` divides each part's basecolor by its
-low-frequency luminance, normalised to the part's mean, and keeps its chromaticity and its fine
-texture (a Retinex-style split: shading smooth, albedo edges sharp).
+low-frequency luminance, normalised to the part's mean, and keeps its fine texture (a Retinex-style
+split: shading smooth, albedo edges sharp). A pixel darkened keeps its chromaticity; the light added to
+a pixel brightened is of the part's mean colour, so the hue the network gives a deep shadow (often off,
+and invisible while dark) is not brightened with it.
 """
 
 from __future__ import annotations
@@ -28,9 +30,12 @@ def flatten_part_shading(basecolor: np.ndarray, parts: np.ndarray, sigma: float)
     ``parts``: (H, W) int part ids, 0 no surface (those pixels are returned as they are). ``sigma``: the
     Gaussian scale of "slow", as a fraction of the image height (0 returns the basecolor unchanged).
     Per part, the log luminance is blurred by normalised convolution over the part's own pixels (other
-    parts and empty pixels carry no weight) and each pixel is divided by exp(blurred), then the part is
-    scaled back to its mean linear luminance: a part keeps its mean luminance, its chromaticity and the
-    texture finer than ``sigma`` (values clipped to 1). The blur is taken on a grid of about 64 cells per image height and read back bilinearly.
+    parts and empty pixels carry no weight) and each pixel's luminance is divided by exp(blurred), then the
+    part is scaled back to its mean linear luminance: a part keeps its mean luminance and the texture finer
+    than ``sigma`` (values clipped to 1). A pixel whose gain g is below 1 is scaled by it; one brightened
+    becomes ``rgb + (g - 1) * luminance * hue``, ``hue`` the part's sum of rgb over its sum of luminance,
+    so its departure from the part's colour stays what it was. The blur is taken on a grid of about 64
+    cells per image height and read back bilinearly.
     """
     out = np.array(basecolor, np.float32)
     parts = np.asarray(parts)
@@ -66,5 +71,10 @@ def flatten_part_shading(basecolor: np.ndarray, parts: np.ndarray, sigma: float)
     # Each part's gain scaled so that its mean linear luminance is what it was (its albedo's energy kept).
     lum, relative = np.exp(log_lum), np.exp(-slow)
     scale = np.bincount(part.ravel(), lum.ravel(), k) / np.maximum(np.bincount(part.ravel(), (lum * relative).ravel(), k), 1e-12)
-    flat = np.minimum(out * (relative * scale.astype(np.float32)[part])[..., None], 1.0)
-    return np.where(on[..., None], flat, out)
+    gain = (relative * scale.astype(np.float32)[part])[..., None]
+    # Light added where a pixel is brightened is of the part's mean colour (luminance-weighted), so a
+    # shadow's unreliable hue is not brightened with it; where it is darkened, the colour is scaled.
+    hue = np.stack([np.bincount(part.ravel(), out[..., c].ravel(), k) for c in range(3)], 1)
+    hue = (hue / np.maximum(np.bincount(part.ravel(), lum.ravel(), k), 1e-12)[:, None]).astype(np.float32)[part]
+    flat = np.where(gain > 1, out + (gain - 1) * lum[..., None] * hue, out * gain)
+    return np.where(on[..., None], np.minimum(flat, 1.0), out)
