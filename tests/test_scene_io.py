@@ -306,6 +306,29 @@ def test_obj_and_gltf_name_parts_by_one_rule(tmp_path):
             ("Box001_Floor_Parquet", "floor"), ("Box002", "object"), ("Desk_Wood", "furniture")], path
 
 
+def test_obj_objects_inside_groups_are_parts(tmp_path):
+    """Rhino writes each object (``o``) inside its layer's group (``g``): the objects are the parts, named in
+    their layer's context where their own name says nothing; a legacy exporter's groups within one object
+    are the parts too (the finer of the two statements is the part, whichever it is)."""
+    rhino = [("Desk top", "Furniture::Desk", "Oak"), ("Desk leg 1", "Furniture::Desk", "Steel"),
+             ("object_3", "Architecture::Walls", "Default"), ("Floor lamp shade", "Lighting", "Linen"),
+             ("Floor lamp pole", "Lighting", "Brass")]
+    legacy = [("Chair", "Chair_Seat", "Leather"), ("Chair", "Chair_Leg", "Steel"), ("Sofa", "Sofa_Body", "Wool")]
+    expected = {"rhino": [("Architecture__Walls_object_3", "wall"), ("Desk_leg_1_Steel", "furniture"),
+                          ("Desk_top_Oak", "furniture"), ("Floor_lamp_pole_Brass", "object"),
+                          ("Floor_lamp_shade_Linen", "object")],
+                "legacy": [("Chair_Leg_Steel", "furniture"), ("Chair_Seat_Leather", "furniture"),
+                           ("Sofa_Body_Wool", "soft")]}
+    for label, objects in (("rhino", rhino), ("legacy", legacy)):
+        lines = []
+        for i, (obj, group, material) in enumerate(objects):
+            lines += [f"o {obj}", f"g {group}", f"usemtl {material}", f"v {i} 0 0", f"v {i + 1} 0 0", f"v {i} 1 0",
+                      "f -3 -2 -1"]
+        (tmp_path / f"{label}.obj").write_text("\n".join(lines) + "\n")
+        scene = load(str(tmp_path / f"{label}.obj"), up="y")
+        assert sorted(zip(scene.part_names, scene.part_categories)) == expected[label], label
+
+
 def test_a_chair_modelled_as_child_objects_is_a_chair(tmp_path):
     """Blender and Omniverse build a chair from child objects (an empty ``Chair`` holding ``Seat`` and
     ``Leg.001``): the parts take the nearest ancestor naming a kind of part, a piece of a thing (a shade)

@@ -1,7 +1,8 @@
 """A Wavefront OBJ reader that keeps the file's structure: objects, groups, materials, UVs.
 
 trimesh merges an OBJ's ``o`` objects and ``g`` groups into one mesh; this reader gives
-every face the part its ``o`` / ``g`` / ``usemtl`` statements put it in. Polygons are
+every face the part its ``o`` / ``g`` / ``usemtl`` statements put it in (an object and a group
+that differ, as Rhino writes an object inside its layer's group, are two statements of one part). Polygons are
 fanned into triangles; a vertex is split where faces give it different texture
 coordinates or normals.
 """
@@ -14,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mi_pipeline.scene.mesh import part_label
+from mi_pipeline.scene.mesh import object_in_context, part_label
 
 
 @dataclass
@@ -28,7 +29,8 @@ class ObjMesh:
             bottom), or None when some face has none.
         normals: (V, 3) float64 unit vertex normals (``vn``), or None when some face has none.
         face_label: (F,) int64 index into ``labels``.
-        labels: part names: the group / object name, or the material where one group holds several.
+        labels: part names: the object / group name (:func:`_object_names`), or the material where one
+            object holds several.
         unit: the unit a comment states (SketchUp writes ``# File units = inches``), one of
             :data:`UNIT_METRES`' names, else None.
     """
@@ -63,8 +65,8 @@ def read_obj(path: str | Path) -> ObjMesh:
     tex: list[list[float]] = []
     nrm: list[list[float]] = []
     corners: list[tuple[int, int, int]] = []
-    keys: list[tuple[str, str]] = []
-    group, material = "", ""
+    keys: list[tuple[str, str, str]] = []
+    obj, group, material = "", "", ""
     unit = None
     lines = text.replace("\\\r\n", " ").replace("\\\n", " ").splitlines()
     for no, line in enumerate(lines, start=1):
@@ -84,7 +86,9 @@ def read_obj(path: str | Path) -> ObjMesh:
                 tex.append([float(x) for x in (parts[1:3] + ["0"])[:2]])
             elif tag == "vn":
                 nrm.append([float(x) for x in parts[1:4]])
-            elif tag in ("o", "g"):
+            elif tag == "o":
+                obj = " ".join(parts[1:]) or obj
+            elif tag == "g":
                 group = " ".join(parts[1:]) or group
             elif tag == "usemtl":
                 material = " ".join(parts[1:])
@@ -96,7 +100,7 @@ def read_obj(path: str | Path) -> ObjMesh:
                          _index(r[2], len(nrm)) if len(r) > 2 and r[2] else -1) for r in refs]
                 for k in range(1, len(poly) - 1):
                     corners += [poly[0], poly[k], poly[k + 1]]
-                    keys.append((group, material))
+                    keys.append((obj, group, material))
         except ValueError as e:
             raise ValueError(f"line {no} ({tag}): {e}") from None
     if not corners:
@@ -118,14 +122,33 @@ def read_obj(path: str | Path) -> ObjMesh:
     return ObjMesh(vertices, inverse.reshape(-1, 3), uv, normals, *_labels(keys), unit)
 
 
-def _labels(keys: list[tuple[str, str]]) -> tuple[np.ndarray, list[str]]:
-    """Per-face part index and names from (group, material) per face, by :func:`part_label`;
-    keys that the rule would give one name (a group's two default materials) keep both words."""
-    uniq = list(dict.fromkeys(keys))
+def _object_names(pairs: list[tuple[str, str]]) -> dict[tuple[str, str], str]:
+    """A name per distinct (``o`` object, ``g`` group) pair of a file. Most files write one of the two, or
+    both alike; where they differ, the finer of the two (more of them to one of the other: Rhino's objects
+    within a layer's group, a legacy exporter's groups within an object) is named in the context of the
+    coarser (:func:`~mi_pipeline.scene.mesh.object_in_context`: ``Walls/object_3`` gives ``Walls_object_3``,
+    a wall; ``Desk/Desk leg 1`` stays ``Desk leg 1``)."""
+    objects_per_group = len(pairs) / len({g for _, g in pairs})
+    groups_per_object = len(pairs) / len({o for o, _ in pairs})
+
+    def name(o: str, g: str) -> str:
+        if not o or not g or o == g:
+            return o or g
+        return object_in_context(o, [g]) if objects_per_group >= groups_per_object else object_in_context(g, [o])
+
+    return {p: name(*p) for p in pairs}
+
+
+def _labels(keys: list[tuple[str, str, str]]) -> tuple[np.ndarray, list[str]]:
+    """Per-face part index and names from (object, group, material) per face, by :func:`_object_names`
+    and :func:`part_label`; keys that the rule would give one name (an object's two default materials)
+    keep both words."""
+    objects = _object_names(list(dict.fromkeys((o, g) for o, g, _ in keys)))
+    uniq = list(dict.fromkeys((objects[o, g], m) for o, g, m in keys))
     only = len({g for g, _ in uniq}) == 1
     names = [part_label(g, m, only) for g, m in uniq]
     shared = {n for n in names if names.count(n) > 1}
     names = [(f"{g}_{m}" if g else m) if n in shared and m else n for n, (g, m) in zip(names, uniq)]
     labels = list(dict.fromkeys(names))
     lookup = {k: labels.index(n) for k, n in zip(uniq, names)}
-    return np.asarray([lookup[k] for k in keys], np.int64), labels
+    return np.asarray([lookup[objects[o, g], m] for o, g, m in keys], np.int64), labels
