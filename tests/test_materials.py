@@ -325,6 +325,21 @@ class TestPrompt:
         assert "'grey wool sofa'; 'black steel floor lamp'" in note and "Box001_floor" in note
         assert "e.g. 'Box001 dark oak'" in note and prompt_notes("oak floor", parts) == []
 
+    def test_floorboards_parquet_and_a_planter(self):
+        """Words for a floor's boards are about the floor ("limed oak floorboards", "dark parquet"; parquet was left
+        out as a part the scene lacks), and a clause about a planter the scene lacks changes nothing (it was a
+        general hint, and a terracotta planter tiled the floor)."""
+        parts = [("Floor_slab_Floor", "floor"), ("Wall_north_Plaster", "wall"), ("Rug_Wool", "soft"), ("Plant", "object")]
+        plain = assign("", parts, seed=0)
+        prompt = "limed oak floorboards, a terracotta planter"
+        out = assign(prompt, parts, seed=0)
+        assert out["Floor_slab_Floor"].material == "wood_planks" and out["Plant"] == plain["Plant"]
+        assert unplaced(prompt, parts) == ["a terracotta planter"]
+        assert assign("dark parquet", parts, seed=0)["Floor_slab_Floor"].material == "parquet"
+        assert unplaced("dark parquet", parts) == []
+        potted = parts + [("Decor_Planter", "object")]
+        assert assign(prompt, potted, seed=0)["Decor_Planter"].material == "tile_terracotta"
+
     def test_clause_whose_material_the_library_lacks_is_named(self):
         """"glass table": the library has no glass, so the table keeps the default style and the
         clause is named for a note, as is "crystal chandelier" (the lamp); a known material, a

@@ -63,7 +63,7 @@ WEAK_WORDS: frozenset[str] = frozenset(
 # Nouns naming kinds of parts, by the part category they belong to: file loaders guess a part's
 # category from its name with them, and a prompt clause about one of them is about such a part.
 PART_NOUNS: dict[str, str] = {w: cat for cat, words in (
-    ("floor", ("floor", "ground", "parquet")),
+    ("floor", ("floor", "ground", "parquet", "floorboard")),
     ("ceiling", ("ceiling", "roof")),
     ("wall", ("wall", "window", "door")),
     ("soft", ("bed", "sofa", "couch", "armchair", "cushion", "pillow", "curtain", "rug", "carpet", "blanket", "towel",
@@ -74,7 +74,7 @@ PART_NOUNS: dict[str, str] = {w: cat for cat, words in (
     ("furniture", ("table", "chair", "desk", "cabinet", "shelf", "shelve", "bookshelf", "counter", "wardrobe", "drawer",
                    "stool", "bench", "nightstand", "dresser", "sideboard", "bookcase", "storage")),
     ("sanitary", ("basin", "washbasin", "sink", "toilet", "wc", "bathtub", "tub", "bidet", "urinal")),
-    ("object", ("lamp", "lampshade", "shade", "light", "pendant", "chandelier", "sconce", "vase", "bowl", "plant", "book", "cup", "bottle", "pot", "mirror",
+    ("object", ("lamp", "lampshade", "shade", "light", "pendant", "chandelier", "sconce", "vase", "bowl", "plant", "planter", "book", "cup", "bottle", "pot", "mirror",
                 "chalkboard", "blackboard", "whiteboard")),
 ) for w in words}
 
@@ -99,7 +99,7 @@ def part_nouns(name: str) -> list[str]:
 
 # Generic target words -> part categories.
 TARGET_CATEGORIES: dict[str, tuple[str, ...]] = {
-    "floor": ("floor",), "flooring": ("floor",), "ground": ("floor",),
+    "floor": ("floor",), "flooring": ("floor",), "ground": ("floor",), "parquet": ("floor",), "floorboard": ("floor",),
     "wall": ("wall",), "ceiling": ("ceiling",),
     "furniture": ("furniture",), "furnishing": ("furniture",), "woodwork": ("furniture",),
     "bedding": ("soft",), "upholstery": ("soft",), "textile": ("soft",),
@@ -112,7 +112,7 @@ TARGET_CATEGORIES: dict[str, tuple[str, ...]] = {
 NAME_SYNONYMS: tuple[frozenset[str], ...] = tuple(frozenset(s.split()) for s in (
     "counter countertop worktop benchtop", "fridge refrigerator", "sofa couch settee", "curtain drape", "tap faucet",
     "cupboard cabinet", "rug mat carpet", "wardrobe closet", "nightstand bedside", "chair seat",
-    "lamp pendant chandelier sconce", "lampshade shade", "shelf shelve bookshelf bookcase",
+    "lamp pendant chandelier sconce", "lampshade shade", "shelf shelve bookshelf bookcase", "planter pot",
 ))
 
 # Part nouns that name a piece of a larger thing made like it (a lamp's shade, a sofa's cushion, a cabinet's
