@@ -94,7 +94,8 @@ def test_agrees_with_a_full_resolution_normalised_convolution():
     reference = basecolor.copy()
     for pid in (1, 2, 5):
         on = (parts == pid).astype(np.float64)
-        slow = gaussian_filter(log_lum * on, SIGMA * h, mode="constant") / np.maximum(gaussian_filter(on, SIGMA * h, mode="constant"), 1e-12)
+        weight = gaussian_filter(on, SIGMA * h, mode="constant")
+        slow = gaussian_filter(log_lum * on, SIGMA * h, mode="constant") / np.maximum(weight, 1e-12)
         gain = np.exp(-slow)[on > 0]
         lum = np.exp(log_lum[on > 0])
         reference[on > 0] *= (gain * lum.sum() / (gain * lum).sum())[:, None]

@@ -1,10 +1,10 @@
 """A Wavefront OBJ reader that keeps the file's structure: objects, groups, materials, UVs.
 
 trimesh merges an OBJ's ``o`` objects and ``g`` groups into one mesh; this reader gives
-every face the part its ``o`` / ``g`` / ``usemtl`` statements put it in (an object and a group
-that differ, as Rhino writes an object inside its layer's group, are two statements of one part). Polygons are
-fanned into triangles; a vertex is split where faces give it different texture
-coordinates or normals.
+every face the part its ``o`` / ``g`` / ``usemtl`` statements put it in (where an object and a
+group differ, as Rhino writes each object inside its layer's group, the finer of the two is the
+part). Polygons are fanned into triangles; a vertex is split where faces give it different
+texture coordinates or normals.
 """
 
 from __future__ import annotations

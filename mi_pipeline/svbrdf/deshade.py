@@ -70,11 +70,12 @@ def flatten_part_shading(basecolor: np.ndarray, parts: np.ndarray, sigma: float)
     slow = read[..., 1] / np.maximum(read[..., 0], 1e-12)
     # Each part's gain scaled so that its mean linear luminance is what it was (its albedo's energy kept).
     lum, relative = np.exp(log_lum), np.exp(-slow)
-    scale = np.bincount(part.ravel(), lum.ravel(), k) / np.maximum(np.bincount(part.ravel(), (lum * relative).ravel(), k), 1e-12)
+    part_lum = np.bincount(part.ravel(), lum.ravel(), k)
+    scale = part_lum / np.maximum(np.bincount(part.ravel(), (lum * relative).ravel(), k), 1e-12)
     gain = (relative * scale.astype(np.float32)[part])[..., None]
     # Light added where a pixel is brightened is of the part's mean colour (luminance-weighted), so a
     # shadow's unreliable hue is not brightened with it; where it is darkened, the colour is scaled.
     hue = np.stack([np.bincount(part.ravel(), out[..., c].ravel(), k) for c in range(3)], 1)
-    hue = (hue / np.maximum(np.bincount(part.ravel(), lum.ravel(), k), 1e-12)[:, None]).astype(np.float32)[part]
+    hue = (hue / np.maximum(part_lum, 1e-12)[:, None]).astype(np.float32)[part]
     flat = np.where(gain > 1, out + (gain - 1) * lum[..., None] * hue, out * gain)
     return np.where(on[..., None], np.minimum(flat, 1.0), out)
