@@ -6,7 +6,11 @@ import numpy as np
 from scipy.ndimage import gaussian_filter
 
 from mi_pipeline.io.images import LUMINANCE
-from mi_pipeline.svbrdf.deshade import flatten_part_shading
+from mi_pipeline.svbrdf.deshade import SHADING_SIGMA, flatten_part_shading
+from mi_pipeline.svbrdf.modelio import build_model, save_model
+from mi_pipeline.svbrdf.partmetal import metal_basecolor
+from mi_pipeline.svbrdf.predictors import UNetPredictor, ViewInput
+from tests.test_svbrdf import random_view
 
 SIGMA = 1 / 64
 
@@ -101,3 +105,22 @@ def test_agrees_with_a_full_resolution_normalised_convolution():
         reference[on > 0] *= (gain * lum.sum() / (gain * lum).sum())[:, None]
     covered = parts > 0
     assert np.abs(np.log(out[covered] / reference[covered])).max() < 0.02
+
+
+def test_the_calibrated_unet_flattens_each_parts_shading(tmp_path):
+    """The predictor's wiring: on a view with parts the calibrated basecolor is the kernel applied to the
+    network's, then the metals' basecolor (weights without curves or heads, so nothing else moves it);
+    without parts, or uncalibrated, it is the network's."""
+    path = tmp_path / "w.safetensors"
+    save_model(build_model("unet-rgb"), path, "unet-rgb")
+    rgb, depth, normals, mask = random_view(48, 48)[:4]
+    parts = np.ones((48, 48), np.int64)
+    parts[:, 20:] = 2
+    view = ViewInput(rgb, depth, normals, mask, parts=parts)
+    raw = UNetPredictor("unet-rgb", path, calibrated=False).predict(view)
+    out = UNetPredictor("unet-rgb", path).predict(view)["basecolor"]
+    expected = metal_basecolor(flatten_part_shading(raw["basecolor"], parts, SHADING_SIGMA), raw["metallic"], parts)
+    np.testing.assert_allclose(out, expected, atol=1e-6)
+    assert np.abs(out - raw["basecolor"]).max() > 0.01
+    plain = UNetPredictor("unet-rgb", path).predict(ViewInput(rgb, depth, normals, mask))["basecolor"]
+    np.testing.assert_array_equal(plain, raw["basecolor"])
