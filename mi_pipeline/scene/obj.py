@@ -143,12 +143,16 @@ def _labels(keys: list[tuple[str, str, str]]) -> tuple[np.ndarray, list[str]]:
     """Per-face part index and names from (object, group, material) per face, by :func:`_object_names`
     and :func:`part_label`; keys that the rule would give one name (an object's two default materials)
     keep both words."""
-    objects = _object_names(list(dict.fromkeys((o, g) for o, g, _ in keys)))
-    uniq = list(dict.fromkeys((objects[o, g], m) for o, g, m in keys))
+    distinct = list(dict.fromkeys(keys))
+    objects = _object_names(list(dict.fromkeys((o, g) for o, g, _ in distinct)))
+    uniq = list(dict.fromkeys((objects[o, g], m) for o, g, m in distinct))
     only = len({g for g, _ in uniq}) == 1
     names = [part_label(g, m, only) for g, m in uniq]
     shared = {n for n in names if names.count(n) > 1}
     names = [(f"{g}_{m}" if g else m) if n in shared and m else n for n, (g, m) in zip(names, uniq)]
     labels = list(dict.fromkeys(names))
-    lookup = {k: labels.index(n) for k, n in zip(uniq, names)}
-    return np.asarray([lookup[objects[o, g], m] for o, g, m in keys], np.int64), labels
+    index = {n: i for i, n in enumerate(labels)}
+    named = {k: index[n] for k, n in zip(uniq, names)}
+    # One lookup per face, by its (object, group, material) key.
+    part = {(o, g, m): named[objects[o, g], m] for o, g, m in distinct}
+    return np.asarray([part[k] for k in keys], np.int64), labels
