@@ -77,5 +77,5 @@ def flatten_part_shading(basecolor: np.ndarray, parts: np.ndarray, sigma: float)
     # shadow's unreliable hue is not brightened with it; where it is darkened, the colour is scaled.
     hue = np.stack([np.bincount(part.ravel(), out[..., c].ravel(), k) for c in range(3)], 1)
     hue = (hue / np.maximum(part_lum, 1e-12)[:, None]).astype(np.float32)[part]
-    flat = np.where(gain > 1, out + (gain - 1) * lum[..., None] * hue, out * gain)
+    flat = out * np.minimum(gain, 1) + np.maximum(gain - 1, 0) * lum[..., None] * hue
     return np.where(on[..., None], np.minimum(flat, 1.0), out)
