@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
-from mi_pipeline.evaluate.metrics import QUANTIZATION_MSE, psnr, scale_invariant
+from mi_pipeline.evaluate.metrics import QUANTIZATION_MSE, metal_confusion, precision_recall_f1, psnr, scale_invariant
 from mi_pipeline.io.images import linear_to_srgb
 from mi_pipeline.registry import PREDICTORS
 from mi_pipeline.svbrdf.calibration import DEAD_ZONES, dead_zone
@@ -121,14 +121,11 @@ def diagnose(data: Path, split: str, name: str, weights: str | None
         groups["lighting"].add(lighting[sid], mask, scored, truth)
         groups["all"].add("covered pixels", mask, scored, truth)
         casts[lighting[sid]].append(pred["basecolor"][mask].mean(axis=0) / np.maximum(gt["basecolor"][mask].mean(axis=0), 1e-6))
-        is_metal, said_metal = truth["metallic"][mask] >= 0.5, scored["metallic"][mask] >= 0.5
-        per_view[bool(is_metal.any())].append(psnr(scored["metallic"], truth["metallic"], mask))
+        per_view[bool((truth["metallic"][mask] >= 0.5).any())].append(psnr(scored["metallic"], truth["metallic"], mask))
         metal = scored["metallic"]
         for tau, scores in zones.items():
             scores.append(psnr(dead_zone(tau)(metal), truth["metallic"], mask))
-        for a in (0, 1):
-            for b in (0, 1):
-                confusion[a, b] += int(np.sum((is_metal == a) & (said_metal == b)))
+        confusion += metal_confusion(metal, truth["metallic"], mask)
     return groups, confusion, per_view, zones, dict(casts)
 
 
@@ -151,8 +148,7 @@ def main() -> None:
                 print(f"| {title}: {row[0]} | {int(row[1])} | {row[2]:.2f} | {row[3]:.2f} | {row[4]:.2f} | {row[5]:.3f} | "
                       f"{row[6]:.3f} | {row[7]:.3f} |")
         tn, fp, fn, tp = c.ravel()
-        precision, recall = tp / max(tp + fp, 1), tp / max(tp + fn, 1)
-        f1 = 2 * precision * recall / max(precision + recall, 1e-12)
+        precision, recall, f1 = precision_recall_f1(c)
         print(f"\nmetal at 0.5 (pixels): TN {tn}, FP {fp}, FN {fn}, TP {tp}; "
               f"precision {precision:.3f}, recall {recall:.3f}, F1 {f1:.3f}")
         print("per-view metallic PSNR: " + "; ".join(

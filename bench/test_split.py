@@ -4,7 +4,9 @@ Usage: .venv/bin/python bench/test_split.py --data DIR [--split test] [--weights
                                             [--json FILE]
 PSNR and SSIM per map on the covered pixels of each view, averaged over views;
 basecolor is scale-invariant (prediction scaled by the ratio of GT and predicted
-per-channel means) and compared in sRGB, as in the paper.
+per-channel means) and compared in sRGB, as in the paper. Then the F1 of metal / not metal
+(metallic at 0.5) over the covered pixels of all views pooled (bench/diagnose.py gives its
+confusion, precision and recall).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
-from mi_pipeline.evaluate.metrics import map_metrics
+from mi_pipeline.evaluate.metrics import map_metrics, metal_confusion, precision_recall_f1
 from mi_pipeline.registry import PREDICTORS
 from mi_pipeline.svbrdf.predictors import get_predictor
 
@@ -25,8 +27,9 @@ MAPS = ("basecolor", "roughness", "metallic")
 
 def evaluate(data: str, split: str, names: list[str], weights_dir: str | None,
              weights: dict[str, str] | None = None) -> dict[str, dict]:
-    """name -> map -> {psnr, ssim} means over the split's views; ``weights``: name -> weights file
-    (wins over ``weights_dir``, which holds files named as the registry's defaults)."""
+    """name -> map -> {psnr, ssim} means over the split's views, and name -> "metal F1" (pixels pooled);
+    ``weights``: name -> weights file (wins over ``weights_dir``, which holds files named as the registry's
+    defaults)."""
     ds = SVBRDFDataset(data, split=split)
     if len(ds) == 0:
         raise SystemExit(f"{data}: the '{split}' split is empty")
@@ -41,11 +44,14 @@ def evaluate(data: str, split: str, names: list[str], weights_dir: str | None,
         except (FileNotFoundError, ValueError) as e:
             print(f"{name}: unavailable ({e})")
             continue
-        rows = []
+        rows, confusion = [], np.zeros((2, 2), np.int64)
         for i in range(len(ds)):
             view = ds.view(i)
-            rows.append(map_metrics(p.predict(view), view.gt, view.mask))
+            pred = p.predict(view)
+            rows.append(map_metrics(pred, view.gt, view.mask))
+            confusion += metal_confusion(pred["metallic"], view.gt["metallic"], view.mask)
         out[name] = {k: {m: float(np.mean([row[k][m] for row in rows])) for m in ("psnr", "ssim")} for k in MAPS}
+        out[name]["metal F1"] = precision_recall_f1(confusion)[2]
     return out
 
 
@@ -56,16 +62,16 @@ def main() -> None:
     ap.add_argument("--weights-dir", help="folder holding unet-rgb-lite.safetensors etc. (default: shipped weights)")
     ap.add_argument("--predictors", nargs="+", default=["unet-rgb", "unet-rgb-nogeom", "baseline", "oracle"])
     ap.add_argument("--weights", nargs="+", default=[], metavar="NAME=FILE", help="weights file of a predictor")
-    ap.add_argument("--json", type=Path, help="also write the figures there (predictor -> map -> psnr, ssim)")
+    ap.add_argument("--json", type=Path, help="also write the figures there (predictor -> map -> psnr, ssim; \"metal F1\")")
     args = ap.parse_args()
     pairs = dict(w.split("=", 1) for w in args.weights)
     res = evaluate(args.data, args.split, args.predictors, args.weights_dir, pairs)
     n = len(SVBRDFDataset(args.data, split=args.split))
     print(f"{args.split} split of {args.data}: {n} views")
-    print("| predictor | " + " | ".join(f"{k} PSNR | {k} SSIM" for k in MAPS) + " |")
-    print("|---" * (1 + 2 * len(MAPS)) + "|")
+    print("| predictor | " + " | ".join(f"{k} PSNR | {k} SSIM" for k in MAPS) + " | metal F1 |")
+    print("|---" * (2 + 2 * len(MAPS)) + "|")
     for name, r in res.items():
-        cells = [f"{r[k]['psnr']:.2f} | {r[k]['ssim']:.3f}" for k in MAPS]
+        cells = [f"{r[k]['psnr']:.2f} | {r[k]['ssim']:.3f}" for k in MAPS] + [f"{r['metal F1']:.3f}"]
         print(f"| {name} | " + " | ".join(cells) + " |")
     if args.json is not None:
         args.json.write_text(json.dumps(res, indent=1))

@@ -12,6 +12,8 @@ from mi_pipeline.evaluate.metrics import (
     lpips_available,
     lpips_distance,
     map_metrics,
+    metal_confusion,
+    precision_recall_f1,
     psnr,
     scale_invariant,
     ssim,
@@ -160,3 +162,19 @@ class TestMapMetrics:
     def test_missing_key_skipped(self) -> None:
         gt = {"roughness": smooth_image()[..., 0]}
         assert set(map_metrics(gt, gt, None)) == {"roughness"}
+
+
+def test_metal_confusion_and_f1_count_masked_pixels():
+    """A 4x4 view: GT metal in the top half, the prediction calls the left half (at 0.5); the last column is masked
+    out. Of the 12 pixels counted: TN 2, FP 4, FN 2, TP 4, so precision 1/2, recall 2/3, F1 4/7."""
+    gt = np.zeros((4, 4), np.float32)
+    gt[:2] = 1.0
+    pred = np.zeros((4, 4), np.float32)
+    pred[:, :2] = 0.5  # exactly at the threshold counts as metal
+    mask = np.ones((4, 4), bool)
+    mask[:, 3] = False
+    confusion = metal_confusion(pred, gt, mask)
+    np.testing.assert_array_equal(confusion, [[2, 4], [2, 4]])
+    assert precision_recall_f1(confusion) == pytest.approx((1 / 2, 2 / 3, 4 / 7))
+    # Nothing called: precision and F1 are 0, not undefined.
+    assert precision_recall_f1(metal_confusion(np.zeros((4, 4)), gt, mask)) == (0.0, 0.0, 0.0)

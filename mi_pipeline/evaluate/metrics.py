@@ -185,3 +185,20 @@ def map_metrics(pred: dict[str, np.ndarray], gt: dict[str, np.ndarray], mask: np
         p_in_mask = p if m is None else np.where(m, p, g)
         out[key] = {"psnr": psnr(p, g, mask), "ssim": ssim(p, g, mask), "lpips": lpips_distance(p_in_mask, g)}
     return out
+
+
+def metal_confusion(pred: np.ndarray, gt: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
+    """(2, 2) int64 pixel counts [[TN, FP], [FN, TP]] of metal (metallic >= 0.5) in the (H, W) ``gt`` (rows)
+    against the (H, W) ``pred`` (columns), over the masked pixels."""
+    p, g, m = _check_pair(pred, gt, mask)
+    truth, said = g[m] >= 0.5, p[m] >= 0.5
+    return np.array([[np.sum(~truth & ~said), np.sum(~truth & said)], [np.sum(truth & ~said), np.sum(truth & said)]],
+                    np.int64)
+
+
+def precision_recall_f1(confusion: np.ndarray) -> tuple[float, float, float]:
+    """Precision, recall and F1 of the positive class of a (2, 2) [[TN, FP], [FN, TP]] ``confusion`` (0 where
+    undefined)."""
+    (_, fp), (fn, tp) = np.asarray(confusion)
+    precision, recall = tp / max(tp + fp, 1), tp / max(tp + fn, 1)
+    return float(precision), float(recall), float(2 * precision * recall / max(precision + recall, 1e-12))
