@@ -159,3 +159,27 @@ def test_calibrate_fits_a_head_alone_and_keeps_what_the_weights_carry(tmp_path):
     with pytest.raises(ValueError, match="part roughness head reads the roughness curve"):
         calibrate(CalibrateConfig(data=str(data), weights=str(out), out=str(tmp_path / "x.safetensors"),
                                   maps=("roughness",), heads=("metal",)))
+
+
+def test_calibrate_fits_the_heads_on_further_datasets_too(tmp_path):
+    """``head_data``: the heads are fitted on HEAD_SPLIT of DATA and on every view of each further
+    dataset: the stored roughness head's input standardisation is the mean over the rows of both,
+    computed here by head_rows on each, and its fit names both."""
+    from mi_pipeline.dataset.torch_dataset import SVBRDFDataset
+    from mi_pipeline.svbrdf.calibration import head_rows
+    from mi_pipeline.svbrdf.partroughness import PartRoughnessHead
+
+    data, extra = write_dataset(tmp_path / "data"), write_dataset(tmp_path / "extra", n=8)
+    src, out = tmp_path / "w.safetensors", tmp_path / "head.safetensors"
+    save_model(build_model("unet-rgb"), src, "unet-rgb")
+    calibrate(CalibrateConfig(data=str(data), weights=str(src), out=str(out), maps=(), heads=("roughness",),
+                              head_data=(str(extra),)))
+    with safe_open(str(out), framework="pt") as f:
+        meta = f.metadata()
+    assert meta["part_roughness_fit"] == f"{data} (train split), {extra} (all splits)"
+    predictor = UNetPredictor("unet-rgb", src, calibrated=False)
+    rows = [head_rows(predictor, SVBRDFDataset(d, split=s), 1, None)["roughness_inputs"]
+            for d, s in ((data, "train"), (extra, None))]
+    assert len(rows[1]) == 8  # one part in every view of both of the extra dataset's splits
+    np.testing.assert_allclose(PartRoughnessHead.from_json(meta["part_roughness"]).mean,
+                               np.concatenate(rows).mean(axis=0), rtol=1e-5, atol=1e-6)

@@ -193,6 +193,9 @@ class CalibrateConfig:
     """Split whose parts the heads are fitted on (whether each is kept is decided on SPLIT)."""
     head_stride: int = 1
     """Fit the heads on every HEAD_STRIDE-th view of HEAD_SPLIT."""
+    head_data: tuple[str, ...] = ()
+    """Further dataset folders (other rooms than DATA's) whose every HEAD_STRIDE-th view, of all their splits, the
+    heads are fitted on as well."""
     device: str = "cpu"
     """Torch device of the predictions."""
 
@@ -253,8 +256,10 @@ def calibrate(cfg: CalibrateConfig) -> dict[str, dict]:
     metadata |= {k: predictor.metadata[k] for head, keys in HEADS.items() if head not in cfg.heads
                  for k in keys if k in predictor.metadata}
     if cfg.heads:
-        rows = head_rows(predictor, SVBRDFDataset(cfg.data, split=cfg.head_split), cfg.head_stride, curves.get("roughness"))
-        head_fit = f"{cfg.data} ({cfg.head_split} split)"
+        sources = [SVBRDFDataset(cfg.data, split=cfg.head_split), *(SVBRDFDataset(d, split=None) for d in cfg.head_data)]
+        fitted = [head_rows(predictor, d, cfg.head_stride, curves.get("roughness")) for d in sources]
+        rows = {k: np.concatenate([r[k] for r in fitted]) for k in fitted[0]}
+        head_fit = ", ".join([f"{cfg.data} ({cfg.head_split} split)", *(f"{d} (all splits)" for d in cfg.head_data)])
         calibrated = [({k: curves[k](p[k]) if k in curves else p[k] for k in CALIBRATED}, g, m) for p, g, m in views]
         if "metal" in cfg.heads:
             head, scores["part metal"] = choose_threshold(
