@@ -209,7 +209,8 @@ def calibrate(cfg: Annotated[CalibrateConfig, Flat]) -> None:
     scores = fit(cfg)
     fitted = [f"{' and '.join(cfg.maps)} curves chosen on its {cfg.split} split"] if cfg.maps else []
     if cfg.heads:
-        fitted.append(f"part {' and '.join(cfg.heads)} heads fitted on its {cfg.head_split} split, "
+        also = "".join(f" and all of {d}" for d in cfg.head_data)
+        fitted.append(f"part {' and '.join(cfg.heads)} heads fitted on its {cfg.head_split} split{also}, "
                       f"kept or not by the {cfg.split} split")
     print(f"calibrate: {cfg.out or cfg.weights} ({cfg.data}: {'; '.join(fitted)})")
     for k, s in scores.items():

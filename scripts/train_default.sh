@@ -7,7 +7,8 @@
 # Usage: bash scripts/train_default.sh        (from the repository root, after `make setup`)
 # Env:   DS (dataset folder), RUN (training folder), SCENES, VIEWS, RES, SEED, STEPS, MINUTES (training
 #        time cap, counted across resumes; the lr decays over it), CROP, LR, METAL_LOSS, HUE, INIT (weights to start
-#        from; default: the shipped ones), SHIP_TO (where the result goes; default: the shipped
+#        from; default: the shipped ones), HEAD_DATA (further dataset folders, space-separated, whose rooms the part
+#        heads are fitted on as well; the shipped metal head's: model card), SHIP_TO (where the result goes; default: the shipped
 #        weights file). The candidate is always scored against the shipped weights as they were
 #        when the script first ran (copied to $RUN/previous/).
 set -euo pipefail
@@ -48,12 +49,13 @@ INIT=${INIT:-$PREVIOUS}
 # 3. Calibrate the candidate's roughness and metallic on the val split: the isotonic curve from the
 #    network's output to the mean GT value given it, or for the metallic a dead zone (values below
 #    tau called 0), whichever raises the split's mean per-view PSNR most; and the part heads, fitted on
-#    the train split's parts: the metal head (svbrdf/partmetal.py), its threshold picked on the val
+#    the train split's parts (and HEAD_DATA's): the metal head (svbrdf/partmetal.py), its threshold picked on the val
 #    split and kept only where it raises that split's metallic, and the roughness head
 #    (svbrdf/partroughness.py), kept only where it raises that split's roughness; all stored in the weights.
 cp "$RUN/unet-rgb-lite.safetensors" "$RUN/candidate/"
+# shellcheck disable=SC2086  # HEAD_DATA: one word per folder
 "$PY" -m mi_pipeline.cli calibrate --data "$DS" --split val --weights "$RUN/candidate/unet-rgb-lite.safetensors" \
-  | tee "$RUN/calibrate.txt"
+  ${HEAD_DATA:+--head-data $HEAD_DATA} | tee "$RUN/calibrate.txt"
 
 # 4. Score the candidate against the previous default and the baseline on the held-out rooms.
 for split in test val; do

@@ -44,10 +44,11 @@ if TYPE_CHECKING:
 CALIBRATED = ("roughness", "metallic")  # the maps a curve may re-map (linear values in [0, 1])
 BINS = 32  # quantile bins of the prediction, and as many equal-width ones (the sparse top end)
 DEAD_ZONES = (0.05, 0.1, 0.2, 0.3, 0.5)  # the metallic's candidate decision thresholds tau
-# The part metal head's candidate thresholds. A false metal part costs a view without metal most
-# of its PSNR; thresholds from 0.5 won on the generator's val rooms, gained nothing on its test
-# rooms and lost in rooms written in modelling tools (model card, "A metal call per part").
-HEAD_THRESHOLDS = (0.7, 0.8, 0.9)
+# The part metal head's candidate thresholds. A false metal part costs a view without metal most of its PSNR; the
+# first heads' thresholds below 0.7 lost in rooms written in modelling tools (model card, "A metal call per part"),
+# the head that reads neither a part's share of the view nor saturations gains there from 0.5 ("Metal called from
+# what stays true in any room").
+HEAD_THRESHOLDS = (0.5, 0.6, 0.7, 0.8, 0.9)
 # The part heads and the weights-metadata keys each is stored under (the head, the split it was fitted on).
 HEADS = {"metal": ("part_metal", "part_metal_fit"), "roughness": ("part_roughness", "part_roughness_fit")}
 # The weights-metadata keys calibrate writes: what a copy of calibrated weights must carry over.

@@ -35,10 +35,12 @@ FEATURES = (
     "raw roughness mean", "raw roughness p10", "raw roughness p90", "facing",
     "image gradient", "basecolor gradient", "image / basecolor gradient",
 )
-# The metal head's statistics: the first 17. With the others (the roughness head reads them) it called the flat,
-# glossy panels of lacquered cabinets metal in rooms unlike the training rooms, and lost metallic PSNR on the
-# held-out rooms where it gained on the generator's val split (model card).
-STATISTICS = FEATURES[:17]
+# The metal head's statistics: all but how much of the view a part covers (the room's scale and the camera's distance
+# decide it, not the material: a modelling tool's chair legs cover far less of a view than the training rooms' metal
+# parts) and the saturations (a metal mirrors the room's colours: chrome legs in a yellow room are as saturated as a
+# yellow plastic). With all the features, fitted on the same two datasets' rooms, it called a tool room's white lacquered
+# cabinets metal (model card, "Metal called from what stays true in any room").
+STATISTICS = tuple(k for k in FEATURES if k != "log share of view" and "saturation" not in k)
 INPUTS = (*STATISTICS, *(f"category {c}" for c in PART_CATEGORIES))  # the head's: its statistics and the category
 _STATISTIC_COLUMNS = [FEATURES.index(k) for k in STATISTICS]
 MIN_PIXELS = 64  # smaller parts keep the network's metallic
