@@ -109,3 +109,12 @@ def test_obj_normals_are_kept(mi, tmp_path):
     # A face without normals: the mesh is flat shaded.
     (tmp_path / "m.obj").write_text(text + "v 0 0 1\nf 1 3 4\n")
     assert load(str(tmp_path / "m.obj")).normals is None
+
+
+def test_part_sums_add_each_channel_over_each_part():
+    """Three pixels of part 0, one of part 2, none of part 1: the sums by hand, and zero rows for absent parts."""
+    from mi_pipeline.scene.parts import part_sums
+
+    values = np.array([[1.0, 10.0], [2.0, 20.0], [3.0, 30.0], [4.0, 40.0]])
+    sums = part_sums(values, np.array([0, 0, 2, 0]), 4)
+    np.testing.assert_array_equal(sums, [[7.0, 70.0], [0.0, 0.0], [3.0, 30.0], [0.0, 0.0]])

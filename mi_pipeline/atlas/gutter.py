@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from mi_pipeline.scene.parts import part_sums
+
 
 def _push(values: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """One 2x2 weighted-average level: (H, W, C) premultiplied values and (H, W) weights."""
@@ -87,7 +89,7 @@ def group_means(values: np.ndarray, known: np.ndarray, groups: list[np.ndarray],
             continue
         lab = np.where(g >= 0, g, n)
         total = np.bincount(lab, w, n + 1)[:n]
-        means = np.stack([np.bincount(lab, w * flat[:, c], n + 1)[:n] for c in range(flat.shape[1])], axis=1)
+        means = part_sums(w[:, None] * flat, lab, n + 1)[:n]
         means /= np.maximum(total, 1e-300)[:, None]
         todo = ~done & (g >= 0)
         todo[todo] = total[g[todo]] > 0

@@ -60,7 +60,7 @@ from mi_pipeline.render import mitsuba_scene
 from mi_pipeline.render.gbuffers import render_gbuffers
 from mi_pipeline.render.groundtruth import MaterialAtlas
 from mi_pipeline.scene.mesh import Scene
-from mi_pipeline.scene.parts import part_mean
+from mi_pipeline.scene.parts import part_mean, part_sums
 
 R_MIN = 0.03
 _EPS_M = 0.02  # metallic is kept in [eps, 1 - eps] before its logit
@@ -240,7 +240,7 @@ def fit_atlas(scene: Scene, atlas: MaterialAtlas, seen: np.ndarray, part: np.nda
     r0 = mi.Float(atlas.roughness.astype(np.float32).ravel())
     b0 = mi.Float(atlas.basecolor.astype(np.float32).ravel())
     # Seen basecolor summed per part and channel: the gains' mean-preserving rescale needs no texel pass.
-    b_sum = np.stack([np.bincount(part[seen], atlas.basecolor[..., c][seen], n_parts) for c in range(3)], -1)
+    b_sum = part_sums(atlas.basecolor[seen], part[seen], n_parts)
     b_sum_f = mi.Float(b_sum.astype(np.float32).ravel())
     chan = mi.UInt32(np.tile(np.arange(3), n_parts).astype(np.uint32))
     m_base = atlas.metallic.astype(np.float32).copy()

@@ -12,6 +12,12 @@ def part_mean(values: np.ndarray, part: np.ndarray, seen: np.ndarray, n_parts: i
     return np.bincount(part[seen], values[seen], n_parts) / np.maximum(n, 1)
 
 
+def part_sums(values: np.ndarray, part: np.ndarray, n_parts: int) -> np.ndarray:
+    """(n_parts, C) float64 sums of the (N, C) ``values`` over each part of the (N,) int ``part`` ids (below
+    ``n_parts``): one weighted bincount per channel."""
+    return np.stack([np.bincount(part, values[:, c], n_parts) for c in range(values.shape[1])], axis=1)
+
+
 def part_pixels(parts: np.ndarray, ids: np.ndarray) -> list[np.ndarray]:
     """The flat (row-major) pixel indices of each part of (K,) ``ids`` in the (H, W) int ``parts``,
     in row-major order within a part (the order of ``parts[parts == id]``), from one stable sort

@@ -17,6 +17,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter
 
 from mi_pipeline.io.images import LUMINANCE
+from mi_pipeline.scene.parts import part_sums
 
 _CELLS = 64  # cells per image height of the grid the blur is taken on (SHADING_SIGMA spans one)
 _FLOOR = 1e-4
@@ -75,7 +76,7 @@ def flatten_part_shading(basecolor: np.ndarray, parts: np.ndarray, sigma: float)
     gain = (relative * scale.astype(np.float32)[part])[..., None]
     # Light added where a pixel is brightened is of the part's mean colour (luminance-weighted), so a
     # shadow's unreliable hue is not brightened with it; where it is darkened, the colour is scaled.
-    hue = np.stack([np.bincount(part.ravel(), out[..., c].ravel(), k) for c in range(3)], 1)
+    hue = part_sums(out.reshape(-1, 3), part.ravel(), k)
     hue = (hue / np.maximum(part_lum, 1e-12)[:, None]).astype(np.float32)[part]
     flat = out * np.minimum(gain, 1) + np.maximum(gain - 1, 0) * lum[..., None] * hue
     return np.where(on[..., None], np.minimum(flat, 1.0), out)

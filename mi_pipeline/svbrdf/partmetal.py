@@ -23,7 +23,7 @@ import numpy as np
 
 from mi_pipeline.io.images import LUMINANCE
 from mi_pipeline.materials.vocab import PART_CATEGORIES
-from mi_pipeline.scene.parts import part_pixels
+from mi_pipeline.scene.parts import part_pixels, part_sums
 from mi_pipeline.svbrdf.parthead import PartMLP, category_onehot, fit_mlp
 
 FEATURES = (
@@ -178,7 +178,7 @@ def metal_basecolor(basecolor: np.ndarray, metallic: np.ndarray, parts: np.ndarr
     # Per-part means by bincount over the called pixels alone (no sort of the whole image).
     pid = np.asarray(parts)[called]
     count = np.maximum(np.bincount(pid), 1)
-    mean = np.stack([np.bincount(pid, weights=out[called][:, c]) for c in range(3)], axis=1) / count[:, None]
+    mean = part_sums(out[called], pid, len(count)) / count[:, None]
     mean = np.maximum(mean, 1e-4)
     # The gain applies to the luminance (at most 1), keeping the mean's chromaticity.
     lum = mean @ LUMINANCE.astype(np.float64)
