@@ -340,6 +340,20 @@ class TestPrompt:
         potted = parts + [("Decor_Planter", "object")]
         assert assign(prompt, potted, seed=0)["Decor_Planter"].material == "tile_terracotta"
 
+    def test_numbered_siblings_share_a_material_and_light_woods_are_oak(self):
+        """A Maya workbench's four legs the prompt does not name ("workbench_leg1_geo" to 4) are one kind of object:
+        one material for all four under every seed (each leg was drawn on its own: brass, blue and red plastic in
+        one room); "birch plywood" (and maple, beech) is a light wood, oak, not a clause the library lacks."""
+        legs = [(f"workbench_leg{k}_geo", "object") for k in range(1, 5)]
+        parts = [("floor_geo", "floor"), ("workbench_top_geo", "furniture"), *legs]
+        for seed in range(6):
+            out = assign("", parts, seed=seed)
+            assert len({out[n].material for n, _ in legs}) == 1, seed
+        prompt = "a birch plywood workbench"
+        out = assign(prompt, parts, seed=0)
+        assert {out[n].material for n, _ in parts[1:]} == {"oak"} and unmatched(prompt, parts) == []
+        assert assign("maple workbench", parts)["workbench_top_geo"].material == "oak"
+
     def test_clause_whose_material_the_library_lacks_is_named(self):
         """"glass table": the library has no glass, so the table keeps the default style and the
         clause is named for a note, as is "crystal chandelier" (the lamp); a known material, a

@@ -113,7 +113,7 @@ _WOOD_SEAM = _s(40, 28, 20)
 
 _MATERIALS: list[Material] = [
     # Woods: solid rings (scale = ring spacing) or boards (scale = board width).
-    _m("oak", "wood", "oak wood wooden timber hardwood light natural",
+    _m("oak", "wood", "oak birch maple beech plywood wood wooden timber hardwood light natural",
        [_s(120, 84, 50), _s(170, 125, 80), _s(200, 160, 110)], (0.45, 0.7), 0.01, "wood"),
     _m("walnut", "wood", "walnut wood wooden timber hardwood dark brown",
        [_s(50, 32, 22), _s(90, 60, 40), _s(125, 88, 60)], (0.4, 0.65), 0.008, "wood"),

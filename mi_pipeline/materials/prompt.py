@@ -364,9 +364,10 @@ def assign(prompt: str, parts: list[tuple[str, str]], seed: int = 0) -> dict[str
             # The name's head noun, as the loaders read its category: "monitor_stand" is a monitor's.
             noun = (vocab.part_nouns(name) or [None])[-1]
             if cat == "object" or noun in vocab.NOUN_DEFAULTS:
-                # Objects vary per part, seeded by the part's name, among their noun's or category's defaults.
+                # Objects vary per part, seeded by the part's name, among their noun's or category's defaults;
+                # numbered siblings ("leg1" to "leg4", "Stool_Seat_2") are one kind of object and share the draw.
                 options = vocab.NOUN_DEFAULTS.get(noun, vocab.DEFAULTS[cat])
-                rng = np.random.default_rng([seed, zlib.crc32(name.encode())])
+                rng = np.random.default_rng([seed, zlib.crc32(re.sub(r"\d+", "", name).encode())])
                 material = options[int(rng.integers(len(options)))]
                 material = material if color is None else _closest(options, color, material)
             else:
