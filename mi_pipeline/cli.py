@@ -215,7 +215,9 @@ def calibrate(cfg: Annotated[CalibrateConfig, Flat]) -> None:
     print(f"calibrate: {cfg.out or cfg.weights} ({cfg.data}: {'; '.join(fitted)})")
     for k, s in scores.items():
         kept = "kept" if s["kept"] else "not kept (no gain)"
-        print(f"  {k}: mean per-view PSNR {s['before']:.2f} -> {s['after']:.2f} dB on the fitting split ({s['curve']}), {kept}")
+        f1 = f", metal F1 {s['F1']:.3f}" if "F1" in s else ""
+        print(f"  {k}: mean per-view PSNR {s['before']:.2f} -> {s['after']:.2f} dB on the fitting split ({s['curve']}{f1}), "
+              f"{kept}")
 
 
 def demo(out: Path = Path("runs/demo")) -> None:

@@ -221,6 +221,36 @@ def test_the_per_view_metric_keeps_a_head_only_where_it_helps():
     assert dropped is None and not score["kept"]
 
 
+def test_the_threshold_that_finds_more_metal_wins_within_the_psnr_slack():
+    """Three 16x16 views of two parts: a metal part of 128 pixels at probability 0.68, one of 40 pixels at 0.55 and
+    a dielectric part of 48 pixels at 0.55, each beside a part at 0.46. At 0.6 only the first is called (F1 256 /
+    296), at 0.5 all three (F1 336 / 384, higher); the mean per-view PSNR prefers 0.6 by 0.26 dB (the false part
+    costs its view more than the small metal part gains), so within the 1-dB slack 0.5 is chosen and without it 0.6."""
+    from unittest import mock
+
+    import mi_pipeline.svbrdf.calibration as calibration
+
+    mask = np.ones((16, 16), bool)
+    rows = []
+    for pixels, x, is_metal in ((128, 1.0, True), (40, 0.35, True), (48, 0.35, False)):
+        parts = np.full(256, 2)
+        parts[:pixels] = 1
+        parts = parts.reshape(16, 16)
+        inputs = np.zeros((2, len(INPUTS)), np.float32)
+        inputs[:, 0] = [x, -3.0]  # first input -> probability sigmoid(silu(x)): 0.68, 0.55; 0.46 for -3
+        gt = np.where((parts == 1) & is_metal, 1.0, 0.0).astype(np.float32)
+        rows.append(((np.zeros((16, 16), np.float32), gt, mask), (parts, np.array([1, 2]), inputs)))
+    metal, views = [r[0] for r in rows], [r[1] for r in rows]
+    w1 = np.zeros((1, len(INPUTS), 1))
+    w1[0, 0, 0] = 1.0
+    head = PartMetalHead(np.zeros(len(INPUTS)), np.ones(len(INPUTS)), w1, np.zeros((1, 1)), np.ones((1, 1)), np.zeros(1))
+    chosen, score = choose_threshold(head, metal, views)
+    assert chosen.threshold == 0.5 and score["F1"] == pytest.approx(336 / 384) and score["kept"]
+    with mock.patch.object(calibration, "HEAD_PSNR_SLACK", 0.0):
+        chosen, score = choose_threshold(head, metal, views)
+    assert chosen.threshold == 0.6 and score["F1"] == pytest.approx(256 / 296)
+
+
 def test_bench_partmetal_refuses_weights_without_a_head(tmp_path):
     import subprocess
     import sys

@@ -49,6 +49,10 @@ DEAD_ZONES = (0.05, 0.1, 0.2, 0.3, 0.5)  # the metallic's candidate decision thr
 # the head that reads neither a part's share of the view nor saturations gains there from 0.5 ("Metal called from
 # what stays true in any room").
 HEAD_THRESHOLDS = (0.5, 0.6, 0.7, 0.8, 0.9)
+# How far below the best threshold's mean per-view metallic PSNR (dB) a threshold that finds more metal may score.
+# That mean is dominated by the views without metal (a map of zeros scores the 58.92-dB cap, one false part most of
+# it), so it alone picks thresholds that miss metal; 0.5 (F1 0.66) against 0.6 (0.59) on the seed-22 val split.
+HEAD_PSNR_SLACK = 1.0
 # The part heads and the weights-metadata keys each is stored under (the head, the split it was fitted on).
 HEADS = {"metal": ("part_metal", "part_metal_fit"), "roughness": ("part_roughness", "part_roughness_fit")}
 # The weights-metadata keys calibrate writes: what a copy of calibrated weights must carry over.
@@ -314,23 +318,27 @@ def head_rows(predictor: UNetPredictor, ds: SVBRDFDataset, stride: int, roughnes
 
 def choose_threshold(head: PartMetalHead, metal: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
                      parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> tuple[PartMetalHead | None, dict]:
-    """``head`` with the :data:`HEAD_THRESHOLDS` entry that gives the best mean per-view PSNR of the
-    views' (H, W) metallic, GT and mask in ``metal`` (their parts, ids and head inputs in
-    ``parts``), or None when no threshold beats the metallic without the head. Scores as :func:`choose_curve`'s."""
+    """``head`` with the :data:`HEAD_THRESHOLDS` entry that finds metal best (the F1 of metal pixels at 0.5, pooled
+    over the views) among those whose mean per-view PSNR of the views' (H, W) metallic, GT and mask in ``metal``
+    (their parts, ids and head inputs in ``parts``) is within :data:`HEAD_PSNR_SLACK` of the best one's; None when
+    that threshold does not beat the metallic without the head. Scores as :func:`choose_curve`'s, plus its "F1"."""
     from dataclasses import replace
 
-    from mi_pipeline.evaluate.metrics import psnr
+    from mi_pipeline.evaluate.metrics import metal_confusion, precision_recall_f1, psnr
 
-    def mean_psnr(threshold: float | None) -> float:
-        return float(np.mean([psnr(p if threshold is None else head.apply(p, *q, threshold), g, m)
-                              for (p, g, m), q in zip(metal, parts)]))
+    def scores(threshold: float | None) -> tuple[float, float]:
+        maps = [(p if threshold is None else head.apply(p, *q, threshold), g, m) for (p, g, m), q in zip(metal, parts)]
+        f1 = precision_recall_f1(sum(metal_confusion(p, g, m) for p, g, m in maps))[2]
+        return float(np.mean([psnr(p, g, m) for p, g, m in maps])), f1
 
-    after = [mean_psnr(t) for t in HEAD_THRESHOLDS]
-    best = int(np.argmax(after))
-    before = mean_psnr(None)
-    kept = after[best] > before
+    after = [scores(t) for t in HEAD_THRESHOLDS]
+    top = max(p for p, _ in after)
+    best = max((i for i, (p, _) in enumerate(after) if p >= top - HEAD_PSNR_SLACK), key=lambda i: after[i][1])
+    before = scores(None)[0]
+    kept = after[best][0] > before
     return (replace(head, threshold=HEAD_THRESHOLDS[best]) if kept else None), {
-        "before": before, "after": after[best], "kept": kept, "curve": f"threshold {HEAD_THRESHOLDS[best]}"}
+        "before": before, "after": after[best][0], "F1": after[best][1], "kept": kept,
+        "curve": f"threshold {HEAD_THRESHOLDS[best]}"}
 
 
 def choose_roughness_head(head: PartRoughnessHead, rough: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
