@@ -51,7 +51,7 @@ DEAD_ZONES = (0.05, 0.1, 0.2, 0.3, 0.5)  # the metallic's candidate decision thr
 HEAD_THRESHOLDS = (0.5, 0.6, 0.7, 0.8, 0.9)
 # How far below the best threshold's mean per-view metallic PSNR (dB) a threshold that finds more metal may score.
 # That mean is dominated by the views without metal (a map of zeros scores the 58.92-dB cap, one false part most of
-# it), so it alone picks thresholds that miss metal; 0.5 (F1 0.66) against 0.6 (0.59) on the seed-22 val split.
+# it), so it alone picks thresholds that miss metal (model card, "Metal called from what stays true in any room").
 HEAD_PSNR_SLACK = 1.0
 # The part heads and the weights-metadata keys each is stored under (the head, the split it was fitted on).
 HEADS = {"metal": ("part_metal", "part_metal_fit"), "roughness": ("part_roughness", "part_roughness_fit")}
