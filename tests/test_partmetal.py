@@ -41,7 +41,6 @@ def test_part_features_closed_form():
     np.testing.assert_allclose(f["raw metallic mean"], [-0.5, 0.5])
     np.testing.assert_allclose(f["metallic mean"], [0.25, 0.75])
     np.testing.assert_allclose(f["roughness mean"], 0.5)
-    np.testing.assert_allclose(f["log share of view"], np.log(counts / parts.size), rtol=1e-6)
     # A flat grey image: no spread of luminance, no highlight, no saturation.
     np.testing.assert_allclose(f["luminance cv"], 0.0, atol=1e-6)
     np.testing.assert_allclose(f["highlight share"], 0.0)

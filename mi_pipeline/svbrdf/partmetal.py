@@ -29,18 +29,18 @@ from mi_pipeline.svbrdf.parthead import PartMLP, category_onehot, fit_mlp
 FEATURES = (
     "raw metallic mean", "raw metallic p90", "roughness mean", "metallic mean",
     "basecolor r", "basecolor g", "basecolor b", "image r", "image g", "image b",
-    "luminance cv", "luminance p95 / median", "log share of view", "highlight share",
+    "luminance cv", "luminance p95 / median", "highlight share",
     "saturation", "highlight saturation", "normal spread",
     "basecolor luminance cv", "basecolor saturation", "shading cv", "shading p95 / median",
     "raw roughness mean", "raw roughness p10", "raw roughness p90", "facing",
     "image gradient", "basecolor gradient", "image / basecolor gradient",
 )
-# The metal head's statistics: all but how much of the view a part covers (the room's scale and the camera's distance
-# decide it, not the material: a modelling tool's chair legs cover far less of a view than the training rooms' metal
-# parts) and the saturations (a metal mirrors the room's colours: chrome legs in a yellow room are as saturated as a
-# yellow plastic). With all the features, fitted on the same two datasets' rooms, it called a tool room's white lacquered
-# cabinets metal (model card, "Metal called from what stays true in any room").
-STATISTICS = tuple(k for k in FEATURES if k != "log share of view" and "saturation" not in k)
+# The metal head's statistics: all but the saturations (a metal mirrors the room's colours: chrome legs in a yellow
+# room are as saturated as a yellow plastic). How much of the view a part covers is no feature: the room's scale and
+# the camera's distance decide it, not the material (a modelling tool's chair legs cover far less of a view than the
+# training rooms' metal parts). With both, fitted on the same two datasets' rooms, the head called a tool room's white
+# lacquered cabinets metal (model card, "Metal called from what stays true in any room").
+STATISTICS = tuple(k for k in FEATURES if "saturation" not in k)
 INPUTS = (*STATISTICS, *(f"category {c}" for c in PART_CATEGORIES))  # the head's: its statistics and the category
 _STATISTIC_COLUMNS = [FEATURES.index(k) for k in STATISTICS]
 MIN_PIXELS = 64  # smaller parts keep the network's metallic
@@ -118,7 +118,7 @@ def part_features(rgb: np.ndarray, normals: np.ndarray, parts: np.ndarray, raw: 
              **{k: mean[k] for k in ("basecolor r", "basecolor g", "basecolor b", "image r", "image g", "image b")},
              "luminance cv": cv["luminance"],
              "luminance p95 / median": pct["luminance", 95] / (pct["luminance", 50] + 1e-4),
-             "log share of view": np.log(counts / parts.size), "highlight share": order[:, -2],
+             "highlight share": order[:, -2],
              "saturation": mean["saturation"], "highlight saturation": order[:, -1],
              "normal spread": 1.0 - np.linalg.norm(np.stack([mean[f"normal {a}"] for a in "xyz"]), axis=0),
              "basecolor luminance cv": cv["basecolor luminance"], "basecolor saturation": mean["basecolor saturation"],
