@@ -183,3 +183,6 @@ def test_calibrate_fits_the_heads_on_further_datasets_too(tmp_path):
     assert len(rows[1]) == 8  # one part in every view of both of the extra dataset's splits
     np.testing.assert_allclose(PartRoughnessHead.from_json(meta["part_roughness"]).mean,
                                np.concatenate(rows).mean(axis=0), rtol=1e-5, atol=1e-6)
+    # DATA itself as further data would fit the heads on the split that chooses them: refused.
+    with pytest.raises(ValueError, match="names DATA itself"):
+        CalibrateConfig(data=str(data), weights=str(src), head_data=(str(data) + "/",))

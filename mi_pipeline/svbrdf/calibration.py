@@ -209,6 +209,9 @@ class CalibrateConfig:
             raise ValueError(f"calibrate: stride and head-stride must be >= 1, got {self.stride} and {self.head_stride}")
         if self.heads and self.head_split == self.split:
             raise ValueError(f"calibrate: the heads' split must not be the one they are chosen on ({self.split})")
+        if any(Path(d).resolve() == Path(self.data).resolve() for d in self.head_data):
+            raise ValueError(f"calibrate: --head-data names DATA itself ({self.data}): all its splits would fit the "
+                             f"heads, the {self.split} split that chooses them among them")
         if not self.maps and not self.heads:
             raise ValueError("calibrate: name at least one map or head (--maps roughness metallic, --heads metal roughness)")
 
